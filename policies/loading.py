@@ -1,0 +1,41 @@
+"""``load_policy``: any supported checkpoint -> a :class:`DiffusionPolicyAdapter`."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from fpg_gym.policies.adapter import DiffusionPolicyAdapter
+from fpg_gym.policies.native import FORMAT_NAME, load_native
+
+BUILTIN_PREFIX = "builtin:"
+
+
+def builtin_path(name: str) -> Path:
+    """Folder of a checkpoint shipped inside the package (``builtin:NAME``)."""
+    root = Path(str(resources.files("fpg_gym.policies").joinpath("builtin")))
+    folder = root / name
+    if not (folder / "config.json").is_file():
+        available = sorted(p.name for p in root.iterdir() if (p / "config.json").is_file()) if root.is_dir() else []
+        raise ValueError(f"unknown builtin checkpoint {name!r}; available: {available}")
+    return folder
+
+
+def load_policy(source: str | Path) -> DiffusionPolicyAdapter:
+    """Load a policy from ``builtin:NAME`` or a native checkpoint folder.
+
+    Loading never executes code from the checkpoint: native checkpoints are JSON plus
+    safetensors.
+    """
+    text = str(source)
+    if text.startswith(BUILTIN_PREFIX):
+        return load_native(builtin_path(text[len(BUILTIN_PREFIX):]))
+    path = Path(text)
+    if not path.exists():
+        raise ValueError(f"checkpoint {text!r} does not exist (expected 'builtin:NAME' or a path)")
+    if path.is_dir() and (path / "config.json").is_file():
+        return load_native(path)
+    raise ValueError(
+        f"cannot load {text!r}: expected 'builtin:NAME' or a folder with config.json "
+        f"(format {FORMAT_NAME!r}) and model.safetensors"
+    )

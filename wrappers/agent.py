@@ -1,0 +1,256 @@
+"""``FPGPolicyWrapper``: any diffusion policy as a receding-horizon agent with FPG.
+
+The wrapper keeps, per env, the last ``n_obs_steps`` observations (padded with the
+first one at episode start, as Diffusion Policy does) and a queue of planned
+actions. When the queue is empty it replans: encode the history, draw K guided
+candidates (:class:`~fpg_gym.wrappers.sampler.GuidedSampler`), blend them
+(:mod:`~fpg_gym.wrappers.blending`), convert the chunk to env actions and queue
+``n_action_steps`` of them starting at ``policy.action_start``.
+
+``predict(obs, state, episode_start, deterministic)`` has Stable-Baselines3's
+signature, so SB3's ``evaluate_policy`` and fpg-gym's own evaluation loop accept it.
+``deterministic`` is accepted for compatibility; sampling is governed by
+``FPGConfig.seed``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from fpg_gym.policies.adapter import DiffusionPolicyAdapter, Inpainting
+from fpg_gym.wrappers.blending import blend
+from fpg_gym.wrappers.guidance import GuidanceContext, GuidanceLoss
+from fpg_gym.wrappers.sampler import FPGConfig, GuidedSampler
+
+ObsAdapter = Callable[[Any], Mapping[str, np.ndarray]]
+
+
+@dataclass
+class Decision:
+    """Diagnostics of one replanning decision for one env."""
+
+    env_index: int
+    candidates: np.ndarray  # (K, H, A) candidate chunks in env units
+    chunk: np.ndarray  # (H, A) executed (blended) chunk in env units
+    tfds: np.ndarray  # (K,)
+    weights: np.ndarray  # (K,)
+    labels: np.ndarray  # (K,)
+    chosen: int
+    fisher_drift: np.ndarray | None
+    timings: dict[str, float] = field(default_factory=dict)
+    sampler: dict[str, Any] = field(default_factory=dict)
+
+
+class FPGPolicyWrapper:
+    """Receding-horizon FPG agent around a :class:`DiffusionPolicyAdapter`.
+
+    Args:
+        policy: the diffusion policy adapter (e.g. from ``load_policy``).
+        guidance: guidance loss(es) or None.
+        config: :class:`FPGConfig` (paper defaults if None).
+        obs_adapter: maps a raw env observation (batched, leading dim n_envs) to a dict of
+            arrays keyed like ``policy.obs_keys``. Default: dict observations are used
+            as they are; array observations become ``{"obs": array}``.
+        n_action_steps: override the policy's number of executed actions per plan.
+    """
+
+    def __init__(self, policy: DiffusionPolicyAdapter,
+                 guidance: GuidanceLoss | Sequence[GuidanceLoss] | None = None,
+                 config: FPGConfig | None = None, obs_adapter: ObsAdapter | None = None,
+                 n_action_steps: int | None = None):
+        if not isinstance(policy, DiffusionPolicyAdapter):
+            raise ValueError(f"policy must be a DiffusionPolicyAdapter, got {type(policy).__name__}")
+        self.policy = policy
+        self.config = config or FPGConfig()
+        self.sampler = GuidedSampler(policy, self.config, guidance)
+        self.obs_adapter = obs_adapter
+        self.n_action_steps = n_action_steps or policy.n_action_steps
+        if not 1 <= self.n_action_steps <= policy.horizon - policy.action_start:
+            raise ValueError(
+                f"n_action_steps must be in [1, {policy.horizon - policy.action_start}], got {self.n_action_steps}"
+            )
+        self._rng = np.random.default_rng(self.config.seed)
+        self._histories: list[deque] = []
+        self._queues: list[deque] = []
+        self.last_decisions: list[Decision] = []
+        self.decisions_made = 0
+
+    # ------------------------------------------------------------------ state
+    def reset(self, n_envs: int | None = None) -> None:
+        """Forget observation histories and planned actions (all envs)."""
+        n = n_envs if n_envs is not None else max(len(self._histories), 1)
+        self._histories = [deque(maxlen=self.policy.n_obs_steps) for _ in range(n)]
+        self._queues = [deque() for _ in range(n)]
+        self.last_decisions = []
+
+    def reset_env(self, index: int) -> None:
+        self._histories[index].clear()
+        self._queues[index].clear()
+
+    # ------------------------------------------------------------------ input handling
+    def _to_feature_dict(self, obs: Any) -> dict[str, np.ndarray]:
+        if self.obs_adapter is not None:
+            feats = dict(self.obs_adapter(obs))
+        elif isinstance(obs, Mapping):
+            feats = {k: np.asarray(obs[k]) for k in self.policy.obs_keys if k in obs}
+        else:
+            feats = {self.policy.obs_keys[0]: np.asarray(obs)}
+        missing = [k for k in self.policy.obs_keys if k not in feats]
+        if missing:
+            got = list(obs.keys()) if isinstance(obs, Mapping) else type(obs).__name__
+            raise ValueError(f"observation lacks keys {missing} the policy needs; got {got}")
+        return feats
+
+    def _split_batch(self, obs: Any) -> tuple[list[dict[str, np.ndarray]], bool]:
+        feats = self._to_feature_dict(obs)
+        shapes = self.policy.obs_shapes
+        key0 = self.policy.obs_keys[0]
+        single_ndim = len(shapes[key0])
+        ndim = feats[key0].ndim
+        if ndim == single_ndim:
+            batched = False
+            feats = {k: v[None] for k, v in feats.items()}
+        elif ndim == single_ndim + 1:
+            batched = True
+        else:
+            raise ValueError(
+                f"observation {key0!r} must have shape {shapes[key0]} or (n_envs, *{shapes[key0]}), "
+                f"got {feats[key0].shape}"
+            )
+        n = feats[key0].shape[0]
+        per_env = []
+        for b in range(n):
+            item = {}
+            for k in self.policy.obs_keys:
+                value = feats[k][b]
+                if tuple(value.shape) != tuple(shapes[k]):
+                    raise ValueError(f"observation {k!r} must have shape {shapes[k]}, got {value.shape}")
+                if np.issubdtype(value.dtype, np.floating) and not np.isfinite(value).all():
+                    raise ValueError(f"observation {k!r} contains NaN or inf")
+                item[k] = value
+            per_env.append(item)
+        return per_env, batched
+
+    # ------------------------------------------------------------------ acting
+    def act(self, obs: Any, info: Mapping[str, Any] | None = None) -> np.ndarray:
+        """One env action for a single (unbatched) observation; replans when needed."""
+        if not self._histories:
+            self.reset(1)
+        return self._step([obs], info=[info] if info is not None else None, raw_batched=False)
+
+    def predict(self, observation: Any, state: Any = None, episode_start: np.ndarray | None = None,
+                deterministic: bool = False) -> tuple[np.ndarray, Any]:
+        """Stable-Baselines3-style ``predict``: ``(actions, state)``; batched obs supported."""
+        actions = self._step(observation, info=None, raw_batched=True, episode_start=episode_start)
+        return actions, state
+
+    def _step(self, obs: Any, info: Sequence[Mapping] | None, raw_batched: bool,
+              episode_start: np.ndarray | None = None) -> np.ndarray:
+        if raw_batched:
+            per_env, batched = self._split_batch(obs)
+            raw_obs = obs
+        else:
+            per_env, _ = self._split_batch(obs[0])
+            batched = False
+            raw_obs = obs[0]
+        n = len(per_env)
+        if len(self._histories) != n:
+            self.reset(n)
+        if episode_start is not None:
+            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if starts.shape != (n,):
+                raise ValueError(f"episode_start must have {n} entries, got {starts.shape}")
+            for i in np.flatnonzero(starts):
+                self.reset_env(int(i))
+        for i, item in enumerate(per_env):
+            hist = self._histories[i]
+            if not hist:
+                for _ in range(self.policy.n_obs_steps):
+                    hist.append(item)
+            else:
+                hist.append(item)
+        need = [i for i in range(n) if not self._queues[i]]
+        if need:
+            raw_batch = raw_obs if batched else _add_batch_dim(raw_obs)
+            self._plan(need, raw_batch, info)
+        actions = np.stack([self._queues[i].popleft() for i in range(n)])
+        return actions if batched else actions[0]
+
+    def _plan(self, env_indices: list[int], raw_obs: Any, info: Sequence[Mapping] | None) -> None:
+        t0 = time.perf_counter()
+        policy = self.policy
+        history = {
+            k: torch.as_tensor(
+                np.stack([np.stack([h[k] for h in self._histories[i]]) for i in env_indices])
+            )
+            for k in policy.obs_keys
+        }
+        with torch.no_grad():
+            cond = policy.encode(history)
+        inpainting: Inpainting | None = policy.inpainting(history)
+        context = GuidanceContext(
+            batch_index=torch.zeros(0, dtype=torch.long),
+            obs=_select(raw_obs, env_indices),
+            info=[info[i] for i in env_indices] if info is not None else None,
+        )
+        result = self.sampler.sample(cond, inpainting=inpainting, context=context)
+        t1 = time.perf_counter()
+        cfg = self.config
+        normalized = result.actions.detach()
+        with torch.no_grad():
+            env_units = policy.unnormalize_action(normalized).double()
+        blended_chunks = []
+        blend_info = []
+        for b in range(len(env_indices)):
+            res = blend(normalized[b].double().numpy(), result.tfds[b].numpy(), cfg.blending,
+                        cfg.blend_temperature, cfg.dbscan_eps, cfg.dbscan_min_samples, self._rng)
+            blended_chunks.append(res.chunk)
+            blend_info.append(res)
+        blended = torch.as_tensor(np.stack(blended_chunks), dtype=normalized.dtype)
+        with torch.no_grad():
+            chunk_env = policy.unnormalize_action(blended)
+            env_actions = policy.to_env_actions(chunk_env, history)
+        env_actions = env_actions.detach().cpu().numpy()
+        if not np.isfinite(env_actions).all():
+            raise RuntimeError("the policy produced NaN or inf actions")
+        t2 = time.perf_counter()
+        start = policy.action_start
+        self.last_decisions = []
+        for b, i in enumerate(env_indices):
+            planned = env_actions[b, start : start + self.n_action_steps]
+            self._queues[i].extend(list(planned))
+            drift = result.diagnostics.get("fisher_drift")
+            self.last_decisions.append(
+                Decision(
+                    env_index=i,
+                    candidates=env_units[b].numpy(),
+                    chunk=chunk_env[b].double().numpy(),
+                    tfds=result.tfds[b].numpy(),
+                    weights=blend_info[b].weights,
+                    labels=blend_info[b].labels,
+                    chosen=blend_info[b].chosen,
+                    fisher_drift=None if drift is None else drift[b].numpy(),
+                    timings={"denoise_ms": result.diagnostics["denoise_ms"],
+                             "sample_ms": (t1 - t0) * 1000, "total_ms": (t2 - t0) * 1000},
+                    sampler={k: v for k, v in result.diagnostics.items() if not isinstance(v, torch.Tensor)},
+                )
+            )
+        self.decisions_made += 1
+
+
+def _add_batch_dim(obs: Any) -> Any:
+    if isinstance(obs, Mapping):
+        return {k: np.asarray(v)[None] for k, v in obs.items()}
+    return np.asarray(obs)[None]
+
+
+def _select(obs: Any, indices: list[int]) -> Any:
+    if isinstance(obs, Mapping):
+        return {k: np.asarray(v)[indices] for k, v in obs.items()}
+    return np.asarray(obs)[indices]
