@@ -62,13 +62,12 @@ class SinusoidalPosEmb(nn.Module):
         self.dim = dim
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        # x: (B,) diffusion steps, floating point (the caller casts to the model's dtype)
         half_dim = self.dim // 2
         scale = math.log(10000) / (half_dim - 1)
-        freqs = torch.exp(torch.arange(half_dim, device=x.device, dtype=torch.float32) * -scale)
-        args = x.to(torch.float32)[:, None] * freqs[None, :]
-        return torch.cat((args.sin(), args.cos()), dim=-1).to(
-            x.dtype if x.is_floating_point() else torch.get_default_dtype()
-        )
+        freqs = torch.exp(torch.arange(half_dim, device=x.device, dtype=x.dtype) * -scale)
+        args = x[:, None] * freqs[None, :]
+        return torch.cat((args.sin(), args.cos()), dim=-1)
 
 
 class Downsample1d(nn.Module):
@@ -257,7 +256,7 @@ class ConditionalUnet1D(nn.Module):
         if timesteps.ndim == 0:
             timesteps = timesteps[None]
         timesteps = timesteps.expand(batch)
-        global_feature = self.diffusion_step_encoder(timesteps).to(x.dtype)
+        global_feature = self.diffusion_step_encoder(timesteps.to(x.dtype))
         if self.config.global_cond_dim > 0:
             if global_cond is None or global_cond.shape != (batch, self.config.global_cond_dim):
                 got = None if global_cond is None else tuple(global_cond.shape)

@@ -41,6 +41,7 @@ def hutchinson_sq_norm(
     generator: torch.Generator | None = None,
     create_graph: bool = False,
     probes: torch.Tensor | None = None,
+    retain_graph: bool = False,
 ) -> torch.Tensor:
     """Per-row Hutchinson estimate of ``||d output / d inputs||_F^2``.
 
@@ -55,7 +56,7 @@ def hutchinson_sq_norm(
     total = output.new_zeros(output.shape[0])
     for p, v in enumerate(probes):
         (vjp,) = torch.autograd.grad(
-            output, inputs, v, retain_graph=create_graph or p < len(probes) - 1,
+            output, inputs, v, retain_graph=retain_graph or create_graph or p < len(probes) - 1,
             create_graph=create_graph,
         )
         total = total + vjp.flatten(1).pow(2).sum(1)

@@ -274,12 +274,14 @@ class GuidedSampler:
         context: GuidanceContext | None = None,
         initial_noise: torch.Tensor | None = None,
         generator: torch.Generator | None = None,
+        return_trajectory: bool = False,
     ) -> SampleResult:
         """Draw K guided candidates for each of the B conditions ``cond`` ``(B, ...)``.
 
         ``initial_noise`` (``(B*K, H, A)`` or ``(B, K, H, A)``) and ``generator`` (for the
         scheduler's injected noise) make a call reproducible; by default the sampler's own
-        seeded generator is used.
+        seeded generator is used. ``return_trajectory`` records every ``a_t`` in
+        ``diagnostics['trajectory']`` ``(B, K, S, H, A)``.
         """
         cfg, policy = self.config, self.policy
         if not isinstance(cond, torch.Tensor) or cond.ndim < 2:
@@ -307,7 +309,9 @@ class GuidedSampler:
             actions = torch.randn((n, horizon, adim), generator=generator, dtype=dtype)
             actions = actions * scheduler.init_noise_sigma
         else:
-            actions = initial_noise.to(dtype).reshape(-1, horizon, adim) if initial_noise.ndim == 4 else initial_noise.to(dtype)
+            actions = initial_noise.to(dtype)
+            if actions.ndim == 4:
+                actions = actions.reshape(-1, horizon, adim)
             if tuple(actions.shape) != (n, horizon, adim):
                 raise ValueError(
                     f"initial_noise must be ({n}, {horizon}, {adim}) or ({batch}, {k}, {horizon}, {adim}), "
@@ -339,9 +343,13 @@ class GuidedSampler:
         drift = torch.zeros(n, dtype=torch.float64)
         drift_rel = torch.zeros(n, dtype=torch.float64)
         cosines: list[float] = []
+        normal_delta_cos: list[float] = []
+        trajectory: list[torch.Tensor] = []
         backward_before = self.network_backward_passes
         start_time = time.perf_counter()
         for i, t in enumerate(timesteps):
+            if return_trajectory:
+                trajectory.append(actions.detach().clone())
             alpha_bar = scheduler.alphas_cumprod[t].to(torch.float64)
             coef = fds_coefficient(alpha_bar)
             t_batch = torch.full((n,), int(t), dtype=torch.long)
@@ -385,6 +393,8 @@ class GuidedSampler:
                     delta = remove_component(u, normal)
                 else:  # fpg-ops
                     delta = remove_component(ops_lift(u, weight_matrix), normal)
+                if normal is not None:
+                    normal_delta_cos.append(float(row_cosine(normal, delta).abs().max()))
 
             noise_state = generator.get_state() if (project_noise and cfg.method != "none") else None
             prev = scheduler.step(eps, t, actions.detach(), **step_kwargs).prev_sample
@@ -419,6 +429,10 @@ class GuidedSampler:
             "denoise_ms": denoise_s * 1000.0,
             "tfds_weights": weights.tolist(),
         }
+        if normal_delta_cos:
+            diagnostics["max_abs_cos_normal_delta"] = max(normal_delta_cos)
+        if return_trajectory:
+            diagnostics["trajectory"] = torch.stack(trajectory, 1).reshape(batch, k, steps, horizon, adim)
         if cfg.measure_drift:
             diagnostics["fisher_drift"] = drift.reshape(batch, k)
             diagnostics["fisher_drift_relative"] = drift_rel.reshape(batch, k)

@@ -1,0 +1,117 @@
+"""The sampler against plain diffusers loops, inpainting, noise projection and bad input."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from diffusers import DDIMScheduler, DDPMScheduler
+
+from fpg_gym.policies import Inpainting
+from fpg_gym.wrappers import FPGConfig, GoalReachingLoss, GuidedSampler
+
+
+def _plain_loop(policy, cond, noise, scheduler, steps, generator, **kw):
+    scheduler.set_timesteps(steps)
+    x = noise.clone()
+    rows = cond.repeat_interleave(noise.shape[0] // cond.shape[0], 0)
+    with torch.no_grad():
+        for t in scheduler.timesteps:
+            eps = policy.predict_eps(x, torch.full((x.shape[0],), int(t)), rows)
+            x = scheduler.step(eps, t, x, generator=generator, **kw).prev_sample
+    return x
+
+
+@pytest.mark.parametrize("kind,eta", [("ddpm", 0.0), ("ddim", 0.0), ("ddim", 1.0)])
+@pytest.mark.parametrize("steps", [10, 4])
+def test_none_reproduces_diffusers_exactly(policy64, cond64, kind, eta, steps):
+    noise = torch.randn(8, policy64.horizon, 2, generator=torch.Generator().manual_seed(3), dtype=torch.float64)
+    cfg = FPGConfig(method="none", scheduler=kind, ddim_eta=eta, num_inference_steps=steps, tail_steps=min(4, steps))
+    res = GuidedSampler(policy64, cfg).sample(cond64, initial_noise=noise, generator=torch.Generator().manual_seed(9))
+    sc = policy64.scheduler_config
+    if kind == "ddpm":
+        plain = _plain_loop(policy64, cond64, noise, DDPMScheduler(**sc), steps, torch.Generator().manual_seed(9))
+    else:
+        sc = {k: v for k, v in sc.items() if k != "variance_type"}
+        sched = DDIMScheduler(**sc, set_alpha_to_one=True, steps_offset=0)
+        plain = _plain_loop(policy64, cond64, noise, sched, steps, torch.Generator().manual_seed(9), eta=eta)
+    assert torch.equal(res.actions.reshape(8, policy64.horizon, 2), plain)
+
+
+def test_inpainting_is_kept(policy64, cond64):
+    mask = torch.zeros(2, policy64.horizon, 2, dtype=torch.bool)
+    mask[:, 0] = True
+    mask[:, -1] = True
+    values = torch.zeros(2, policy64.horizon, 2, dtype=torch.float64)
+    values[:, 0] = torch.tensor([-0.5, 0.25], dtype=torch.float64)
+    values[:, -1] = torch.tensor([0.75, -0.1], dtype=torch.float64)
+    for method in ("none", "tg", "fpg-ops"):
+        res = GuidedSampler(policy64, FPGConfig(method=method, seed=0), GoalReachingLoss(goal=[1, 1])).sample(
+            cond64, inpainting=Inpainting(mask, values)
+        )
+        out = res.actions  # (B, K, H, A)
+        assert torch.equal(out[:, :, 0], values[:, None, 0].expand(-1, 4, -1))
+        assert torch.equal(out[:, :, -1], values[:, None, -1].expand(-1, 4, -1))
+
+
+def test_guidance_moves_samples_towards_the_goal(trained_policy):
+    cond = trained_policy.encode({"obs": torch.zeros(1, 2, 3)})
+    goal = torch.tensor([1.0, 0.6])
+    dist = {}
+    for method in ("none", "tg", "fpg-ops"):
+        cfg = FPGConfig(method=method, seed=0, gamma=0.1, num_candidates=16)
+        res = GuidedSampler(trained_policy, cfg, GoalReachingLoss(goal=goal.tolist())).sample(cond)
+        final = trained_policy.unnormalize_action(res.actions)[0, :, -1]
+        dist[method] = (final - goal).norm(dim=-1).mean().item()
+    assert dist["tg"] < dist["none"]
+    assert dist["fpg-ops"] < dist["none"]
+
+
+def test_noise_projection_without_loss(policy64, cond64):
+    noise = torch.randn(8, policy64.horizon, 2, generator=torch.Generator().manual_seed(3), dtype=torch.float64)
+
+    def run(method, kind):
+        cfg = FPGConfig(method=method, scheduler=kind, seed=0)
+        return GuidedSampler(policy64, cfg).sample(cond64, initial_noise=noise, generator=torch.Generator().manual_seed(1))
+
+    base = run("none", "ddpm")
+    for method in ("fpg", "fpg-ops"):
+        proj = run(method, "ddpm")
+        assert proj.diagnostics["noise_projected"]
+        assert not torch.allclose(proj.actions, base.actions)
+        # deterministic DDIM: nothing to project, and it says so
+        det = run(method, "ddim")
+        assert not det.diagnostics["guidance_active"]
+        assert torch.equal(det.actions, run("none", "ddim").actions)
+
+
+@pytest.mark.parametrize(
+    "kwargs,needle",
+    [
+        ({"method": "fgp"}, "method"),
+        ({"gamma": -0.1}, "gamma"),
+        ({"tail_steps": 11}, "tail_steps"),
+        ({"num_candidates": 0}, "num_candidates"),
+        ({"scheduler": "euler"}, "scheduler"),
+        ({"blending": "mean"}, "blending"),
+        ({"tfds_weighting": "x"}, "tfds_weighting"),
+    ],
+)
+def test_bad_config(kwargs, needle):
+    with pytest.raises(ValueError, match=needle):
+        FPGConfig(**kwargs)
+
+
+def test_bad_shapes(policy64, cond64):
+    sampler = GuidedSampler(policy64, FPGConfig(method="fpg-ops", seed=0))
+    with pytest.raises(ValueError, match="global_cond"):
+        sampler.sample(cond64[:, :5])
+    with pytest.raises(ValueError, match="NaN"):
+        sampler.sample(cond64 * float("nan"))
+    with pytest.raises(ValueError, match="initial_noise"):
+        sampler.sample(cond64, initial_noise=torch.zeros(3, 8, 2))
+    with pytest.raises(ValueError, match="n_obs_steps"):
+        policy64.encode({"obs": torch.zeros(2, 3, 3)})
+    with pytest.raises(ValueError, match="NaN"):
+        policy64.encode({"obs": torch.full((2, 2, 3), float("nan"))})
+    with pytest.raises(ValueError, match="sample must be"):
+        policy64.predict_eps(torch.zeros(2, 8, 3), torch.zeros(2, dtype=torch.long), cond64)
