@@ -2,6 +2,7 @@
 
 from fpg_gym.policies.adapter import DiffusionPolicyAdapter, Inpainting, make_scheduler
 from fpg_gym.policies.loading import load_policy
+from fpg_gym.policies.maze2d import Maze2DPlanner, Maze2DPolicyConfig, pursue_waypoints
 from fpg_gym.policies.native import (
     AffineNormalizer,
     LowdimDiffusionPolicy,
@@ -19,10 +20,13 @@ __all__ = [
     "Inpainting",
     "LowdimDiffusionPolicy",
     "LowdimPolicyConfig",
+    "Maze2DPlanner",
+    "Maze2DPolicyConfig",
     "NativePolicy",
     "UNet1DConfig",
     "load_native",
     "load_policy",
     "make_scheduler",
+    "pursue_waypoints",
     "register_policy_kind",
 ]

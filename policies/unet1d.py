@@ -151,20 +151,32 @@ class ConditionalResidualBlock1D(nn.Module):
 
 
 class TokenCrossAttention(nn.Module):
-    """Residual cross-attention from trajectory features ``(B, C, H)`` to tokens ``(B, N, D)``."""
+    """Residual multi-head cross-attention from trajectory features ``(B, C, H)`` to tokens ``(B, N, D)``.
+
+    Written out (no fused kernel) so that it is twice differentiable, which the exact
+    Fisher normal (double back-propagation) needs.
+    """
 
     def __init__(self, channels: int, token_dim: int, n_heads: int):
         super().__init__()
-        heads = n_heads if channels % n_heads == 0 else 1
+        self.n_heads = n_heads if channels % n_heads == 0 else 1
         self.norm = nn.GroupNorm(1, channels)
-        self.attn = nn.MultiheadAttention(
-            channels, heads, kdim=token_dim, vdim=token_dim, batch_first=True
-        )
+        self.to_q = nn.Linear(channels, channels)
+        self.to_kv = nn.Linear(token_dim, 2 * channels)
+        self.out = nn.Linear(channels, channels)
 
     def forward(self, x: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
-        query = self.norm(x).transpose(1, 2)  # (B, H, C)
-        attended, _ = self.attn(query, tokens, tokens, need_weights=False)
-        return x + attended.transpose(1, 2)
+        batch, channels, horizon = x.shape
+        heads, head_dim = self.n_heads, channels // self.n_heads
+        query = self.to_q(self.norm(x).transpose(1, 2))  # (B, H, C)
+        key, value = self.to_kv(tokens).chunk(2, dim=-1)  # (B, N, C) each
+
+        def split(t: torch.Tensor) -> torch.Tensor:  # (B, L, C) -> (B, heads, L, head_dim)
+            return t.reshape(batch, -1, heads, head_dim).transpose(1, 2)
+
+        scores = split(query) @ split(key).transpose(-1, -2) / head_dim**0.5  # (B, heads, H, N)
+        attended = (scores.softmax(dim=-1) @ split(value)).transpose(1, 2).reshape(batch, horizon, channels)
+        return x + self.out(attended).transpose(1, 2)
 
 
 class ConditionalUnet1D(nn.Module):

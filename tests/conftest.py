@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import pytest
 import torch
-
 from fpg_gym.policies import LowdimDiffusionPolicy, LowdimPolicyConfig
 
 
@@ -19,6 +18,12 @@ def make_policy(horizon: int = 8, obs_dim: int = 3, dtype=torch.float64, seed: i
         cfg.scheduler = {**cfg.scheduler, **scheduler}
     policy = LowdimDiffusionPolicy(cfg).to(dtype).eval()
     return policy
+
+
+@pytest.fixture
+def policy_factory():
+    """``make_policy`` as a fixture (tests do not import conftest)."""
+    return make_policy
 
 
 @pytest.fixture

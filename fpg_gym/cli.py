@@ -1,0 +1,140 @@
+"""The ``fpg-gym`` command line: ``demo``, ``bench``, ``collect``, ``train``, ``eval``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+
+def _write_json(obj: object, path: str | None) -> None:
+    text = json.dumps(obj, indent=2)
+    if path:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(text + "\n")
+    print(text)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    if args.what == "latency":
+        from fpg_gym.benchmarks import bench_latency
+
+        result = bench_latency(repeats=args.repeats, quick=args.quick, progress=not args.no_progress)
+    else:
+        from fpg_gym.bench import bench_env
+
+        result = bench_env(steps=args.steps)
+    _write_json(result, args.json)
+    return 0
+
+
+def cmd_collect(args: argparse.Namespace) -> int:
+    from fpg_gym.datasets import TRAIN_SEED_START, collect_maze2d
+
+    seed_start = TRAIN_SEED_START if args.seed_start is None else args.seed_start
+    path = collect_maze2d(args.out, episodes=args.episodes, seed_start=seed_start, horizon=args.horizon,
+                          map_style=args.map_style, progress=True)
+    print(f"wrote {args.episodes} episodes to {path}")
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from fpg_gym.policies.training import TrainConfig, train_maze2d
+
+    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed)
+    summary = train_maze2d(args.data, args.out, cfg, resume=args.resume, progress=True)
+    _write_json(summary, None)
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from fpg_gym.maze2d_eval import EvalSettings, run_maze2d_eval
+
+    settings = EvalSettings(
+        checkpoint=args.checkpoint, n_maps=args.maps, map_seed_start=args.map_seed_start,
+        map_style=args.map_style, protocols=tuple(args.protocol), methods=tuple(args.methods),
+        closed_loop_maps=args.closed_loop_maps, seed=args.seed,
+    )
+    result = run_maze2d_eval(settings, figure=args.figure, progress=True)
+    _write_json(result, args.json)
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from fpg_gym.maze2d_eval import run_demo
+
+    result = run_demo(Path(args.out))
+    print(result["table"])
+    print(f"\nwrote {result['json']} and {result['figure']}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="fpg-gym", description=__doc__)
+    parser.add_argument("-v", "--verbose", action="store_true")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="small Maze2D comparison with the shipped checkpoint (~2 min)")
+    demo.add_argument("--out", default="fpg-gym-demo", help="output folder (JSON + figure)")
+    demo.set_defaults(func=cmd_demo)
+
+    bench = sub.add_parser("bench", help="benchmarks: sampler latency, env speed")
+    bench.add_argument("what", choices=["latency", "env"])
+    bench.add_argument("--json", default=None, help="write results to this JSON file")
+    bench.add_argument("--repeats", type=int, default=20)
+    bench.add_argument("--steps", type=int, default=20000, help="env steps (bench env)")
+    bench.add_argument("--quick", action="store_true", help="tiny settings (for tests)")
+    bench.add_argument("--no-progress", action="store_true")
+    bench.set_defaults(func=cmd_bench)
+
+    collect = sub.add_parser("collect", help="write expert demonstrations")
+    collect.add_argument("env", choices=["maze2d"])
+    collect.add_argument("--episodes", type=int, required=True)
+    collect.add_argument("--out", required=True)
+    collect.add_argument("--seed-start", type=int, default=None)
+    collect.add_argument("--horizon", type=int, default=32)
+    collect.add_argument("--map-style", default="mixed")
+    collect.set_defaults(func=cmd_collect)
+
+    train = sub.add_parser("train", help="train a diffusion policy on expert data")
+    train.add_argument("env", choices=["maze2d"])
+    train.add_argument("--data", required=True)
+    train.add_argument("--out", required=True)
+    train.add_argument("--steps", type=int, default=8000)
+    train.add_argument("--batch-size", type=int, default=64)
+    train.add_argument("--lr", type=float, default=1e-3)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--resume", action="store_true")
+    train.set_defaults(func=cmd_train)
+
+    ev = sub.add_parser("eval", help="evaluate methods on held-out maps")
+    ev.add_argument("env", choices=["maze2d"])
+    ev.add_argument("--checkpoint", default="builtin:maze2d")
+    ev.add_argument("--json", default=None)
+    ev.add_argument("--figure", default=None, help="PNG of representative trajectories")
+    ev.add_argument("--maps", type=int, default=200)
+    ev.add_argument("--closed-loop-maps", type=int, default=50)
+    ev.add_argument("--map-seed-start", type=int, default=None)
+    ev.add_argument("--map-style", default="mixed")
+    ev.add_argument("--protocol", nargs="+", default=["open_loop", "closed_loop"],
+                    choices=["open_loop", "closed_loop"])
+    ev.add_argument("--methods", nargs="+", default=["none", "fpg", "fpg-ops", "tg", "fpg-ops+tg"])
+    ev.add_argument("--seed", type=int, default=0)
+    ev.set_defaults(func=cmd_eval)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
+    try:
+        return args.func(args)
+    except ValueError as err:
+        print(f"fpg-gym: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,199 @@
+"""The Maze2D diffusion planner (paper appendix "Maze2D policy").
+
+A conditional DDPM noise predictor over a start-to-goal waypoint trajectory
+``(H, 2)`` in the normalised workspace ``[-1, 1]^2``:
+
+* a spatial map encoder (a small CNN, not the paper's ResNet-18: 2 CPU cores)
+  turns the ``G x G`` occupancy grid (plus two coordinate channels) into
+  ``(G/8)^2`` spatial tokens; their mean, projected, plus the start and goal
+  coordinates form the global FiLM vector;
+* a :class:`~fpg_gym.policies.unet1d.ConditionalUnet1D` with cross-attention from
+  trajectory features to the map tokens at every stage; the last hidden feature map
+  before the 1x1 head is what FPG-OPS uses;
+* start and goal are inpainted (fixed) at every reverse step.
+
+The condition tensor C that FDS differentiates is
+``[tokens.flatten(), start, goal]`` (``(B, T*D + 4)``): the map features and the
+endpoints, everything the noise predictor sees of the observation.
+
+Observation keys: ``map`` ``(G, G)`` occupancy, ``observation`` (agent position
+first), ``desired_goal`` ``(2,)``. :meth:`Maze2DPlanner.to_env_actions` turns a
+planned trajectory into ``fpg/Maze2D-v0`` displacement actions by pursuing the
+waypoints at the env's ``max_step`` per step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+from fpg_gym.policies.adapter import Inpainting, ObsHistory
+from fpg_gym.policies.native import DEFAULT_SCHEDULER, AffineNormalizer, NativePolicy, register_policy_kind
+from fpg_gym.policies.unet1d import ConditionalUnet1D, UNet1DConfig
+from torch import nn
+
+
+@dataclass
+class Maze2DPolicyConfig:
+    horizon: int = 32
+    map_size: int = 64
+    encoder_channels: tuple[int, ...] = (16, 32, 32)
+    token_dim: int = 32
+    global_dim: int = 64
+    env_max_step: float = 0.05
+    n_action_steps: int = 8
+    unet: dict = field(
+        default_factory=lambda: {"down_dims": (32, 64, 128), "diffusion_step_embed_dim": 32,
+                                 "kernel_size": 5, "n_groups": 8, "n_heads": 4}
+    )
+    scheduler: dict = field(default_factory=lambda: dict(DEFAULT_SCHEDULER))
+
+
+class MapEncoder(nn.Module):
+    """Occupancy grid ``(B, G, G)`` -> spatial tokens ``(B, (G/2^L)^2, token_dim)``."""
+
+    def __init__(self, map_size: int, channels: tuple[int, ...], token_dim: int):
+        super().__init__()
+        layers: list[nn.Module] = []
+        in_ch = 3  # occupancy + x, y coordinate channels
+        for out_ch in channels:
+            layers += [nn.Conv2d(in_ch, out_ch, 3, stride=2, padding=1), nn.GroupNorm(8, out_ch), nn.Mish(),
+                       nn.Conv2d(out_ch, out_ch, 3, padding=1), nn.GroupNorm(8, out_ch), nn.Mish()]
+            in_ch = out_ch
+        self.backbone = nn.Sequential(*layers)
+        self.proj = nn.Conv2d(in_ch, token_dim, 1)
+        side = map_size // 2 ** len(channels)
+        if side * 2 ** len(channels) != map_size:
+            raise ValueError(f"map_size {map_size} must be divisible by {2 ** len(channels)}")
+        self.num_tokens = side * side
+        self.pos_embedding = nn.Parameter(torch.zeros(1, self.num_tokens, token_dim))
+        coords = torch.linspace(-1 + 1 / map_size, 1 - 1 / map_size, map_size)
+        yy, xx = torch.meshgrid(coords, coords, indexing="ij")
+        self.register_buffer("coord_channels", torch.stack([xx, yy])[None], persistent=False)
+
+    def forward(self, occupancy: torch.Tensor) -> torch.Tensor:
+        batch = occupancy.shape[0]
+        image = torch.cat([occupancy[:, None] * 2 - 1, self.coord_channels.expand(batch, -1, -1, -1)], 1)
+        features = self.proj(self.backbone(image))  # (B, D, s, s)
+        return features.flatten(2).transpose(1, 2) + self.pos_embedding  # (B, T, D)
+
+
+@register_policy_kind
+class Maze2DPlanner(NativePolicy):
+    """Start-to-goal waypoint planner for ``fpg/Maze2D-v0`` (see the module docstring)."""
+
+    kind = "maze2d"
+    config_class = Maze2DPolicyConfig
+
+    def __init__(self, config: Maze2DPolicyConfig):
+        nn.Module.__init__(self)
+        if isinstance(config.encoder_channels, list):
+            config.encoder_channels = tuple(config.encoder_channels)
+        self.config = config
+        self.horizon = config.horizon
+        self.action_dim = 2
+        self.n_obs_steps = 1
+        self.n_action_steps = config.n_action_steps
+        self.scheduler_config = dict(config.scheduler)
+        self.encoder = MapEncoder(config.map_size, config.encoder_channels, config.token_dim)
+        self.global_proj = nn.Sequential(nn.Linear(config.token_dim, config.global_dim), nn.Mish())
+        unet_cfg = UNet1DConfig.from_dict(
+            {**config.unet, "input_dim": 2, "global_cond_dim": config.global_dim + 4,
+             "token_dim": config.token_dim}
+        )
+        self.model = ConditionalUnet1D(unet_cfg)
+        self.action_normalizer = AffineNormalizer(2)  # the workspace is already [-1, 1]^2
+        self._token_numel = self.encoder.num_tokens * config.token_dim
+
+    @property
+    def denoiser(self) -> nn.Module:
+        return self.model
+
+    @property
+    def head(self) -> nn.Conv1d:
+        return self.model.head
+
+    @property
+    def obs_keys(self) -> tuple[str, ...]:
+        return ("map", "observation", "desired_goal")
+
+    @property
+    def obs_shapes(self) -> dict[str, tuple[int, ...]]:
+        g = self.config.map_size
+        return {"map": (g, g), "observation": (2,), "desired_goal": (2,)}
+
+    def encode(self, obs_history: ObsHistory) -> torch.Tensor:
+        self.check_obs_history(obs_history)
+        occupancy = obs_history["map"][:, -1].to(self.dtype)
+        g = self.config.map_size
+        if occupancy.shape[1:] != (g, g):
+            raise ValueError(f"map must be (B, 1, {g}, {g}), got {tuple(obs_history['map'].shape)}")
+        start = obs_history["observation"][:, -1, :2].to(self.dtype)
+        goal = obs_history["desired_goal"][:, -1, :2].to(self.dtype)
+        tokens = self.encoder(occupancy)
+        return torch.cat([tokens.flatten(1), start, goal], dim=1)
+
+    def split_cond(self, cond: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """cond -> (tokens ``(B, T, D)``, endpoints ``(B, 4)``)."""
+        if cond.ndim != 2 or cond.shape[1] != self._token_numel + 4:
+            raise ValueError(f"cond must be (B, {self._token_numel + 4}), got {tuple(cond.shape)}")
+        tokens = cond[:, : self._token_numel].reshape(cond.shape[0], -1, self.config.token_dim)
+        return tokens, cond[:, self._token_numel :]
+
+    def predict_eps(self, noisy_actions, timesteps, cond):
+        tokens, endpoints = self.split_cond(cond)
+        global_cond = torch.cat([self.global_proj(tokens.mean(1)), endpoints], dim=1)
+        return self.model(noisy_actions, timesteps, global_cond=global_cond, tokens=tokens)
+
+    def normalize_action(self, actions: torch.Tensor) -> torch.Tensor:
+        return self.action_normalizer.normalize(actions)
+
+    def unnormalize_action(self, actions: torch.Tensor) -> torch.Tensor:
+        return self.action_normalizer.unnormalize(actions)
+
+    def inpainting(self, obs_history: ObsHistory) -> Inpainting:
+        start = obs_history["observation"][:, -1, :2].to(self.dtype)
+        goal = obs_history["desired_goal"][:, -1, :2].to(self.dtype)
+        batch = start.shape[0]
+        mask = torch.zeros(batch, self.horizon, 2, dtype=torch.bool)
+        mask[:, 0] = True
+        mask[:, -1] = True
+        values = torch.zeros(batch, self.horizon, 2, dtype=self.dtype)
+        values[:, 0] = self.normalize_action(start)
+        values[:, -1] = self.normalize_action(goal)
+        return Inpainting(mask, values)
+
+    def to_env_actions(self, chunk: torch.Tensor, obs_history: ObsHistory) -> torch.Tensor:
+        return pursue_waypoints(chunk, self.config.env_max_step, self.horizon)
+
+
+def pursue_waypoints(waypoints: torch.Tensor, max_step: float, num_moves: int) -> torch.Tensor:
+    """Displacement actions (in units of ``max_step``) that follow a polyline at full speed.
+
+    ``waypoints`` ``(B, H, 2)`` start at the agent. Each move heads for the next waypoint
+    not yet reached, at most ``max_step`` long, so the agent traces the polyline
+    exactly (when nothing blocks it). Returns ``(B, num_moves, 2)`` in ``[-1, 1]``.
+    """
+    batch, horizon, _ = waypoints.shape
+    pos = waypoints[:, 0].clone()
+    target = torch.ones(batch, dtype=torch.long)
+    moves = []
+    rows = torch.arange(batch)
+    for _ in range(num_moves):
+        budget = torch.full((batch,), float(max_step), dtype=waypoints.dtype)
+        start = pos.clone()
+        for _ in range(horizon):  # consume waypoints within this step's budget
+            goal = waypoints[rows, target.clamp(max=horizon - 1)]
+            offset = goal - pos
+            dist = offset.norm(dim=-1)
+            done = target >= horizon
+            step = torch.minimum(dist, budget)
+            direction = offset / dist.clamp_min(1e-12)[:, None]
+            pos = torch.where(done[:, None], pos, pos + direction * step[:, None])
+            budget = torch.where(done, torch.zeros_like(budget), budget - step)
+            reached = (~done) & (dist <= step + 1e-12)
+            target = target + reached.long()
+            if not bool(((budget > 1e-12) & (target < horizon)).any()):
+                break
+        moves.append((pos - start) / max_step)
+    return torch.stack(moves, dim=1).clamp(-1.0, 1.0)

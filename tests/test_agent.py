@@ -1,0 +1,90 @@
+"""FPGPolicyWrapper: receding horizon, batching, SB3 compatibility, diagnostics, bad input."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, GoalReachingLoss
+
+
+class PointEnv(gym.Env):
+    """3-D observation, 2-D action: a point that moves by the action."""
+
+    observation_space = gym.spaces.Box(-10, 10, (3,), np.float32)
+    action_space = gym.spaces.Box(-1, 1, (2,), np.float32)
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.pos = self.np_random.uniform(-1, 1, 2)
+        self.t = 0
+        return self._obs(), {}
+
+    def _obs(self):
+        return np.array([*self.pos, self.t / 10], np.float32)
+
+    def step(self, action):
+        self.pos = self.pos + 0.05 * np.clip(action, -1, 1)
+        self.t += 1
+        return self._obs(), -float(np.linalg.norm(self.pos)), False, self.t >= 12, {}
+
+
+def test_receding_horizon_replans_every_n_action_steps(policy64):
+    agent = FPGPolicyWrapper(policy64, config=FPGConfig(seed=0, num_candidates=2))
+    env = PointEnv()
+    obs, _ = env.reset(seed=0)
+    agent.reset()
+    for step in range(9):
+        action = agent.act(obs)
+        assert action.shape == (2,)
+        assert agent.decisions_made == step // policy64.n_action_steps + 1
+        obs, *_ = env.step(action)
+    d = agent.last_decisions[0]
+    assert d.candidates.shape == (2, policy64.horizon, 2) and d.weights.sum() == pytest.approx(1.0)
+    assert {"denoise_ms", "sample_ms", "total_ms"} <= set(d.timings)
+
+
+def test_batched_predict_and_episode_start(policy64):
+    agent = FPGPolicyWrapper(policy64, config=FPGConfig(seed=0, num_candidates=2))
+    obs = np.zeros((3, 3), np.float32)
+    actions, state = agent.predict(obs)
+    assert actions.shape == (3, 2) and state is None
+    assert len(agent.last_decisions) == 3 and agent.decisions_made == 1
+    agent.predict(obs)
+    agent.predict(obs, episode_start=np.array([False, True, False]))
+    # only env 1 was reset, so only it replanned
+    assert [d.env_index for d in agent.last_decisions] == [1]
+    single, _ = agent.predict(np.zeros(3, np.float32))
+    assert single.shape == (2,)
+
+
+def test_same_seed_same_actions(policy64):
+    def run():
+        agent = FPGPolicyWrapper(policy64, GoalReachingLoss(goal=[0.5, 0.5]), FPGConfig(seed=3, num_candidates=2))
+        return np.stack([agent.act(np.full(3, 0.1, np.float32)) for _ in range(6)])
+
+    assert np.array_equal(run(), run())
+
+
+def test_sb3_evaluate_policy_accepts_the_agent(policy64):
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = DummyVecEnv([PointEnv, PointEnv])
+    agent = FPGPolicyWrapper(policy64, config=FPGConfig(seed=0, num_candidates=2, num_inference_steps=4))
+    rewards, lengths = evaluate_policy(agent, venv, n_eval_episodes=2, return_episode_rewards=True)
+    assert len(rewards) == 2 and all(length == 12 for length in lengths)
+
+
+def test_bad_observations(policy64):
+    agent = FPGPolicyWrapper(policy64, config=FPGConfig(seed=0, num_candidates=2))
+    with pytest.raises(ValueError, match=r"shape \(3,\)"):
+        agent.act(np.zeros(4, np.float32))
+    with pytest.raises(ValueError, match="NaN"):
+        agent.act(np.array([0.0, np.nan, 0.0], np.float32))
+    with pytest.raises(ValueError, match="lacks keys"):
+        agent.act({"state": np.zeros(3)})
+    with pytest.raises(ValueError, match="DiffusionPolicyAdapter"):
+        FPGPolicyWrapper(object())
+    with pytest.raises(ValueError, match="n_action_steps"):
+        FPGPolicyWrapper(policy64, n_action_steps=100)
