@@ -161,7 +161,8 @@ def collect_maze2d(
     bar = tqdm(seeds, desc="maze2d", unit="ep", disable=not progress)
     for i, seed in enumerate(bar):
         ep = sample_episode(int(seed), horizon, size, map_style, inflation, min_separation)
-        maps[i], starts[i], goals[i], trajs[i] = ep["map"], ep["start"], ep["goal"], ep["trajectory"]
+        maps[i], starts[i], goals[i] = ep["map"], ep["start"], ep["goal"]
+        trajs[i] = ep["trajectory"]
 
     np.savez_compressed(
         out / DATA_FILE, maps=maps, starts=starts, goals=goals, trajectories=trajs, map_seeds=seeds

@@ -18,6 +18,8 @@ from fpg_gym.geometry import (
     cell_size,
     cell_to_world,
     inflate,
+    line_of_sight,
+    path_length,
     resample_path,
     shortcut_path,
     world_to_cell,
@@ -25,6 +27,38 @@ from fpg_gym.geometry import (
 from fpg_gym.maps import DEFAULT_INFLATION
 
 __all__ = ["Maze2DExpertAgent", "expert_plan", "plan_path"]
+
+
+def _plan(
+    occupancy: np.ndarray,
+    start: Sequence[float] | np.ndarray,
+    goal: Sequence[float] | np.ndarray,
+    inflation: float,
+    smooth: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    occ = np.asarray(occupancy, dtype=bool)
+    size = occ.shape[0]
+    h = cell_size(size)
+    s = np.asarray(start, dtype=np.float64).reshape(2)
+    g = np.asarray(goal, dtype=np.float64).reshape(2)
+    s_cell = tuple(int(v) for v in world_to_cell(s, size))
+    g_cell = tuple(int(v) for v in world_to_cell(g, size))
+    radii = [inflation, inflation / 2.0, 0.0] if inflation > 0 else [0.0]
+    for radius in radii:
+        free = ~inflate(occ, radius / h) if radius > 0 else ~occ
+        if not (free[s_cell] and free[g_cell]):
+            continue
+        cells = astar(free, s_cell, g_cell)
+        if cells is None:
+            continue
+        inner = cell_to_world(np.asarray(cells[1:-1], dtype=np.float64).reshape(-1, 2), size)
+        pts = np.concatenate([s[None], inner, g[None]], axis=0)
+        if smooth:
+            pts = shortcut_path(free, pts)
+        return pts, free
+    raise ValueError(
+        f"goal {tuple(g.tolist())} is not reachable from start {tuple(s.tolist())} on this map"
+    )
 
 
 def plan_path(
@@ -54,29 +88,63 @@ def plan_path(
     Raises:
         ValueError: if the goal is unreachable from the start even without inflation.
     """
-    occ = np.asarray(occupancy, dtype=bool)
-    size = occ.shape[0]
-    h = cell_size(size)
-    s = np.asarray(start, dtype=np.float64).reshape(2)
-    g = np.asarray(goal, dtype=np.float64).reshape(2)
-    s_cell = tuple(int(v) for v in world_to_cell(s, size))
-    g_cell = tuple(int(v) for v in world_to_cell(g, size))
-    radii = [inflation, inflation / 2.0, 0.0] if inflation > 0 else [0.0]
-    for radius in radii:
-        free = ~inflate(occ, radius / h) if radius > 0 else ~occ
-        if not (free[s_cell] and free[g_cell]):
-            continue
-        cells = astar(free, s_cell, g_cell)
-        if cells is None:
-            continue
-        inner = cell_to_world(np.asarray(cells[1:-1], dtype=np.float64).reshape(-1, 2), size)
-        pts = np.concatenate([s[None], inner, g[None]], axis=0)
-        if smooth:
-            pts = shortcut_path(free, pts)
-        return pts
-    raise ValueError(
-        f"goal {tuple(g.tolist())} is not reachable from start {tuple(s.tolist())} on this map"
-    )
+    return _plan(occupancy, start, goal, inflation, smooth)[0]
+
+
+def _resample_keeping_corners(path: np.ndarray, horizon: int, free: np.ndarray) -> np.ndarray:
+    """Arc-length resampling whose chords stay collision-free on ``free``.
+
+    Starts from uniform arc-length samples; whenever a chord between consecutive samples
+    leaves the free space (it cuts a corner of the polyline), the sample nearest to that
+    corner is pinned onto the corner and the samples between pinned ones are re-spaced
+    uniformly. Stops when all chords are free or no sample can be pinned.
+    """
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    total = cum[-1]
+    anchors = {0: 0.0, horizon - 1: total}
+    corners = cum[1:-1]
+    for _ in range(horizon):
+        idx = np.array(sorted(anchors))
+        s = np.interp(np.arange(horizon), idx, [anchors[i] for i in idx])
+        pts = np.stack([np.interp(s, cum, path[:, 0]), np.interp(s, cum, path[:, 1])], axis=1)
+        pts[0], pts[-1] = path[0], path[-1]
+        bad = next(
+            (k for k in range(horizon - 1) if not line_of_sight(free, pts[k], pts[k + 1])), None
+        )
+        if bad is None:
+            return pts
+        inside = corners[(corners > s[bad]) & (corners < s[bad + 1])]
+        options = [i for i in (bad, bad + 1) if i not in anchors]
+        if len(inside) == 0 or not options:
+            break
+        corner = float(inside[np.argmin(np.abs(inside - 0.5 * (s[bad] + s[bad + 1])))])
+        anchors[min(options, key=lambda i: abs(s[i] - corner))] = corner
+    if len(path) <= horizon:
+        return _resample_on_vertices(path, seg, horizon)
+    return pts
+
+
+def _resample_on_vertices(path: np.ndarray, seg: np.ndarray, horizon: int) -> np.ndarray:
+    """Samples at every vertex of ``path`` plus uniform subdivisions of each segment.
+
+    The ``horizon - 1`` intervals are shared among the segments in proportion to their
+    lengths (largest remainder, at least one each), so every chord lies on a path segment.
+    """
+    intervals = horizon - 1
+    ideal = seg / seg.sum() * intervals
+    counts = np.maximum(1, np.floor(ideal).astype(np.int64))
+    while counts.sum() > intervals:  # too many: take from segments most above their share
+        over = np.where(counts > 1, counts - ideal, -np.inf)
+        counts[int(np.argmax(over))] -= 1
+    while counts.sum() < intervals:  # too few: give to segments most below their share
+        counts[int(np.argmax(ideal - counts))] += 1
+    pieces = []
+    for k, n in enumerate(counts):
+        t = np.arange(n)[:, None] / n
+        pieces.append(path[k] + t * (path[k + 1] - path[k]))
+    pieces.append(path[-1:])
+    return np.concatenate(pieces)
 
 
 def expert_plan(
@@ -88,15 +156,27 @@ def expert_plan(
 ) -> np.ndarray:
     """Expert trajectory of exactly ``horizon`` waypoints from ``start`` to ``goal``.
 
-    :func:`plan_path` (A* on the inflated grid + line-of-sight shortcutting) resampled with
-    :func:`fpg_gym.geometry.resample_path`; row 0 is ``start`` and row ``horizon - 1`` is
-    ``goal`` exactly (up to float32 rounding).
+    :func:`plan_path` (A* on the inflated grid + line-of-sight shortcutting), resampled by arc
+    length (:func:`fpg_gym.geometry.resample_path`). Where a straight chord between two
+    consecutive uniform samples would cut a corner of the path through the inflated obstacles,
+    the nearest sample is moved onto that corner and the samples between such pinned corners
+    are re-spaced uniformly. If that still leaves a cutting chord and the path has at most
+    ``horizon`` vertices, every vertex becomes a sample and each segment is subdivided
+    uniformly (intervals shared in proportion to segment length). Either way the
+    piecewise-linear trajectory stays collision-free on the inflated grid whenever
+    ``horizon`` is at least the number of path vertices. Row 0 is
+    ``start`` and row ``horizon - 1`` is ``goal`` exactly (up to float32 rounding).
 
     Returns:
         float32 ``(horizon, 2)`` array of world ``(x, y)`` waypoints.
     """
-    path = plan_path(occupancy, start, goal, inflation=inflation)
-    return resample_path(path, horizon).astype(np.float32)
+    horizon = int(horizon)
+    if horizon < 2:
+        raise ValueError(f"horizon must be an integer >= 2, got {horizon}")
+    path, free = _plan(occupancy, start, goal, inflation, smooth=True)
+    if path_length(path) == 0.0:
+        return resample_path(path, horizon).astype(np.float32)
+    return _resample_keeping_corners(path, horizon, free).astype(np.float32)
 
 
 class _Plan:

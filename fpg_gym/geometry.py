@@ -340,34 +340,61 @@ def line_of_sight(
     free_mask: np.ndarray,
     p: np.ndarray | Sequence[float],
     q: np.ndarray | Sequence[float],
-    resolution: float = 0.1,
 ) -> bool:
     """Whether the straight segment between world points ``p`` and ``q`` stays in free cells.
 
-    The segment is sampled every ``resolution`` cells (both endpoints included) and every
-    sample's cell must be free in ``free_mask``; samples outside ``[-1, 1]^2`` are blocked.
+    Exact grid traversal: every cell whose interior the segment crosses must be free. Where
+    the segment passes through a grid vertex (e.g. a diagonal between cell centres), both cells
+    beside that vertex must be free too, matching the no-corner-cutting rule of :func:`astar`.
+    Segments with an endpoint outside ``[-1, 1]^2`` are blocked. A sub-segment of a free
+    segment is always free.
 
     Args:
         free_mask: bool ``(G, G)``, ``True`` = traversable.
         p: world ``(x, y)``.
         q: world ``(x, y)``.
-        resolution: sampling step in cells (smaller = stricter, slower).
     """
     free = np.asarray(free_mask, dtype=bool)
     size = free.shape[0]
-    p = np.asarray(p, dtype=np.float64)
-    q = np.asarray(q, dtype=np.float64)
-    length_cells = float(np.hypot(*(q - p))) / cell_size(size)
-    n = max(2, int(math.ceil(length_cells / resolution)) + 1)
-    t = np.linspace(0.0, 1.0, n)[:, None]
-    pts = p + t * (q - p)
-    if np.any(np.abs(pts) > 1.0):
+    p = np.asarray(p, dtype=np.float64).reshape(2)
+    q = np.asarray(q, dtype=np.float64).reshape(2)
+    if np.any(np.abs(p) > 1.0) or np.any(np.abs(q) > 1.0):
         return False
-    cells = world_to_cell(pts, size)
-    return bool(free[cells[:, 0], cells[:, 1]].all())
+    a = (p + 1.0) * (size / 2.0)  # continuous (x, y) in cell units: cell c spans [c, c + 1)
+    d = (q + 1.0) * (size / 2.0) - a
+    if not d.any():
+        c, r = np.minimum(np.floor(a).astype(np.int64), size - 1)
+        return bool(free[r, c])
+    ts = [np.array([0.0, 1.0])]
+    for axis in range(2):
+        if d[axis] != 0.0:
+            lo, hi = sorted((a[axis], a[axis] + d[axis]))
+            lines = np.arange(np.ceil(lo), np.floor(hi) + 1.0)
+            ts.append((lines - a[axis]) / d[axis])
+    t = np.unique(np.clip(np.concatenate(ts), 0.0, 1.0))
+    mids = a + ((t[:-1] + t[1:]) * 0.5)[:, None] * d
+    cells = np.minimum(np.floor(mids).astype(np.int64), size - 1)
+    if not free[cells[:, 1], cells[:, 0]].all():
+        return False
+    if d[0] != 0.0 and d[1] != 0.0:  # grid vertices on the segment: check both side cells
+        inner = t[1:-1]
+        pts = a + inner[:, None] * d
+        near = np.abs(pts - np.round(pts)).max(axis=1) < 1e-9
+        if near.any():
+            vx, vy = np.round(pts[near]).T.astype(np.int64)
+            sx = np.where(d[0] > 0, vx, vx - 1)  # column entered after the vertex
+            bx = np.where(d[0] > 0, vx - 1, vx)  # column before it
+            sy = np.where(d[1] > 0, vy, vy - 1)
+            by = np.where(d[1] > 0, vy - 1, vy)
+            rows = np.concatenate([by, sy])
+            cols = np.concatenate([sx, bx])
+            ok = (rows >= 0) & (rows < size) & (cols >= 0) & (cols < size)
+            if not ok.all() or not free[rows, cols].all():
+                return False
+    return True
 
 
-def shortcut_path(free_mask: np.ndarray, points: np.ndarray, resolution: float = 0.1) -> np.ndarray:
+def shortcut_path(free_mask: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Greedy line-of-sight shortcutting of a polyline (endpoints kept).
 
     From the current anchor the path is extended while the straight segment from the anchor
@@ -378,7 +405,6 @@ def shortcut_path(free_mask: np.ndarray, points: np.ndarray, resolution: float =
     Args:
         free_mask: bool ``(G, G)``, ``True`` = traversable.
         points: ``(K, 2)`` world polyline.
-        resolution: sampling step of the visibility test in cells.
 
     Returns:
         ``(K', 2)`` float64 polyline with ``K' <= K``.
@@ -390,7 +416,7 @@ def shortcut_path(free_mask: np.ndarray, points: np.ndarray, resolution: float =
     anchor = 0
     j = 2
     while j < len(pts):
-        if not line_of_sight(free_mask, pts[anchor], pts[j], resolution):
+        if not line_of_sight(free_mask, pts[anchor], pts[j]):
             anchor = j - 1
             out.append(pts[anchor])
         j += 1

@@ -28,7 +28,9 @@ def test_hutchinson_agrees_with_exact_within_sampling_error(policy64, cond64):
     exact = exact_sq_norm(eps, c)
     gen = torch.Generator().manual_seed(0)
     probes = torch.stack([rademacher(eps.shape, gen, eps.dtype) for _ in range(2000)])
-    per_probe = torch.stack([hutchinson_sq_norm(eps, c, probes=probes[i : i + 1], retain_graph=True) for i in range(2000)])
+    per_probe = torch.stack(
+        [hutchinson_sq_norm(eps, c, probes=probes[i : i + 1], retain_graph=True) for i in range(2000)]
+    )
     mean, sem = per_probe.mean(0), per_probe.std(0) / np.sqrt(2000)
     assert torch.all((mean - exact).abs() < 4 * sem), (mean, exact, sem)
     # and a single probe is not exact: the test can tell the two apart

@@ -70,7 +70,8 @@ def test_noise_projection_without_loss(policy64, cond64):
 
     def run(method, kind):
         cfg = FPGConfig(method=method, scheduler=kind, seed=0)
-        return GuidedSampler(policy64, cfg).sample(cond64, initial_noise=noise, generator=torch.Generator().manual_seed(1))
+        gen = torch.Generator().manual_seed(1)
+        return GuidedSampler(policy64, cfg).sample(cond64, initial_noise=noise, generator=gen)
 
     base = run("none", "ddpm")
     for method in ("fpg", "fpg-ops"):

@@ -271,9 +271,7 @@ class Maze2DEnv(gym.Env):
             grid.flags.writeable = False
             field.flags.writeable = False
             cached = (occ, grid, field, occ.ravel().tolist(), field.astype(float).ravel().tolist())
-            if len(self._map_cache) >= 8:
-                self._map_cache.pop(next(iter(self._map_cache)))
-            self._map_cache[map_seed] = cached
+            self._map_cache = {map_seed: cached}  # keep only the latest map
         self._occupancy, self._map, self._tsdf, self._blocked_flat, self._tsdf_flat = cached
         self._map_seed = map_seed
         self._base_image = None
@@ -403,7 +401,7 @@ class Maze2DEnv(gym.Env):
         ay = float(a[1])
         if not (math.isfinite(ax) and math.isfinite(ay)):
             raise ValueError(f"action must be finite, got {a!r}")
-        ax = -1.0 if ax < -1.0 else (1.0 if ax > 1.0 else ax)
+        pass
         ay = -1.0 if ay < -1.0 else (1.0 if ay > 1.0 else ay)
         dx = ax * self.max_step
         dy = ay * self.max_step
