@@ -401,7 +401,7 @@ class Maze2DEnv(gym.Env):
         ay = float(a[1])
         if not (math.isfinite(ax) and math.isfinite(ay)):
             raise ValueError(f"action must be finite, got {a!r}")
-        pass
+        ax = -1.0 if ax < -1.0 else (1.0 if ax > 1.0 else ax)
         ay = -1.0 if ay < -1.0 else (1.0 if ay > 1.0 else ay)
         dx = ax * self.max_step
         dy = ay * self.max_step
