@@ -19,6 +19,7 @@ from fpg_gym.wrappers.guidance import (
     SmoothnessLoss,
     SumLoss,
     TSDFBarrierLoss,
+    TSDFGuidance,
     bilinear_sample,
 )
 from fpg_gym.wrappers.sampler import (
@@ -50,6 +51,7 @@ __all__ = [
     "SmoothnessLoss",
     "SumLoss",
     "TSDFBarrierLoss",
+    "TSDFGuidance",
     "bilinear_sample",
     "blend",
     "blend_weights",

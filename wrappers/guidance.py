@@ -244,3 +244,42 @@ class TSDFBarrierLoss(_PositionLoss):
         clearance = bilinear_sample(self.grid_for(context, pos), pos, self.bounds)
         z = (self.margin - clearance) / self.temperature
         return barrier_fn(self.barrier, z).sum(-1)
+
+
+class TSDFGuidance(TSDFBarrierLoss):
+    """:class:`TSDFBarrierLoss` for envs with an occupancy map (``fpg/Maze2D-v0`` and alike).
+
+    The TSDF comes from the context's extras or info under ``tsdf_key``; when neither has
+    it (e.g. SB3-style ``predict`` calls, which get no info), it is computed from the
+    observation's occupancy map (``map_key``) with :func:`fpg_gym.geometry.tsdf` and
+    cached per map.
+    """
+
+    def __init__(self, margin: float = 0.05, temperature: float = 0.02, map_key: str = "map",
+                 truncation: float | None = None, cache_size: int = 64, **kw):
+        super().__init__(tsdf=None, margin=margin, temperature=temperature, **kw)
+        self.map_key = map_key
+        self.truncation = truncation
+        self.cache_size = cache_size
+        self._cache: dict[bytes, np.ndarray] = {}
+
+    def _tsdf_of(self, occupancy: np.ndarray) -> np.ndarray:
+        from fpg_gym.geometry import DEFAULT_TRUNCATION, tsdf
+
+        key = occupancy.tobytes() + bytes(str(occupancy.shape), "ascii")
+        if key not in self._cache:
+            if len(self._cache) >= self.cache_size:
+                self._cache.pop(next(iter(self._cache)))
+            trunc = DEFAULT_TRUNCATION if self.truncation is None else self.truncation
+            self._cache[key] = tsdf(occupancy.astype(bool), truncation=trunc)
+        return self._cache[key]
+
+    def grid_for(self, context: GuidanceContext, like: torch.Tensor) -> torch.Tensor:
+        try:
+            return super().grid_for(context, like)
+        except KeyError:
+            maps = np.asarray(context.get(self.map_key))
+            if maps.ndim == 2:
+                maps = maps[None]
+            grids = np.stack([self._tsdf_of(m) for m in maps])
+            return _per_row(grids, context, like)

@@ -1,0 +1,348 @@
+"""The paper's Maze2D table (Table 1): open-loop planning and closed-loop driving.
+
+Methods (same checkpoint, same seeds, same initial noise per map):
+
+=============  ==========================================  ==================
+name           sampler                                     paper row
+=============  ==========================================  ==================
+``none``       plain DDPM                                  Baseline
+``fpg``        exact FPG on the injected noise              FPG
+``fpg-ops``    FPG-OPS on the injected noise                FPG (OPS)
+``tg``         raw TSDF guidance                           Baseline + TG
+``fpg-ops+tg`` FPG-OPS projection of the TSDF guidance      FPG + TG
+``fpg+tg``     exact FPG projection of the TSDF guidance    (reference)
+=============  ==========================================  ==================
+
+Every method draws K candidates and blends them with the configured rule (paper
+default: TFDS + DBSCAN-typicality weighted mean).
+
+* **Open loop** (the paper's protocol): one start-to-goal plan per held-out map
+  (start/goal inpainted). A plan *collides* when the TSDF clearance along the
+  polyline (sampled every quarter cell) falls to ``collision_clearance`` or below;
+  it *succeeds* when it is collision-free and ends within ``goal_tolerance`` of the
+  goal. ``path_length`` is the polyline length (normalised units). The fraction of
+  colliding individual candidates is reported too (``candidate_collision_rate``).
+* **Closed loop**: ``fpg/Maze2D-v0`` driven by :class:`FPGPolicyWrapper`
+  (receding horizon: replan every ``n_action_steps`` env steps) on the same map
+  seeds; collision rate = fraction of episodes with at least one collision step.
+
+Held-out maps use seeds from :data:`fpg_gym.datasets.EVAL_SEED_START` (training data
+uses seeds from 0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from fpg_gym.datasets import EVAL_SEED_START, sample_episode
+from fpg_gym.geometry import bilinear_lookup, path_length
+from fpg_gym.geometry import tsdf as compute_tsdf
+from fpg_gym.policies import load_policy
+from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, GuidanceContext, GuidedSampler, TSDFGuidance, blend
+
+METHOD_SPECS: dict[str, tuple[str, bool]] = {
+    "none": ("none", False),
+    "fpg": ("fpg", False),
+    "fpg-ops": ("fpg-ops", False),
+    "tg": ("tg", True),
+    "fpg-ops+tg": ("fpg-ops", True),
+    "fpg+tg": ("fpg", True),
+}
+
+
+@dataclass
+class EvalSettings:
+    checkpoint: str = "builtin:maze2d"
+    n_maps: int = 200
+    map_seed_start: int | None = None
+    map_style: str = "mixed"
+    protocols: tuple[str, ...] = ("open_loop", "closed_loop")
+    methods: tuple[str, ...] = ("none", "fpg", "fpg-ops", "tg", "fpg-ops+tg")
+    closed_loop_maps: int = 50
+    seed: int = 0
+    batch_maps: int = 8
+    gamma: float = 0.05
+    margin: float = 0.05
+    temperature: float = 0.02
+    collision_clearance: float = 0.0
+    goal_tolerance: float = 0.05
+    max_episode_steps: int = 256
+    sampler: FPGConfig | None = None
+
+    def __post_init__(self) -> None:
+        unknown = [m for m in self.methods if m not in METHOD_SPECS]
+        if unknown:
+            raise ValueError(f"unknown methods {unknown}; expected some of {sorted(METHOD_SPECS)}")
+        bad = [p for p in self.protocols if p not in ("open_loop", "closed_loop")]
+        if bad:
+            raise ValueError(f"unknown protocols {bad}; expected 'open_loop' and/or 'closed_loop'")
+        if self.n_maps < 1 or self.closed_loop_maps < 0:
+            raise ValueError(f"need n_maps >= 1 and closed_loop_maps >= 0, got {self.n_maps}, {self.closed_loop_maps}")
+        if self.map_seed_start is None:
+            self.map_seed_start = EVAL_SEED_START
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> list[float]:
+    """95% Wilson score interval of a binomial rate."""
+    if n == 0:
+        return [float("nan"), float("nan")]
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return [max(0.0, centre - half), min(1.0, centre + half)]
+
+
+def mean_interval(values: np.ndarray, z: float = 1.96) -> list[float]:
+    if len(values) < 2:
+        return [float("nan"), float("nan")]
+    half = z * float(np.std(values, ddof=1)) / math.sqrt(len(values))
+    return [float(np.mean(values) - half), float(np.mean(values) + half)]
+
+
+def dense_polyline(points: np.ndarray, spacing: float) -> np.ndarray:
+    """Points along a polyline ``(H, 2)`` at most ``spacing`` apart (endpoints included)."""
+    out = [points[:1]]
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        n = max(1, int(math.ceil(np.linalg.norm(b - a) / spacing)))
+        s = np.arange(1, n + 1)[:, None] / n
+        out.append(a + s * (b - a))
+    return np.concatenate(out)
+
+
+def score_plan(plan: np.ndarray, tsdf: np.ndarray, goal: np.ndarray, clearance: float, tolerance: float) -> dict:
+    dense = dense_polyline(plan, 0.25 * 2.0 / tsdf.shape[0])
+    min_clear = float(bilinear_lookup(tsdf, dense).min())
+    collided = min_clear <= clearance
+    reached = float(np.linalg.norm(plan[-1] - goal)) <= tolerance
+    return {"collided": collided, "success": (not collided) and reached, "path_length": path_length(plan),
+            "min_clearance": min_clear}
+
+
+def _sampler_config(settings: EvalSettings, method: str) -> FPGConfig:
+    base = settings.sampler or FPGConfig()
+    return replace(base, method=METHOD_SPECS[method][0], gamma=settings.gamma, seed=settings.seed)
+
+
+def _guidance(settings: EvalSettings, method: str):
+    if not METHOD_SPECS[method][1]:
+        return None
+    return TSDFGuidance(margin=settings.margin, temperature=settings.temperature)
+
+
+def evaluate_open_loop(settings: EvalSettings, policy=None, progress: bool = True) -> tuple[dict, dict]:
+    """Open-loop table; also returns the plans per method for the figure."""
+    policy = policy or load_policy(settings.checkpoint)
+    seeds = list(range(settings.map_seed_start, settings.map_seed_start + settings.n_maps))
+    episodes = [sample_episode(s, horizon=policy.horizon, size=policy.config.map_size, map_style=settings.map_style)
+                for s in seeds]
+    tsdfs = [compute_tsdf(ep["map"].astype(bool)) for ep in episodes]
+    records: dict[str, list[dict]] = {m: [] for m in settings.methods}
+    plans: dict[str, list[dict]] = {m: [] for m in settings.methods}
+    bar = tqdm(total=len(seeds) * len(settings.methods), desc="open loop", disable=not progress)
+    for method in settings.methods:
+        cfg = _sampler_config(settings, method)
+        sampler = GuidedSampler(policy, cfg, _guidance(settings, method))
+        for start in range(0, len(seeds), settings.batch_maps):
+            chunk = range(start, min(start + settings.batch_maps, len(seeds)))
+            history = {
+                "map": torch.as_tensor(np.stack([episodes[i]["map"] for i in chunk]))[:, None].float(),
+                "observation": torch.as_tensor(np.stack([episodes[i]["start"] for i in chunk]))[:, None],
+                "desired_goal": torch.as_tensor(np.stack([episodes[i]["goal"] for i in chunk]))[:, None],
+            }
+            with torch.no_grad():
+                cond = policy.encode(history)
+            context = GuidanceContext(batch_index=torch.zeros(0, dtype=torch.long),
+                                      extras={"tsdf": np.stack([tsdfs[i] for i in chunk])})
+            gen = torch.Generator().manual_seed(settings.seed * 1_000_003 + seeds[start])
+            result = sampler.sample(cond, inpainting=policy.inpainting(history), context=context, generator=gen)
+            with torch.no_grad():
+                cands = policy.unnormalize_action(result.actions).double().numpy()
+            rng = np.random.default_rng(seeds[start])
+            for b, i in enumerate(chunk):
+                res = blend(result.actions[b].double().numpy(), result.tfds[b].numpy(), cfg.blending,
+                            cfg.blend_temperature, cfg.dbscan_eps, cfg.dbscan_min_samples, rng)
+                plan = policy.unnormalize_action(torch.as_tensor(res.chunk)).numpy()
+                ep = episodes[i]
+                score = score_plan(plan, tsdfs[i], ep["goal"], settings.collision_clearance, settings.goal_tolerance)
+                cand_hits = [score_plan(c, tsdfs[i], ep["goal"], settings.collision_clearance,
+                                        settings.goal_tolerance)["collided"] for c in cands[b]]
+                score["candidate_collisions"] = float(np.mean(cand_hits))
+                score["map_seed"] = seeds[i]
+                records[method].append(score)
+                plans[method].append({"plan": plan, "candidates": cands[b]})
+                bar.update(1)
+    bar.close()
+    table = {
+        "protocol": "open_loop", "checkpoint": settings.checkpoint, "n_maps": len(seeds),
+        "map_seeds": [seeds[0], seeds[-1]], "map_style": settings.map_style,
+        "sampler": {k: v for k, v in _sampler_config(settings, "none").to_dict().items() if k != "method"},
+        "tsdf_guidance": {"margin": settings.margin, "temperature": settings.temperature},
+        "methods": {m: _aggregate(recs) for m, recs in records.items()},
+        "expert_path_length": float(np.mean([path_length(ep["trajectory"]) for ep in episodes])),
+    }
+    return table, {"episodes": episodes, "tsdfs": tsdfs, "plans": plans}
+
+
+def _aggregate(records: list[dict]) -> dict[str, Any]:
+    n = len(records)
+    hits = sum(r["collided"] for r in records)
+    wins = sum(r["success"] for r in records)
+    lengths = np.array([r["path_length"] for r in records])
+    out = {
+        "collision_rate": hits / n, "collision_rate_ci": wilson_interval(hits, n),
+        "path_length": float(lengths.mean()), "path_length_ci": mean_interval(lengths),
+        "success_rate": wins / n, "success_rate_ci": wilson_interval(wins, n), "n": n,
+    }
+    if "candidate_collisions" in records[0]:
+        out["candidate_collision_rate"] = float(np.mean([r["candidate_collisions"] for r in records]))
+    if "collision_steps" in records[0]:
+        out["mean_collision_steps"] = float(np.mean([r["collision_steps"] for r in records]))
+        out["mean_episode_steps"] = float(np.mean([r["steps"] for r in records]))
+    return out
+
+
+def evaluate_closed_loop(settings: EvalSettings, policy=None, progress: bool = True) -> dict:
+    """Closed-loop receding-horizon driving of ``fpg/Maze2D-v0`` with :class:`FPGPolicyWrapper`."""
+    import gymnasium as gym
+
+    import fpg_gym  # noqa: F401  (registers the envs)
+
+    policy = policy or load_policy(settings.checkpoint)
+    seeds = list(range(settings.map_seed_start, settings.map_seed_start + settings.closed_loop_maps))
+    records: dict[str, list[dict]] = {m: [] for m in settings.methods}
+    bar = tqdm(total=len(seeds) * len(settings.methods), desc="closed loop", disable=not progress)
+    for method in settings.methods:
+        for start in range(0, len(seeds), settings.batch_maps):
+            chunk = seeds[start : start + settings.batch_maps]
+            agent = FPGPolicyWrapper(policy, _guidance(settings, method), _sampler_config(settings, method))
+            envs = [gym.make("fpg/Maze2D-v0", map_seed=s, map_style=settings.map_style,
+                             horizon=policy.horizon, goal_tolerance=settings.goal_tolerance,
+                             collision_clearance=settings.collision_clearance,
+                             max_episode_steps=settings.max_episode_steps) for s in chunk]
+            obs_list, infos = zip(*[env.reset(seed=s) for env, s in zip(envs, chunk, strict=True)], strict=True)
+            obs_list, infos = list(obs_list), list(infos)
+            done = [False] * len(envs)
+            collided_steps = [0] * len(envs)
+            steps = [0] * len(envs)
+            agent.reset(len(envs))
+            while not all(done):
+                batch = {k: np.stack([o[k] for o in obs_list]) for k in obs_list[0]}
+                actions, _ = agent.predict(batch)
+                for j, env in enumerate(envs):
+                    if done[j]:
+                        continue
+                    obs_list[j], _, term, trunc, infos[j] = env.step(actions[j].astype(np.float32))
+                    steps[j] += 1
+                    collided_steps[j] += int(infos[j]["collided"])
+                    done[j] = term or trunc
+            for j, s in enumerate(chunk):
+                records[method].append({
+                    "collided": collided_steps[j] > 0, "success": bool(infos[j]["is_success"]),
+                    "path_length": float(infos[j]["path_length"]), "collision_steps": collided_steps[j],
+                    "steps": steps[j], "map_seed": s,
+                })
+                bar.update(1)
+            for env in envs:
+                env.close()
+    bar.close()
+    return {
+        "protocol": "closed_loop", "checkpoint": settings.checkpoint, "n_maps": len(seeds),
+        "map_seeds": [seeds[0], seeds[-1]] if seeds else [], "map_style": settings.map_style,
+        "methods": {m: _aggregate(recs) for m, recs in records.items() if recs},
+    }
+
+
+def plot_trajectories(figure_path: str | Path, artefacts: dict, methods: tuple[str, ...], n_maps: int = 3) -> Path:
+    """Map + TSDF + sampled candidates (thin) and the executed plan (thick), one row per map."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    episodes, tsdfs, plans = artefacts["episodes"], artefacts["tsdfs"], artefacts["plans"]
+    # representative maps: the first ones where the baseline and a guided method disagree, then the first ones
+    order = list(range(len(episodes)))
+    first = methods[0]
+    last = methods[-1]
+    disagree = [i for i in order if _collides(plans[first][i]["plan"], tsdfs[i])
+                != _collides(plans[last][i]["plan"], tsdfs[i])]
+    chosen = (disagree + [i for i in order if i not in disagree])[:n_maps]
+    fig, axes = plt.subplots(len(chosen), len(methods), figsize=(2.6 * len(methods), 2.6 * len(chosen)),
+                             squeeze=False)
+    for r, i in enumerate(chosen):
+        for c, method in enumerate(methods):
+            ax = axes[r][c]
+            ax.imshow(tsdfs[i], origin="lower", extent=(-1, 1, -1, 1), cmap="RdYlGn", vmin=-0.2, vmax=0.2)
+            ax.imshow(np.ma.masked_where(episodes[i]["map"] == 0, episodes[i]["map"]), origin="lower",
+                      extent=(-1, 1, -1, 1), cmap="Greys", vmin=0, vmax=1)
+            for cand in plans[method][i]["candidates"]:
+                ax.plot(cand[:, 0], cand[:, 1], color="tab:blue", lw=0.7, alpha=0.6)
+            plan = plans[method][i]["plan"]
+            hit = _collides(plan, tsdfs[i])
+            ax.plot(plan[:, 0], plan[:, 1], color="red" if hit else "black", lw=2)
+            ax.plot(*episodes[i]["start"], "o", color="white", mec="black", ms=6)
+            ax.plot(*episodes[i]["goal"], "*", color="gold", mec="black", ms=10)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if r == 0:
+                ax.set_title(method)
+    fig.suptitle("Maze2D open-loop plans (thin blue: candidates; thick: executed, red = collision)", fontsize=9)
+    fig.tight_layout()
+    figure_path = Path(figure_path)
+    figure_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(figure_path, dpi=110)
+    plt.close(fig)
+    return figure_path
+
+
+def _collides(plan: np.ndarray, tsdf: np.ndarray) -> bool:
+    return score_plan(plan, tsdf, plan[-1], 0.0, 1.0)["collided"]
+
+
+def run_maze2d_eval(settings: EvalSettings, figure: str | Path | None = None, progress: bool = True):
+    """Run the requested protocols. One protocol -> one table dict; both -> a list of them."""
+    policy = load_policy(settings.checkpoint)
+    tables = []
+    if "open_loop" in settings.protocols:
+        table, artefacts = evaluate_open_loop(settings, policy, progress)
+        tables.append(table)
+        if figure:
+            table["figure"] = str(plot_trajectories(figure, artefacts, settings.methods))
+    if "closed_loop" in settings.protocols and settings.closed_loop_maps > 0:
+        tables.append(evaluate_closed_loop(settings, policy, progress))
+    return tables[0] if len(tables) == 1 else tables
+
+
+def format_table(tables: dict | list[dict]) -> str:
+    tables = tables if isinstance(tables, list) else [tables]
+    lines = []
+    for t in tables:
+        lines.append(f"{t['protocol']} ({t['n_maps']} held-out maps, seeds {t['map_seeds'][0]}..{t['map_seeds'][1]})")
+        lines.append(f"{'method':<12} {'collision':>9} {'95% CI':>15} {'path':>6} {'success':>8}")
+        for m, r in t["methods"].items():
+            lo, hi = r["collision_rate_ci"]
+            lines.append(f"{m:<12} {r['collision_rate']:>9.3f} [{lo:5.3f}, {hi:5.3f}] {r['path_length']:>6.2f} "
+                         f"{r['success_rate']:>8.3f}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def run_demo(out_dir: Path, n_maps: int = 40, closed_loop_maps: int = 8, progress: bool = True) -> dict:
+    """``fpg-gym demo``: a small version of the table with the shipped checkpoint."""
+    import json
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    settings = EvalSettings(n_maps=n_maps, closed_loop_maps=closed_loop_maps)
+    figure = out_dir / "maze2d_trajectories.png"
+    tables = run_maze2d_eval(settings, figure=figure, progress=progress)
+    json_path = out_dir / "maze2d_demo.json"
+    json_path.write_text(json.dumps(tables, indent=2) + "\n")
+    return {"table": format_table(tables), "json": str(json_path), "figure": str(figure), "tables": tables}
