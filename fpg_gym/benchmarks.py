@@ -87,7 +87,7 @@ def bench_latency(repeats: int = 20, quick: bool = False, candidates: int = 4, s
                 cfg = FPGConfig(method=method, num_inference_steps=steps, tail_steps=min(4, steps),
                                 num_candidates=candidates, seed=0)
                 samplers[method] = (GuidedSampler(policy, cfg, None if method == "none" else goal), cfg)
-            for method, (sampler, cfg) in samplers.items():  # warm-up
+            for sampler, cfg in samplers.values():  # warm-up
                 _decision(sampler, cond, cfg)
             timings: dict[str, list[tuple[float, float]]] = {m: [] for m in METHODS}
             for _ in range(repeats):
@@ -118,7 +118,8 @@ def _ops_cosine(policy, cond, steps, candidates, loss) -> float:
 
 
 def _device_string() -> str:
-    return f"cpu ({platform.processor() or platform.machine()}), {torch.get_num_threads()} threads, torch {torch.__version__}"
+    cpu = platform.processor() or platform.machine()
+    return f"cpu ({cpu}), {torch.get_num_threads()} threads, torch {torch.__version__}"
 
 
 def summarize(result: dict) -> str:
