@@ -290,6 +290,8 @@ def plot_trajectories(figure_path: str | Path, artefacts: dict, methods: tuple[s
             ax.plot(plan[:, 0], plan[:, 1], color="red" if hit else "black", lw=2)
             ax.plot(*episodes[i]["start"], "o", color="white", mec="black", ms=6)
             ax.plot(*episodes[i]["goal"], "*", color="gold", mec="black", ms=10)
+            ax.set_xlim(-1, 1)
+            ax.set_ylim(-1, 1)
             ax.set_xticks([])
             ax.set_yticks([])
             if r == 0:

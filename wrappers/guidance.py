@@ -214,6 +214,12 @@ def barrier_fn(name: str, z: torch.Tensor) -> torch.Tensor:
 class TSDFBarrierLoss(_PositionLoss):
     """The paper's TSDF guidance ``sum_i phi((mu - s(p_i)) / tau)``.
 
+    With ``scale_by_temperature=True`` (default) the sum is multiplied by ``tau``:
+    ``tau * phi(d / tau)`` is a smoothed hinge of the clearance deficit ``d`` whose
+    gradient is at most 1 per waypoint whatever ``tau``, so ``gamma`` keeps the meaning of
+    a step length (without it a sharp barrier, tau = 0.02, has gradients of 1/tau = 50 and
+    ``gamma = 0.05`` moves waypoints by 2.5 workspace units per step).
+
     Args:
         tsdf: a fixed ``(G, G)`` grid, or None to read per env from ``tsdf_key``
             (extras, obs or info of the context).
@@ -221,17 +227,19 @@ class TSDFBarrierLoss(_PositionLoss):
         temperature: ``tau``.
         barrier: ``'softplus'`` (default), ``'relu2'`` or ``'exp'``.
         bounds: world extent of the grid (square).
+        scale_by_temperature: multiply by ``tau`` (see above).
     """
 
     def __init__(self, tsdf: np.ndarray | torch.Tensor | None = None, margin: float = 0.05,
                  temperature: float = 0.02, barrier: str = "softplus", tsdf_key: str = "tsdf",
-                 bounds: tuple[float, float] = (-1.0, 1.0), **kw):
+                 bounds: tuple[float, float] = (-1.0, 1.0), scale_by_temperature: bool = True, **kw):
         super().__init__(**kw)
         if margin < 0 or temperature <= 0:
             raise ValueError(f"need margin >= 0 and temperature > 0, got {margin}, {temperature}")
         self.tsdf = None if tsdf is None else torch.as_tensor(np.asarray(tsdf), dtype=torch.float32)
         self.margin, self.temperature, self.barrier = margin, temperature, barrier
         self.tsdf_key, self.bounds = tsdf_key, bounds
+        self.scale_by_temperature = scale_by_temperature
         barrier_fn(barrier, torch.zeros(1))  # validate the name now
 
     def grid_for(self, context: GuidanceContext, like: torch.Tensor) -> torch.Tensor:
@@ -243,7 +251,8 @@ class TSDFBarrierLoss(_PositionLoss):
         pos = self.positions(actions, context)
         clearance = bilinear_sample(self.grid_for(context, pos), pos, self.bounds)
         z = (self.margin - clearance) / self.temperature
-        return barrier_fn(self.barrier, z).sum(-1)
+        value = barrier_fn(self.barrier, z).sum(-1)
+        return value * self.temperature if self.scale_by_temperature else value
 
 
 class TSDFGuidance(TSDFBarrierLoss):
