@@ -74,6 +74,8 @@ class EvalSettings:
     collision_clearance: float = 0.0
     goal_tolerance: float = 0.05
     max_episode_steps: int = 256
+    drift_maps: int = 16
+    cosine_maps: int = 4
     sampler: FPGConfig | None = None
 
     def __post_init__(self) -> None:
@@ -152,15 +154,7 @@ def evaluate_open_loop(settings: EvalSettings, policy=None, progress: bool = Tru
         sampler = GuidedSampler(policy, cfg, _guidance(settings, method))
         for start in range(0, len(seeds), settings.batch_maps):
             chunk = range(start, min(start + settings.batch_maps, len(seeds)))
-            history = {
-                "map": torch.as_tensor(np.stack([episodes[i]["map"] for i in chunk]))[:, None].float(),
-                "observation": torch.as_tensor(np.stack([episodes[i]["start"] for i in chunk]))[:, None],
-                "desired_goal": torch.as_tensor(np.stack([episodes[i]["goal"] for i in chunk]))[:, None],
-            }
-            with torch.no_grad():
-                cond = policy.encode(history)
-            context = GuidanceContext(batch_index=torch.zeros(0, dtype=torch.long),
-                                      extras={"tsdf": np.stack([tsdfs[i] for i in chunk])})
+            history, cond, context = _batch_inputs(policy, episodes, tsdfs, chunk)
             gen = torch.Generator().manual_seed(settings.seed * 1_000_003 + seeds[start])
             result = sampler.sample(cond, inpainting=policy.inpainting(history), context=context, generator=gen)
             with torch.no_grad():
@@ -188,7 +182,65 @@ def evaluate_open_loop(settings: EvalSettings, policy=None, progress: bool = Tru
         "methods": {m: _aggregate(recs) for m, recs in records.items()},
         "expert_path_length": float(np.mean([path_length(ep["trajectory"]) for ep in episodes])),
     }
+    if settings.drift_maps > 0 or settings.cosine_maps > 0:
+        table["fisher"] = fisher_diagnostics(settings, policy, episodes, tsdfs, progress)
     return table, {"episodes": episodes, "tsdfs": tsdfs, "plans": plans}
+
+
+def _batch_inputs(policy, episodes: list[dict], tsdfs: list[np.ndarray], chunk: range):
+    history = {
+        "map": torch.as_tensor(np.stack([episodes[i]["map"] for i in chunk]))[:, None].float(),
+        "observation": torch.as_tensor(np.stack([episodes[i]["start"] for i in chunk]))[:, None],
+        "desired_goal": torch.as_tensor(np.stack([episodes[i]["goal"] for i in chunk]))[:, None],
+    }
+    with torch.no_grad():
+        cond = policy.encode(history)
+    context = GuidanceContext(batch_index=torch.zeros(0, dtype=torch.long),
+                              extras={"tsdf": np.stack([tsdfs[i] for i in chunk])})
+    return history, cond, context
+
+
+def fisher_diagnostics(settings: EvalSettings, policy, episodes: list[dict], tsdfs: list[np.ndarray],
+                       progress: bool = True) -> dict[str, Any]:
+    """Fisher drift each method causes (Hutchinson, 8 shared probes) and the OPS-normal cosine.
+
+    Drift: per candidate, the sum over reverse steps of ``|I_t(a_t + d) - I_t(a_t)|`` where
+    ``d`` is the guidance perturbation (or the removed noise component), relative to
+    ``I_t(a_t)``; averaged over ``drift_maps`` maps. Cosine: mean ``|cos(W W^T eps, g_exact)|``
+    over the steps of ``fpg-ops`` runs on ``cosine_maps`` maps (exact ``g`` by double backprop).
+    """
+    out: dict[str, Any] = {"drift_maps": min(settings.drift_maps, len(episodes)), "fisher_drift_relative": {},
+                           "fisher_drift": {}}
+    n_drift = out["drift_maps"]
+    methods = [m for m in settings.methods if m != "none"]
+    bar = tqdm(total=len(methods) + 1, desc="fisher diagnostics", disable=not progress)
+    for method in methods:
+        if n_drift == 0:
+            break
+        cfg = replace(_sampler_config(settings, method), measure_drift=True, drift_probes=8)
+        sampler = GuidedSampler(policy, cfg, _guidance(settings, method))
+        rel, absolute = [], []
+        for start in range(0, n_drift, settings.batch_maps):
+            chunk = range(start, min(start + settings.batch_maps, n_drift))
+            history, cond, context = _batch_inputs(policy, episodes, tsdfs, chunk)
+            res = sampler.sample(cond, inpainting=policy.inpainting(history), context=context)
+            rel.append(res.diagnostics["fisher_drift_relative"].reshape(-1))
+            absolute.append(res.diagnostics["fisher_drift"].reshape(-1))
+        out["fisher_drift_relative"][method] = float(torch.cat(rel).mean())
+        out["fisher_drift"][method] = float(torch.cat(absolute).mean())
+        bar.update(1)
+    n_cos = min(settings.cosine_maps, len(episodes))
+    if n_cos > 0:
+        cfg = replace(_sampler_config(settings, "fpg-ops+tg"), measure_ops_cosine=True)
+        history, cond, context = _batch_inputs(policy, episodes, tsdfs, range(n_cos))
+        res = GuidedSampler(policy, cfg, _guidance(settings, "fpg-ops+tg")).sample(
+            cond, inpainting=policy.inpainting(history), context=context)
+        out["ops_cosine_to_exact"] = res.diagnostics["ops_cosine_to_exact"]
+        out["ops_cosine_per_step"] = res.diagnostics["ops_cosine_per_step"]
+        out["cosine_maps"] = n_cos
+    bar.update(1)
+    bar.close()
+    return out
 
 
 def _aggregate(records: list[dict]) -> dict[str, Any]:

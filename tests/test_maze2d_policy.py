@@ -101,7 +101,8 @@ def test_eval_json_shape_and_figure(tiny_checkpoint, tmp_path):
     from fpg_gym.maze2d_eval import EvalSettings, run_maze2d_eval
 
     settings = EvalSettings(checkpoint=str(tiny_checkpoint), n_maps=2, closed_loop_maps=1, max_episode_steps=9,
-                            methods=("none", "fpg-ops", "tg", "fpg-ops+tg"), batch_maps=2)
+                            methods=("none", "fpg-ops", "tg", "fpg-ops+tg"), batch_maps=2, drift_maps=2,
+                            cosine_maps=1)
     tables = run_maze2d_eval(settings, figure=tmp_path / "fig.png", progress=False)
     assert [t["protocol"] for t in tables] == ["open_loop", "closed_loop"]
     for table in tables:
@@ -111,6 +112,9 @@ def test_eval_json_shape_and_figure(tiny_checkpoint, tmp_path):
             lo, hi = row["collision_rate_ci"]
             assert 0 <= lo <= row["collision_rate"] <= hi <= 1
     assert tables[0]["map_seeds"] == [1_000_000, 1_000_001]
+    fisher = tables[0]["fisher"]
+    assert set(fisher["fisher_drift_relative"]) == {"fpg-ops", "tg", "fpg-ops+tg"}
+    assert 0.0 <= fisher["ops_cosine_to_exact"] <= 1.0
     assert (tmp_path / "fig.png").stat().st_size > 1000
     json.dumps(tables)
     with pytest.raises(ValueError, match="unknown methods"):

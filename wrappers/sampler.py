@@ -87,7 +87,9 @@ class FPGConfig:
         blending: ``'weighted'`` (paper) | ``'first'`` | ``'random'`` | ``'best'`` | ``'cluster'``.
         blend_temperature: eta of ``exp(-eta U)`` (paper: 5.0).
         dbscan_eps / dbscan_min_samples: DBSCAN settings on normalised chunks (paper eps 0.5).
-        measure_drift: record the exact FDS change each guidance step causes.
+        measure_drift: record the FDS change each guidance step causes.
+        drift_probes: 0 = measure the drift with the exact FDS; n > 0 = Hutchinson with n
+            Rademacher probes shared by the before/after evaluations (cheaper, for big chunks).
         measure_ops_cosine: record cos(W g_h, exact g_t) at every step (double backward; slow).
         seed: seed for the sampler's own noise and probe generators (None: random).
     """
@@ -110,6 +112,7 @@ class FPGConfig:
     dbscan_eps: float = 0.5
     dbscan_min_samples: int = 1
     measure_drift: bool = False
+    drift_probes: int = 0
     measure_ops_cosine: bool = False
     seed: int | None = None
 
@@ -144,6 +147,8 @@ class FPGConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not isinstance(self.drift_probes, int) or self.drift_probes < 0:
+            raise ValueError(f"drift_probes must be an integer >= 0, got {self.drift_probes!r}")
         if self.dbscan_eps <= 0:
             raise ValueError(f"dbscan_eps must be > 0, got {self.dbscan_eps!r}")
 
@@ -411,8 +416,13 @@ class GuidedSampler:
             if perturbation is not None:
                 if cfg.measure_drift:
                     eps_fn = self._eps_fn(t_batch)
-                    before = step_fds(eps_fn, actions, cond_rows, alpha_bar, "exact")
-                    after = step_fds(eps_fn, actions + perturbation, cond_rows, alpha_bar, "exact")
+                    kind, probes = "exact", None
+                    if cfg.drift_probes > 0:
+                        kind = "hutchinson"
+                        probes = torch.stack([rademacher(actions.shape, self.probe_generator, dtype)
+                                              for _ in range(cfg.drift_probes)])
+                    before = step_fds(eps_fn, actions, cond_rows, alpha_bar, kind, probes=probes)
+                    after = step_fds(eps_fn, actions + perturbation, cond_rows, alpha_bar, kind, probes=probes)
                     drift += (after - before).abs().to(torch.float64)
                     drift_rel += ((after - before).abs() / before.clamp_min(1e-30)).to(torch.float64)
                 prev = prev + perturbation
