@@ -115,3 +115,35 @@ def test_bad_shapes(policy64, cond64):
         policy64.encode({"obs": torch.full((2, 2, 3), float("nan"))})
     with pytest.raises(ValueError, match="sample must be"):
         policy64.predict_eps(torch.zeros(2, 8, 3), torch.zeros(2, dtype=torch.long), cond64)
+
+
+def test_ops_eps_probe_is_the_papers_g_c(policy64, cond64):
+    """ops_fds_probe='eps': the FDS probe is eps itself, i.e. ||J_C^T eps||^2 (the paper's g_c)."""
+    from fpg_gym.wrappers.fisher import fds_coefficient
+
+    cfg = FPGConfig(method="fpg-ops", ops_fds_probe="eps", seed=0, tail_steps=1)
+    sampler = GuidedSampler(policy64, cfg, GoalReachingLoss(goal=[0.5, 0.5]))
+    res = sampler.sample(cond64, return_trajectory=True)
+    scheduler = sampler.make_scheduler()
+    t = scheduler.timesteps[-1]
+    a_last = res.diagnostics["trajectory"][:, :, -1].reshape(-1, policy64.horizon, 2)
+    c = cond64.repeat_interleave(4, 0).requires_grad_(True)
+    eps = policy64.predict_eps(a_last, torch.full((8,), int(t)), c)
+    (g_c,) = torch.autograd.grad(eps, c, eps.detach())
+    expected = fds_coefficient(scheduler.alphas_cumprod[t]) * g_c.pow(2).sum(1)
+    assert torch.allclose(res.step_fds[..., -1].reshape(-1), expected)
+
+
+def test_tweedie_guidance_point(trained_policy):
+    cond = trained_policy.encode({"obs": torch.zeros(1, 2, 3)})
+    goal = torch.tensor([1.0, 0.6])
+    final = {}
+    for point in ("a_t", "tweedie"):
+        cfg = FPGConfig(method="tg", guidance_point=point, seed=0, gamma=0.1, num_candidates=8)
+        res = GuidedSampler(trained_policy, cfg, GoalReachingLoss(goal=goal.tolist())).sample(cond)
+        final[point] = trained_policy.unnormalize_action(res.actions)[0, :, -1]
+    base = GuidedSampler(trained_policy, FPGConfig(method="none", seed=0, num_candidates=8)).sample(cond)
+    base_dist = (trained_policy.unnormalize_action(base.actions)[0, :, -1] - goal).norm(dim=-1).mean()
+    for point in final:
+        assert (final[point] - goal).norm(dim=-1).mean() < base_dist
+    assert not torch.allclose(final["a_t"], final["tweedie"])
