@@ -29,7 +29,7 @@ from fpg_gym.wrappers.blending import blend
 from fpg_gym.wrappers.guidance import GoalReachingLoss, PathLengthLoss
 from fpg_gym.wrappers.sampler import FPGConfig, GuidedSampler
 
-METHODS = ("none", "tg", "fpg", "fpg-ops")
+METHODS = ("none", "tg", "fpg", "fpg-ops", "fpg-fd")
 
 
 @dataclass

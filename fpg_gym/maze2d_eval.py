@@ -11,6 +11,7 @@ name           sampler                                     paper row
 ``tg``         raw TSDF guidance                           Baseline + TG
 ``fpg-ops+tg`` FPG-OPS projection of the TSDF guidance      FPG + TG
 ``fpg+tg``     exact FPG projection of the TSDF guidance    (reference)
+``fpg-fd+tg``  FPG with the finite-difference normal        (cheaper exact)
 =============  ==========================================  ==================
 
 Every method draws K candidates and blends them with the configured rule (paper
@@ -54,6 +55,8 @@ METHOD_SPECS: dict[str, tuple[str, bool]] = {
     "tg": ("tg", True),
     "fpg-ops+tg": ("fpg-ops", True),
     "fpg+tg": ("fpg", True),
+    "fpg-fd": ("fpg-fd", False),
+    "fpg-fd+tg": ("fpg-fd", True),
 }
 
 

@@ -129,7 +129,7 @@ def test_cli_bench_and_errors(tmp_path, capsys):
     result = json.loads(out.read_text())
     assert isinstance(result["device"], str)
     methods = {r["method"] for r in result["rows"]}
-    assert methods == {"none", "tg", "fpg", "fpg-ops"}
+    assert methods == {"none", "tg", "fpg", "fpg-ops", "fpg-fd"}
     for row in result["rows"]:
         assert set(row) == {"model", "method", "steps", "candidates", "denoise_ms", "total_ms", "ratio_vs_none",
                             "ops_cosine_to_exact"}

@@ -86,3 +86,21 @@ def test_fisher_drift_measured_per_method(trained_policy):
         drifts[method] = res.diagnostics["fisher_drift"].mean().item()
     assert drifts["none"] == 0.0
     assert drifts["fpg"] < drifts["tg"]
+
+
+def test_finite_difference_normal_matches_double_backprop(policy64, cond64):
+    from fpg_gym.wrappers.fisher import fisher_normal_fd, rademacher
+
+    gen = torch.Generator().manual_seed(2)
+    actions = torch.randn(2, policy64.horizon, 2, generator=gen, dtype=torch.float64)
+    tb = torch.full((2,), 30)
+    eps_fn = lambda a, c: policy64.predict_eps(a, tb, c)  # noqa: E731
+    ab = policy64.scheduler.alphas_cumprod[30].double()
+    probes = torch.stack([rademacher((2, policy64.horizon, 2), gen, torch.float64) for _ in range(3)])
+    fds_fd, g_fd = fisher_normal_fd(eps_fn, actions, cond64, ab, probes, fd_step=1e-4)
+    fds_h, g_h = fisher_normal(eps_fn, actions, cond64, ab, "hutchinson", probes=probes)
+    assert torch.allclose(fds_fd, fds_h)
+    cos = torch.nn.functional.cosine_similarity(g_fd.flatten(1), g_h.flatten(1))
+    assert torch.all(cos > 0.9999), cos
+    sampler = GuidedSampler(policy64, FPGConfig(method="fpg-fd", seed=0), GoalReachingLoss(goal=[0.5, -0.5]))
+    assert sampler.sample(cond64).diagnostics["max_abs_cos_normal_delta"] < 1e-9

@@ -170,3 +170,50 @@ def row_cosine(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
     fx, fy = x.reshape(x.shape[0], -1), y.reshape(y.shape[0], -1)
     denom = fx.norm(dim=1) * fy.norm(dim=1)
     return torch.where(denom > 0, (fx * fy).sum(1) / denom.clamp_min(1e-30), torch.zeros_like(denom))
+
+
+def fisher_normal_fd(
+    eps_fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    noisy_actions: torch.Tensor,
+    cond: torch.Tensor,
+    alpha_bar: float | torch.Tensor,
+    probes: torch.Tensor,
+    fd_step: float = 1e-3,
+    eps: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(I_t, g_t)`` with the Fisher normal by a finite difference, no double backward.
+
+    For a Hutchinson probe ``v`` and ``w = J_C^T v`` (one VJP),
+    ``grad_a ||J_C^T v||^2 = 2 grad_a [v . (J_C w)]`` with ``w`` held fixed, and
+    ``J_C w`` is the derivative of ``eps`` along ``w`` in condition space, taken as the
+    central difference ``(eps(C + h w) - eps(C - h w)) / 2h``. Cost per probe: one VJP,
+    two forwards and one first-order backward to the actions. Per row
+    ``h = fd_step * (1 + |C|) / |w|``. ``probes`` is ``(P, *eps.shape)``. Pass ``eps``
+    (computed from ``cond``, a leaf requiring grad) to reuse a forward pass already done.
+    """
+    coef = fds_coefficient(alpha_bar)
+    with torch.enable_grad():
+        c = cond
+        if eps is None:
+            c = cond.detach().requires_grad_(True)
+            eps = eps_fn(noisy_actions.detach(), c)
+        ws = []
+        for p, v in enumerate(probes):
+            (w,) = torch.autograd.grad(eps, c, v, retain_graph=p < len(probes) - 1)
+            ws.append(w)
+        actions = noisy_actions.detach().requires_grad_(True)
+        normal = torch.zeros_like(actions)
+        sq = torch.zeros(cond.shape[0], dtype=eps.dtype)
+        c_norm = cond.detach().flatten(1).norm(dim=1)
+        for v, w in zip(probes, ws, strict=True):
+            w_norm = w.flatten(1).norm(dim=1)
+            sq = sq + w_norm.pow(2)
+            h = fd_step * (1 + c_norm) / w_norm.clamp_min(1e-30)
+            shift = h.reshape(-1, *([1] * (cond.ndim - 1))) * w
+            plus = eps_fn(actions, cond.detach() + shift)
+            minus = eps_fn(actions, cond.detach() - shift)
+            directional = ((plus - minus) * v).flatten(1).sum(1) / (2 * h)
+            (grad,) = torch.autograd.grad(directional.sum(), actions)
+            normal = normal + grad
+    k = len(probes)
+    return (coef.to(sq.dtype) * sq / k).detach(), (2 * coef.to(normal.dtype) * normal / k).detach()

@@ -14,6 +14,9 @@ observation in one batch (``N = B * K`` rows) and, at every reverse step ``t``:
    * ``'tg'``: ``Delta = u`` (raw task guidance);
    * ``'fpg'``: ``Delta = u - (u.g / |g|^2) g`` with the Fisher normal
      ``g = grad_a I_t`` by double back-propagation (the paper's "VJP-Fisher");
+   * ``'fpg-fd'``: as ``'fpg'`` with ``g`` from a central finite difference of the
+     condition-side VJP (:func:`~fpg_gym.wrappers.fisher.fisher_normal_fd`): no double
+     backward;
    * ``'fpg-ops'``: Outer-Product-Span projection, ``p = W W^T u``,
      ``q = W W^T eps``, ``Delta = p - (q.p / q.q) q`` per time step with the head's
      small ``W_c W_c^T`` (``W^T eps = d(0.5||eps||^2)/dh = g_h`` in closed form);
@@ -45,6 +48,7 @@ from fpg_gym.wrappers.fisher import (
     exact_sq_norm,
     fds_coefficient,
     fisher_normal,
+    fisher_normal_fd,
     hutchinson_sq_norm,
     ops_lift,
     ops_normal,
@@ -57,7 +61,7 @@ from fpg_gym.wrappers.guidance import GuidanceContext, GuidanceLoss, combine_los
 
 logger = logging.getLogger(__name__)
 
-METHODS = ("none", "tg", "fpg", "fpg-ops")
+METHODS = ("none", "tg", "fpg", "fpg-ops", "fpg-fd")
 TFDS_WEIGHTINGS = ("paper", "propagation", "uniform")
 
 
@@ -66,7 +70,8 @@ class FPGConfig:
     """Sampler settings. Defaults are the paper's hyperparameters where it gives them.
 
     Attributes:
-        method: ``'none'`` | ``'tg'`` | ``'fpg'`` | ``'fpg-ops'``.
+        method: ``'none'`` | ``'tg'`` | ``'fpg'`` | ``'fpg-ops'`` | ``'fpg-fd'``.
+        fd_step: relative step of ``'fpg-fd'``'s finite difference.
         gamma: guidance step size (paper: 0.05).
         num_inference_steps: reverse steps (paper: 10).
         scheduler: ``'ddpm'`` or ``'ddim'`` (built from the checkpoint's settings).
@@ -111,6 +116,7 @@ class FPGConfig:
     blend_temperature: float = 5.0
     dbscan_eps: float = 0.5
     dbscan_min_samples: int = 1
+    fd_step: float = 1e-3
     measure_drift: bool = False
     drift_probes: int = 0
     measure_ops_cosine: bool = False
@@ -147,6 +153,8 @@ class FPGConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not self.fd_step > 0:
+            raise ValueError(f"fd_step must be > 0, got {self.fd_step!r}")
         if not isinstance(self.drift_probes, int) or self.drift_probes < 0:
             raise ValueError(f"drift_probes must be an integer >= 0, got {self.drift_probes!r}")
         if self.dbscan_eps <= 0:
@@ -334,10 +342,10 @@ class GuidedSampler:
         has_loss = self.loss is not None and cfg.method != "none"
         project_noise = cfg.project_noise
         if project_noise is None:
-            project_noise = self.loss is None and cfg.method in ("fpg", "fpg-ops")
+            project_noise = self.loss is None and cfg.method in ("fpg", "fpg-ops", "fpg-fd")
         stochastic = cfg.scheduler == "ddpm" or cfg.ddim_eta > 0
         guidance_active = has_loss or (project_noise and stochastic and cfg.method != "none")
-        if cfg.method in ("fpg", "fpg-ops") and not guidance_active:
+        if cfg.method in ("fpg", "fpg-ops", "fpg-fd") and not guidance_active:
             logger.info("method %r has nothing to project (no loss, deterministic sampler): no-op", cfg.method)
         step_kwargs: dict[str, Any] = {"generator": generator}
         if cfg.scheduler == "ddim":
@@ -360,7 +368,8 @@ class GuidedSampler:
             t_batch = torch.full((n,), int(t), dtype=torch.long)
             in_tail = i >= tail_start
             exact_normal = cfg.method == "fpg" and guidance_active
-            need_fds = in_tail or exact_normal
+            fd_normal = cfg.method == "fpg-fd" and guidance_active
+            need_fds = in_tail or exact_normal or fd_normal
             with torch.enable_grad():
                 a_in = actions.detach().requires_grad_(exact_normal)
                 c_in = cond_rows.detach().requires_grad_(need_fds)
@@ -370,11 +379,19 @@ class GuidedSampler:
                     fds = coef.to(dtype) * self._fds_sq(eps, c_in, create_graph=True)
                     (normal,) = torch.autograd.grad(fds.sum(), a_in)
                     self.network_backward_passes += 1
-                elif need_fds:
+                elif need_fds and not fd_normal:
                     probes = None
                     if cfg.method == "fpg-ops" and cfg.ops_fds_probe == "eps":
                         probes = eps.detach()[None]
                     fds = coef.to(dtype) * self._fds_sq(eps, c_in, create_graph=False, probes=probes)
+            if fd_normal:
+                probes = torch.stack([rademacher(eps.shape, self.probe_generator, dtype)
+                                      for _ in range(cfg.num_probes)])
+                fds, normal = fisher_normal_fd(self._eps_fn(t_batch), actions, c_in, alpha_bar, probes,
+                                               cfg.fd_step, eps=eps)
+                self.network_backward_passes += 2 * cfg.num_probes
+                if not in_tail:
+                    fds = None
             eps = eps.detach()
             if cfg.method == "fpg-ops" and guidance_active:
                 normal = ops_normal(eps, weight_matrix)  # q = W W^T eps
@@ -394,7 +411,7 @@ class GuidedSampler:
                     u = u.masked_fill(rows_inpaint.mask, 0.0)
                 if cfg.method == "tg":
                     delta = u
-                elif cfg.method == "fpg":
+                elif cfg.method in ("fpg", "fpg-fd"):
                     delta = remove_component(u, normal)
                 else:  # fpg-ops
                     delta = remove_component(ops_lift(u, weight_matrix), normal)
