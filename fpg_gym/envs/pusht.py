@@ -113,6 +113,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import sys
 from typing import Any
 
 import gymnasium as gym
@@ -191,51 +192,105 @@ def _px(p: Any) -> tuple[int, int]:
     return round(p[0]), round(p[1])
 
 
-def _make_draw_options(pygame: Any, surface: Any) -> pymunk.SpaceDebugDrawOptions:
-    """pymunk debug-draw callbacks that draw on ``surface`` with pygame the way Diffusion Policy / gym-pusht do."""
+class _DrawOptions(pymunk.SpaceDebugDrawOptions):
+    """pymunk debug-draw callbacks drawing with pygame the way Diffusion Policy / gym-pusht do.
 
-    class _Draw(pymunk.SpaceDebugDrawOptions):
-        def draw_circle(self, pos, angle, radius, outline_color, fill_color) -> None:  # noqa: ANN001
-            centre = _px(pos)
-            pygame.draw.circle(surface, _as_int_color(fill_color), centre, round(radius), 0)
-            pygame.draw.circle(surface, _lighter(fill_color), centre, round(radius - 4), 0)
+    Every pygame call's bounding rectangle is appended to ``dirty`` so that the canvas can later be restored.
+    """
 
-        def draw_segment(self, a, b, color) -> None:  # noqa: ANN001
-            pygame.draw.aalines(surface, _as_int_color(color), False, [_px(a), _px(b)])
+    def __init__(self, pygame: Any, surface: Any, dirty: list) -> None:
+        super().__init__()
+        self._pg, self._surface, self._dirty = pygame, surface, dirty
 
-        def draw_fat_segment(self, a, b, radius, outline_color, fill_color) -> None:  # noqa: ANN001
-            _fat_segment(pygame, surface, _px(a), _px(b), radius, _as_int_color(fill_color))
+    def draw_circle(self, pos, angle, radius, outline_color, fill_color) -> None:  # noqa: ANN001
+        draw, surface, centre = self._pg.draw, self._surface, _px(pos)
+        self._dirty.append(draw.circle(surface, _as_int_color(fill_color), centre, round(radius), 0))
+        self._dirty.append(draw.circle(surface, _lighter(fill_color), centre, round(radius - 4), 0))
 
-        def draw_polygon(self, verts, radius, outline_color, fill_color) -> None:  # noqa: ANN001
-            pts = [_px(v) for v in verts]
-            pygame.draw.polygon(surface, _lighter(fill_color), pts + [pts[0]])
-            edge = _as_int_color(fill_color)
-            n = len(verts)
-            for i in range(n):  # a 2-px outline whatever the shape's radius
-                _fat_segment(pygame, surface, _px(verts[i]), _px(verts[(i + 1) % n]), 2.0, edge)
+    def draw_segment(self, a, b, color) -> None:  # noqa: ANN001
+        self._dirty.append(self._pg.draw.aalines(self._surface, _as_int_color(color), False, [_px(a), _px(b)]))
 
-        def draw_dot(self, size, pos, color) -> None:  # noqa: ANN001
-            pygame.draw.circle(surface, _as_int_color(color), _px(pos), round(size), 0)
+    def draw_fat_segment(self, a, b, radius, outline_color, fill_color) -> None:  # noqa: ANN001
+        self._fat_segment(_px(a), _px(b), radius, _as_int_color(fill_color))
 
-    return _Draw()
+    def draw_polygon(self, verts, radius, outline_color, fill_color) -> None:  # noqa: ANN001
+        pts = [_px(v) for v in verts]
+        self._dirty.append(self._pg.draw.polygon(self._surface, _lighter(fill_color), pts + [pts[0]]))
+        edge = _as_int_color(fill_color)
+        for i in range(len(pts)):  # a 2-px outline whatever the shape's radius
+            self._fat_segment(pts[i], pts[(i + 1) % len(pts)], 2.0, edge)
+
+    def draw_dot(self, size, pos, color) -> None:  # noqa: ANN001
+        self._dirty.append(self._pg.draw.circle(self._surface, _as_int_color(color), _px(pos), round(size), 0))
+
+    def _fat_segment(self, p1: tuple[int, int], p2: tuple[int, int], radius: float, color: tuple[int, ...]) -> None:
+        """A thick line with round caps, rasterised as in pymunk's pygame_util (including its abs() normal)."""
+        draw, surface, dirty = self._pg.draw, self._surface, self._dirty
+        width = round(max(1, radius * 2))
+        dirty.append(draw.lines(surface, color, False, [p1, p2], width))
+        if width <= 2:
+            return
+        ox, oy = abs(p2[1] - p1[1]), abs(p2[0] - p1[0])
+        if ox == 0 and oy == 0:
+            return
+        scale = radius / (ox * ox + oy * oy) ** 0.5
+        ox, oy = round(ox * scale), round(oy * scale)
+        quad = [(p1[0] - ox, p1[1] - oy), (p1[0] + ox, p1[1] + oy), (p2[0] + ox, p2[1] + oy), (p2[0] - ox, p2[1] - oy)]
+        dirty.append(draw.polygon(surface, color, quad))
+        dirty.append(draw.circle(surface, color, p1, round(radius)))
+        dirty.append(draw.circle(surface, color, p2, round(radius)))
 
 
-def _fat_segment(pygame: Any, surface: Any, p1: tuple[int, int], p2: tuple[int, int], radius: float,
-                 color: tuple[int, int, int, int]) -> None:
-    """A thick line with round caps, rasterised as in pymunk's pygame_util (including its abs() normal)."""
-    width = round(max(1, radius * 2))
-    pygame.draw.lines(surface, color, False, [p1, p2], width)
-    if width <= 2:
-        return
-    ox, oy = abs(p2[1] - p1[1]), abs(p2[0] - p1[0])
-    if ox == 0 and oy == 0:
-        return
-    scale = radius / (ox * ox + oy * oy) ** 0.5
-    ox, oy = round(ox * scale), round(oy * scale)
-    quad = [(p1[0] - ox, p1[1] - oy), (p1[0] + ox, p1[1] + oy), (p2[0] + ox, p2[1] + oy), (p2[0] - ox, p2[1] - oy)]
-    pygame.draw.polygon(surface, color, quad)
-    pygame.draw.circle(surface, color, (round(p1[0]), round(p1[1])), round(radius))
-    pygame.draw.circle(surface, color, (round(p2[0]), round(p2[1])), round(radius))
+class _Canvas:
+    """The 512 x 512 pygame canvas of one env, redrawn incrementally.
+
+    The white background with the goal T (drawn first in the original, and constant) is drawn once; each frame
+    restores only the rectangles the previous frame drew on, then lets pymunk call back the block, the agent, the
+    walls and the contact points of the last physics step (in that order). Images are resized straight from the
+    surface's pixel buffer, giving the same bytes as resizing pygame's RGB array.
+    """
+
+    def __init__(self) -> None:
+        self.pg, self.cv2 = _import_render_backend()
+        pg = self.pg
+        self.background = pg.Surface((G.WORLD_SIZE, G.WORLD_SIZE))
+        self.background.fill((255, 255, 255))
+        body = pymunk.Body(1, pymunk.moment_for_box(1, (50, 100)))
+        body.position = G.GOAL_POSE[:2]
+        body.angle = G.GOAL_POSE[2]
+        for verts in (G.TEE_BAR_VERTICES, G.TEE_STEM_VERTICES):
+            pts = [_px(body.local_to_world(v)) for v in pymunk.Poly(None, verts).get_vertices()]
+            pg.draw.polygon(self.background, G.GOAL_COLOR, pts + [pts[0]])
+        self.surface = self.background.copy()
+        self.dirty: list = []
+        bpp = self.surface.get_bytesize()
+        if bpp != 4:  # pragma: no cover - pygame's default surface is 32-bit
+            raise RuntimeError(f"unexpected pygame surface depth {bpp * 8} bits")
+        # byte offset of R, G, B inside a little/big-endian 32-bit pixel
+        shifts = self.surface.get_shifts()[:3]
+        if sys.byteorder == "little":
+            self.rgb_index = [sh // 8 for sh in shifts]
+        else:  # pragma: no cover
+            self.rgb_index = [3 - sh // 8 for sh in shifts]
+
+    def draw(self, space: pymunk.Space) -> None:
+        for rect in self.dirty:
+            self.surface.blit(self.background, rect, rect)
+        self.dirty = []
+        space.debug_draw(_DrawOptions(self.pg, self.surface, self.dirty))
+
+    def image(self, width: int, height: int) -> np.ndarray:
+        """The canvas resized to ``height x width`` RGB with ``cv2.resize`` (bilinear)."""
+        n = G.WORLD_SIZE
+        raw = np.frombuffer(self.surface.get_buffer(), dtype=np.uint8).reshape(n, self.surface.get_pitch())
+        small = self.cv2.resize(raw[:, : 4 * n].reshape(n, n, 4), (width, height))
+        del raw  # release the buffer (and the surface lock) before the next blit
+        return np.ascontiguousarray(small[:, :, self.rgb_index])
+
+    def rgb(self) -> np.ndarray:
+        """The full-size canvas as an RGB array ``(512, 512, 3)``."""
+        n = G.WORLD_SIZE
+        return np.frombuffer(self.pg.image.tobytes(self.surface, "RGB"), dtype=np.uint8).reshape(n, n, 3).copy()
 
 
 def _check_size(name: str, value: Any) -> int:
@@ -297,12 +352,8 @@ class PushTEnv(gym.Env):
         self.action_space = spaces.Box(low=0, high=G.WORLD_SIZE, shape=(2,), dtype=np.float32)
         self.observation_space = self._make_observation_space()
 
-        self._pygame: Any = None
-        self._cv2: Any = None
-        if obs_type.startswith("pixels"):
-            self._pygame, self._cv2 = _import_render_backend()
-        self._background: Any = None  # white canvas with the goal drawn on it, built on first use
-        self._frame: np.ndarray | None = None  # 512x512 RGB canvas of the current state (cache)
+        self._canvas: _Canvas | None = _Canvas() if obs_type.startswith("pixels") else None
+        self._canvas_current = False  # whether the canvas shows the current state
 
         self._goal_geom, self._goal_area = self._goal_geometry()
         self.space: pymunk.Space | None = None
@@ -426,7 +477,7 @@ class PushTEnv(gym.Env):
         self._build_space()
         self._last_action = None
         self._set_state(state)
-        self._frame = None
+        self._canvas_current = False
         info = self._get_info()
         info["is_success"] = False
         return self._get_obs(), info
@@ -477,7 +528,7 @@ class PushTEnv(gym.Env):
             ay = G.K_P * (ty - py) + G.K_V * (0.0 - vy)
             agent.velocity = (vx + ax * dt, vy + ay * dt)
             self.space.step(dt)
-        self._frame = None
+        self._canvas_current = False
 
         coverage = self._coverage()
         reward = float(np.clip(coverage / self.success_threshold, 0.0, 1.0))
@@ -514,42 +565,22 @@ class PushTEnv(gym.Env):
         return {"pixels": pixels, "agent_pos": agent_pos}
 
     # ------------------------------------------------------------- rendering
-    def _canvas(self) -> np.ndarray:
-        """The 512 x 512 RGB drawing of the current state (cached until the next step/reset)."""
-        if self._frame is not None:
-            return self._frame
-        if self._pygame is None:
-            self._pygame, self._cv2 = _import_render_backend()
-        pygame = self._pygame
-        if self._background is None:
-            # The goal is drawn first on a white canvas and never changes: draw it once and copy it each frame.
-            bg = pygame.Surface((G.WORLD_SIZE, G.WORLD_SIZE))
-            bg.fill((255, 255, 255))
-            body = pymunk.Body(1, pymunk.moment_for_box(1, (50, 100)))
-            body.position = G.GOAL_POSE[:2]
-            body.angle = G.GOAL_POSE[2]
-            for verts in (G.TEE_BAR_VERTICES, G.TEE_STEM_VERTICES):
-                pts = [_px(body.local_to_world(v)) for v in pymunk.Poly(None, verts).get_vertices()]
-                pygame.draw.polygon(bg, G.GOAL_COLOR, pts + [pts[0]])
-            self._background = bg
-        surface = self._background.copy()
-        # pymunk calls back shapes (block, agent, then walls) and the contact points of the last physics step.
-        self.space.debug_draw(_make_draw_options(pygame, surface))
-        frame = np.frombuffer(pygame.image.tobytes(surface, "RGB"), dtype=np.uint8)
-        self._frame = frame.reshape(G.WORLD_SIZE, G.WORLD_SIZE, 3)
-        return self._frame
-
     def _image(self, width: int, height: int, draw_action: bool) -> np.ndarray:
-        canvas = self._canvas()
-        img = self._cv2.resize(canvas, (width, height))
+        if self._canvas is None:
+            self._canvas = _Canvas()
+        if not self._canvas_current:
+            self._canvas.draw(self.space)
+            self._canvas_current = True
+        img = self._canvas.image(width, height)
         if draw_action and self._last_action is not None:
             coord = (self._last_action / G.WORLD_SIZE * [height, width]).astype(np.int32)
             size = min(width, height)
-            self._cv2.drawMarker(
+            cv2 = self._canvas.cv2
+            cv2.drawMarker(
                 img,
                 (int(coord[0]), int(coord[1])),
                 color=(255, 0, 0),
-                markerType=self._cv2.MARKER_CROSS,
+                markerType=cv2.MARKER_CROSS,
                 markerSize=int(8 / 96 * size),
                 thickness=int(1 / 96 * size),
             )
@@ -565,5 +596,5 @@ class PushTEnv(gym.Env):
         return self._image(self.visualization_width, self.visualization_height, draw_action=True)
 
     def close(self) -> None:
-        self._background = None
-        self._frame = None
+        self._canvas = None
+        self._canvas_current = False
