@@ -12,8 +12,13 @@ A conditional DDPM noise predictor over a start-to-goal waypoint trajectory
   before the 1x1 head is what FPG-OPS uses;
 * start and goal are inpainted (fixed) at every reverse step.
 
+With ``local_dim > 0`` (the shipped checkpoint) the encoder also gives a dense
+``G/2 x G/2`` feature map that is sampled bilinearly under every noisy waypoint and
+fed to the U-Net as Diffusion Policy's per-step ``local_cond``: each waypoint sees the
+map where it is, which the planner learns far faster than from attention alone.
+
 The condition tensor C that FDS differentiates is
-``[tokens.flatten(), start, goal]`` (``(B, T*D + 4)``): the map features and the
+``[tokens.flatten(), local_map.flatten(), start, goal]``: the map features and the
 endpoints, everything the noise predictor sees of the observation.
 
 Observation keys: ``map`` ``(G, G)`` occupancy, ``observation`` (agent position
@@ -27,6 +32,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import torch
+import torch.nn.functional as F
 from fpg_gym.policies.adapter import Inpainting, ObsHistory
 from fpg_gym.policies.native import DEFAULT_SCHEDULER, AffineNormalizer, NativePolicy, register_policy_kind
 from fpg_gym.policies.unet1d import ConditionalUnet1D, UNet1DConfig
@@ -42,6 +48,7 @@ class Maze2DPolicyConfig:
     global_dim: int = 64
     env_max_step: float = 0.05
     n_action_steps: int = 8
+    local_dim: int = 16
     unet: dict = field(
         default_factory=lambda: {"down_dims": (32, 64, 128), "diffusion_step_embed_dim": 32,
                                  "kernel_size": 5, "n_groups": 8, "n_heads": 4}
@@ -50,9 +57,13 @@ class Maze2DPolicyConfig:
 
 
 class MapEncoder(nn.Module):
-    """Occupancy grid ``(B, G, G)`` -> spatial tokens ``(B, (G/2^L)^2, token_dim)``."""
+    """Occupancy grid ``(B, G, G)`` -> spatial tokens ``(B, (G/2^L)^2, token_dim)``.
 
-    def __init__(self, map_size: int, channels: tuple[int, ...], token_dim: int):
+    With ``local_dim > 0`` it also returns a dense ``(B, local_dim, G/2, G/2)`` feature map
+    (from the first stage) that the planner samples at each waypoint.
+    """
+
+    def __init__(self, map_size: int, channels: tuple[int, ...], token_dim: int, local_dim: int = 0):
         super().__init__()
         layers: list[nn.Module] = []
         in_ch = 3  # occupancy + x, y coordinate channels
@@ -70,12 +81,20 @@ class MapEncoder(nn.Module):
         coords = torch.linspace(-1 + 1 / map_size, 1 - 1 / map_size, map_size)
         yy, xx = torch.meshgrid(coords, coords, indexing="ij")
         self.register_buffer("coord_channels", torch.stack([xx, yy])[None], persistent=False)
+        self.local_dim = local_dim
+        if local_dim > 0:
+            self.local_proj = nn.Conv2d(channels[0], local_dim, 1)
 
-    def forward(self, occupancy: torch.Tensor) -> torch.Tensor:
+    def forward(self, occupancy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         batch = occupancy.shape[0]
-        image = torch.cat([occupancy[:, None] * 2 - 1, self.coord_channels.expand(batch, -1, -1, -1)], 1)
-        features = self.proj(self.backbone(image))  # (B, D, s, s)
-        return features.flatten(2).transpose(1, 2) + self.pos_embedding  # (B, T, D)
+        x = torch.cat([occupancy[:, None] * 2 - 1, self.coord_channels.expand(batch, -1, -1, -1)], 1)
+        local = None
+        for index, layer in enumerate(self.backbone):
+            x = layer(x)
+            if index == 5 and self.local_dim > 0:  # end of the first stage: (B, C0, G/2, G/2)
+                local = self.local_proj(x)
+        tokens = self.proj(x).flatten(2).transpose(1, 2) + self.pos_embedding  # (B, T, D)
+        return tokens, local
 
 
 @register_policy_kind
@@ -95,15 +114,17 @@ class Maze2DPlanner(NativePolicy):
         self.n_obs_steps = 1
         self.n_action_steps = config.n_action_steps
         self.scheduler_config = dict(config.scheduler)
-        self.encoder = MapEncoder(config.map_size, config.encoder_channels, config.token_dim)
+        self.encoder = MapEncoder(config.map_size, config.encoder_channels, config.token_dim, config.local_dim)
         self.global_proj = nn.Sequential(nn.Linear(config.token_dim, config.global_dim), nn.Mish())
         unet_cfg = UNet1DConfig.from_dict(
             {**config.unet, "input_dim": 2, "global_cond_dim": config.global_dim + 4,
-             "token_dim": config.token_dim}
+             "token_dim": config.token_dim, "local_cond_dim": config.local_dim}
         )
         self.model = ConditionalUnet1D(unet_cfg)
         self.action_normalizer = AffineNormalizer(2)  # the workspace is already [-1, 1]^2
         self._token_numel = self.encoder.num_tokens * config.token_dim
+        self._local_side = config.map_size // 2
+        self._local_numel = config.local_dim * self._local_side**2
 
     @property
     def denoiser(self) -> nn.Module:
@@ -130,20 +151,33 @@ class Maze2DPlanner(NativePolicy):
             raise ValueError(f"map must be (B, 1, {g}, {g}), got {tuple(obs_history['map'].shape)}")
         start = obs_history["observation"][:, -1, :2].to(self.dtype)
         goal = obs_history["desired_goal"][:, -1, :2].to(self.dtype)
-        tokens = self.encoder(occupancy)
-        return torch.cat([tokens.flatten(1), start, goal], dim=1)
+        tokens, local = self.encoder(occupancy)
+        parts = [tokens.flatten(1)] + ([local.flatten(1)] if local is not None else []) + [start, goal]
+        return torch.cat(parts, dim=1)
 
-    def split_cond(self, cond: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """cond -> (tokens ``(B, T, D)``, endpoints ``(B, 4)``)."""
-        if cond.ndim != 2 or cond.shape[1] != self._token_numel + 4:
-            raise ValueError(f"cond must be (B, {self._token_numel + 4}), got {tuple(cond.shape)}")
-        tokens = cond[:, : self._token_numel].reshape(cond.shape[0], -1, self.config.token_dim)
-        return tokens, cond[:, self._token_numel :]
+    def split_cond(self, cond: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
+        """cond -> (tokens ``(B, T, D)``, local map ``(B, C_l, G/2, G/2)`` or None, endpoints ``(B, 4)``)."""
+        size = self._token_numel + self._local_numel + 4
+        if cond.ndim != 2 or cond.shape[1] != size:
+            raise ValueError(f"cond must be (B, {size}), got {tuple(cond.shape)}")
+        batch = cond.shape[0]
+        tokens = cond[:, : self._token_numel].reshape(batch, -1, self.config.token_dim)
+        local = None
+        if self._local_numel:
+            side = self._local_side
+            local = cond[:, self._token_numel : self._token_numel + self._local_numel]
+            local = local.reshape(batch, self.config.local_dim, side, side)
+        return tokens, local, cond[:, -4:]
 
     def predict_eps(self, noisy_actions, timesteps, cond):
-        tokens, endpoints = self.split_cond(cond)
+        tokens, local_map, endpoints = self.split_cond(cond)
         global_cond = torch.cat([self.global_proj(tokens.mean(1)), endpoints], dim=1)
-        return self.model(noisy_actions, timesteps, global_cond=global_cond, tokens=tokens)
+        local_cond = None
+        if local_map is not None:  # map features under each (noisy) waypoint, cell-centred bilinear
+            where = noisy_actions.clamp(-1.0, 1.0)[:, :, None, :]  # (B, H, 1, 2) as (x, y)
+            sampled = F.grid_sample(local_map, where, mode="bilinear", padding_mode="border", align_corners=False)
+            local_cond = sampled[..., 0].transpose(1, 2)  # (B, H, C_l)
+        return self.model(noisy_actions, timesteps, global_cond=global_cond, tokens=tokens, local_cond=local_cond)
 
     def normalize_action(self, actions: torch.Tensor) -> torch.Tensor:
         return self.action_normalizer.normalize(actions)

@@ -30,6 +30,7 @@ class UNet1DConfig:
 
     input_dim: int = 2
     global_cond_dim: int = 0
+    local_cond_dim: int = 0
     diffusion_step_embed_dim: int = 256
     down_dims: tuple[int, ...] = (256, 512, 1024)
     kernel_size: int = 5
@@ -188,6 +189,7 @@ class ConditionalUnet1D(nn.Module):
         global_cond: ``(B, global_cond_dim)`` FiLM conditioning vector.
         tokens: ``(B, N, token_dim)`` condition tokens for cross-attention (only if
             ``config.token_dim > 0``).
+        local_cond: ``(B, H, local_cond_dim)`` per-step condition (only if ``local_cond_dim > 0``).
     Returns ``(B, H, input_dim)``.
     """
 
@@ -206,6 +208,13 @@ class ConditionalUnet1D(nn.Module):
 
         def block(i: int, o: int) -> ConditionalResidualBlock1D:
             return ConditionalResidualBlock1D(i, o, cond_dim, k, g, cps)
+
+        if config.local_cond_dim > 0:
+            # as in Diffusion Policy: two blocks over the per-step local condition; the first
+            # output is added after the first down block (Diffusion Policy never uses the second)
+            self.local_cond_encoder = nn.ModuleList(
+                [block(config.local_cond_dim, start_dim), block(config.local_cond_dim, start_dim)]
+            )
 
         mid_dim = all_dims[-1]
         self.mid_modules = nn.ModuleList([block(mid_dim, mid_dim), block(mid_dim, mid_dim)])
@@ -252,6 +261,7 @@ class ConditionalUnet1D(nn.Module):
         timestep: torch.Tensor | int,
         global_cond: torch.Tensor | None = None,
         tokens: torch.Tensor | None = None,
+        local_cond: torch.Tensor | None = None,
     ) -> torch.Tensor:
         if sample.ndim != 3 or sample.shape[-1] != self.config.input_dim:
             raise ValueError(
@@ -281,9 +291,19 @@ class ConditionalUnet1D(nn.Module):
             got = None if tokens is None else tuple(tokens.shape)
             raise ValueError(f"tokens must be (B, N, {self.config.token_dim}), got {got}")
 
+        local_feature = None
+        if self.config.local_cond_dim > 0:
+            expected = (batch, sample.shape[1], self.config.local_cond_dim)
+            if local_cond is None or tuple(local_cond.shape) != expected:
+                got = None if local_cond is None else tuple(local_cond.shape)
+                raise ValueError(f"local_cond must be {expected}, got {got}")
+            local_feature = self.local_cond_encoder[0](local_cond.moveaxis(-1, -2), global_feature)
+
         skips = []
         for idx, (resnet, resnet2, downsample) in enumerate(self.down_modules):
             x = resnet(x, global_feature)
+            if idx == 0 and local_feature is not None:
+                x = x + local_feature
             x = resnet2(x, global_feature)
             if use_tokens:
                 x = self.down_attn[idx](x, tokens)
