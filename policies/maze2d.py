@@ -127,14 +127,6 @@ class Maze2DPlanner(NativePolicy):
         self._local_numel = config.local_dim * self._local_side**2
 
     @property
-    def denoiser(self) -> nn.Module:
-        return self.model
-
-    @property
-    def head(self) -> nn.Conv1d:
-        return self.model.head
-
-    @property
     def obs_keys(self) -> tuple[str, ...]:
         return ("map", "observation", "desired_goal")
 
@@ -178,12 +170,6 @@ class Maze2DPlanner(NativePolicy):
             sampled = F.grid_sample(local_map, where, mode="bilinear", padding_mode="border", align_corners=False)
             local_cond = sampled[..., 0].transpose(1, 2)  # (B, H, C_l)
         return self.model(noisy_actions, timesteps, global_cond=global_cond, tokens=tokens, local_cond=local_cond)
-
-    def normalize_action(self, actions: torch.Tensor) -> torch.Tensor:
-        return self.action_normalizer.normalize(actions)
-
-    def unnormalize_action(self, actions: torch.Tensor) -> torch.Tensor:
-        return self.action_normalizer.unnormalize(actions)
 
     def inpainting(self, obs_history: ObsHistory) -> Inpainting:
         start = obs_history["observation"][:, -1, :2].to(self.dtype)

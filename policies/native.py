@@ -77,10 +77,27 @@ class LowdimPolicyConfig:
 
 
 class NativePolicy(DiffusionPolicyAdapter, nn.Module):
-    """Base of native policies: config handling, save and load."""
+    """Base of native policies: a ``ConditionalUnet1D`` in ``self.model``, an
+    ``AffineNormalizer`` in ``self.action_normalizer``, config handling, save and load."""
 
     kind: ClassVar[str] = ""
     config_class: ClassVar[type] = dict
+    model: ConditionalUnet1D
+    action_normalizer: AffineNormalizer
+
+    @property
+    def denoiser(self) -> nn.Module:
+        return self.model
+
+    @property
+    def head(self) -> nn.Conv1d:
+        return self.model.head
+
+    def normalize_action(self, actions: torch.Tensor) -> torch.Tensor:
+        return self.action_normalizer.normalize(actions)
+
+    def unnormalize_action(self, actions: torch.Tensor) -> torch.Tensor:
+        return self.action_normalizer.unnormalize(actions)
 
     def save(self, path: str | Path) -> Path:
         """Write ``config.json`` and ``model.safetensors`` into the folder ``path``."""
@@ -132,14 +149,6 @@ class LowdimDiffusionPolicy(NativePolicy):
         self.obs_normalizer = AffineNormalizer(config.obs_dim)
 
     @property
-    def denoiser(self) -> nn.Module:
-        return self.model
-
-    @property
-    def head(self) -> nn.Conv1d:
-        return self.model.head
-
-    @property
     def obs_keys(self) -> tuple[str, ...]:
         return (self.config.obs_key,)
 
@@ -158,12 +167,6 @@ class LowdimDiffusionPolicy(NativePolicy):
 
     def predict_eps(self, noisy_actions, timesteps, cond):
         return self.model(noisy_actions, timesteps, global_cond=cond)
-
-    def normalize_action(self, actions: torch.Tensor) -> torch.Tensor:
-        return self.action_normalizer.normalize(actions)
-
-    def unnormalize_action(self, actions: torch.Tensor) -> torch.Tensor:
-        return self.action_normalizer.unnormalize(actions)
 
 
 POLICY_KINDS: dict[str, type[NativePolicy]] = {LowdimDiffusionPolicy.kind: LowdimDiffusionPolicy}
