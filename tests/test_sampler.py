@@ -147,3 +147,17 @@ def test_tweedie_guidance_point(trained_policy):
     for point in final:
         assert (final[point] - goal).norm(dim=-1).mean() < base_dist
     assert not torch.allclose(final["a_t"], final["tweedie"])
+
+
+def test_project_noise_together_with_a_loss(policy64, cond64):
+    noise = torch.randn(8, policy64.horizon, 2, generator=torch.Generator().manual_seed(3), dtype=torch.float64)
+
+    def run(project):
+        cfg = FPGConfig(method="fpg-ops", seed=0, project_noise=project)
+        res = GuidedSampler(policy64, cfg, GoalReachingLoss(goal=[0.5, 0.5])).sample(
+            cond64, initial_noise=noise, generator=torch.Generator().manual_seed(1))
+        return res
+
+    plain, both = run(None), run(True)
+    assert not plain.diagnostics["noise_projected"] and both.diagnostics["noise_projected"]
+    assert not torch.allclose(plain.actions, both.actions)

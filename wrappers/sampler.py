@@ -423,13 +423,14 @@ class GuidedSampler:
             perturbation = None
             if delta is not None:
                 perturbation = -cfg.gamma * delta
-            elif noise_state is not None and normal is not None:
+            if noise_state is not None and normal is not None and stochastic:
                 replay = torch.Generator().set_state(noise_state)
                 zeros = torch.zeros_like(actions)
                 injected = scheduler.step(zeros, t, zeros, **{**step_kwargs, "generator": replay}).prev_sample
                 if rows_inpaint is not None:
                     injected = injected.masked_fill(rows_inpaint.mask, 0.0)
-                perturbation = remove_component(injected, normal) - injected  # minus the normal part
+                removed = remove_component(injected, normal) - injected  # minus the normal part of the noise
+                perturbation = removed if perturbation is None else perturbation + removed
             if perturbation is not None:
                 if cfg.measure_drift:
                     eps_fn = self._eps_fn(t_batch)
@@ -451,7 +452,7 @@ class GuidedSampler:
         diagnostics: dict[str, Any] = {
             "method": cfg.method,
             "guidance_active": bool(guidance_active),
-            "noise_projected": bool(project_noise and stochastic and not has_loss and cfg.method != "none"),
+            "noise_projected": bool(project_noise and stochastic and cfg.method in ("fpg", "fpg-ops", "fpg-fd")),
             "network_backward_passes": self.network_backward_passes - backward_before,
             "denoise_ms": denoise_s * 1000.0,
             "tfds_weights": weights.tolist(),
