@@ -110,6 +110,7 @@ Unknown keyword arguments raise ``TypeError``; invalid values raise ``ValueError
 
 from __future__ import annotations
 
+import importlib.metadata
 import logging
 import math
 import os
@@ -124,7 +125,7 @@ from gymnasium import spaces
 
 from fpg_gym import pusht_geometry as G
 
-__all__ = ["OBS_TYPES", "RESET_DISTRIBUTIONS", "VERIFIED_PYMUNK", "PushTEnv"]
+__all__ = ["OBS_TYPES", "RESET_DISTRIBUTIONS", "VERIFIED_PYMUNK", "PushTEnv", "pymunk_version"]
 
 logger = logging.getLogger(__name__)
 
@@ -148,14 +149,22 @@ def _pymunk_version_ok(ver: str) -> bool:
     return (6, 6) <= (major, minor) < (7, 4)
 
 
+def pymunk_version() -> str:
+    """The installed pymunk release (from the package metadata: pymunk 7.0.0's ``pymunk.version`` says 2.0.0)."""
+    try:
+        return importlib.metadata.version("pymunk")
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover - e.g. a source checkout on sys.path
+        return pymunk.version
+
+
 def _warn_unverified_pymunk() -> None:
     global _pymunk_warned
-    if not _pymunk_warned and not _pymunk_version_ok(pymunk.version):
+    if not _pymunk_warned and not _pymunk_version_ok(pymunk_version()):
         _pymunk_warned = True
         logger.warning(
             "pymunk %s is outside the range verified to reproduce gym-pusht's PushT trajectories (%s); "
             "contact resolution may differ.",
-            pymunk.version,
+            pymunk_version(),
             VERIFIED_PYMUNK,
         )
 
