@@ -55,7 +55,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     settings = EvalSettings(
         checkpoint=args.checkpoint, n_maps=args.maps, map_seed_start=args.map_seed_start,
         map_style=args.map_style, protocols=tuple(args.protocol), methods=tuple(args.methods),
-        closed_loop_maps=args.closed_loop_maps, seed=args.seed,
+        closed_loop_maps=args.closed_loop_maps, seed=args.seed, gamma=args.gamma, margin=args.margin,
+        temperature=args.temperature, drift_maps=args.drift_maps, cosine_maps=args.cosine_maps,
     )
     result = run_maze2d_eval(settings, figure=args.figure, progress=True)
     _write_json(result, args.json)
@@ -72,6 +73,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from fpg_gym.maze2d_eval import EvalSettings
+
     parser = argparse.ArgumentParser(prog="fpg-gym", description=__doc__)
     parser.add_argument("-v", "--verbose", action="store_true")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -122,6 +125,13 @@ def build_parser() -> argparse.ArgumentParser:
                     choices=["open_loop", "closed_loop"])
     ev.add_argument("--methods", nargs="+", default=["none", "fpg", "fpg-ops", "tg", "fpg-ops+tg"])
     ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--gamma", type=float, default=EvalSettings.gamma, help="guidance step size")
+    ev.add_argument("--margin", type=float, default=EvalSettings.margin, help="TSDF clearance margin mu")
+    ev.add_argument("--temperature", type=float, default=EvalSettings.temperature, help="TSDF barrier tau")
+    ev.add_argument("--drift-maps", type=int, default=EvalSettings.drift_maps,
+                    help="maps for the Fisher-drift diagnostics (0: off)")
+    ev.add_argument("--cosine-maps", type=int, default=EvalSettings.cosine_maps,
+                    help="maps for the OPS-vs-exact normal cosine (0: off)")
     ev.set_defaults(func=cmd_eval)
     return parser
 
