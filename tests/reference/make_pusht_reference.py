@@ -139,6 +139,7 @@ def goal_state() -> list[float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--dp-root", required=True, help="checkout of real-stanford/diffusion_policy")
+    parser.add_argument("--dp-rev", default="unknown", help="commit of the diffusion_policy checkout (recorded only)")
     parser.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "data" / "pusht_reference.npz"))
     args = parser.parse_args()
 
@@ -166,7 +167,10 @@ def main() -> None:
     versions = {p: version(p) for p in ("gym-pusht", "pymunk", "pygame", "shapely", "opencv-python", "numpy")}
     sidecar = {
         "generated_by": "tests/reference/make_pusht_reference.py",
-        "command": "python tests/reference/make_pusht_reference.py --dp-root <diffusion_policy checkout>",
+        "command": "python tests/reference/make_pusht_reference.py --dp-root <diffusion_policy checkout> "
+        "--dp-rev <commit>",
+        "reference_venv": "python -m venv REF && REF/bin/pip install gym-pusht==0.1.8 scikit-image matplotlib",
+        "diffusion_policy_rev": args.dp_rev,
         "python": sys.version.split()[0],
         "versions": versions,
         "episodes": episodes,
