@@ -138,6 +138,8 @@ _PYMUNK_HAS_ON_COLLISION = hasattr(pymunk.Space, "on_collision")  # pymunk >= 7
 #: 6.6.0-6.11.1 and 7.0.0-7.3.1. pymunk 7.4.0 (Munk2D 2.4.1) resolves some contacts differently, so pushing
 #: trajectories drift apart from the original.
 VERIFIED_PYMUNK: str = ">=6.6,<7.4"
+#: pygame releases whose drawing was verified to give gym-pusht's pixels (2.6.0, 2.6.1).
+VERIFIED_PYGAME: str = ">=2.6,<2.7"
 _pymunk_warned = False
 
 
@@ -182,6 +184,14 @@ def _import_render_backend() -> tuple[Any, Any]:
         raise ImportError(
             "PushT pixel observations and render() need OpenCV: pip install opencv-python-headless"
         ) from exc
+    ver = getattr(pygame.version, "vernum", (0, 0))
+    if not (2, 6) <= tuple(ver[:2]) < (2, 7):
+        logger.warning(
+            "pygame %s: PushT pixels were verified to equal gym-pusht's with pygame %s only "
+            "(pygame 2.5.2 rasterises ~0.4%% of the pixels differently).",
+            pygame.version.ver,
+            VERIFIED_PYGAME,
+        )
     return pygame, cv2
 
 
