@@ -306,11 +306,6 @@ class _Canvas:
         del raw  # release the buffer (and the surface lock) before the next blit
         return np.ascontiguousarray(small[:, :, self.rgb_index])
 
-    def rgb(self) -> np.ndarray:
-        """The full-size canvas as an RGB array ``(512, 512, 3)``."""
-        n = G.WORLD_SIZE
-        return np.frombuffer(self.pg.image.tobytes(self.surface, "RGB"), dtype=np.uint8).reshape(n, n, 3).copy()
-
 
 def _check_size(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
