@@ -18,7 +18,7 @@ from gymnasium.utils.env_checker import check_env
 
 from fpg_gym import pusht_geometry as G
 from fpg_gym.bench_pusht import bench_pusht
-from fpg_gym.envs.pusht import OBS_TYPES, VERIFIED_PYMUNK, PushTEnv, _pymunk_version_ok, pymunk_version
+from fpg_gym.envs.pusht import OBS_TYPES, VERIFIED_PYGAME, VERIFIED_PYMUNK, PushTEnv, _pymunk_version_ok, pymunk_version
 
 DATA = Path(__file__).parent / "data"
 REF = np.load(DATA / "pusht_reference.npz")
@@ -100,24 +100,31 @@ def test_dp_keypoint_constants():
 
 
 def pixel_diff(ours: np.ndarray, theirs: np.ndarray) -> tuple[float, float]:
+    """Mean absolute difference and fraction of pixels that differ in any channel."""
     d = np.abs(ours.astype(np.int16) - theirs.astype(np.int16))
     return float(d.mean()), float((d.max(axis=-1) > 0).mean())
 
 
+def assert_same_pixels(ours: np.ndarray, theirs: np.ndarray) -> None:
+    """Pixel-identical (as measured with pygame 2.6.x); even pymunk's few contact-marker pixels must match."""
+    mean_abs, frac = pixel_diff(ours, theirs)
+    assert ours.shape == theirs.shape and mean_abs == 0.0, (
+        f"mean abs diff {mean_abs:.4f}, {100 * frac:.3f}% of pixels differ (verified pygame {VERIFIED_PYGAME})"
+    )
+
+
 @pytest.mark.parametrize("name", ["uniform0", "uniform2", "push0", "push1", "goal", "dp100001"])
 def test_pixels_match_reference(name):
-    """Frames drawn every step (incremental canvas), compared where the reference kept one. Measured: identical."""
+    """Frames drawn every step (incremental canvas), compared where the reference kept one."""
     run = replay(name, obs_type="pixels_agent_pos")
     steps = ref(name, "frame_steps") if name not in DP else np.arange(0, len(run["obs"]), 10)
     frames = np.array([run["obs"][t]["pixels"] for t in steps])
     assert frames.shape[1:] == (96, 96, 3) and frames.dtype == np.uint8
-    mean_abs, frac = pixel_diff(frames, ref(name, "frames"))
-    assert mean_abs < 0.05 and frac < 0.005, (mean_abs, frac)
+    assert_same_pixels(frames, ref(name, "frames"))
     if name in GYM_PUSHT:
         rendered = run["env"].render()
         assert rendered.shape == (680, 680, 3)
-        mean_abs, frac = pixel_diff(rendered, ref(name, "render"))
-        assert mean_abs < 0.05 and frac < 0.005, (mean_abs, frac)
+        assert_same_pixels(rendered, ref(name, "render"))
 
 
 def test_pixels_obs_equal_for_pixels_and_pixels_agent_pos():
