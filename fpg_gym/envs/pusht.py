@@ -8,7 +8,7 @@ so that policies trained on Diffusion Policy's PushT data can be evaluated here.
 512 x 512 pixel square bounded by four static segments (radius 2) from ``(5, 5)`` to
 ``(506, 506)``. A kinematic circle (radius 15) is driven towards the commanded position by a PD
 velocity controller, and pushes a dynamic T block (mass 1) towards the fixed goal pose
-``(256, 256, pi/4)``. Physics is `pymunk`_ (Chipmunk) with no gravity, space damping 0 (the block
+``(256, 256, pi/4)``. Physics is pymunk (Chipmunk) with no gravity, space damping 0 (the block
 keeps no velocity from one 10 ms physics step to the next: it moves only while pushed) and
 frictionless contacts (the original sets ``friction`` on the bodies, which pymunk ignores, so the
 shapes keep pymunk's default friction 0).
@@ -104,8 +104,6 @@ Unknown keyword arguments raise ``TypeError``; invalid values raise ``ValueError
 ## Version History
 
 * v0: initial version, matching gym-pusht 0.1.8 (and Diffusion Policy with ``reset_distribution="legacy"``).
-
-.. _pymunk: https://www.pymunk.org
 """
 
 from __future__ import annotations
