@@ -56,7 +56,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         checkpoint=args.checkpoint, n_maps=args.maps, map_seed_start=args.map_seed_start,
         map_style=args.map_style, protocols=tuple(args.protocol), methods=tuple(args.methods),
         closed_loop_maps=args.closed_loop_maps, seed=args.seed, gamma=args.gamma, margin=args.margin,
-        temperature=args.temperature, drift_maps=args.drift_maps, cosine_maps=args.cosine_maps,
+        temperature=args.temperature, subsamples=args.subsamples, guidance_point=args.guidance_point,
+        drift_maps=args.drift_maps, cosine_maps=args.cosine_maps,
     )
     result = run_maze2d_eval(settings, figure=args.figure, progress=True)
     _write_json(result, args.json)
@@ -126,6 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--methods", nargs="+", default=["none", "fpg", "fpg-ops", "tg", "fpg-ops+tg"])
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--gamma", type=float, default=EvalSettings.gamma, help="guidance step size")
+    ev.add_argument("--guidance-point", default=EvalSettings.guidance_point, choices=["a_t", "a_prev", "tweedie"])
+    ev.add_argument("--subsamples", type=int, default=EvalSettings.subsamples,
+                    help="TSDF loss points per segment between waypoints")
     ev.add_argument("--margin", type=float, default=EvalSettings.margin, help="TSDF clearance margin mu")
     ev.add_argument("--temperature", type=float, default=EvalSettings.temperature, help="TSDF barrier tau")
     ev.add_argument("--drift-maps", type=int, default=EvalSettings.drift_maps,

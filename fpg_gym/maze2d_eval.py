@@ -72,8 +72,10 @@ class EvalSettings:
     seed: int = 0
     batch_maps: int = 8
     gamma: float = 0.05
+    guidance_point: str = "a_t"
     margin: float = 0.05
     temperature: float = 0.02
+    subsamples: int = 0
     collision_clearance: float = 0.0
     goal_tolerance: float = 0.05
     max_episode_steps: int = 256
@@ -133,13 +135,14 @@ def score_plan(plan: np.ndarray, tsdf: np.ndarray, goal: np.ndarray, clearance: 
 
 def _sampler_config(settings: EvalSettings, method: str) -> FPGConfig:
     base = settings.sampler or FPGConfig()
-    return replace(base, method=METHOD_SPECS[method][0], gamma=settings.gamma, seed=settings.seed)
+    return replace(base, method=METHOD_SPECS[method][0], gamma=settings.gamma, seed=settings.seed,
+                   guidance_point=settings.guidance_point)
 
 
 def _guidance(settings: EvalSettings, method: str):
     if not METHOD_SPECS[method][1]:
         return None
-    return TSDFGuidance(margin=settings.margin, temperature=settings.temperature)
+    return TSDFGuidance(margin=settings.margin, temperature=settings.temperature, subsamples=settings.subsamples)
 
 
 def evaluate_open_loop(settings: EvalSettings, policy=None, progress: bool = True) -> tuple[dict, dict]:
@@ -181,7 +184,9 @@ def evaluate_open_loop(settings: EvalSettings, policy=None, progress: bool = Tru
         "protocol": "open_loop", "checkpoint": settings.checkpoint, "n_maps": len(seeds),
         "map_seeds": [seeds[0], seeds[-1]], "map_style": settings.map_style,
         "sampler": {k: v for k, v in _sampler_config(settings, "none").to_dict().items() if k != "method"},
-        "tsdf_guidance": {"margin": settings.margin, "temperature": settings.temperature},
+        "tsdf_guidance": {"margin": settings.margin, "temperature": settings.temperature,
+                          "subsamples": settings.subsamples, "gamma": settings.gamma,
+                          "guidance_point": settings.guidance_point},
         "methods": {m: _aggregate(recs) for m, recs in records.items()},
         "expert_path_length": float(np.mean([path_length(ep["trajectory"]) for ep in episodes])),
     }

@@ -72,3 +72,14 @@ def test_losses_compose_and_have_sensible_values():
         TSDFBarrierLoss(temperature=0.0)
     with pytest.raises(ValueError, match="barrier"):
         TSDFBarrierLoss(barrier="cubic")
+
+
+def test_tsdf_subsamples_see_a_wall_between_waypoints():
+    g = 32
+    tsdf = torch.full((g, g), 0.3, dtype=torch.float64)
+    tsdf[:, 15:17] = -0.05  # a thin wall at x ~ 0
+    ctx = GuidanceContext(batch_index=torch.zeros(1, dtype=torch.long))
+    across = torch.tensor([[[-0.15, 0.0], [0.15, 0.0]]], dtype=torch.float64)
+    at_waypoints = TSDFBarrierLoss(tsdf=tsdf, margin=0.05)(across, ctx)
+    dense = TSDFBarrierLoss(tsdf=tsdf, margin=0.05, subsamples=3)(across, ctx)
+    assert dense.item() > 5 * at_waypoints.item()

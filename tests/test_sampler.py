@@ -138,7 +138,7 @@ def test_tweedie_guidance_point(trained_policy):
     cond = trained_policy.encode({"obs": torch.zeros(1, 2, 3)})
     goal = torch.tensor([1.0, 0.6])
     final = {}
-    for point in ("a_t", "tweedie"):
+    for point in ("a_t", "tweedie", "a_prev"):
         cfg = FPGConfig(method="tg", guidance_point=point, seed=0, gamma=0.1, num_candidates=8)
         res = GuidedSampler(trained_policy, cfg, GoalReachingLoss(goal=goal.tolist())).sample(cond)
         final[point] = trained_policy.unnormalize_action(res.actions)[0, :, -1]

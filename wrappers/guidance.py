@@ -228,11 +228,15 @@ class TSDFBarrierLoss(_PositionLoss):
         barrier: ``'softplus'`` (default), ``'relu2'`` or ``'exp'``.
         bounds: world extent of the grid (square).
         scale_by_temperature: multiply by ``tau`` (see above).
+        subsamples: extra points sampled evenly on each segment between consecutive
+            waypoints (0 = the waypoints only, as in the paper's sum over ``i``), so a thin wall
+            between two free waypoints is seen too.
     """
 
     def __init__(self, tsdf: np.ndarray | torch.Tensor | None = None, margin: float = 0.05,
                  temperature: float = 0.02, barrier: str = "softplus", tsdf_key: str = "tsdf",
-                 bounds: tuple[float, float] = (-1.0, 1.0), scale_by_temperature: bool = True, **kw):
+                 bounds: tuple[float, float] = (-1.0, 1.0), scale_by_temperature: bool = True,
+                 subsamples: int = 0, **kw):
         super().__init__(**kw)
         if margin < 0 or temperature <= 0:
             raise ValueError(f"need margin >= 0 and temperature > 0, got {margin}, {temperature}")
@@ -240,6 +244,9 @@ class TSDFBarrierLoss(_PositionLoss):
         self.margin, self.temperature, self.barrier = margin, temperature, barrier
         self.tsdf_key, self.bounds = tsdf_key, bounds
         self.scale_by_temperature = scale_by_temperature
+        if not isinstance(subsamples, int) or subsamples < 0:
+            raise ValueError(f"subsamples must be an integer >= 0, got {subsamples!r}")
+        self.subsamples = subsamples
         barrier_fn(barrier, torch.zeros(1))  # validate the name now
 
     def grid_for(self, context: GuidanceContext, like: torch.Tensor) -> torch.Tensor:
@@ -249,6 +256,10 @@ class TSDFBarrierLoss(_PositionLoss):
 
     def per_candidate(self, actions, context):
         pos = self.positions(actions, context)
+        if self.subsamples > 0 and pos.shape[1] > 1:
+            frac = torch.arange(1, self.subsamples + 1, dtype=pos.dtype) / (self.subsamples + 1)
+            between = pos[:, :-1, None] + frac[None, None, :, None] * (pos[:, 1:, None] - pos[:, :-1, None])
+            pos = torch.cat([pos, between.flatten(1, 2)], dim=1)
         clearance = bilinear_sample(self.grid_for(context, pos), pos, self.bounds)
         z = (self.margin - clearance) / self.temperature
         value = barrier_fn(self.barrier, z).sum(-1)

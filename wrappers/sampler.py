@@ -85,8 +85,11 @@ class FPGConfig:
         num_probes: Hutchinson probes per FDS estimate (each costs one backward pass).
         ops_fds_probe: FPG-OPS' FDS probe: ``'rademacher'`` (unbiased Hutchinson) or
             ``'eps'`` (the paper's ``g_c = J_C^T eps`` from the same backward pass).
-        guidance_point: evaluate the losses at ``'a_t'`` (paper) or at the Tweedie
-            estimate ``'tweedie'`` ``(a_t - sqrt(1-abar) eps)/sqrt(abar)`` (eps held fixed).
+        guidance_point: evaluate the losses at ``'a_t'`` (Algorithm 1), at the Tweedie
+            estimate ``'tweedie'`` ``(a_t - sqrt(1-abar) eps)/sqrt(abar)`` (eps held fixed), or
+            at ``'a_prev'``, the sample after the denoising update (the paper's Maze2D TG
+            injection, "corrections after each denoising update"; the Fisher normal stays
+            the one at ``a_t``).
         project_noise: project the injected noise onto the Fisher tangent space. None:
             only when there is no guidance loss and the method is fpg / fpg-ops.
         blending: ``'weighted'`` (paper) | ``'first'`` | ``'random'`` | ``'best'`` | ``'cluster'``.
@@ -137,7 +140,7 @@ class FPGConfig:
         choice("tfds_weighting", TFDS_WEIGHTINGS)
         choice("fds_estimator", ("hutchinson", "exact"))
         choice("ops_fds_probe", ("rademacher", "eps"))
-        choice("guidance_point", ("a_t", "tweedie"))
+        choice("guidance_point", ("a_t", "tweedie", "a_prev"))
         choice("blending", BLEND_MODES)
         positive_ints = ("num_inference_steps", "num_candidates", "num_probes", "dbscan_min_samples")
         for name in positive_ints:
@@ -403,10 +406,13 @@ class GuidedSampler:
                 _, exact_g = fisher_normal(self._eps_fn(t_batch), actions, cond_rows, alpha_bar, "exact")
                 cosines.append(float(row_cosine(ops_normal(eps, weight_matrix), exact_g).abs().mean()))
 
+            noise_state = generator.get_state() if (project_noise and cfg.method != "none") else None
+            prev = scheduler.step(eps, t, actions.detach(), **step_kwargs).prev_sample
             delta = None
             if has_loss:
                 step_context = replace(context, timestep=int(t), step_index=i)
-                u = self._loss_gradient(actions, eps, alpha_bar, step_context)
+                point = prev if cfg.guidance_point == "a_prev" else actions
+                u = self._loss_gradient(point, eps, alpha_bar, step_context)
                 if rows_inpaint is not None:
                     u = u.masked_fill(rows_inpaint.mask, 0.0)
                 if cfg.method == "tg":
@@ -418,8 +424,6 @@ class GuidedSampler:
                 if normal is not None:
                     normal_delta_cos.append(float(row_cosine(normal, delta).abs().max()))
 
-            noise_state = generator.get_state() if (project_noise and cfg.method != "none") else None
-            prev = scheduler.step(eps, t, actions.detach(), **step_kwargs).prev_sample
             perturbation = None
             if delta is not None:
                 perturbation = -cfg.gamma * delta
