@@ -22,6 +22,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from fpg_gym.benchmarks import bench_latency
 
         result = bench_latency(repeats=args.repeats, quick=args.quick, progress=not args.no_progress)
+    elif args.env == "pusht":
+        from fpg_gym.bench_pusht import bench_pusht
+
+        result = {"env": "fpg/PushT-v0", "steps_per_second": bench_pusht(steps=args.steps)}
     else:
         from fpg_gym.bench import bench_env
 
@@ -89,6 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", default=None, help="write results to this JSON file")
     bench.add_argument("--repeats", type=int, default=20)
     bench.add_argument("--steps", type=int, default=20000, help="env steps (bench env)")
+    bench.add_argument("--env", choices=["maze2d", "pusht"], default="maze2d", help="env for bench env")
     bench.add_argument("--quick", action="store_true", help="tiny settings (for tests)")
     bench.add_argument("--no-progress", action="store_true")
     bench.set_defaults(func=cmd_bench)
