@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from fpg_gym.policies.adapter import Inpainting, ObsHistory
@@ -49,6 +50,8 @@ class Maze2DPolicyConfig:
     env_max_step: float = 0.05
     n_action_steps: int = 8
     local_dim: int = 16
+    tsdf_features: bool = True
+    tsdf_truncation: float = 0.2
     unet: dict = field(
         default_factory=lambda: {"down_dims": (32, 64, 128), "diffusion_step_embed_dim": 32,
                                  "kernel_size": 5, "n_groups": 8, "n_heads": 4}
@@ -63,10 +66,11 @@ class MapEncoder(nn.Module):
     (from the first stage) that the planner samples at each waypoint.
     """
 
-    def __init__(self, map_size: int, channels: tuple[int, ...], token_dim: int, local_dim: int = 0):
+    def __init__(self, map_size: int, channels: tuple[int, ...], token_dim: int, local_dim: int = 0,
+                 extra_channels: int = 0):
         super().__init__()
         layers: list[nn.Module] = []
-        in_ch = 3  # occupancy + x, y coordinate channels
+        in_ch = 3 + extra_channels  # occupancy, x and y coordinate channels, then any extra (the TSDF)
         for out_ch in channels:
             layers += [nn.Conv2d(in_ch, out_ch, 3, stride=2, padding=1), nn.GroupNorm(8, out_ch), nn.Mish(),
                        nn.Conv2d(out_ch, out_ch, 3, padding=1), nn.GroupNorm(8, out_ch), nn.Mish()]
@@ -85,9 +89,13 @@ class MapEncoder(nn.Module):
         if local_dim > 0:
             self.local_proj = nn.Conv2d(channels[0], local_dim, 1)
 
-    def forward(self, occupancy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def forward(self, occupancy: torch.Tensor, extra: torch.Tensor | None = None
+                ) -> tuple[torch.Tensor, torch.Tensor | None]:
         batch = occupancy.shape[0]
-        x = torch.cat([occupancy[:, None] * 2 - 1, self.coord_channels.expand(batch, -1, -1, -1)], 1)
+        channels = [occupancy[:, None] * 2 - 1, self.coord_channels.expand(batch, -1, -1, -1).to(occupancy)]
+        if extra is not None:
+            channels.append(extra)
+        x = torch.cat(channels, 1)
         local = None
         for index, layer in enumerate(self.backbone):
             x = layer(x)
@@ -114,17 +122,20 @@ class Maze2DPlanner(NativePolicy):
         self.n_obs_steps = 1
         self.n_action_steps = config.n_action_steps
         self.scheduler_config = dict(config.scheduler)
-        self.encoder = MapEncoder(config.map_size, config.encoder_channels, config.token_dim, config.local_dim)
+        self.encoder = MapEncoder(config.map_size, config.encoder_channels, config.token_dim, config.local_dim,
+                                  extra_channels=1 if config.tsdf_features else 0)
         self.global_proj = nn.Sequential(nn.Linear(config.token_dim, config.global_dim), nn.Mish())
         unet_cfg = UNet1DConfig.from_dict(
             {**config.unet, "input_dim": 2, "global_cond_dim": config.global_dim + 4,
-             "token_dim": config.token_dim, "local_cond_dim": config.local_dim}
+             "token_dim": config.token_dim,
+             "local_cond_dim": config.local_dim + (3 if config.tsdf_features else 0)}
         )
         self.model = ConditionalUnet1D(unet_cfg)
         self.action_normalizer = AffineNormalizer(2)  # the workspace is already [-1, 1]^2
         self._token_numel = self.encoder.num_tokens * config.token_dim
         self._local_side = config.map_size // 2
         self._local_numel = config.local_dim * self._local_side**2
+        self._tsdf_numel = config.map_size**2 if config.tsdf_features else 0
 
     @property
     def obs_keys(self) -> tuple[str, ...]:
@@ -143,32 +154,70 @@ class Maze2DPlanner(NativePolicy):
             raise ValueError(f"map must be (B, 1, {g}, {g}), got {tuple(obs_history['map'].shape)}")
         start = obs_history["observation"][:, -1, :2].to(self.dtype)
         goal = obs_history["desired_goal"][:, -1, :2].to(self.dtype)
-        tokens, local = self.encoder(occupancy)
-        parts = [tokens.flatten(1)] + ([local.flatten(1)] if local is not None else []) + [start, goal]
-        return torch.cat(parts, dim=1)
+        tsdf = self._normalised_tsdf(obs_history, occupancy) if self.config.tsdf_features else None
+        tokens, local = self.encoder(occupancy, tsdf)
+        parts = [tokens.flatten(1)]
+        if local is not None:
+            parts.append(local.flatten(1))
+        if tsdf is not None:
+            parts.append(tsdf.flatten(1))
+        return torch.cat([*parts, start, goal], dim=1)
 
-    def split_cond(self, cond: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
-        """cond -> (tokens ``(B, T, D)``, local map ``(B, C_l, G/2, G/2)`` or None, endpoints ``(B, 4)``)."""
-        size = self._token_numel + self._local_numel + 4
+    def _normalised_tsdf(self, obs_history: ObsHistory, occupancy: torch.Tensor) -> torch.Tensor:
+        """``(B, 1, G, G)`` TSDF / truncation: given as ``obs_history['tsdf']`` or computed from the map."""
+        g = self.config.map_size
+        if "tsdf" in obs_history:
+            tsdf = obs_history["tsdf"][:, -1].to(self.dtype)
+            if tsdf.shape[1:] != (g, g):
+                raise ValueError(f"tsdf must be (B, 1, {g}, {g}), got {tuple(obs_history['tsdf'].shape)}")
+        else:
+            from fpg_gym.geometry import tsdf as compute_tsdf
+
+            grids = [compute_tsdf(m.detach().cpu().numpy() > 0.5, truncation=self.config.tsdf_truncation)
+                     for m in occupancy]
+            tsdf = torch.as_tensor(np.stack(grids)).to(self.dtype)
+        return (tsdf / self.config.tsdf_truncation).clamp(-1.0, 1.0)[:, None]
+
+    def split_cond(self, cond: torch.Tensor):
+        """cond -> (tokens ``(B, T, D)``, local map ``(B, C_l, G/2, G/2)`` or None,
+        normalised TSDF ``(B, 1, G, G)`` or None, endpoints ``(B, 4)``)."""
+        size = self._token_numel + self._local_numel + self._tsdf_numel + 4
         if cond.ndim != 2 or cond.shape[1] != size:
             raise ValueError(f"cond must be (B, {size}), got {tuple(cond.shape)}")
         batch = cond.shape[0]
         tokens = cond[:, : self._token_numel].reshape(batch, -1, self.config.token_dim)
-        local = None
+        offset = self._token_numel
+        local = tsdf = None
         if self._local_numel:
             side = self._local_side
-            local = cond[:, self._token_numel : self._token_numel + self._local_numel]
-            local = local.reshape(batch, self.config.local_dim, side, side)
-        return tokens, local, cond[:, -4:]
+            local = cond[:, offset : offset + self._local_numel].reshape(batch, self.config.local_dim, side, side)
+            offset += self._local_numel
+        if self._tsdf_numel:
+            g = self.config.map_size
+            tsdf = cond[:, offset : offset + self._tsdf_numel].reshape(batch, 1, g, g)
+        return tokens, local, tsdf, cond[:, -4:]
+
+    def _geometry_grids(self, tsdf: torch.Tensor) -> torch.Tensor:
+        """``(B, 3, G, G)``: normalised TSDF and its world-unit gradient (central differences)."""
+        h = 2.0 / self.config.map_size
+        world = tsdf * self.config.tsdf_truncation
+        padded = F.pad(world, (1, 1, 1, 1), mode="replicate")
+        d_dx = (padded[..., 1:-1, 2:] - padded[..., 1:-1, :-2]) / (2 * h)  # columns run along x
+        d_dy = (padded[..., 2:, 1:-1] - padded[..., :-2, 1:-1]) / (2 * h)  # rows run along y
+        return torch.cat([tsdf, d_dx, d_dy], dim=1)
 
     def predict_eps(self, noisy_actions, timesteps, cond):
-        tokens, local_map, endpoints = self.split_cond(cond)
+        tokens, local_map, tsdf, endpoints = self.split_cond(cond)
         global_cond = torch.cat([self.global_proj(tokens.mean(1)), endpoints], dim=1)
-        local_cond = None
-        if local_map is not None:  # map features under each (noisy) waypoint, cell-centred bilinear
-            where = noisy_actions.clamp(-1.0, 1.0)[:, :, None, :]  # (B, H, 1, 2) as (x, y)
-            sampled = F.grid_sample(local_map, where, mode="bilinear", padding_mode="border", align_corners=False)
-            local_cond = sampled[..., 0].transpose(1, 2)  # (B, H, C_l)
+        # grids covering [-1, 1]^2 (any resolution): learned 32x32 features, TSDF and its gradient
+        grids = [g for g in (local_map, None if tsdf is None else self._geometry_grids(tsdf)) if g is not None]
+        local_parts = []
+        where = noisy_actions.clamp(-1.0, 1.0)[:, :, None, :]  # (B, H, 1, 2) as (x, y)
+        for grid in grids:
+            # features under each (noisy) waypoint, cell-centred bilinear
+            sampled = F.grid_sample(grid, where, mode="bilinear", padding_mode="border", align_corners=False)
+            local_parts.append(sampled[..., 0].transpose(1, 2))  # (B, H, C)
+        local_cond = torch.cat(local_parts, dim=-1) if local_parts else None
         return self.model(noisy_actions, timesteps, global_cond=global_cond, tokens=tokens, local_cond=local_cond)
 
     def inpainting(self, obs_history: ObsHistory) -> Inpainting:

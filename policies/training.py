@@ -135,39 +135,52 @@ def train_policy(policy: NativePolicy, batch_fn: BatchFn, out_dir: str | Path, c
 
 
 # ---------------------------------------------------------------- Maze2D
-def _square_symmetry(maps: torch.Tensor, points: list[torch.Tensor], code: int):
-    """Apply one of the 8 symmetries of the square to maps ``(B, G, G)`` and points ``(..., 2)``.
+def _square_symmetry(grids: list[torch.Tensor], points: list[torch.Tensor], code: int):
+    """Apply one of the 8 symmetries of the square to grids ``(B, G, G)`` and points ``(..., 2)``.
 
     Rows are y and columns x, so a transpose swaps x and y and a flip negates one.
     """
     if code & 4:
-        maps = maps.transpose(-1, -2)
+        grids = [g.transpose(-1, -2) for g in grids]
         points = [p.flip(-1) for p in points]
     if code & 1:
-        maps = maps.flip(-1)
+        grids = [g.flip(-1) for g in grids]
         points = [p * torch.tensor([-1.0, 1.0], dtype=p.dtype) for p in points]
     if code & 2:
-        maps = maps.flip(-2)
+        grids = [g.flip(-2) for g in grids]
         points = [p * torch.tensor([1.0, -1.0], dtype=p.dtype) for p in points]
-    return maps, points
+    return grids, points
 
 
-def maze2d_batch_fn(data_path: str | Path, batch_size: int, augment: bool = True) -> BatchFn:
-    """Batches ``(obs_history, trajectories)`` from a Maze2D expert dataset."""
+def maze2d_batch_fn(data_path: str | Path, batch_size: int, augment: bool = True,
+                    tsdf_truncation: float | None = 0.2) -> BatchFn:
+    """Batches ``(obs_history, trajectories)`` from a Maze2D expert dataset.
+
+    With ``tsdf_truncation`` the maps' TSDFs are computed once here and passed as
+    ``obs_history['tsdf']`` (the planner would otherwise compute them per batch).
+    """
     from fpg_gym.datasets import load_maze2d_dataset
+    from fpg_gym.geometry import tsdf as compute_tsdf
 
     data = load_maze2d_dataset(data_path)
     maps = torch.as_tensor(data.maps).float()
     trajs = torch.as_tensor(data.trajectories).float()
+    tsdfs = None
+    if tsdf_truncation is not None:
+        tsdfs = torch.as_tensor(np.stack([compute_tsdf(m.astype(bool), truncation=tsdf_truncation)
+                                          for m in data.maps]))
     n = maps.shape[0]
 
     def batch(generator: torch.Generator):
         idx = torch.randint(0, n, (batch_size,), generator=generator)
-        m, traj = maps[idx], trajs[idx]
+        grids = [maps[idx]] + ([tsdfs[idx]] if tsdfs is not None else [])
+        traj = trajs[idx]
         if augment:
             code = int(torch.randint(0, 8, (1,), generator=generator))
-            m, (traj,) = _square_symmetry(m, [traj], code)
-        obs = {"map": m[:, None], "observation": traj[:, :1, :], "desired_goal": traj[:, -1:, :]}
+            grids, (traj,) = _square_symmetry(grids, [traj], code)
+        obs = {"map": grids[0][:, None], "observation": traj[:, :1, :], "desired_goal": traj[:, -1:, :]}
+        if tsdfs is not None:
+            obs["tsdf"] = grids[1][:, None]
         return obs, traj
 
     return batch
@@ -192,6 +205,8 @@ def train_maze2d(data: str | Path, out: str | Path, cfg: TrainConfig | None = No
     policy = Maze2DPlanner(pcfg)
     if resume and (Path(out) / "trainer_state.pt").is_file():
         policy = load_native(out).train()
-    summary = train_policy(policy, maze2d_batch_fn(data, cfg.batch_size), out, cfg, resume, progress)
+    truncation = pcfg.tsdf_truncation if pcfg.tsdf_features else None
+    summary = train_policy(policy, maze2d_batch_fn(data, cfg.batch_size, tsdf_truncation=truncation), out, cfg,
+                           resume, progress)
     summary["episodes"] = len(meta)
     return summary

@@ -38,7 +38,7 @@ def test_planner_round_trip_and_inpainting(tiny_checkpoint):
     policy = load_policy(tiny_checkpoint)
     hist = _history()
     cond = policy.encode(hist)
-    assert cond.shape == (2, 64 * 8 + 16 * 32 * 32 + 4)  # tokens, local map, start and goal
+    assert cond.shape == (2, 64 * 8 + 16 * 32 * 32 + 64 * 64 + 4)  # tokens, local map, TSDF, start and goal
     res = GuidedSampler(policy, FPGConfig(method="fpg-ops", seed=0, num_candidates=2)).sample(
         cond, inpainting=policy.inpainting(hist)
     )
@@ -144,7 +144,7 @@ def test_local_condition_is_sampled_under_each_waypoint(tiny_checkpoint):
     policy = load_policy(tiny_checkpoint)
     hist = _history(1)
     cond = policy.encode(hist)
-    tokens, local_map, endpoints = policy.split_cond(cond)
+    tokens, local_map, tsdf, endpoints = policy.split_cond(cond)
     assert local_map.shape == (1, 16, 32, 32)
     # a waypoint's local feature depends on the map around it only: perturb one far corner of
     # the local map and waypoints far from it see the same local condition
@@ -155,9 +155,9 @@ def test_local_condition_is_sampled_under_each_waypoint(tiny_checkpoint):
     with torch.no_grad():
         a = policy.predict_eps(waypoints, torch.tensor([5]), cond)
         b = policy.predict_eps(waypoints, torch.tensor([5]),
-                               torch.cat([tokens.flatten(1), shifted.flatten(1), endpoints], 1))
+                               torch.cat([tokens.flatten(1), shifted.flatten(1), tsdf.flatten(1), endpoints], 1))
         c = policy.predict_eps(waypoints - 1.4, torch.tensor([5]),
-                               torch.cat([tokens.flatten(1), shifted.flatten(1), endpoints], 1))
+                               torch.cat([tokens.flatten(1), shifted.flatten(1), tsdf.flatten(1), endpoints], 1))
         d = policy.predict_eps(waypoints - 1.4, torch.tensor([5]), cond)
     assert torch.allclose(a, b)
     assert not torch.allclose(c, d)
