@@ -48,8 +48,8 @@ from pathlib import Path
 from typing import Any
 
 import torch
+
 from fpg_gym.policies.native import LowdimDiffusionPolicy, LowdimPolicyConfig
-from torch import nn
 
 logger = logging.getLogger(__name__)
 
@@ -541,8 +541,6 @@ class DPLowdimPolicy(LowdimDiffusionPolicy):
     Same network, normalisers and condition as :class:`LowdimDiffusionPolicy`, plus what DP does
     differently:
 
-    * ``final_conv[0]`` is DP's ``Conv1dBlock`` built with the default 8 GroupNorm groups
-      whatever ``n_groups`` says (DP does not pass ``n_groups`` there);
     * :attr:`action_start` follows DP: ``n_obs_steps - 1`` with ``oa_step_convention=True``,
       ``n_obs_steps`` without it, plus ``n_latency_steps`` (DP's env runner drops those).
 
@@ -555,9 +553,6 @@ class DPLowdimPolicy(LowdimDiffusionPolicy):
                  dp_scheduler: str = "ddpm", source: str = "", weights: str = "ema_model",
                  dp_config: dict | None = None, dp_pickles: dict | None = None):
         super().__init__(config)
-        start_dim = self.model.config.down_dims[0]
-        if self.model.config.n_groups != 8:
-            self.model.final_conv[0].block[1] = nn.GroupNorm(8, start_dim)
         self._action_start = int(action_start)
         self.num_inference_steps = int(num_inference_steps)
         self.dp_scheduler = dp_scheduler
@@ -576,11 +571,10 @@ class DPLowdimPolicy(LowdimDiffusionPolicy):
 
     def save(self, path: str | Path) -> Path:
         """Save as a native ``lowdim`` checkpoint (only where that format represents the policy exactly)."""
-        if self.action_start != self.n_obs_steps - 1 or self.model.config.n_groups != 8:
+        if self.action_start != self.n_obs_steps - 1:
             raise ValueError(
-                f"{self.source}: this DP policy (action_start={self.action_start}, n_groups="
-                f"{self.model.config.n_groups}) cannot be saved as a native 'lowdim' checkpoint, which assumes "
-                f"action_start = n_obs_steps - 1 and the same GroupNorm groups in every block"
+                f"{self.source}: this DP policy (action_start={self.action_start}) cannot be saved as a native "
+                f"'lowdim' checkpoint, which assumes action_start = n_obs_steps - 1"
             )
         return super().save(path)
 

@@ -6,6 +6,7 @@ from importlib import resources
 from pathlib import Path
 
 from fpg_gym.policies.adapter import DiffusionPolicyAdapter
+from fpg_gym.policies.dp_checkpoint import is_dp_checkpoint_path, load_dp_checkpoint
 from fpg_gym.policies.native import FORMAT_NAME, load_native
 
 BUILTIN_PREFIX = "builtin:"
@@ -22,10 +23,11 @@ def builtin_path(name: str) -> Path:
 
 
 def load_policy(source: str | Path) -> DiffusionPolicyAdapter:
-    """Load a policy from ``builtin:NAME`` or a native checkpoint folder.
+    """Load a policy from ``builtin:NAME``, a native checkpoint folder or a Diffusion Policy ``.ckpt``.
 
     Loading never executes code from the checkpoint: native checkpoints are JSON plus
-    safetensors.
+    safetensors; Diffusion Policy pickles go through a restricted unpickler
+    (:mod:`fpg_gym.policies.dp_checkpoint`).
     """
     text = str(source)
     if text.startswith(BUILTIN_PREFIX):
@@ -35,7 +37,9 @@ def load_policy(source: str | Path) -> DiffusionPolicyAdapter:
         raise ValueError(f"checkpoint {text!r} does not exist (expected 'builtin:NAME' or a path)")
     if path.is_dir() and (path / "config.json").is_file():
         return load_native(path)
+    if path.is_file() and is_dp_checkpoint_path(path):
+        return load_dp_checkpoint(path)
     raise ValueError(
-        f"cannot load {text!r}: expected 'builtin:NAME' or a folder with config.json "
-        f"(format {FORMAT_NAME!r}) and model.safetensors"
+        f"cannot load {text!r}: expected 'builtin:NAME', a folder with config.json "
+        f"(format {FORMAT_NAME!r}) and model.safetensors, or a Diffusion Policy workspace checkpoint (.ckpt)"
     )

@@ -34,10 +34,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 import torch.nn.functional as F
+from torch import nn
+
 from fpg_gym.policies.adapter import Inpainting, ObsHistory
 from fpg_gym.policies.native import DEFAULT_SCHEDULER, AffineNormalizer, NativePolicy, register_policy_kind
 from fpg_gym.policies.unet1d import ConditionalUnet1D, UNet1DConfig
-from torch import nn
 
 
 @dataclass

@@ -19,10 +19,11 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import torch
-from fpg_gym.policies.adapter import DiffusionPolicyAdapter, ObsHistory
-from fpg_gym.policies.unet1d import ConditionalUnet1D, UNet1DConfig
 from safetensors.torch import load_file, save_file
 from torch import nn
+
+from fpg_gym.policies.adapter import DiffusionPolicyAdapter, ObsHistory
+from fpg_gym.policies.unet1d import ConditionalUnet1D, UNet1DConfig
 
 FORMAT_NAME = "fpg-gym-native"
 FORMAT_VERSION = 1

@@ -22,9 +22,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm.auto import tqdm
+
 from fpg_gym.policies.adapter import ObsHistory
 from fpg_gym.policies.native import NativePolicy, load_native
-from tqdm.auto import tqdm
 
 logger = logging.getLogger(__name__)
 
@@ -189,9 +190,8 @@ def maze2d_batch_fn(data_path: str | Path, batch_size: int, augment: bool = True
 def train_maze2d(data: str | Path, out: str | Path, cfg: TrainConfig | None = None, resume: bool = False,
                  progress: bool = True, policy_config=None) -> dict:
     """Train the Maze2D planner on an expert dataset written by ``fpg-gym collect maze2d``."""
-    from fpg_gym.policies.maze2d import Maze2DPlanner, Maze2DPolicyConfig
-
     from fpg_gym.datasets import load_maze2d_dataset
+    from fpg_gym.policies.maze2d import Maze2DPlanner, Maze2DPolicyConfig
 
     cfg = cfg or TrainConfig()
     meta = load_maze2d_dataset(data)

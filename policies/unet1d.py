@@ -237,7 +237,8 @@ class ConditionalUnet1D(nn.Module):
                 )
             )
         self.final_conv = nn.Sequential(
-            Conv1dBlock(start_dim, start_dim, kernel_size=k, n_groups=g),
+            # Diffusion Policy builds this block with the default 8 groups whatever n_groups says
+            Conv1dBlock(start_dim, start_dim, kernel_size=k),
             nn.Conv1d(start_dim, config.input_dim, 1),
         )
         if config.token_dim > 0:

@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from torch import nn
+
 from fpg_gym.policies import load_native
 from fpg_gym.policies.dp_checkpoint import (
     DPLowdimPolicy,
@@ -27,7 +29,6 @@ from fpg_gym.policies.dp_checkpoint import (
     safe_eval,
 )
 from fpg_gym.wrappers import FPGConfig, GuidedSampler
-from torch import nn
 
 DATA = Path(__file__).parent / "data"
 CKPT = DATA / "dp_lowdim_tiny.ckpt"
@@ -479,12 +480,10 @@ def test_ddim_scheduler_config(tmp_path, raw):
         load_dp_checkpoint(resave(tmp_path, raw, cfg=with_cfg(raw, policy__noise_scheduler=bad)))
 
 
-def test_native_save(tmp_path, raw, policy, ref):
-    with pytest.raises(ValueError, match="cannot be saved as a native"):
-        policy.save(tmp_path / "native_bad")
-    eight = load_dp_checkpoint(resave(tmp_path, raw, cfg=with_cfg(raw, policy__model__n_groups=8)))
-    native = load_native(eight.save(tmp_path / "native"))
-    cond = eight.encode({"obs": ref["obs"]})
+def test_native_save(tmp_path, policy, ref):
+    """A DP policy saved as a native checkpoint predicts exactly the same noise."""
+    native = load_native(policy.save(tmp_path / "native"))
+    cond = policy.encode({"obs": ref["obs"]})
     with torch.no_grad():
         torch.testing.assert_close(native.predict_eps(ref["eps_x"][1], ref["eps_t"][1], cond),
-                                   eight.predict_eps(ref["eps_x"][1], ref["eps_t"][1], cond), atol=0, rtol=0)
+                                   policy.predict_eps(ref["eps_x"][1], ref["eps_t"][1], cond), atol=0, rtol=0)
