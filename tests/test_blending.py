@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from fpg_gym.wrappers import BLEND_MODES, blend, blend_weights, cluster_typicality
 
 

@@ -6,6 +6,7 @@ import json
 
 import pytest
 import torch
+
 from fpg_gym.policies import load_policy
 
 

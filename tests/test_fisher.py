@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+
 from fpg_gym.wrappers import FPGConfig, GuidedSampler, chain_fds, full_chain_weights, tfds_weights, truncation_bound
 from fpg_gym.wrappers.fisher import exact_jacobian, exact_sq_norm, hutchinson_sq_norm, ops_normal, rademacher, step_fds
 

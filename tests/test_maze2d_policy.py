@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 import torch
+
 from fpg_gym.policies import Maze2DPlanner, Maze2DPolicyConfig, load_policy, pursue_waypoints
 
 TINY = Maze2DPolicyConfig(
@@ -79,9 +80,8 @@ def test_pursue_waypoints_traces_the_polyline():
 
 
 def test_training_reduces_the_loss_and_resumes(tmp_path):
-    from fpg_gym.policies.training import TrainConfig, train_maze2d
-
     from fpg_gym.datasets import collect_maze2d
+    from fpg_gym.policies.training import TrainConfig, train_maze2d
 
     data = collect_maze2d(tmp_path / "data", episodes=16, progress=False)
     cfg = TrainConfig(steps=30, batch_size=8, log_every=10, save_every=20, warmup_steps=5)

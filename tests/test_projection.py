@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+
 from fpg_gym.wrappers import FPGConfig, GoalReachingLoss, GuidanceContext, GuidedSampler
 from fpg_gym.wrappers.fisher import fisher_normal, remove_component, step_fds
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 from diffusers import DDIMScheduler, DDPMScheduler
+
 from fpg_gym.policies import Inpainting
 from fpg_gym.wrappers import FPGConfig, GoalReachingLoss, GuidedSampler
 

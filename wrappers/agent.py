@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 import torch
+
 from fpg_gym.policies.adapter import DiffusionPolicyAdapter, Inpainting
 from fpg_gym.wrappers.blending import blend
 from fpg_gym.wrappers.guidance import GuidanceContext, GuidanceLoss

@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 import torch
+
 from fpg_gym.policies.adapter import DiffusionPolicyAdapter, Inpainting, make_scheduler
 from fpg_gym.wrappers.fisher import (
     exact_sq_norm,
