@@ -71,11 +71,15 @@ class EvalSettings:
     closed_loop_maps: int = 50
     seed: int = 0
     batch_maps: int = 8
+    # TSDF guidance: gamma is the paper's; the guidance point (after the denoising update, the
+    # paper's Maze2D text) and 3 subsamples per segment were chosen on validation maps
+    # 900000-900031 (see docs/maze2d_results.md); Algorithm 1's literal setting is
+    # guidance_point="a_t", subsamples=0
     gamma: float = 0.05
-    guidance_point: str = "a_t"
+    guidance_point: str = "a_prev"
     margin: float = 0.05
     temperature: float = 0.02
-    subsamples: int = 0
+    subsamples: int = 3
     collision_clearance: float = 0.0
     goal_tolerance: float = 0.05
     max_episode_steps: int = 256
