@@ -401,12 +401,14 @@ def format_table(tables: dict | list[dict]) -> str:
     return "\n".join(lines)
 
 
-def run_demo(out_dir: Path, n_maps: int = 40, closed_loop_maps: int = 8, progress: bool = True) -> dict:
+def run_demo(out_dir: Path, n_maps: int = 40, closed_loop_maps: int = 8, progress: bool = True,
+             drift_maps: int = 8, cosine_maps: int = 2) -> dict:
     """``fpg-gym demo``: a small version of the table with the shipped checkpoint."""
     import json
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    settings = EvalSettings(n_maps=n_maps, closed_loop_maps=closed_loop_maps)
+    settings = EvalSettings(n_maps=n_maps, closed_loop_maps=closed_loop_maps, drift_maps=drift_maps,
+                            cosine_maps=cosine_maps)
     figure = out_dir / "maze2d_trajectories.png"
     tables = run_maze2d_eval(settings, figure=figure, progress=progress)
     json_path = out_dir / "maze2d_demo.json"
