@@ -250,6 +250,7 @@ class GuidedSampler:
             self.noise_generator.manual_seed(seed)
             self.probe_generator.manual_seed(seed + 7919)
         self.network_backward_passes = 0
+        self._schedule_cache: tuple | None = None
 
     # ------------------------------------------------------------------ helpers
     def make_scheduler(self):
@@ -257,6 +258,15 @@ class GuidedSampler:
         scheduler = make_scheduler(self.policy.scheduler_config, cfg.scheduler)
         scheduler.set_timesteps(cfg.num_inference_steps)
         return scheduler
+
+    def _schedule(self):
+        """The inference scheduler and TFDS weights, built once per setting (not per decision)."""
+        cfg = self.config
+        key = (cfg.scheduler, cfg.num_inference_steps, cfg.tail_steps, cfg.tfds_weighting)
+        if self._schedule_cache is None or self._schedule_cache[0] != key:
+            scheduler = self.make_scheduler()
+            self._schedule_cache = (key, scheduler, tfds_weights(scheduler, cfg.tail_steps, cfg.tfds_weighting))
+        return self._schedule_cache[1], self._schedule_cache[2]
 
     def _fds_sq(self, eps, cond, create_graph: bool, probes=None) -> torch.Tensor:
         cfg = self.config
@@ -309,10 +319,9 @@ class GuidedSampler:
         n, horizon, adim = batch * k, policy.horizon, policy.action_dim
         dtype = policy.dtype
         generator = generator or self.noise_generator
-        scheduler = self.make_scheduler()
+        scheduler, weights = self._schedule()
         timesteps = scheduler.timesteps
         steps = len(timesteps)
-        weights = tfds_weights(scheduler, cfg.tail_steps, cfg.tfds_weighting)
         tail_start = steps - cfg.tail_steps
         weight_matrix = policy.head_weight.detach()
 
