@@ -7,6 +7,7 @@ from pathlib import Path
 
 from fpg_gym.policies.adapter import DiffusionPolicyAdapter
 from fpg_gym.policies.dp_checkpoint import is_dp_checkpoint_path, load_dp_checkpoint
+from fpg_gym.policies.lerobot import is_lerobot_folder, load_lerobot_policy
 from fpg_gym.policies.native import FORMAT_NAME, load_native
 
 BUILTIN_PREFIX = "builtin:"
@@ -23,10 +24,11 @@ def builtin_path(name: str) -> Path:
 
 
 def load_policy(source: str | Path) -> DiffusionPolicyAdapter:
-    """Load a policy from ``builtin:NAME``, a native checkpoint folder or a Diffusion Policy ``.ckpt``.
+    """Load a policy from ``builtin:NAME``, a native or LeRobot checkpoint folder or a Diffusion Policy ``.ckpt``.
 
     Loading never executes code from the checkpoint: native checkpoints are JSON plus
-    safetensors; Diffusion Policy pickles go through a restricted unpickler
+    safetensors, LeRobot folders JSON plus safetensors (:mod:`fpg_gym.policies.lerobot`);
+    Diffusion Policy pickles go through a restricted unpickler
     (:mod:`fpg_gym.policies.dp_checkpoint`).
     """
     text = str(source)
@@ -35,11 +37,14 @@ def load_policy(source: str | Path) -> DiffusionPolicyAdapter:
     path = Path(text)
     if not path.exists():
         raise ValueError(f"checkpoint {text!r} does not exist (expected 'builtin:NAME' or a path)")
+    if path.is_dir() and is_lerobot_folder(path):
+        return load_lerobot_policy(path)
     if path.is_dir() and (path / "config.json").is_file():
         return load_native(path)
     if path.is_file() and is_dp_checkpoint_path(path):
         return load_dp_checkpoint(path)
     raise ValueError(
         f"cannot load {text!r}: expected 'builtin:NAME', a folder with config.json "
-        f"(format {FORMAT_NAME!r}) and model.safetensors, or a Diffusion Policy workspace checkpoint (.ckpt)"
+        f"(format {FORMAT_NAME!r}, or a LeRobot DiffusionPolicy folder) and model.safetensors, or a Diffusion "
+        f"Policy workspace checkpoint (.ckpt)"
     )
