@@ -46,6 +46,7 @@ from fpg_gym.datasets import EVAL_SEED_START, sample_episode
 from fpg_gym.geometry import bilinear_lookup, path_length
 from fpg_gym.geometry import tsdf as compute_tsdf
 from fpg_gym.policies import load_policy
+from fpg_gym.stats import mean_interval, wilson_interval
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, GuidanceContext, GuidedSampler, TSDFGuidance, blend
 
 METHOD_SPECS: dict[str, tuple[str, bool]] = {
@@ -98,24 +99,6 @@ class EvalSettings:
             raise ValueError(f"need n_maps >= 1 and closed_loop_maps >= 0, got {self.n_maps}, {self.closed_loop_maps}")
         if self.map_seed_start is None:
             self.map_seed_start = EVAL_SEED_START
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.96) -> list[float]:
-    """95% Wilson score interval of a binomial rate."""
-    if n == 0:
-        return [float("nan"), float("nan")]
-    p = successes / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return [max(0.0, centre - half), min(1.0, centre + half)]
-
-
-def mean_interval(values: np.ndarray, z: float = 1.96) -> list[float]:
-    if len(values) < 2:
-        return [float("nan"), float("nan")]
-    half = z * float(np.std(values, ddof=1)) / math.sqrt(len(values))
-    return [float(np.mean(values) - half), float(np.mean(values) + half)]
 
 
 def dense_polyline(points: np.ndarray, spacing: float) -> np.ndarray:
@@ -273,54 +256,55 @@ def _aggregate(records: list[dict]) -> dict[str, Any]:
     return out
 
 
-def evaluate_closed_loop(settings: EvalSettings, policy=None, progress: bool = True) -> dict:
-    """Closed-loop receding-horizon driving of ``fpg/Maze2D-v0`` with :class:`FPGPolicyWrapper`."""
-    import gymnasium as gym
+def maze2d_agent(settings: EvalSettings, method: str, policy) -> FPGPolicyWrapper:
+    """The FPG agent of one table row (``method`` is a :data:`METHOD_SPECS` name)."""
+    return FPGPolicyWrapper(policy, _guidance(settings, method), _sampler_config(settings, method))
 
-    import fpg_gym  # noqa: F401  (registers the envs)
+
+def maze2d_env_kwargs(settings: EvalSettings, policy) -> dict[str, Any]:
+    """``gym.make`` kwargs of the closed-loop protocol (the map comes from the episode seed)."""
+    return {"map_style": settings.map_style, "horizon": policy.horizon, "goal_tolerance": settings.goal_tolerance,
+            "collision_clearance": settings.collision_clearance, "max_episode_steps": settings.max_episode_steps}
+
+
+def map_seed_options(seed: int) -> dict[str, int]:
+    """Reset options of the closed-loop protocol: the map of episode ``seed`` is map ``seed``."""
+    return {"map_seed": int(seed)}
+
+
+def evaluate_closed_loop(settings: EvalSettings, policy=None, progress: bool = True,
+                         num_envs: int | None = None, video_dir: str | Path | None = None) -> dict:
+    """Closed-loop receding-horizon driving of ``fpg/Maze2D-v0`` with :class:`FPGPolicyWrapper`.
+
+    Every method runs through :func:`fpg_gym.evaluate` on the same map seeds (map ``s`` and
+    reset seed ``s`` for episode ``s``), ``settings.batch_maps`` envs at a time by default.
+    """
+    from fpg_gym.evaluation import evaluate
 
     policy = policy or load_policy(settings.checkpoint)
     seeds = list(range(settings.map_seed_start, settings.map_seed_start + settings.closed_loop_maps))
-    records: dict[str, list[dict]] = {m: [] for m in settings.methods}
-    bar = tqdm(total=len(seeds) * len(settings.methods), desc="closed loop", disable=not progress)
+    methods: dict[str, Any] = {}
     for method in settings.methods:
-        for start in range(0, len(seeds), settings.batch_maps):
-            chunk = seeds[start : start + settings.batch_maps]
-            agent = FPGPolicyWrapper(policy, _guidance(settings, method), _sampler_config(settings, method))
-            envs = [gym.make("fpg/Maze2D-v0", map_seed=s, map_style=settings.map_style,
-                             horizon=policy.horizon, goal_tolerance=settings.goal_tolerance,
-                             collision_clearance=settings.collision_clearance,
-                             max_episode_steps=settings.max_episode_steps) for s in chunk]
-            obs_list, infos = zip(*[env.reset(seed=s) for env, s in zip(envs, chunk, strict=True)], strict=True)
-            obs_list, infos = list(obs_list), list(infos)
-            done = [False] * len(envs)
-            collided_steps = [0] * len(envs)
-            steps = [0] * len(envs)
-            agent.reset(len(envs))
-            while not all(done):
-                batch = {k: np.stack([o[k] for o in obs_list]) for k in obs_list[0]}
-                actions, _ = agent.predict(batch)
-                for j, env in enumerate(envs):
-                    if done[j]:
-                        continue
-                    obs_list[j], _, term, trunc, infos[j] = env.step(actions[j].astype(np.float32))
-                    steps[j] += 1
-                    collided_steps[j] += int(infos[j]["collided"])
-                    done[j] = term or trunc
-            for j, s in enumerate(chunk):
-                records[method].append({
-                    "collided": collided_steps[j] > 0, "success": bool(infos[j]["is_success"]),
-                    "path_length": float(infos[j]["path_length"]), "collision_steps": collided_steps[j],
-                    "steps": steps[j], "map_seed": s,
-                })
-                bar.update(1)
-            for env in envs:
-                env.close()
-    bar.close()
+        result = evaluate(maze2d_agent(settings, method, policy), "fpg/Maze2D-v0", seeds=seeds,
+                          num_envs=num_envs or settings.batch_maps, env_kwargs=maze2d_env_kwargs(settings, policy),
+                          reset_options=map_seed_options, sampler_seed=settings.seed, progress=progress,
+                          video_dir=video_dir, agent_name=method)
+        methods[method] = _closed_loop_row(result)
     return {
         "protocol": "closed_loop", "checkpoint": settings.checkpoint, "n_maps": len(seeds),
         "map_seeds": [seeds[0], seeds[-1]] if seeds else [], "map_style": settings.map_style,
-        "methods": {m: _aggregate(recs) for m, recs in records.items() if recs},
+        "methods": methods,
+    }
+
+
+def _closed_loop_row(result) -> dict[str, Any]:
+    """A runner result in the ``eval maze2d`` JSON row shape."""
+    m = result.metrics
+    return {
+        "collision_rate": m["collision"]["mean"], "collision_rate_ci": m["collision"]["ci"],
+        "path_length": m["path_length"]["mean"], "path_length_ci": m["path_length"]["ci"],
+        "success_rate": m["success"]["mean"], "success_rate_ci": m["success"]["ci"], "n": m["success"]["n"],
+        "mean_collision_steps": m["collision_steps"]["mean"], "mean_episode_steps": m["length"]["mean"],
     }
 
 

@@ -59,12 +59,17 @@ class FPGPolicyWrapper:
             arrays keyed like ``policy.obs_keys``. Default: dict observations are used
             as they are; array observations become ``{"obs": array}``.
         n_action_steps: override the policy's number of executed actions per plan.
+        plan_batch_size: the most envs planned in one sampler call (None: all that need a
+            plan, the fastest). CPU kernels choose their blocking by batch shape and row
+            position, so a batched env's float round-off depends on its companions; with
+            ``plan_batch_size=1`` and :meth:`seed_episode`, an env's actions are bitwise
+            independent of how many envs run beside it (measured in docs/evaluation.md).
     """
 
     def __init__(self, policy: DiffusionPolicyAdapter,
                  guidance: GuidanceLoss | Sequence[GuidanceLoss] | None = None,
                  config: FPGConfig | None = None, obs_adapter: ObsAdapter | None = None,
-                 n_action_steps: int | None = None):
+                 n_action_steps: int | None = None, plan_batch_size: int | None = None):
         if not isinstance(policy, DiffusionPolicyAdapter):
             raise ValueError(f"policy must be a DiffusionPolicyAdapter, got {type(policy).__name__}")
         self.policy = policy
@@ -76,9 +81,14 @@ class FPGPolicyWrapper:
             raise ValueError(
                 f"n_action_steps must be in [1, {policy.horizon - policy.action_start}], got {self.n_action_steps}"
             )
+        if plan_batch_size is not None and (not isinstance(plan_batch_size, int) or plan_batch_size < 1):
+            raise ValueError(f"plan_batch_size must be None or a positive int, got {plan_batch_size!r}")
+        self.plan_batch_size = plan_batch_size
         self._rng = np.random.default_rng(self.config.seed)
         self._histories: list[deque] = []
         self._queues: list[deque] = []
+        self._env_generators: list[torch.Generator | None] = []
+        self._env_rngs: list[np.random.Generator | None] = []
         self.last_decisions: list[Decision] = []
         self.decisions_made = 0
 
@@ -88,11 +98,30 @@ class FPGPolicyWrapper:
         n = n_envs if n_envs is not None else max(len(self._histories), 1)
         self._histories = [deque(maxlen=self.policy.n_obs_steps) for _ in range(n)]
         self._queues = [deque() for _ in range(n)]
+        self._env_generators = [None] * n
+        self._env_rngs = [None] * n
         self.last_decisions = []
 
     def reset_env(self, index: int) -> None:
+        """Forget env ``index``'s observation history and planned actions (a new episode)."""
         self._histories[index].clear()
         self._queues[index].clear()
+
+    def seed_episode(self, index: int, seed: int) -> None:
+        """Start a new episode in env ``index`` with its own random streams.
+
+        Once every env in a planning batch is seeded, that env's candidates, sampler noise,
+        Hutchinson probes and random blending picks come from ``seed`` alone, so an episode's
+        actions do not depend on which other envs are planned in the same batch. The
+        evaluation runner calls this at every episode start, which is what makes its results
+        independent of ``num_envs``.
+        """
+        if index >= len(self._histories):
+            raise ValueError(f"env index {index} out of range: the agent tracks {len(self._histories)} envs "
+                             f"(call reset(n_envs) first)")
+        self.reset_env(index)
+        self._env_generators[index] = torch.Generator().manual_seed(int(seed))
+        self._env_rngs[index] = np.random.default_rng(int(seed))
 
     # ------------------------------------------------------------------ input handling
     def _to_feature_dict(self, obs: Any) -> dict[str, np.ndarray]:
@@ -179,7 +208,10 @@ class FPGPolicyWrapper:
         need = [i for i in range(n) if not self._queues[i]]
         if need:
             raw_batch = raw_obs if batched else _add_batch_dim(raw_obs)
-            self._plan(need, raw_batch, info)
+            self.last_decisions = []
+            size = self.plan_batch_size or len(need)
+            for first in range(0, len(need), size):
+                self._plan(need[first : first + size], raw_batch, info)
         actions = np.stack([self._queues[i].popleft() for i in range(n)])
         return actions if batched else actions[0]
 
@@ -200,7 +232,10 @@ class FPGPolicyWrapper:
             obs=_select(raw_obs, env_indices),
             info=[info[i] for i in env_indices] if info is not None else None,
         )
-        result = self.sampler.sample(cond, inpainting=inpainting, context=context)
+        generators = [self._env_generators[i] for i in env_indices]
+        per_env_streams = all(g is not None for g in generators)
+        result = self.sampler.sample(cond, inpainting=inpainting, context=context,
+                                     generator=generators if per_env_streams else None)
         t1 = time.perf_counter()
         cfg = self.config
         normalized = result.actions.detach()
@@ -208,9 +243,10 @@ class FPGPolicyWrapper:
             env_units = policy.unnormalize_action(normalized).double()
         blended_chunks = []
         blend_info = []
-        for b in range(len(env_indices)):
+        for b, i in enumerate(env_indices):
+            rng = self._env_rngs[i] if per_env_streams else self._rng
             res = blend(normalized[b].double().numpy(), result.tfds[b].numpy(), cfg.blending,
-                        cfg.blend_temperature, cfg.dbscan_eps, cfg.dbscan_min_samples, self._rng)
+                        cfg.blend_temperature, cfg.dbscan_eps, cfg.dbscan_min_samples, rng)
             blended_chunks.append(res.chunk)
             blend_info.append(res)
         blended = torch.as_tensor(np.stack(blended_chunks), dtype=normalized.dtype)
@@ -222,7 +258,6 @@ class FPGPolicyWrapper:
             raise RuntimeError("the policy produced NaN or inf actions")
         t2 = time.perf_counter()
         start = policy.action_start
-        self.last_decisions = []
         for b, i in enumerate(env_indices):
             planned = env_actions[b, start : start + self.n_action_steps]
             self._queues[i].extend(list(planned))

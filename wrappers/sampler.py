@@ -38,6 +38,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -61,6 +62,38 @@ from fpg_gym.wrappers.fisher import (
 from fpg_gym.wrappers.guidance import GuidanceContext, GuidanceLoss, combine_losses
 
 logger = logging.getLogger(__name__)
+
+
+Generators = torch.Generator | list[torch.Generator]
+
+
+def _randn(shape: tuple[int, ...], generator: Generators, dtype: torch.dtype) -> torch.Tensor:
+    """Standard normal draws; a list of generators draws row ``r`` from ``generator[r]``."""
+    if isinstance(generator, torch.Generator):
+        return torch.randn(shape, generator=generator, dtype=dtype)
+    return torch.cat([torch.randn((1, *shape[1:]), generator=g, dtype=dtype) for g in generator])
+
+
+def _rademacher(shape: tuple[int, ...], generator: Generators, dtype: torch.dtype) -> torch.Tensor:
+    """Random signs; a list of generators draws row ``r`` from ``generator[r]``."""
+    if isinstance(generator, torch.Generator):
+        return rademacher(shape, generator, dtype)
+    return torch.cat([rademacher((1, *shape[1:]), g, dtype) for g in generator])
+
+
+def _row_generators(generators: Sequence[torch.Generator], k: int) -> tuple[list, list]:
+    """Per-condition generators -> per-row (condition x candidate) noise and probe generators.
+
+    Each condition's generator seeds ``2 k`` child generators, so a condition's candidates,
+    injected noise and probes depend only on its own generator, never on the other
+    conditions in the batch.
+    """
+    noise_rows, probe_rows = [], []
+    for g in generators:
+        seeds = torch.randint(0, 2**62, (2 * k,), generator=g).tolist()
+        noise_rows += [torch.Generator().manual_seed(s) for s in seeds[:k]]
+        probe_rows += [torch.Generator().manual_seed(s) for s in seeds[k:]]
+    return noise_rows, probe_rows
 
 METHODS = ("none", "tg", "fpg", "fpg-ops", "fpg-fd")
 TFDS_WEIGHTINGS = ("paper", "propagation", "uniform")
@@ -268,14 +301,18 @@ class GuidedSampler:
             self._schedule_cache = (key, scheduler, tfds_weights(scheduler, cfg.tail_steps, cfg.tfds_weighting))
         return self._schedule_cache[1], self._schedule_cache[2]
 
-    def _fds_sq(self, eps, cond, create_graph: bool, probes=None) -> torch.Tensor:
+    def _fds_sq(self, eps, cond, create_graph: bool, probes=None, probe_generator: Generators | None = None
+                ) -> torch.Tensor:
         cfg = self.config
+        probe_generator = probe_generator if probe_generator is not None else self.probe_generator
         if cfg.fds_estimator == "exact":
             self.network_backward_passes += int(np.prod(eps.shape[1:]))
             return exact_sq_norm(eps, cond, create_graph=create_graph)
+        if probes is None and not isinstance(probe_generator, torch.Generator):
+            probes = torch.stack([_rademacher(eps.shape, probe_generator, eps.dtype) for _ in range(cfg.num_probes)])
         count = cfg.num_probes if probes is None else len(probes)
         self.network_backward_passes += count
-        return hutchinson_sq_norm(eps, cond, cfg.num_probes, self.probe_generator,
+        return hutchinson_sq_norm(eps, cond, cfg.num_probes, probe_generator,
                                   create_graph=create_graph, probes=probes)
 
     def _loss_gradient(self, actions, eps, alpha_bar, context: GuidanceContext) -> torch.Tensor:
@@ -300,15 +337,18 @@ class GuidedSampler:
         inpainting: Inpainting | None = None,
         context: GuidanceContext | None = None,
         initial_noise: torch.Tensor | None = None,
-        generator: torch.Generator | None = None,
+        generator: torch.Generator | Sequence[torch.Generator] | None = None,
         return_trajectory: bool = False,
     ) -> SampleResult:
         """Draw K guided candidates for each of the B conditions ``cond`` ``(B, ...)``.
 
         ``initial_noise`` (``(B*K, H, A)`` or ``(B, K, H, A)``) and ``generator`` (for the
         scheduler's injected noise) make a call reproducible; by default the sampler's own
-        seeded generator is used. ``return_trajectory`` records every ``a_t`` in
-        ``diagnostics['trajectory']`` ``(B, K, S, H, A)``.
+        seeded generator is used. ``generator`` may also be a sequence of B generators, one per
+        condition: condition ``b``'s candidates, injected noise and Hutchinson probes are then
+        drawn from ``generator[b]`` alone, so its result does not depend on which other
+        conditions share the batch (the evaluation runner relies on this). ``return_trajectory``
+        records every ``a_t`` in ``diagnostics['trajectory']`` ``(B, K, S, H, A)``.
         """
         cfg, policy = self.config, self.policy
         if not isinstance(cond, torch.Tensor) or cond.ndim < 2:
@@ -318,7 +358,15 @@ class GuidedSampler:
         batch, k = cond.shape[0], cfg.num_candidates
         n, horizon, adim = batch * k, policy.horizon, policy.action_dim
         dtype = policy.dtype
-        generator = generator or self.noise_generator
+        probe_generator: Generators = self.probe_generator
+        if generator is None:
+            generator = self.noise_generator
+        elif not isinstance(generator, torch.Generator):
+            per_condition = list(generator)
+            if len(per_condition) != batch or not all(isinstance(g, torch.Generator) for g in per_condition):
+                raise ValueError(f"generator must be a torch.Generator or a sequence of {batch} of them "
+                                 f"(one per condition), got {len(per_condition)} items")
+            generator, probe_generator = _row_generators(per_condition, k)
         scheduler, weights = self._schedule()
         timesteps = scheduler.timesteps
         steps = len(timesteps)
@@ -332,8 +380,7 @@ class GuidedSampler:
         else:
             context = replace(context, batch_index=batch_index)
         if initial_noise is None:
-            actions = torch.randn((n, horizon, adim), generator=generator, dtype=dtype)
-            actions = actions * scheduler.init_noise_sigma
+            actions = _randn((n, horizon, adim), generator, dtype) * scheduler.init_noise_sigma
         else:
             actions = initial_noise.to(dtype)
             if actions.ndim == 4:
@@ -389,16 +436,17 @@ class GuidedSampler:
                 eps, _h = policy.eps_and_head_input(a_in, t_batch, c_in)
                 fds = normal = None
                 if exact_normal:
-                    fds = coef.to(dtype) * self._fds_sq(eps, c_in, create_graph=True)
+                    fds = coef.to(dtype) * self._fds_sq(eps, c_in, create_graph=True, probe_generator=probe_generator)
                     (normal,) = torch.autograd.grad(fds.sum(), a_in)
                     self.network_backward_passes += 1
                 elif need_fds and not fd_normal:
                     probes = None
                     if cfg.method == "fpg-ops" and cfg.ops_fds_probe == "eps":
                         probes = eps.detach()[None]
-                    fds = coef.to(dtype) * self._fds_sq(eps, c_in, create_graph=False, probes=probes)
+                    fds = coef.to(dtype) * self._fds_sq(eps, c_in, create_graph=False, probes=probes,
+                                                        probe_generator=probe_generator)
             if fd_normal:
-                probes = torch.stack([rademacher(eps.shape, self.probe_generator, dtype)
+                probes = torch.stack([_rademacher(eps.shape, probe_generator, dtype)
                                       for _ in range(cfg.num_probes)])
                 fds, normal = fisher_normal_fd(self._eps_fn(t_batch), actions, c_in, alpha_bar, probes,
                                                cfg.fd_step, eps=eps)
@@ -416,7 +464,10 @@ class GuidedSampler:
                 _, exact_g = fisher_normal(self._eps_fn(t_batch), actions, cond_rows, alpha_bar, "exact")
                 cosines.append(float(row_cosine(ops_normal(eps, weight_matrix), exact_g).abs().mean()))
 
-            noise_state = generator.get_state() if (project_noise and cfg.method != "none") else None
+            noise_state = None
+            if project_noise and cfg.method != "none":
+                noise_state = ([g.get_state() for g in generator] if isinstance(generator, list)
+                               else generator.get_state())
             prev = scheduler.step(eps, t, actions.detach(), **step_kwargs).prev_sample
             delta = None
             if has_loss:
@@ -438,7 +489,8 @@ class GuidedSampler:
             if delta is not None:
                 perturbation = -cfg.gamma * delta
             if noise_state is not None and normal is not None and stochastic:
-                replay = torch.Generator().set_state(noise_state)
+                replay = ([torch.Generator().set_state(st) for st in noise_state] if isinstance(noise_state, list)
+                          else torch.Generator().set_state(noise_state))
                 zeros = torch.zeros_like(actions)
                 injected = scheduler.step(zeros, t, zeros, **{**step_kwargs, "generator": replay}).prev_sample
                 if rows_inpaint is not None:
@@ -451,7 +503,7 @@ class GuidedSampler:
                     kind, probes = "exact", None
                     if cfg.drift_probes > 0:
                         kind = "hutchinson"
-                        probes = torch.stack([rademacher(actions.shape, self.probe_generator, dtype)
+                        probes = torch.stack([_rademacher(actions.shape, probe_generator, dtype)
                                               for _ in range(cfg.drift_probes)])
                     before = step_fds(eps_fn, actions, cond_rows, alpha_bar, kind, probes=probes)
                     after = step_fds(eps_fn, actions + perturbation, cond_rows, alpha_bar, kind, probes=probes)
