@@ -1,0 +1,88 @@
+# fpg-gym documentation site. Builds offline: `mkdocs build --strict` (or `mkdocs serve`).
+# Needs the `docs` extra: pip install -e ".[docs]"
+site_name: fpg-gym
+site_description: Fisher-Preserving Guidance for diffusion policies, with Gymnasium environments to reproduce it.
+docs_dir: docs
+site_dir: site
+use_directory_urls: false      # the built site also works opened from disk (file://), no server needed
+exclude_docs: |
+  hooks/
+
+theme:
+  name: material
+  font: false                  # no Google Fonts: system fonts, nothing fetched at build or view time
+  features:
+    - navigation.sections
+    - content.code.copy
+  palette:
+    - scheme: default
+      toggle: {icon: material/brightness-7, name: Dark mode}
+    - scheme: slate
+      toggle: {icon: material/brightness-4, name: Light mode}
+
+hooks:
+  - docs/hooks/tutorials.py    # renders docs/tutorials/*.py (jupytext percent scripts) as pages
+
+plugins:
+  - search                     # lunr index built locally
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            members_order: source
+            filters: ["!^_"]
+            heading_level: 2
+            merge_init_into_class: true
+            show_signature_annotations: false
+            separate_signature: true
+
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+  - pymdownx.highlight:
+      use_pygments: true
+
+validation:                    # with --strict, every warning fails the build
+  nav:
+    not_found: warn
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: warn
+    unrecognized_links: warn
+
+nav:
+  - Home: index.md
+  - Tutorials:
+      - Quickstart on Maze2D: tutorials/quickstart_maze2d.md
+      - Wrapping a LeRobot or Diffusion Policy checkpoint: tutorials/wrap_checkpoint.md
+      - Writing a guidance loss: tutorials/custom_guidance_loss.md
+      - TFDS as an uncertainty signal: tutorials/tfds_uncertainty.md
+      - An SB3 agent in the same loop: tutorials/sb3_same_loop.md
+  - Guide:
+      - The sampler: sampler.md
+      - The agent: agent.md
+      - Guidance losses: guidance.md
+      - Policies and checkpoints: policies.md
+      - Diffusion Policy checkpoints: checkpoints_dp.md
+      - LeRobot checkpoints: checkpoints_lerobot.md
+      - Evaluation runner: evaluation.md
+  - Environments:
+      - Maze2D: envs/maze2d.md
+      - PushT: envs/pusht.md
+      - PushT data: envs/pusht_data.md
+  - Results:
+      - Maze2D results: maze2d_results.md
+      - Benchmarks: benchmarks.md
+  - API reference:
+      - fpg_gym: api/fpg_gym.md
+      - fpg_gym.policies: api/policies.md
+      - fpg_gym.wrappers: api/wrappers.md
