@@ -1,4 +1,4 @@
-"""The ``fpg-gym`` command line: ``demo``, ``bench``, ``collect``, ``train``, ``eval``."""
+"""The ``fpg-gym`` command line: ``demo``, ``bench``, ``collect``, ``train``, ``eval``, ``train-sb3``."""
 
 from __future__ import annotations
 
@@ -22,6 +22,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from fpg_gym.benchmarks import bench_latency
 
         result = bench_latency(repeats=args.repeats, quick=args.quick, progress=not args.no_progress)
+    elif args.what == "eval":
+        from fpg_gym.bench_eval import bench_eval
+
+        result = bench_eval(episodes=args.episodes, rounds=args.rounds, max_episode_steps=args.max_episode_steps)
     elif args.env == "pusht":
         from fpg_gym.bench_pusht import bench_pusht
 
@@ -53,18 +57,46 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _plot_path(json_path: str | None, out_dir: str | None, name: str) -> Path | None:
+    if json_path:
+        p = Path(json_path)
+        return p.with_name(p.stem + f"_{name}.png")
+    return Path(out_dir) / f"{name}.png" if out_dir else None
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
-    from fpg_gym.maze2d_eval import EvalSettings, run_maze2d_eval
+    if args.env == "pusht":
+        return _eval_pusht(args)
+    from fpg_gym.maze2d_eval import EvalSettings, format_table, plot_tables, run_maze2d_eval
 
     settings = EvalSettings(
         checkpoint=args.checkpoint, n_maps=args.maps, map_seed_start=args.map_seed_start,
         map_style=args.map_style, protocols=tuple(args.protocol), methods=tuple(args.methods),
         closed_loop_maps=args.closed_loop_maps, seed=args.seed, gamma=args.gamma, margin=args.margin,
         temperature=args.temperature, subsamples=args.subsamples, guidance_point=args.guidance_point,
-        drift_maps=args.drift_maps, cosine_maps=args.cosine_maps,
+        drift_maps=args.drift_maps, cosine_maps=args.cosine_maps, batch_maps=args.num_envs,
     )
-    result = run_maze2d_eval(settings, figure=args.figure, progress=True)
+    result = run_maze2d_eval(settings, figure=args.figure, progress=True, video_dir=args.video)
+    bars = _plot_path(args.json, None, "bars")
+    if bars is not None:
+        plot_tables(result, bars)
     _write_json(result, args.json)
+    print(format_table(result), file=sys.stderr)
+    return 0
+
+
+def _eval_pusht(args: argparse.Namespace) -> int:
+    from fpg_gym.pusht_eval import PushTEvalSettings, format_pusht_table, run_pusht_eval
+
+    settings = PushTEvalSettings(
+        checkpoint=args.policy, episodes=args.episodes, seed_start=args.seed_start, methods=tuple(args.methods),
+        num_candidates=args.num_candidates, num_inference_steps=args.steps, num_envs=args.num_envs,
+        sampler_seed=args.seed,
+    )
+    out_dir = str(Path(args.json).parent) if args.json else None
+    table = run_pusht_eval(settings, out_dir=out_dir, video=args.video, progress=True)
+    _write_json(table, args.json)
+    print(format_pusht_table(table), file=sys.stderr)
     return 0
 
 
@@ -89,11 +121,14 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=cmd_demo)
 
     bench = sub.add_parser("bench", help="benchmarks: sampler latency, env speed")
-    bench.add_argument("what", choices=["latency", "env"])
+    bench.add_argument("what", choices=["latency", "env", "eval"])
     bench.add_argument("--json", default=None, help="write results to this JSON file")
     bench.add_argument("--repeats", type=int, default=20)
     bench.add_argument("--steps", type=int, default=20000, help="env steps (bench env)")
     bench.add_argument("--env", choices=["maze2d", "pusht"], default="maze2d", help="env for bench env")
+    bench.add_argument("--episodes", type=int, default=4, help="episodes per setting (bench eval)")
+    bench.add_argument("--rounds", type=int, default=3, help="interleaved rounds (bench eval)")
+    bench.add_argument("--max-episode-steps", type=int, default=64, help="episode cap (bench eval)")
     bench.add_argument("--quick", action="store_true", help="tiny settings (for tests)")
     bench.add_argument("--no-progress", action="store_true")
     bench.set_defaults(func=cmd_bench)
@@ -118,29 +153,48 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", action="store_true")
     train.set_defaults(func=cmd_train)
 
-    ev = sub.add_parser("eval", help="evaluate methods on held-out maps")
-    ev.add_argument("env", choices=["maze2d"])
-    ev.add_argument("--checkpoint", default="builtin:maze2d")
-    ev.add_argument("--json", default=None)
-    ev.add_argument("--figure", default=None, help="PNG of representative trajectories")
-    ev.add_argument("--maps", type=int, default=200)
-    ev.add_argument("--closed-loop-maps", type=int, default=50)
-    ev.add_argument("--map-seed-start", type=int, default=None)
-    ev.add_argument("--map-style", default="mixed")
-    ev.add_argument("--protocol", nargs="+", default=["open_loop", "closed_loop"],
-                    choices=["open_loop", "closed_loop"])
-    ev.add_argument("--methods", nargs="+", default=["none", "fpg", "fpg-ops", "tg", "fpg-ops+tg"])
-    ev.add_argument("--seed", type=int, default=0)
-    ev.add_argument("--gamma", type=float, default=EvalSettings.gamma, help="guidance step size")
-    ev.add_argument("--guidance-point", default=EvalSettings.guidance_point, choices=["a_t", "a_prev", "tweedie"])
-    ev.add_argument("--subsamples", type=int, default=EvalSettings.subsamples,
-                    help="TSDF loss points per segment between waypoints")
-    ev.add_argument("--margin", type=float, default=EvalSettings.margin, help="TSDF clearance margin mu")
-    ev.add_argument("--temperature", type=float, default=EvalSettings.temperature, help="TSDF barrier tau")
-    ev.add_argument("--drift-maps", type=int, default=EvalSettings.drift_maps,
-                    help="maps for the Fisher-drift diagnostics (0: off)")
-    ev.add_argument("--cosine-maps", type=int, default=EvalSettings.cosine_maps,
-                    help="maps for the OPS-vs-exact normal cosine (0: off)")
+    ev = sub.add_parser("eval", help="evaluation tables (the paper's Maze2D and PushT comparisons)")
+    ev_sub = ev.add_subparsers(dest="env", required=True)
+
+    evm = ev_sub.add_parser("maze2d", help="Maze2D: open-loop plans and closed-loop driving on held-out maps")
+    evm.add_argument("--checkpoint", default="builtin:maze2d")
+    evm.add_argument("--json", default=None, help="write the table(s) here; a bar chart goes next to it")
+    evm.add_argument("--figure", default=None, help="PNG of representative trajectories")
+    evm.add_argument("--video", default=None, help="folder for a GIF of the first closed-loop episode per method")
+    evm.add_argument("--maps", type=int, default=200)
+    evm.add_argument("--closed-loop-maps", type=int, default=50)
+    evm.add_argument("--num-envs", type=int, default=EvalSettings.batch_maps,
+                     help="parallel envs (closed loop) / maps per batch (open loop)")
+    evm.add_argument("--map-seed-start", type=int, default=None)
+    evm.add_argument("--map-style", default="mixed")
+    evm.add_argument("--protocol", nargs="+", default=["open_loop", "closed_loop"],
+                     choices=["open_loop", "closed_loop"])
+    evm.add_argument("--methods", nargs="+", default=["none", "fpg", "fpg-ops", "tg", "fpg-ops+tg"])
+    evm.add_argument("--seed", type=int, default=0)
+    evm.add_argument("--gamma", type=float, default=EvalSettings.gamma, help="guidance step size")
+    evm.add_argument("--guidance-point", default=EvalSettings.guidance_point, choices=["a_t", "a_prev", "tweedie"])
+    evm.add_argument("--subsamples", type=int, default=EvalSettings.subsamples,
+                     help="TSDF loss points per segment between waypoints")
+    evm.add_argument("--margin", type=float, default=EvalSettings.margin, help="TSDF clearance margin mu")
+    evm.add_argument("--temperature", type=float, default=EvalSettings.temperature, help="TSDF barrier tau")
+    evm.add_argument("--drift-maps", type=int, default=EvalSettings.drift_maps,
+                     help="maps for the Fisher-drift diagnostics (0: off)")
+    evm.add_argument("--cosine-maps", type=int, default=EvalSettings.cosine_maps,
+                     help="maps for the OPS-vs-exact normal cosine (0: off)")
+
+    from fpg_gym.pusht_eval import PUSHT_TEST_SEED_START, PushTEvalSettings
+
+    evp = ev_sub.add_parser("pusht", help="PushT: Diffusion Policy's closed-loop protocol, baseline vs FPG")
+    evp.add_argument("--policy", default="builtin:pusht", help="builtin:NAME, a native/LeRobot folder or a DP .ckpt")
+    evp.add_argument("--json", default=None, help="write the table here; a bar chart goes next to it")
+    evp.add_argument("--video", default=None, help="folder for a GIF of the first episode per method")
+    evp.add_argument("--episodes", type=int, default=PushTEvalSettings.episodes)
+    evp.add_argument("--seed-start", type=int, default=PUSHT_TEST_SEED_START)
+    evp.add_argument("--methods", nargs="+", default=list(PushTEvalSettings.methods))
+    evp.add_argument("--num-candidates", type=int, default=PushTEvalSettings.num_candidates)
+    evp.add_argument("--steps", type=int, default=None, help="reverse diffusion steps (default: the checkpoint's)")
+    evp.add_argument("--num-envs", type=int, default=PushTEvalSettings.num_envs)
+    evp.add_argument("--seed", type=int, default=0, help="sampler seed")
     ev.set_defaults(func=cmd_eval)
     return parser
 

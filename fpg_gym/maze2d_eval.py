@@ -357,7 +357,8 @@ def _collides(plan: np.ndarray, tsdf: np.ndarray) -> bool:
     return score_plan(plan, tsdf, plan[-1], 0.0, 1.0)["collided"]
 
 
-def run_maze2d_eval(settings: EvalSettings, figure: str | Path | None = None, progress: bool = True):
+def run_maze2d_eval(settings: EvalSettings, figure: str | Path | None = None, progress: bool = True,
+                    video_dir: str | Path | None = None):
     """Run the requested protocols. One protocol -> one table dict; both -> a list of them."""
     policy = load_policy(settings.checkpoint)
     tables = []
@@ -367,8 +368,26 @@ def run_maze2d_eval(settings: EvalSettings, figure: str | Path | None = None, pr
         if figure:
             table["figure"] = str(plot_trajectories(figure, artefacts, settings.methods))
     if "closed_loop" in settings.protocols and settings.closed_loop_maps > 0:
-        tables.append(evaluate_closed_loop(settings, policy, progress))
+        tables.append(evaluate_closed_loop(settings, policy, progress, video_dir=video_dir))
     return tables[0] if len(tables) == 1 else tables
+
+
+def plot_tables(tables: dict | list[dict], path: str | Path) -> Path:
+    """Bar charts (collision, success, path length with 95 % intervals), one row per protocol."""
+    from fpg_gym.plots import plot_table_bars
+
+    tables = tables if isinstance(tables, list) else [tables]
+    metrics = [("collision_rate", "collision_rate_ci", "collision rate"),
+               ("success_rate", "success_rate_ci", "success rate"),
+               ("path_length", "path_length_ci", "path length")]
+    path = Path(path)
+    written = []
+    for t in tables:
+        target = path if len(tables) == 1 else path.with_name(f"{path.stem}_{t['protocol']}{path.suffix}")
+        written.append(plot_table_bars(t["methods"], metrics, target,
+                                       title=f"Maze2D {t['protocol']} ({t['n_maps']} maps)"))
+        t["bars"] = str(target)
+    return written[0]
 
 
 def format_table(tables: dict | list[dict]) -> str:
@@ -395,6 +414,7 @@ def run_demo(out_dir: Path, n_maps: int = 40, closed_loop_maps: int = 8, progres
                             cosine_maps=cosine_maps)
     figure = out_dir / "maze2d_trajectories.png"
     tables = run_maze2d_eval(settings, figure=figure, progress=progress)
+    plot_tables(tables, out_dir / "maze2d_bars.png")
     json_path = out_dir / "maze2d_demo.json"
     json_path.write_text(json.dumps(tables, indent=2) + "\n")
     return {"table": format_table(tables), "json": str(json_path), "figure": str(figure), "tables": tables}

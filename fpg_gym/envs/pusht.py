@@ -594,7 +594,7 @@ class PushTEnv(gym.Env):
                 color=(255, 0, 0),
                 markerType=cv2.MARKER_CROSS,
                 markerSize=int(8 / 96 * size),
-                thickness=int(1 / 96 * size),
+                thickness=max(1, int(1 / 96 * size)),  # gym-pusht's int() gives 0 (an OpenCV error) below 96 px
             )
         return img
 

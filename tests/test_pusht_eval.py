@@ -1,0 +1,61 @@
+"""``eval pusht`` on a tiny random policy: protocol, JSON shape, videos, plot."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from fpg_gym.policies import LowdimDiffusionPolicy, LowdimPolicyConfig
+from fpg_gym.pusht_eval import PushTEvalSettings, format_pusht_table, pusht_agent, run_pusht_eval
+
+
+def tiny_pusht_policy() -> LowdimDiffusionPolicy:
+    torch.manual_seed(0)
+    cfg = LowdimPolicyConfig(horizon=8, action_dim=2, obs_dim=20, n_obs_steps=2, n_action_steps=4,
+                             obs_key="keypoints",
+                             unet={"down_dims": (16, 32), "diffusion_step_embed_dim": 16, "kernel_size": 3,
+                                   "n_groups": 4})
+    policy = LowdimDiffusionPolicy(cfg).eval()
+    with torch.no_grad():  # actions in [-1, 1] -> pixels around the arena's centre
+        policy.action_normalizer.scale.fill_(1 / 200.0)
+        policy.action_normalizer.offset.fill_(-256 / 200.0)
+        policy.obs_normalizer.scale.fill_(1 / 256.0)
+        policy.obs_normalizer.offset.fill_(-1.0)
+    return policy
+
+
+def test_pusht_table_shape_video_and_plot(tmp_path):
+    settings = PushTEvalSettings(checkpoint="tiny", episodes=3, methods=("none", "fpg-ops"), num_envs=2,
+                                 max_episode_steps=12, num_inference_steps=3, video_size=64)
+    table = run_pusht_eval(settings, policy=tiny_pusht_policy(), out_dir=tmp_path, video=tmp_path / "vid",
+                           progress=False)
+    json.dumps(table)
+    assert table["n_episodes"] == 3 and table["seeds"] == [100000, 100002]
+    for row in table["methods"].values():
+        assert set(row) >= {"mean_score", "mean_score_ci", "success_rate", "n"}
+        assert row["n"] == 3
+        assert 0.0 <= row["mean_score"] <= 1.0
+        assert row["mean_score"] == pytest.approx(sum(row["scores"]) / 3)
+    assert sorted(p.name for p in (tmp_path / "vid").glob("*.gif")) == [
+        "fpg_PushT-v0_fpg-ops_ep0.gif", "fpg_PushT-v0_none_ep0.gif"]
+    assert (tmp_path / "pusht_scores.png").is_file()
+    assert "fpg-ops - none (paired)" in format_pusht_table(table)
+
+
+def test_pusht_rows_use_the_documented_sampler():
+    policy = tiny_pusht_policy()
+    settings = PushTEvalSettings(num_inference_steps=5)
+    none, fpg = pusht_agent(settings, "none", policy), pusht_agent(settings, "fpg-ops", policy)
+    assert (none.config.method, none.config.blending) == ("none", "first")
+    assert (fpg.config.method, fpg.config.blending) == ("fpg-ops", "weighted")
+    assert none.config.num_inference_steps == fpg.config.num_inference_steps == 5
+    assert none.config.num_candidates == fpg.config.num_candidates == settings.num_candidates
+
+
+def test_pusht_settings_errors():
+    with pytest.raises(ValueError, match="unknown methods"):
+        PushTEvalSettings(methods=("nope",))
+    with pytest.raises(ValueError, match="episodes"):
+        PushTEvalSettings(episodes=0)
