@@ -132,7 +132,9 @@ print(text)
 # %% [markdown]
 # ## The plans
 #
-# Grey: walls; red circle: the keep-out disc; one line per agent.
+# Grey: walls; red circle: the keep-out disc; one line per agent. A large `WEIGHT` moves plans
+# off the disc but also away from what the planner learned (jagged plans, more wall contacts);
+# try smaller weights, or `method="tg"` to see the unprojected gradient, and compare the table.
 
 # %%
 shown = list(plans)[:3]
