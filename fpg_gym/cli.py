@@ -41,6 +41,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_collect(args: argparse.Namespace) -> int:
     from fpg_gym.datasets import TRAIN_SEED_START, collect_maze2d
 
+    if args.env == "pusht":
+        from fpg_gym.pusht_data import collect_pusht
+
+        seed_start = TRAIN_SEED_START if args.seed_start is None else args.seed_start
+        summary = collect_pusht(args.episodes, args.out, seed_start,
+                                images=args.images, keep_failures=args.keep_failures, max_steps=args.max_steps,
+                                reset_distribution=args.reset_distribution, progress=True)
+        _write_json(summary, None)
+        return 0
+
     seed_start = TRAIN_SEED_START if args.seed_start is None else args.seed_start
     path = collect_maze2d(args.out, episodes=args.episodes, seed_start=seed_start, horizon=args.horizon,
                           map_style=args.map_style, progress=True)
@@ -48,11 +58,24 @@ def cmd_collect(args: argparse.Namespace) -> int:
     return 0
 
 
+#: per-env training defaults (the shipped checkpoints' runs; docs/policies.md, docs/envs/pusht_data.md)
+TRAIN_DEFAULTS = {
+    "maze2d": {"steps": 8000, "batch_size": 64, "lr": 1e-3, "warmup_steps": 200},
+    "pusht": {"steps": 7000, "batch_size": 256, "lr": 1e-3, "warmup_steps": 300, "save_every": 500},
+}
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from fpg_gym.policies.training import TrainConfig, train_maze2d
 
-    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed)
-    summary = train_maze2d(args.data, args.out, cfg, resume=args.resume, progress=True)
+    given = {k: getattr(args, k) for k in ("steps", "batch_size", "lr", "warmup_steps") if getattr(args, k) is not None}
+    cfg = TrainConfig(**{**TRAIN_DEFAULTS[args.env], **given, "seed": args.seed})
+    if args.env == "pusht":
+        from fpg_gym.policies.training_pusht import train_pusht
+
+        summary = train_pusht(args.data, args.out, cfg, resume=args.resume, progress=True)
+    else:
+        summary = train_maze2d(args.data, args.out, cfg, resume=args.resume, progress=True)
     _write_json(summary, None)
     return 0
 
@@ -75,6 +98,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
         closed_loop_maps=args.closed_loop_maps, seed=args.seed, gamma=args.gamma, margin=args.margin,
         temperature=args.temperature, subsamples=args.subsamples, guidance_point=args.guidance_point,
         drift_maps=args.drift_maps, cosine_maps=args.cosine_maps, batch_maps=args.num_envs,
+        backend=args.backend, ray_address=args.ray_address,
     )
     result = run_maze2d_eval(settings, figure=args.figure, progress=True, video_dir=args.video)
     bars = _plot_path(args.json, None, "bars")
@@ -91,7 +115,7 @@ def _eval_pusht(args: argparse.Namespace) -> int:
     settings = PushTEvalSettings(
         checkpoint=args.policy, episodes=args.episodes, seed_start=args.seed_start, methods=tuple(args.methods),
         num_candidates=args.num_candidates, num_inference_steps=args.steps, num_envs=args.num_envs,
-        sampler_seed=args.seed,
+        sampler_seed=args.seed, backend=args.backend, ray_address=args.ray_address,
     )
     out_dir = str(Path(args.json).parent) if args.json else None
     table = run_pusht_eval(settings, out_dir=out_dir, video=args.video, progress=True)
@@ -149,21 +173,27 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=cmd_bench)
 
     collect = sub.add_parser("collect", help="write expert demonstrations")
-    collect.add_argument("env", choices=["maze2d"])
+    collect.add_argument("env", choices=["maze2d", "pusht"])
     collect.add_argument("--episodes", type=int, required=True)
-    collect.add_argument("--out", required=True)
+    collect.add_argument("--out", required=True, help="maze2d: .npz file; pusht: zarr store (DP replay-buffer layout)")
     collect.add_argument("--seed-start", type=int, default=None)
-    collect.add_argument("--horizon", type=int, default=32)
-    collect.add_argument("--map-style", default="mixed")
+    collect.add_argument("--horizon", type=int, default=32, help="maze2d: waypoints per plan")
+    collect.add_argument("--map-style", default="mixed", help="maze2d: obstacle style")
+    collect.add_argument("--images", action="store_true", help="pusht: also store data/img (96x96 RGB)")
+    collect.add_argument("--keep-failures", action="store_true", help="pusht: keep episodes the expert fails")
+    collect.add_argument("--max-steps", type=int, default=300, help="pusht: episode step limit")
+    collect.add_argument("--reset-distribution", default="gym-pusht", choices=["gym-pusht", "legacy"],
+                         help="pusht: reset distribution (see docs/envs/pusht.md)")
     collect.set_defaults(func=cmd_collect)
 
     train = sub.add_parser("train", help="train a diffusion policy on expert data")
-    train.add_argument("env", choices=["maze2d"])
-    train.add_argument("--data", required=True)
+    train.add_argument("env", choices=["maze2d", "pusht"])
+    train.add_argument("--data", required=True, help="collected data (pusht also takes DP's pusht_cchi_v7_replay.zarr)")
     train.add_argument("--out", required=True)
-    train.add_argument("--steps", type=int, default=8000)
-    train.add_argument("--batch-size", type=int, default=64)
-    train.add_argument("--lr", type=float, default=1e-3)
+    train.add_argument("--steps", type=int, default=None, help="default: the shipped run's (maze2d 8000, pusht 7000)")
+    train.add_argument("--batch-size", type=int, default=None, help="default: maze2d 64, pusht 256")
+    train.add_argument("--lr", type=float, default=None, help="default 1e-3")
+    train.add_argument("--warmup-steps", type=int, default=None, help="default: maze2d 200, pusht 300")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--resume", action="store_true")
     train.set_defaults(func=cmd_train)
@@ -210,6 +240,10 @@ def build_parser() -> argparse.ArgumentParser:
     evp.add_argument("--steps", type=int, default=None, help="reverse diffusion steps (default: the checkpoint's)")
     evp.add_argument("--num-envs", type=int, default=PushTEvalSettings.num_envs)
     evp.add_argument("--seed", type=int, default=0, help="sampler seed")
+    for p in (evm, evp):
+        p.add_argument("--backend", choices=["local", "ray"], default="local",
+                       help="ray: split the episodes across Ray tasks (the [ray] extra)")
+        p.add_argument("--ray-address", default=None, help="a running Ray cluster (default: start a local one)")
     ev.set_defaults(func=cmd_eval)
 
     from fpg_gym.sb3_baselines import ALGOS, SB3Settings

@@ -87,6 +87,8 @@ class EvalSettings:
     drift_maps: int = 16
     cosine_maps: int = 4
     sampler: FPGConfig | None = None
+    backend: str = "local"  # closed loop: "ray" splits the maps across Ray tasks
+    ray_address: str | None = None
 
     def __post_init__(self) -> None:
         unknown = [m for m in self.methods if m not in METHOD_SPECS]
@@ -288,7 +290,8 @@ def evaluate_closed_loop(settings: EvalSettings, policy=None, progress: bool = T
         result = evaluate(maze2d_agent(settings, method, policy), "fpg/Maze2D-v0", seeds=seeds,
                           num_envs=num_envs or settings.batch_maps, env_kwargs=maze2d_env_kwargs(settings, policy),
                           reset_options=map_seed_options, sampler_seed=settings.seed, progress=progress,
-                          video_dir=video_dir, agent_name=method)
+                          video_dir=video_dir, agent_name=method, backend=settings.backend,
+                          ray_address=settings.ray_address)
         methods[method] = _closed_loop_row(result)
     return {
         "protocol": "closed_loop", "checkpoint": settings.checkpoint, "n_maps": len(seeds),

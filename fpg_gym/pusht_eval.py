@@ -51,6 +51,8 @@ class PushTEvalSettings:
     num_envs: int = 10
     sampler_seed: int = 0
     video_size: int = 192
+    backend: str = "local"  # "ray": split the episodes across Ray tasks
+    ray_address: str | None = None
 
     def __post_init__(self) -> None:
         unknown = [m for m in self.methods if m not in PUSHT_METHODS]
@@ -93,7 +95,8 @@ def run_pusht_eval(settings: PushTEvalSettings, policy=None, out_dir: str | Path
     for method in settings.methods:
         result = evaluate(pusht_agent(settings, method, policy), "fpg/PushT-v0", seeds=seeds,
                           num_envs=settings.num_envs, env_kwargs=env_kwargs, sampler_seed=settings.sampler_seed,
-                          progress=progress, video_dir=video, agent_name=method)
+                          progress=progress, video_dir=video, agent_name=method, backend=settings.backend,
+                          ray_address=settings.ray_address)
         m = result.metrics
         rows[method] = {
             "mean_score": m["score"]["mean"], "mean_score_ci": m["score"]["ci"],
