@@ -230,3 +230,11 @@ def test_bad_backend_and_vectorization(maze_env):
         evaluate(agent, MAZE, episodes=1, vectorization="threads")
     with pytest.raises(ValueError, match="num_envs"):
         evaluate(agent, MAZE, episodes=1, num_envs=0)
+
+
+def test_package_level_evaluate():
+    from fpg_gym.evaluation import evaluate as runner
+
+    assert fpg_gym.evaluate is runner
+    with pytest.raises(AttributeError):
+        fpg_gym.no_such_thing  # noqa: B018
