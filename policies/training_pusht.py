@@ -127,47 +127,32 @@ def quick_eval_pusht(policy, seeds, max_steps: int = 300, sampler_config=None, n
                      progress: bool = False) -> dict:
     """Roll a PushT policy out unguided on ``fpg/PushT-v0`` (``obs_type="keypoints"``) from each seed.
 
-    A training-time check, not the project's evaluation runner: one episode per seed, ``score`` = the largest reward
-    of the episode (Diffusion Policy's PushT metric), ``success`` = coverage > 0.95 reached.
+    A training-time check through the project's evaluation runner (:func:`fpg_gym.evaluate`,
+    one env): one episode per seed, ``score`` = the largest reward of the episode (Diffusion
+    Policy's PushT metric), ``success`` = coverage > 0.95 reached. ``fpg-gym eval pusht`` is
+    the full protocol.
 
     Args:
         policy: a PushT policy adapter, e.g. ``load_policy("builtin:pusht")``.
         seeds: ``env.reset`` seeds.
         max_steps: steps per episode (the env's limit is 300).
         sampler_config: a :class:`~fpg_gym.wrappers.sampler.FPGConfig`; default: method ``"none"``, one candidate,
-            10 DDPM steps, seed 0.
+            10 DDPM steps.
         n_action_steps: executed actions per plan (default: the policy's).
         progress: show a tqdm progress bar over seeds.
 
     Returns:
         ``{"mean_score", "success_rate", "episodes", "results": [{"seed", "score", "success", "steps"}]}``.
     """
-    import gymnasium as gym
-    import numpy as np
-    from tqdm.auto import tqdm
-
-    from fpg_gym.envs import register_envs
+    from fpg_gym.evaluation import evaluate
     from fpg_gym.wrappers.agent import FPGPolicyWrapper
     from fpg_gym.wrappers.sampler import FPGConfig
 
-    register_envs()
     config = sampler_config or FPGConfig(method="none", num_candidates=1, num_inference_steps=10, seed=0)
-    results = []
-    for seed in tqdm(list(seeds), desc="eval pusht", disable=not progress, dynamic_ncols=True):
-        env = gym.make("fpg/PushT-v0", obs_type="keypoints", render_mode=None, max_episode_steps=max_steps)
-        agent = FPGPolicyWrapper(policy, config=config, n_action_steps=n_action_steps)
-        agent.reset(1)
-        obs, _ = env.reset(seed=int(seed))
-        best, success, steps = 0.0, False, 0
-        for steps in range(1, max_steps + 1):  # noqa: B007 - steps is reported
-            obs, reward, terminated, truncated, info = env.step(agent.act(obs))
-            best = max(best, float(reward))
-            if terminated or truncated:
-                success = bool(info.get("is_success", False))
-                break
-        env.close()
-        results.append({"seed": int(seed), "score": best, "success": success, "steps": steps})
-    scores = [r["score"] for r in results]
-    return {"mean_score": float(np.mean(scores)) if scores else 0.0,
-            "success_rate": float(np.mean([r["success"] for r in results])) if results else 0.0,
+    agent = FPGPolicyWrapper(policy, config=config, n_action_steps=n_action_steps)
+    result = evaluate(agent, "fpg/PushT-v0", seeds=[int(s) for s in seeds], progress=progress,
+                      env_kwargs={"obs_type": "keypoints", "max_episode_steps": max_steps})
+    results = [{"seed": e.seed, "score": e.metrics["score"], "success": e.metrics["success"], "steps": e.length}
+               for e in result.episodes]
+    return {"mean_score": result.mean("score"), "success_rate": result.mean("success"),
             "episodes": len(results), "results": results}

@@ -59,3 +59,15 @@ def test_pusht_settings_errors():
         PushTEvalSettings(methods=("nope",))
     with pytest.raises(ValueError, match="episodes"):
         PushTEvalSettings(episodes=0)
+
+
+def test_quick_eval_pusht_runs_through_the_runner():
+    from fpg_gym.policies.training_pusht import quick_eval_pusht
+    from fpg_gym.wrappers import FPGConfig
+
+    out = quick_eval_pusht(tiny_pusht_policy(), [3, 4], max_steps=10,
+                           sampler_config=FPGConfig(method="none", num_candidates=1, num_inference_steps=2,
+                                                    tail_steps=1))
+    assert out["episodes"] == 2 and [r["seed"] for r in out["results"]] == [3, 4]
+    assert all(r["steps"] == 10 and 0.0 <= r["score"] <= 1.0 for r in out["results"])
+    assert out["mean_score"] == pytest.approx(sum(r["score"] for r in out["results"]) / 2)
