@@ -81,6 +81,7 @@ nav:
       - PushT data: envs/pusht_data.md
   - Results:
       - Maze2D results: maze2d_results.md
+      - PushT results: pusht_results.md
       - Benchmarks: benchmarks.md
   - API reference:
       - fpg_gym: api/fpg_gym.md
