@@ -75,6 +75,7 @@ nav:
       - Diffusion Policy checkpoints: checkpoints_dp.md
       - LeRobot checkpoints: checkpoints_lerobot.md
       - Evaluation runner: evaluation.md
+      - PointMaze (gymnasium-robotics): pointmaze.md
   - Environments:
       - Maze2D: envs/maze2d.md
       - PushT: envs/pusht.md
