@@ -303,7 +303,8 @@ def evaluate(
         agent: anything with SB3's ``predict`` (batched over ``num_envs``). Optional hooks:
             ``reset(n_envs)`` / ``reset()`` is called once before the first episode, and
             ``seed_episode(env_index, seed)`` at every episode start with a seed derived
-            from the episode seed and ``sampler_seed``.
+            from the episode seed and ``sampler_seed``, and ``set_idle(env_index)`` when a
+            sub-env has no episode left (its actions are then ignored).
         env_id: a registered Gymnasium id (``"fpg/Maze2D-v0"``, ...).
         episodes: number of episodes (default ``len(seeds)``).
         seeds: one reset seed per episode (default ``seed_start, seed_start + 1, ...``).
@@ -366,6 +367,7 @@ def evaluate(
     env_steps = 0
     state = None
     seed_episode = getattr(agent, "seed_episode", None)
+    set_idle = getattr(agent, "set_idle", None)
     bar = tqdm(total=len(seed_list), desc=f"eval {env_id}", unit="ep", disable=not progress)
     try:
         _reset_agent(agent, num_envs)
@@ -382,11 +384,13 @@ def evaluate(
                 next_episode += 1
                 return seed_list[slot_episode[i]]
             slot_episode[i] = -1  # nothing left to run: keep the sub-env alive, ignore what it does
+            if callable(set_idle):
+                set_idle(i)
             return seed_list[-1]
 
         def begin(i: int, seed: int) -> None:
             rewards[i] = []
-            if callable(seed_episode):
+            if callable(seed_episode) and slot_episode[i] >= 0:
                 seed_episode(i, _episode_agent_seed(seed, sampler_seed))
 
         def start_all() -> tuple[Any, np.ndarray]:

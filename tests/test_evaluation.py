@@ -238,3 +238,21 @@ def test_package_level_evaluate():
     assert fpg_gym.evaluate is runner
     with pytest.raises(AttributeError):
         fpg_gym.no_such_thing  # noqa: B018
+
+
+def test_idle_sub_envs_cost_no_planning():
+    """Sub-envs without an episode left are told so; the diffusion agent stops planning for them."""
+    policy = tiny_maze_policy()
+    agent = FPGPolicyWrapper(policy, config=FPGConfig(method="none", num_inference_steps=2, tail_steps=1))
+    planned: list[int] = []
+    original = agent._plan
+
+    def counting(env_indices, raw_obs, info):
+        planned.extend(env_indices)
+        return original(env_indices, raw_obs, info)
+
+    agent._plan = counting
+    result = evaluate(agent, MAZE, seeds=[1, 2, 3], num_envs=2, env_kwargs={"max_episode_steps": 9}, progress=False)
+    # 3 episodes of 9 steps, a plan every 4 steps: 3 plans each; the idle slot adds none
+    assert [e.length for e in result.episodes] == [9, 9, 9]
+    assert len(planned) == 9

@@ -89,6 +89,8 @@ class FPGPolicyWrapper:
         self._queues: list[deque] = []
         self._env_generators: list[torch.Generator | None] = []
         self._env_rngs: list[np.random.Generator | None] = []
+        self._idle: set[int] = set()
+        self._last_action: np.ndarray | None = None
         self.last_decisions: list[Decision] = []
         self.decisions_made = 0
 
@@ -100,12 +102,24 @@ class FPGPolicyWrapper:
         self._queues = [deque() for _ in range(n)]
         self._env_generators = [None] * n
         self._env_rngs = [None] * n
+        self._idle = set()
         self.last_decisions = []
 
     def reset_env(self, index: int) -> None:
         """Forget env ``index``'s observation history and planned actions (a new episode)."""
         self._histories[index].clear()
         self._queues[index].clear()
+
+    def set_idle(self, index: int) -> None:
+        """Stop planning for env ``index`` until its next :meth:`seed_episode`.
+
+        The evaluation runner calls this for sub-envs that have no episode left to run; their
+        actions are then zeros (ignored by the runner), and no sampler work is spent on them.
+        """
+        if not 0 <= index < len(self._histories):
+            raise ValueError(f"env index {index} out of range: the agent tracks {len(self._histories)} envs")
+        self.reset_env(index)
+        self._idle.add(index)
 
     def seed_episode(self, index: int, seed: int) -> None:
         """Start a new episode in env ``index`` with its own random streams.
@@ -120,6 +134,7 @@ class FPGPolicyWrapper:
             raise ValueError(f"env index {index} out of range: the agent tracks {len(self._histories)} envs "
                              f"(call reset(n_envs) first)")
         self.reset_env(index)
+        self._idle.discard(index)
         self._env_generators[index] = torch.Generator().manual_seed(int(seed))
         self._env_rngs[index] = np.random.default_rng(int(seed))
 
@@ -205,14 +220,20 @@ class FPGPolicyWrapper:
                     hist.append(item)
             else:
                 hist.append(item)
-        need = [i for i in range(n) if not self._queues[i]]
+        need = [i for i in range(n) if not self._queues[i] and i not in self._idle]
         if need:
             raw_batch = raw_obs if batched else _add_batch_dim(raw_obs)
             self.last_decisions = []
             size = self.plan_batch_size or len(need)
             for first in range(0, len(need), size):
                 self._plan(need[first : first + size], raw_batch, info)
-        actions = np.stack([self._queues[i].popleft() for i in range(n)])
+        if need:
+            self._last_action = self._queues[need[0]][0]
+        idle_action = np.zeros_like(self._last_action) if self._last_action is not None else None
+        if idle_action is None and any(i in self._idle for i in range(n)):
+            idle_action = np.zeros(self.policy.action_dim, dtype=np.float32)
+        actions = np.stack([idle_action if i in self._idle and not self._queues[i] else self._queues[i].popleft()
+                            for i in range(n)])
         return actions if batched else actions[0]
 
     def _plan(self, env_indices: list[int], raw_obs: Any, info: Sequence[Mapping] | None) -> None:
