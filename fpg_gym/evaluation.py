@@ -456,7 +456,7 @@ def evaluate(
                         metrics=metric_fn(info, rewards[i]),
                     )
                     if record_video and episode < video_episodes:
-                        frames.setdefault(episode, []).append(np.asarray(envs.call("render")[i]))
+                        frames.setdefault(episode, []).append(_render(envs, [i])[i])
                     bar.update(1)
             episode_start = np.zeros(num_envs, dtype=bool)
             if done_slots and len(records) < len(seed_list):
@@ -477,9 +477,17 @@ def _capture(envs: Any, slot_episode: list[int], video_episodes: int, frames: di
     wanted = [i for i, e in enumerate(slot_episode) if 0 <= e < video_episodes]
     if not wanted:
         return
-    images = envs.call("render")
+    images = _render(envs, wanted)
     for i in wanted:
-        frames.setdefault(slot_episode[i], []).append(np.asarray(images[i]))
+        frames.setdefault(slot_episode[i], []).append(images[i])
+
+
+def _render(envs: Any, indices: list[int]) -> dict[int, np.ndarray]:
+    """Frames of the sub-envs ``indices`` only (an ``AsyncVectorEnv`` can only render all of them)."""
+    if hasattr(envs, "envs"):  # SyncVectorEnv: render just the recorded sub-envs
+        return {i: np.asarray(envs.envs[i].render()) for i in indices}
+    images = envs.call("render")
+    return {i: np.asarray(images[i]) for i in indices}
 
 
 def _slug(text: str) -> str:
