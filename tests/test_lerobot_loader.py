@@ -78,6 +78,14 @@ def variant_copy(tmp_path: Path, folder: Path) -> Path:
     return dst
 
 
+def edit_pipeline(folder, name: str, edit) -> None:
+    """Apply ``edit(pipeline_dict)`` to the processor JSON ``name`` in ``folder``."""
+    path = folder / name
+    pipeline = json.loads(path.read_text())
+    edit(pipeline)
+    path.write_text(json.dumps(pipeline))
+
+
 def edit_json(path: Path, **changes) -> None:
     data = json.loads(path.read_text())
     for key, value in changes.items():
@@ -198,10 +206,8 @@ def test_crop_rounding_is_what_makes_cond_match(policies, refs, monkeypatch):
 
 def test_rename_map(tmp_path, folders, refs):
     folder = variant_copy(tmp_path, folders["state"])
-    path = folder / "policy_preprocessor.json"
-    pipeline = json.loads(path.read_text())
-    pipeline["steps"][0]["config"]["rename_map"] = {"robot": "observation.state"}
-    path.write_text(json.dumps(pipeline))
+    edit_pipeline(folder, "policy_preprocessor.json",
+                  lambda p: p["steps"][0]["config"].__setitem__("rename_map", {"robot": "observation.state"}))
     policy = load_lerobot_policy(folder)
     assert policy.obs_keys == ("robot", "observation.environment_state")
     obs = observations(refs["state"])
@@ -336,19 +342,15 @@ def test_statistics_errors(tmp_path, folders):
 
     folder = tmp_path / "step"
     shutil.copytree(folders["state"], folder)
-    path = folder / "policy_preprocessor.json"
-    pipeline = json.loads(path.read_text())
-    pipeline["steps"].insert(0, {"registry_name": "image_crop_resize_processor", "config": {}})
-    path.write_text(json.dumps(pipeline))
+    edit_pipeline(folder, "policy_preprocessor.json",
+                  lambda p: p["steps"].insert(0, {"registry_name": "image_crop_resize_processor", "config": {}}))
     with pytest.raises(ValueError, match=r"policy_preprocessor\.json: processor steps \['image_crop_resize_proc"):
         load_lerobot_policy(folder)
 
     folder = tmp_path / "traversal"
     shutil.copytree(folders["state"], folder)
-    path = folder / "policy_postprocessor.json"
-    pipeline = json.loads(path.read_text())
-    pipeline["steps"][0]["state_file"] = "../elsewhere.safetensors"
-    path.write_text(json.dumps(pipeline))
+    edit_pipeline(folder, "policy_postprocessor.json",
+                  lambda p: p["steps"][0].__setitem__("state_file", "../elsewhere.safetensors"))
     with pytest.raises(ValueError, match=r"policy_postprocessor\.json: step 'unnormalizer_processor' has state_file"):
         load_lerobot_policy(folder)
 
