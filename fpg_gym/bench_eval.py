@@ -1,57 +1,83 @@
-"""Evaluation throughput: env steps per second of :func:`fpg_gym.evaluate` for several ``num_envs``.
+"""Evaluation throughput: env steps per second of :func:`fpg_gym.evaluate` per setting.
 
-All settings run in one process, interleaved round by round (``num_envs = 1, 2, 1, 2, ...``),
-so machine load affects them alike; the reported ratio is the median over rounds of
-``throughput(n) / throughput(1)`` measured in the same round.
+Settings (``num_envs`` and backend), all on the same map seeds:
+
+* ``"1"``: one env, in this process (the baseline of every ratio);
+* ``"2-local"``: two envs vectorised in this process (batched planning);
+* ``"2-processes"``: two envs on the ``"processes"`` backend, one worker process each
+  (agent and env together, :mod:`fpg_gym.workers`), on a persistent pool started and warmed
+  up before the timed rounds, as ``fpg-gym eval`` does for its methods. The pool start-up is
+  measured on its own and reported as ``pool_start_s``.
+
+The settings run interleaved round by round (``1, 2-local, 2-processes, 1, ...``) so machine
+load affects them alike; each reported ratio is the median over rounds of
+``throughput(setting) / throughput("1")`` measured in the same round.
 """
 
 from __future__ import annotations
 
+import os
 import platform
 import statistics
 import time
-from collections.abc import Sequence
 from typing import Any
 
 import torch
 
-__all__ = ["bench_eval"]
+__all__ = ["bench_eval", "SETTINGS"]
+
+SETTINGS = ("1", "2-local", "2-processes")
 
 
-def bench_eval(num_envs: Sequence[int] = (1, 2), episodes: int = 4, rounds: int = 3, method: str = "fpg-ops+tg",
-               max_episode_steps: int = 64, seed_start: int = 1_000_000, progress: bool = False) -> dict[str, Any]:
-    """Throughput of the Maze2D closed-loop protocol (shipped planner, ``method``) per ``num_envs``.
+def bench_eval(episodes: int = 8, rounds: int = 3, method: str = "fpg-ops+tg", max_episode_steps: int = 64,
+               seed_start: int = 1_000_000, progress: bool = False) -> dict[str, Any]:
+    """Throughput of the Maze2D closed-loop protocol (shipped planner, ``method``) per setting.
 
-    Each round evaluates the same ``episodes`` map seeds once per ``num_envs`` value (batched
-    planning, sync vector envs). Returns per-round steps/s and the median ratios.
+    Returns per-round steps/s, the median ratios to ``num_envs=1`` and whether the target
+    (``2-processes`` at least 1.6x) is met.
     """
     from fpg_gym.evaluation import evaluate
     from fpg_gym.maze2d_eval import EvalSettings, map_seed_options, maze2d_agent, maze2d_env_kwargs
     from fpg_gym.policies import load_policy
+    from fpg_gym.workers import EvalWorkers
 
-    if 1 not in num_envs:
-        raise ValueError(f"num_envs must include 1 (the baseline of the ratios), got {list(num_envs)}")
+    if episodes < 2 or rounds < 1:
+        raise ValueError(f"need episodes >= 2 and rounds >= 1, got episodes={episodes}, rounds={rounds}")
     settings = EvalSettings(max_episode_steps=max_episode_steps, closed_loop_maps=episodes)
     policy = load_policy(settings.checkpoint)
     seeds = list(range(seed_start, seed_start + episodes))
-    per_round: list[dict[int, float]] = []
-    warmup = evaluate(maze2d_agent(settings, method, policy), "fpg/Maze2D-v0", seeds=seeds[:1], progress=False,
-                      env_kwargs={**maze2d_env_kwargs(settings, policy), "max_episode_steps": 8},
-                      reset_options=map_seed_options)
-    del warmup  # first-call costs (allocator, kernel selection) stay out of the timed rounds
-    for _ in range(rounds):
-        row: dict[int, float] = {}
-        for n in num_envs:
-            start = time.perf_counter()
-            result = evaluate(maze2d_agent(settings, method, policy), "fpg/Maze2D-v0", seeds=seeds, num_envs=n,
-                              env_kwargs=maze2d_env_kwargs(settings, policy), reset_options=map_seed_options,
-                              progress=progress)
-            row[n] = result.env_steps / (time.perf_counter() - start)
-        per_round.append(row)
-    ratios = {str(n): statistics.median(r[n] / r[1] for r in per_round) for n in num_envs}
+    common = {"env_kwargs": maze2d_env_kwargs(settings, policy), "reset_options": map_seed_options,
+              "progress": progress}
+    # first-call costs (allocator, kernel selection) stay out of the timed rounds
+    evaluate(maze2d_agent(settings, method, policy), "fpg/Maze2D-v0", seeds=seeds[:1],
+             **{**common, "env_kwargs": {**common["env_kwargs"], "max_episode_steps": 8}})
+    start = time.perf_counter()
+    with EvalWorkers(2) as pool:
+        pool.warm_up()
+        pool_start_s = time.perf_counter() - start
+        evaluate(maze2d_agent(settings, method, policy), "fpg/Maze2D-v0", seeds=seeds[:2], num_envs=2, pool=pool,
+                 **{**common, "env_kwargs": {**common["env_kwargs"], "max_episode_steps": 8}})
+        runs = {"1": {"num_envs": 1}, "2-local": {"num_envs": 2}, "2-processes": {"num_envs": 2, "pool": pool}}
+        per_round: list[dict[str, float]] = []
+        env_steps: dict[str, int] = {}
+        for _ in range(rounds):
+            row: dict[str, float] = {}
+            for key, extra in runs.items():
+                t0 = time.perf_counter()
+                result = evaluate(maze2d_agent(settings, method, policy), "fpg/Maze2D-v0", seeds=seeds,
+                                  **common, **extra)
+                row[key] = result.env_steps / (time.perf_counter() - t0)
+                env_steps[key] = result.env_steps
+            per_round.append(row)
+    if len(set(env_steps.values())) != 1:
+        raise RuntimeError(f"the settings ran different episodes (env steps {env_steps}): not comparable")
+    ratios = {key: statistics.median(r[key] / r["1"] for r in per_round) for key in SETTINGS}
     return {
         "benchmark": "eval_throughput", "env": "fpg/Maze2D-v0", "method": method, "episodes": episodes,
-        "max_episode_steps": max_episode_steps, "rounds": rounds, "torch_threads": torch.get_num_threads(),
-        "machine": platform.machine(), "steps_per_second": [{str(n): v for n, v in r.items()} for r in per_round],
-        "ratio_to_num_envs_1": ratios, "target": {"num_envs": 2, "min_ratio": 1.6},
+        "max_episode_steps": max_episode_steps, "env_steps_per_setting": env_steps["1"], "rounds": rounds,
+        "torch_threads_in_process": torch.get_num_threads(), "torch_threads_per_worker": pool.torch_threads,
+        "cpu_count": os.cpu_count(), "load_average_at_end": list(os.getloadavg()),
+        "machine": platform.machine(), "pool_start_s": pool_start_s, "steps_per_second": per_round,
+        "ratio_to_num_envs_1": ratios,
+        "target": {"setting": "2-processes", "min_ratio": 1.6, "met": ratios["2-processes"] >= 1.6},
     }

@@ -98,7 +98,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
         closed_loop_maps=args.closed_loop_maps, seed=args.seed, gamma=args.gamma, margin=args.margin,
         temperature=args.temperature, subsamples=args.subsamples, guidance_point=args.guidance_point,
         drift_maps=args.drift_maps, cosine_maps=args.cosine_maps, batch_maps=args.num_envs,
-        backend=args.backend, ray_address=args.ray_address,
+        backend=args.backend, ray_address=args.ray_address, workers=args.workers,
     )
     result = run_maze2d_eval(settings, figure=args.figure, progress=True, video_dir=args.video)
     bars = _plot_path(args.json, None, "bars")
@@ -115,7 +115,7 @@ def _eval_pusht(args: argparse.Namespace) -> int:
     settings = PushTEvalSettings(
         checkpoint=args.policy, episodes=args.episodes, seed_start=args.seed_start, methods=tuple(args.methods),
         num_candidates=args.num_candidates, num_inference_steps=args.steps, num_envs=args.num_envs,
-        sampler_seed=args.seed, backend=args.backend, ray_address=args.ray_address,
+        sampler_seed=args.seed, backend=args.backend, ray_address=args.ray_address, workers=args.workers,
     )
     out_dir = str(Path(args.json).parent) if args.json else None
     table = run_pusht_eval(settings, out_dir=out_dir, video=args.video, progress=True)
@@ -165,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=int, default=20)
     bench.add_argument("--steps", type=int, default=20000, help="env steps (bench env)")
     bench.add_argument("--env", choices=["maze2d", "pusht"], default="maze2d", help="env for bench env")
-    bench.add_argument("--episodes", type=int, default=4, help="episodes per setting (bench eval)")
+    bench.add_argument("--episodes", type=int, default=8, help="episodes per setting (bench eval)")
     bench.add_argument("--rounds", type=int, default=3, help="interleaved rounds (bench eval)")
     bench.add_argument("--max-episode-steps", type=int, default=64, help="episode cap (bench eval)")
     bench.add_argument("--quick", action="store_true", help="tiny settings (for tests)")
@@ -241,8 +241,11 @@ def build_parser() -> argparse.ArgumentParser:
     evp.add_argument("--num-envs", type=int, default=PushTEvalSettings.num_envs)
     evp.add_argument("--seed", type=int, default=0, help="sampler seed")
     for p in (evm, evp):
-        p.add_argument("--backend", choices=["local", "ray"], default="local",
-                       help="ray: split the episodes across Ray tasks (the [ray] extra)")
+        p.add_argument("--backend", choices=["local", "processes", "ray"], default="local",
+                       help="processes: agent and envs in local worker processes (--num-envs split across "
+                            "--workers); ray: split the episodes across Ray tasks (the [ray] extra)")
+        p.add_argument("--workers", type=int, default=None,
+                       help="worker processes for --backend processes (default: min(num-envs, cores))")
         p.add_argument("--ray-address", default=None, help="a running Ray cluster (default: start a local one)")
     ev.set_defaults(func=cmd_eval)
 

@@ -296,6 +296,8 @@ def evaluate(
     agent_name: str | None = None,
     backend: str = "local",
     ray_address: str | None = None,
+    workers: int | None = None,
+    pool: Any = None,
 ) -> EvalResult:
     """Evaluate ``agent`` on ``episodes`` episodes of ``env_id``, one seed per episode.
 
@@ -319,9 +321,14 @@ def evaluate(
         video_dir: write a GIF of the first ``video_episodes`` episodes there (the env must
             support ``render_mode="rgb_array"``; it is set for you).
         agent_name: the name recorded in the result (default: the agent's class name).
-        backend: ``"local"`` or ``"ray"`` (see :func:`fpg_gym.sweeps.evaluate_ray`; the agent
-            must then be picklable).
+        backend: ``"local"`` (this process), ``"processes"`` (agent and envs in local worker
+            processes, see :mod:`fpg_gym.workers`) or ``"ray"`` (see
+            :func:`fpg_gym.sweeps.evaluate_ray`); for both of the latter the agent must be picklable.
         ray_address: address of a running Ray cluster for ``backend="ray"``.
+        workers: worker processes for ``backend="processes"`` (default ``min(num_envs, cores)``);
+            each runs ``ceil(num_envs / workers)`` sub-envs.
+        pool: a persistent :class:`fpg_gym.workers.EvalWorkers` to run on (implies
+            ``backend="processes"``), so many evaluations share one set of started workers.
 
     Returns:
         :class:`EvalResult` with per-episode records (sorted by episode) and aggregate metrics.
@@ -333,10 +340,30 @@ def evaluate(
         raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
     if vectorization not in ("sync", "async"):
         raise ValueError(f"vectorization must be 'sync' or 'async', got {vectorization!r}")
-    if backend not in ("local", "ray"):
-        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    if pool is not None:
+        if backend not in ("local", "processes"):
+            raise ValueError(f"pool= runs on local worker processes; it cannot be combined with backend={backend!r}")
+        backend = "processes"
+    if backend not in ("local", "processes", "ray"):
+        raise ValueError(f"backend must be 'local', 'processes' or 'ray', got {backend!r}")
+    if workers is not None and backend != "processes":
+        raise ValueError("workers= is only used with backend='processes'")
+    if workers is not None and (not isinstance(workers, int | np.integer) or workers < 1):
+        raise ValueError(f"workers must be a positive int, got {workers!r}")
     env_kwargs = dict(env_kwargs or {})
     name = agent_name or type(agent).__name__
+    if backend == "processes":
+        from fpg_gym.workers import evaluate_processes
+
+        if ray_address is not None:
+            raise ValueError("ray_address is only used with backend='ray'")
+        if video_dir is not None:
+            raise ValueError("video_dir is recorded by the local backend only; run the video episodes with "
+                             "backend='local'")
+        kwargs = {"env_kwargs": env_kwargs, "reset_options": reset_options, "vectorization": vectorization,
+                  "deterministic": deterministic, "sampler_seed": sampler_seed}
+        return evaluate_processes(agent, env_id, seed_list, num_envs=min(int(num_envs), len(seed_list)),
+                                  kwargs=kwargs, agent_name=name, workers=workers, pool=pool, progress=progress)
     if backend == "ray":
         from fpg_gym.sweeps import evaluate_ray
 

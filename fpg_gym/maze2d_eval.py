@@ -87,8 +87,9 @@ class EvalSettings:
     drift_maps: int = 16
     cosine_maps: int = 4
     sampler: FPGConfig | None = None
-    backend: str = "local"  # closed loop: "ray" splits the maps across Ray tasks
+    backend: str = "local"  # closed loop: "processes" (local workers) or "ray" split the maps across processes
     ray_address: str | None = None
+    workers: int | None = None  # backend "processes": worker processes (default min(num_envs, cores))
 
     def __post_init__(self) -> None:
         unknown = [m for m in self.methods if m not in METHOD_SPECS]
@@ -285,14 +286,18 @@ def evaluate_closed_loop(settings: EvalSettings, policy=None, progress: bool = T
 
     policy = policy or load_policy(settings.checkpoint)
     seeds = list(range(settings.map_seed_start, settings.map_seed_start + settings.closed_loop_maps))
+    from fpg_gym.workers import worker_pool
+
     methods: dict[str, Any] = {}
-    for method in settings.methods:
-        result = evaluate(maze2d_agent(settings, method, policy), "fpg/Maze2D-v0", seeds=seeds,
-                          num_envs=num_envs or settings.batch_maps, env_kwargs=maze2d_env_kwargs(settings, policy),
-                          reset_options=map_seed_options, sampler_seed=settings.seed, progress=progress,
-                          video_dir=video_dir, agent_name=method, backend=settings.backend,
-                          ray_address=settings.ray_address)
-        methods[method] = _closed_loop_row(result)
+    num_envs = num_envs or settings.batch_maps
+    with worker_pool(settings.backend, settings.workers, num_envs) as pool:
+        for method in settings.methods:
+            result = evaluate(maze2d_agent(settings, method, policy), "fpg/Maze2D-v0", seeds=seeds,
+                              num_envs=num_envs, env_kwargs=maze2d_env_kwargs(settings, policy),
+                              reset_options=map_seed_options, sampler_seed=settings.seed, progress=progress,
+                              video_dir=video_dir, agent_name=method, backend=settings.backend,
+                              ray_address=settings.ray_address, pool=pool)
+            methods[method] = _closed_loop_row(result)
     return {
         "protocol": "closed_loop", "checkpoint": settings.checkpoint, "n_maps": len(seeds),
         "map_seeds": [seeds[0], seeds[-1]] if seeds else [], "map_style": settings.map_style,

@@ -51,8 +51,9 @@ class PushTEvalSettings:
     num_envs: int = 10
     sampler_seed: int = 0
     video_size: int = 192
-    backend: str = "local"  # "ray": split the episodes across Ray tasks
+    backend: str = "local"  # "processes" (local workers) or "ray": split the episodes across processes
     ray_address: str | None = None
+    workers: int | None = None  # backend "processes": worker processes (default min(num_envs, cores))
 
     def __post_init__(self) -> None:
         unknown = [m for m in self.methods if m not in PUSHT_METHODS]
@@ -91,12 +92,17 @@ def run_pusht_eval(settings: PushTEvalSettings, policy=None, out_dir: str | Path
     env_kwargs = {"obs_type": "keypoints", "max_episode_steps": settings.max_episode_steps}
     if video is not None:
         env_kwargs.update(visualization_width=settings.video_size, visualization_height=settings.video_size)
+    from fpg_gym.workers import worker_pool
+
     rows: dict[str, Any] = {}
-    for method in settings.methods:
-        result = evaluate(pusht_agent(settings, method, policy), "fpg/PushT-v0", seeds=seeds,
-                          num_envs=settings.num_envs, env_kwargs=env_kwargs, sampler_seed=settings.sampler_seed,
-                          progress=progress, video_dir=video, agent_name=method, backend=settings.backend,
-                          ray_address=settings.ray_address)
+    with worker_pool(settings.backend, settings.workers, settings.num_envs) as pool:
+        results = {method: evaluate(pusht_agent(settings, method, policy), "fpg/PushT-v0", seeds=seeds,
+                                    num_envs=settings.num_envs, env_kwargs=env_kwargs,
+                                    sampler_seed=settings.sampler_seed, progress=progress, video_dir=video,
+                                    agent_name=method, backend=settings.backend, ray_address=settings.ray_address,
+                                    pool=pool)
+                   for method in settings.methods}
+    for method, result in results.items():
         m = result.metrics
         rows[method] = {
             "mean_score": m["score"]["mean"], "mean_score_ci": m["score"]["ci"],

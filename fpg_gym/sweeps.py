@@ -29,7 +29,8 @@ from typing import Any
 
 import torch
 
-from fpg_gym.evaluation import EpisodeRecord, EvalResult, aggregate, evaluate, resolve_seeds
+from fpg_gym.evaluation import EpisodeRecord, EvalResult, evaluate, resolve_seeds
+from fpg_gym.workers import merge_records
 
 __all__ = ["SweepJob", "run_sweep", "evaluate_ray", "connect_ray"]
 
@@ -98,20 +99,6 @@ def _run_chunk(agent_or_factory: Any, is_factory: bool, env_id: str, seeds: list
     return result.episodes
 
 
-def _merge(name: str, env_id: str, seeds: list[int], parts: list[list[EpisodeRecord]], num_envs: int,
-           env_kwargs: Mapping[str, Any], wall: float) -> EvalResult:
-    records = [r for part in parts for r in part]
-    by_seed = {r.seed: r for r in records}
-    ordered = []
-    for i, s in enumerate(seeds):
-        r = by_seed[s]
-        ordered.append(EpisodeRecord(episode=i, seed=s, episode_return=r.episode_return, length=r.length,
-                                     terminated=r.terminated, truncated=r.truncated, metrics=r.metrics))
-    return EvalResult(env_id=env_id, agent=name, seeds=seeds, num_envs=num_envs, episodes=ordered,
-                      metrics=aggregate(ordered), wall_time_s=wall, env_steps=sum(r.length for r in ordered),
-                      env_kwargs=dict(env_kwargs))
-
-
 def _submit(ray, agent_or_factory: Any, is_factory: bool, env_id: str, seeds: list[int], kwargs: dict,
             episodes_per_task: int) -> list:
     remote = ray.remote(num_cpus=1)(_run_chunk)
@@ -134,7 +121,7 @@ def evaluate_ray(agent: Any, env_id: str, seeds: Sequence[int], *, num_envs: int
               "vectorization": vectorization, "deterministic": deterministic, "sampler_seed": sampler_seed}
     start = time.perf_counter()
     parts = ray.get(_submit(ray, agent, False, env_id, seeds, kwargs, per_task))
-    return _merge(agent_name or type(agent).__name__, env_id, seeds, parts, num_envs, kwargs["env_kwargs"],
+    return merge_records(agent_name or type(agent).__name__, env_id, seeds, parts, num_envs, kwargs["env_kwargs"],
                   time.perf_counter() - start)
 
 
@@ -167,6 +154,6 @@ def run_sweep(jobs: Sequence[SweepJob], backend: str = "local", ray_address: str
                                                  episodes_per_task))
     for name, (job, seeds, refs) in pending.items():
         parts = ray.get(refs)
-        results[name] = _merge(name, job.env_id, seeds, parts, job.num_envs, job.env_kwargs,
+        results[name] = merge_records(name, job.env_id, seeds, parts, job.num_envs, job.env_kwargs,
                                time.perf_counter() - start)
     return results
