@@ -7,6 +7,7 @@ import gymnasium as gym
 _ENVS: dict[str, dict] = {
     "fpg/Maze2D-v0": {"entry_point": "fpg_gym.envs.maze2d:Maze2DEnv", "max_episode_steps": 256},
     "fpg/PushT-v0": {"entry_point": "fpg_gym.envs.pusht:PushTEnv", "max_episode_steps": 300},
+    "fpg/ImageNav-v0": {"entry_point": "fpg_gym.envs.imagenav:ImageNavEnv", "max_episode_steps": 400},
 }
 
 
