@@ -298,3 +298,31 @@ def test_regression_baseline_trains_saves_and_predicts(tmp_path):
     with pytest.raises(ValueError, match="ImageNavRegressionPolicy"):
         ImageNavRegressionAgent(tiny_policy())
     assert isinstance(ImageNavRegressionConfig(), ImageNavRegressionConfig)
+
+
+# ---------------------------------------------------------------------------------------------------------- real env
+@pytest.mark.parametrize("method", ["none", "fpg-ops"])
+def test_wrapper_and_localiser_drive_the_real_env(method):
+    pytest.importorskip("pybullet")
+    pytest.importorskip("fpg_gym.envs.imagenav")
+    import gymnasium as gym
+
+    from fpg_gym.topomap import TopoNavAgent
+
+    policy = tiny_policy()
+    env = gym.make("fpg/ImageNav-v0")
+    try:
+        obs, info = env.reset(seed=0)
+        wrapper = FPGPolicyWrapper(policy, config=imagenav_sampler_config(policy, method=method, seed=0,
+                                                                          num_candidates=4))
+        agent = TopoNavAgent(wrapper, policy, topomap=env.unwrapped.topomap)
+        agent.reset()
+        for _ in range(3):
+            action, _ = agent.predict(obs)
+            assert action.shape == (2,) and np.isfinite(action).all() and np.abs(action).max() <= 1.0
+            assert env.action_space.contains(action.astype(np.float32))
+            obs, _, terminated, truncated, info = env.step(action)
+            assert not (terminated or truncated)
+        assert agent.nodes[0] is not None and 0 <= agent.nodes[0] < len(env.unwrapped.topomap)
+    finally:
+        env.close()
