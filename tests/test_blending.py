@@ -62,3 +62,13 @@ def test_cluster_mode_never_averages_two_modes():
     best = blend(chunks, np.array([0.0, 0.0, 0.0, -10.0, 0.0]), mode="best", temperature=1.0)
     assert best.chosen == 3 and np.allclose(best.chunk, -1.0)
     assert blend(chunks, np.zeros(5), mode="first").chosen == 0
+
+
+def test_random_weights_blend_ignores_tfds_and_is_seeded():
+    chunks = np.arange(4)[:, None, None] * np.ones((4, 8, 2))
+    a = blend(chunks, np.array([0.0, 1e3, 1e3, 1e3]), mode="random-weights", rng=np.random.default_rng(1))
+    b = blend(chunks, np.array([1e3, 1e3, 1e3, 0.0]), mode="random-weights", rng=np.random.default_rng(1))
+    assert np.allclose(a.weights, b.weights) and a.weights.min() > 0  # TFDS plays no part
+    assert np.allclose(a.chunk, np.tensordot(a.weights, chunks, axes=1))
+    c = blend(chunks, np.zeros(4), mode="random-weights", rng=np.random.default_rng(2))
+    assert not np.allclose(a.weights, c.weights)

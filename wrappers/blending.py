@@ -10,8 +10,10 @@ For K candidate chunks ``a_k`` with TFDS scores ``U_k``:
 * the blended chunk is ``sum_k C_k a_k / sum_k C_k`` (``mode='weighted'``, the paper).
 
 Alternatives: ``'first'`` and ``'random'`` (NoMaD executes one sample), ``'best'``
-(argmax weight) and ``'cluster'`` (weighted mean inside the cluster with the largest
-total weight, so two modes are never averaged into a collision).
+(argmax weight), ``'cluster'`` (weighted mean inside the cluster with the largest
+total weight, so two modes are never averaged into a collision) and
+``'random-weights'`` (a weighted mean with weights drawn from a flat Dirichlet: the
+paper's "random blending" ablation, blending without the uncertainty signal).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.cluster import DBSCAN
 
-BLEND_MODES = ("weighted", "first", "random", "best", "cluster")
+BLEND_MODES = ("weighted", "first", "random", "best", "cluster", "random-weights")
 
 
 @dataclass
@@ -102,6 +104,8 @@ def blend(
         onehot = np.zeros(k)
         onehot[pick] = 1.0
         return BlendResult(chunks[pick].copy(), onehot, labels, typ, pick)
+    if mode == "random-weights":
+        weights = (rng or np.random.default_rng()).dirichlet(np.ones(k))
     best = int(np.argmax(weights))
     if mode == "best":
         onehot = np.zeros(k)
