@@ -5,6 +5,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+from fpg_gym.policies import imagenav as _imagenav  # noqa: F401  (registers the 'imagenav*' native kinds)
 from fpg_gym.policies.adapter import DiffusionPolicyAdapter
 from fpg_gym.policies.dp_checkpoint import is_dp_checkpoint_path, load_dp_checkpoint
 from fpg_gym.policies.lerobot import is_lerobot_folder, load_lerobot_policy

@@ -209,6 +209,20 @@ def test_save_load_round_trip(tmp_path):
         load_policy(tmp_path / "ckpt")
 
 
+def test_load_policy_in_a_fresh_process(tmp_path):
+    """``load_policy`` knows the imagenav kinds without the caller importing the module first."""
+    import os
+    import subprocess
+    import sys
+
+    tiny_policy().save(tmp_path / "ckpt")
+    code = ("import sys; from fpg_gym.policies import load_policy; "
+            "print(type(load_policy(sys.argv[1])).__name__)")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "ckpt")], capture_output=True, text=True,
+                         check=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert out.stdout.strip() == "ImageNavDiffusionPolicy"
+
+
 def test_efficientnet_encoder_builds():
     cfg = ImageNavPolicyConfig.nomad()
     assert cfg.encoder == "efficientnet_b0" and cfg.token_dim == 256 and cfg.n_layers == 4
