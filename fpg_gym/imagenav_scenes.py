@@ -329,6 +329,17 @@ class Scene:
         (:func:`fpg_gym.geometry.shortcut_path`); the exact start and goal replace the end cells' centres. A start
         or goal inside the inflated obstacles is snapped to the nearest free cell within 0.5 m.
         """
+        key = ("plan", *np.round(np.asarray(start_xy, dtype=np.float64)[:2], 6).tolist(),
+               *np.round(np.asarray(goal_xy, dtype=np.float64)[:2], 6).tolist(), round(float(inflation), 6))
+        plans = self._cache.setdefault("plans", {})
+        if key in plans:
+            return None if plans[key] is None else plans[key].copy()
+        if len(plans) > 64:
+            plans.clear()
+        plans[key] = out = self._plan(start_xy, goal_xy, inflation)
+        return None if out is None else out.copy()
+
+    def _plan(self, start_xy: Sequence[float], goal_xy: Sequence[float], inflation: float) -> np.ndarray | None:
         free = self.free_mask(inflation)
         cells = []
         for pt in (start_xy, goal_xy):
@@ -385,11 +396,14 @@ class Scene:
 
     def fingerprint(self) -> str:
         """Short hash of the geometry and textures (to detect accidental changes of the suite)."""
+        if "fingerprint" in self._cache:
+            return self._cache["fingerprint"]
         h = hashlib.sha256()
         for arr in (np.round(self.boxes, 4), np.round(self.cylinders, 4), self.box_tiles, self.atlas,
                     self.floor_image):
             h.update(np.ascontiguousarray(arr).tobytes())
-        return h.hexdigest()[:16]
+        self._cache["fingerprint"] = h.hexdigest()[:16]
+        return self._cache["fingerprint"]
 
 
 def _dijkstra(free: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
@@ -899,7 +913,10 @@ class SceneRenderer:
         p.resetSimulation(physicsClientId=c)
         atlas_tex = p.loadTexture(_write_png(scene.atlas, f"{key}-atlas.png"), physicsClientId=c)
         floor_tex = p.loadTexture(_write_png(scene.floor_image, f"{key}-floor.png"), physicsClientId=c)
-        for (verts, idx, uvs, normals), tex in ((_floor_mesh(scene), floor_tex), (_obstacle_mesh(scene), atlas_tex)):
+        meshes = scene._cache.get("meshes")
+        if meshes is None:
+            meshes = scene._cache["meshes"] = (_floor_mesh(scene), _obstacle_mesh(scene))
+        for (verts, idx, uvs, normals), tex in zip(meshes, (floor_tex, atlas_tex), strict=True):
             vs = p.createVisualShape(p.GEOM_MESH, vertices=verts, indices=idx, uvs=uvs, normals=normals,
                                      physicsClientId=c)
             body = p.createMultiBody(baseMass=0, baseVisualShapeIndex=vs, basePosition=[0, 0, 0], physicsClientId=c)
