@@ -39,7 +39,9 @@ a metric waypoint spacing); training clips them to ``[-1, 1]``. In env units (wh
 ``(horizon, 2)`` waypoint *positions* in metres, the cumulative sum of the deltas. Both maps are linear.
 :meth:`~ImageNavDiffusionPolicy.to_env_actions` returns waypoint ``waypoint_index`` (NoMaD executes index 2 of 8
 and replans every step) clipped to ``[-1, 1]`` m: the env action of ``fpg/ImageNav-v0``; so
-``n_action_steps = 1``.
+``n_action_steps = 1``. The waypoints carry no heading, so during a turn in place the first ones sit at the robot;
+then the first later waypoint at least ``min_waypoint_distance`` away is executed instead (the env's controller
+turns in place towards a waypoint behind it), see :meth:`~_ImageNavCommon.waypoint_action`.
 
 Observations (``obs_keys``): ``"image"`` ``(S, S, 3)`` uint8, ``"context"`` ``(context_size, S, S, 3)`` uint8
 (oldest first) and the goal, ``goal_key`` (default ``"subgoal_image"``: the next topological node). The env's
@@ -111,6 +113,7 @@ class ImageNavEncoderFields:
     horizon: int = 8
     waypoint_spacing: float = 0.15  # metres per normalised delta unit (> v_max * dt = 0.125 m)
     waypoint_index: int = 2
+    min_waypoint_distance: float = 0.05  # metres; see waypoint_action
     goal_key: str = "subgoal_image"
     max_goal_dist: int = 20  # the largest temporal distance (env steps) seen in training
 
@@ -440,9 +443,19 @@ class _ImageNavCommon:
         return (positions - previous) / self.config.waypoint_spacing
 
     def waypoint_action(self, positions: torch.Tensor) -> torch.Tensor:
-        """Waypoint positions ``(B, H, 2)`` (metres) -> the env action ``(B, 2)``: waypoint ``waypoint_index``,
-        clipped to the env's ``[-1, 1]`` m box."""
-        return positions[:, self.config.waypoint_index].clamp(-1.0, 1.0)
+        """Waypoint positions ``(B, H, 2)`` (metres) -> the env action ``(B, 2)``, clipped to ``[-1, 1]`` m.
+
+        Waypoint ``waypoint_index``, or, if that one is closer than ``min_waypoint_distance`` to the robot, the first
+        later waypoint that is not (a turn in place leaves the first waypoints at the robot: the env's controller
+        would stand still on them, and replanning from the same view would stand still again); if none is, waypoint
+        ``waypoint_index`` after all (the chunk says: stay).
+        """
+        index = self.config.waypoint_index
+        far = positions.norm(dim=-1) >= self.config.min_waypoint_distance  # (B, H)
+        far[:, :index] = False
+        first = torch.where(far.any(1), far.to(torch.int64).argmax(1), torch.full_like(far[:, 0], index,
+                                                                                      dtype=torch.int64))
+        return positions[torch.arange(positions.shape[0]), first].clamp(-1.0, 1.0)
 
 
 # ---------------------------------------------------------------------------------------------------------- diffusion

@@ -125,7 +125,13 @@ def test_action_normalisation_is_cumulative_deltas():
     env = policy.to_env_actions(positions * 100, {})
     assert env.shape == (2, 1, 2) and env.abs().max() <= 1.0
     idx = policy.config.waypoint_index
-    assert torch.allclose(policy.to_env_actions(positions, {})[:, 0], positions[:, idx].clamp(-1, 1))
+    far = torch.tensor([[[0.2, 0.0]]]).expand(2, 8, 2).cumsum(1)
+    assert torch.allclose(policy.to_env_actions(far, {})[:, 0], far[:, idx].clamp(-1, 1))
+    # a turn in place: the first 4 waypoints at the robot, then motion to the left -> the first far waypoint
+    turn = torch.zeros(1, 8, 2)
+    turn[0, 4:, 1] = torch.arange(1, 5) * 0.1
+    assert torch.allclose(policy.to_env_actions(turn, {})[0, 0], torch.tensor([0.0, 0.1]))
+    assert torch.equal(policy.to_env_actions(torch.zeros(1, 8, 2), {}), torch.zeros(1, 1, 2))  # all at the robot
 
 
 @pytest.mark.parametrize("method", ["none", "fpg-ops"])
