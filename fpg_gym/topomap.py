@@ -242,6 +242,7 @@ class TopoNavAgent:
         self.goal_key = goal_key
         self._shared_topomap = None if topomap is None else _check_topomap(topomap)
         self.localizers: list[TopologicalLocalizer | None] = []
+        self._idle: set[int] = set()
 
     def _make(self, topomap: np.ndarray | None) -> TopologicalLocalizer | None:
         if topomap is None:
@@ -262,10 +263,12 @@ class TopoNavAgent:
     def reset(self, n_envs: int | None = None) -> None:
         n = n_envs if n_envs is not None else max(len(self.localizers), 1)
         self.localizers = [self._make(self._shared_topomap) for _ in range(n)]
+        self._idle = set()
         if hasattr(self.agent, "reset"):
             self.agent.reset(n_envs) if n_envs is not None else self.agent.reset()
 
     def reset_env(self, index: int) -> None:
+        self._idle.discard(index)
         loc = self.localizers[index] if index < len(self.localizers) else None
         if loc is not None:
             loc.reset()
@@ -275,12 +278,15 @@ class TopoNavAgent:
     def seed_episode(self, index: int, seed: int) -> None:
         while len(self.localizers) <= index:
             self.localizers.append(self._make(self._shared_topomap))
+        self._idle.discard(index)
         if self.localizers[index] is not None:
             self.localizers[index].reset()
         if hasattr(self.agent, "seed_episode"):
             self.agent.seed_episode(index, seed)
 
     def set_idle(self, index: int) -> None:
+        """Env ``index`` has no episode left (the runner says so): its localiser is not updated."""
+        self._idle.add(index)
         if hasattr(self.agent, "set_idle"):
             self.agent.set_idle(index)
 
@@ -309,6 +315,10 @@ class TopoNavAgent:
         goals = []
         for i in range(n):
             loc = self.localizers[i]
+            if i in self._idle:  # keep whatever goal the observation has; the inner agent ignores this env
+                goals.append(np.asarray(obs[self.goal_key] if single else obs[self.goal_key][i])
+                             if self.goal_key in obs else np.zeros_like(obs["image"] if single else obs["image"][i]))
+                continue
             if loc is None:
                 raise ValueError(f"no topomap for env {i}: pass topomap= or call set_topomap(topomap, index)")
             item = obs if single else {k: v[i] for k, v in obs.items()}

@@ -129,6 +129,10 @@ def test_topo_nav_agent_overwrites_subgoal_image():
     agent.reset(2)
     actions, _ = agent.predict(batched, episode_start=np.array([True, True]))
     assert actions.shape == (2, 2) and inner.goals[-1].shape == (2, 96, 96, 3)
+    agent.set_idle(1)  # an idle env (no episode left) is not localised
+    before = agent.nodes[1]
+    agent.predict({k: np.stack([v, v]) for k, v in dict(obs, image=topomap[4].copy()).items()})
+    assert agent.nodes[1] == before and np.array_equal(inner.goals[-1][1], obs["subgoal_image"])
     agent_without = TopoNavAgent(_RecordingAgent(), distance)
     with pytest.raises(ValueError, match="no topomap"):
         agent_without.predict(obs)
