@@ -136,6 +136,10 @@ def test_deterministic_per_seed_and_route():
 
 
 def test_no_leaked_pybullet_clients():
+    def connected() -> set[int]:
+        return {i for i in range(256) if p.isConnected(i)}
+
+    before = connected()  # clients other code in this process may hold
     topomap = [np.zeros((96, 96, 3), np.uint8)]  # a user map: no topological rendering, fast resets
     ids = []
     for i in range(200):
@@ -148,10 +152,11 @@ def test_no_leaked_pybullet_clients():
         assert p.getConnectionInfo(cid)["isConnected"] == 0
         e.close()  # idempotent
     assert all(p.getConnectionInfo(c)["isConnected"] == 0 for c in set(ids))
-    assert max(ids) < 8  # ids are reused: nothing stays connected
+    assert connected() == before
+    assert max(ids) < len(before) + 2  # ids are reused: nothing stayed connected
     fresh = p.connect(p.DIRECT)
     try:
-        assert fresh < 8
+        assert fresh < len(before) + 2
     finally:
         p.disconnect(fresh)
 
