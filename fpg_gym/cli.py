@@ -18,7 +18,12 @@ def _write_json(obj: object, path: str | None) -> None:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    if args.what == "latency":
+    if args.what == "latency" and args.policy is not None:
+        from fpg_gym.bench_imagenav import bench_imagenav_latency
+
+        result = bench_imagenav_latency(args.policy, repeats=args.repeats, step_counts=(4,) if args.quick else (10, 4),
+                                        progress=not args.no_progress)
+    elif args.what == "latency":
         from fpg_gym.benchmarks import bench_latency
 
         result = bench_latency(repeats=args.repeats, quick=args.quick, progress=not args.no_progress)
@@ -41,6 +46,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_collect(args: argparse.Namespace) -> int:
     from fpg_gym.datasets import TRAIN_SEED_START, collect_maze2d
 
+    if args.env == "imagenav":
+        from fpg_gym.cli_imagenav import cmd_collect as collect_imagenav
+
+        return collect_imagenav(args)
+    if args.max_steps is None:
+        args.max_steps = 300
     if args.env == "pusht":
         from fpg_gym.pusht_data import collect_pusht
 
@@ -68,6 +79,10 @@ TRAIN_DEFAULTS = {
 def cmd_train(args: argparse.Namespace) -> int:
     from fpg_gym.policies.training import TrainConfig, train_maze2d
 
+    if args.env == "imagenav":
+        from fpg_gym.cli_imagenav import cmd_train as train_imagenav
+
+        return train_imagenav(args)
     given = {k: getattr(args, k) for k in ("steps", "batch_size", "lr", "warmup_steps") if getattr(args, k) is not None}
     cfg = TrainConfig(**{**TRAIN_DEFAULTS[args.env], **given, "seed": args.seed})
     if args.env == "pusht":
@@ -90,6 +105,10 @@ def _plot_path(json_path: str | None, out_dir: str | None, name: str) -> Path | 
 def cmd_eval(args: argparse.Namespace) -> int:
     if args.env == "pusht":
         return _eval_pusht(args)
+    if args.env == "imagenav":
+        from fpg_gym.cli_imagenav import cmd_eval as eval_imagenav
+
+        return eval_imagenav(args)
     from fpg_gym.maze2d_eval import EvalSettings, format_table, plot_tables, run_maze2d_eval
 
     settings = EvalSettings(
@@ -168,26 +187,32 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--episodes", type=int, default=8, help="episodes per setting (bench eval)")
     bench.add_argument("--rounds", type=int, default=3, help="interleaved rounds (bench eval)")
     bench.add_argument("--max-episode-steps", type=int, default=64, help="episode cap (bench eval)")
+    bench.add_argument("--policy", default=None,
+                       help="latency of a navigation checkpoint (e.g. builtin:imagenav) instead of stand-in models")
     bench.add_argument("--quick", action="store_true", help="tiny settings (for tests)")
     bench.add_argument("--no-progress", action="store_true")
     bench.set_defaults(func=cmd_bench)
 
     collect = sub.add_parser("collect", help="write expert demonstrations")
-    collect.add_argument("env", choices=["maze2d", "pusht"])
+    collect.add_argument("env", choices=["maze2d", "pusht", "imagenav"])
     collect.add_argument("--episodes", type=int, required=True)
-    collect.add_argument("--out", required=True, help="maze2d: .npz file; pusht: zarr store (DP replay-buffer layout)")
+    collect.add_argument("--out", required=True,
+                         help="maze2d: .npz file; pusht, imagenav: zarr store (DP replay-buffer layout)")
     collect.add_argument("--seed-start", type=int, default=None)
     collect.add_argument("--horizon", type=int, default=32, help="maze2d: waypoints per plan")
     collect.add_argument("--map-style", default="mixed", help="maze2d: obstacle style")
     collect.add_argument("--images", action="store_true", help="pusht: also store data/img (96x96 RGB)")
     collect.add_argument("--keep-failures", action="store_true", help="pusht: keep episodes the expert fails")
-    collect.add_argument("--max-steps", type=int, default=300, help="pusht: episode step limit")
+    collect.add_argument("--max-steps", type=int, default=None, help="pusht (300), imagenav (400): episode step limit")
+    collect.add_argument("--scenes", default="train", choices=["train", "suite"],
+                         help="imagenav: procedural training scenes, or the suite's scenes with random start/goal")
+    collect.add_argument("--noise", type=float, default=0.3, help="imagenav: waypoint noise (m) during noise bursts")
     collect.add_argument("--reset-distribution", default="gym-pusht", choices=["gym-pusht", "legacy"],
                          help="pusht: reset distribution (see docs/envs/pusht.md)")
     collect.set_defaults(func=cmd_collect)
 
     train = sub.add_parser("train", help="train a diffusion policy on expert data")
-    train.add_argument("env", choices=["maze2d", "pusht"])
+    train.add_argument("env", choices=["maze2d", "pusht", "imagenav"])
     train.add_argument("--data", required=True, help="collected data (pusht also takes DP's pusht_cchi_v7_replay.zarr)")
     train.add_argument("--out", required=True)
     train.add_argument("--steps", type=int, default=None, help="default: the shipped run's (maze2d 8000, pusht 7000)")
@@ -196,10 +221,16 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--warmup-steps", type=int, default=None, help="default: maze2d 200, pusht 300")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--resume", action="store_true")
+    train.add_argument("--kind", default="diffusion", choices=["diffusion", "regression"],
+                       help="imagenav: NoMaD-style diffusion or the ViNT-style regression baseline")
+    train.add_argument("--encoder", default="small", choices=["small", "efficientnet_b0"], help="imagenav encoder")
     train.set_defaults(func=cmd_train)
 
-    ev = sub.add_parser("eval", help="evaluation tables (the paper's Maze2D and PushT comparisons)")
+    ev = sub.add_parser("eval", help="evaluation tables (the paper's Maze2D, PushT and navigation comparisons)")
     ev_sub = ev.add_subparsers(dest="env", required=True)
+    from fpg_gym.cli_imagenav import add_eval_parser
+
+    add_eval_parser(ev_sub)
 
     evm = ev_sub.add_parser("maze2d", help="Maze2D: open-loop plans and closed-loop driving on held-out maps")
     evm.add_argument("--checkpoint", default="builtin:maze2d")

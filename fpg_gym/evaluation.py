@@ -17,7 +17,8 @@ resets every finished sub-env itself with the next episode's seed, so:
 Metrics per episode are the env's own, read from the episode's last ``info`` by a metric
 function registered per env id (:func:`register_episode_metrics`): Maze2D reports success,
 collision (any step below the clearance), collision steps and path length; PushT reports
-score (max reward over the episode, Diffusion Policy's protocol) and success. Booleans
+score (max reward over the episode, Diffusion Policy's protocol) and success; ImageNav reports
+success, collisions (contact events), SPL and path length. Booleans
 aggregate to rates with Wilson intervals, numbers to means with normal intervals (95 %).
 """
 
@@ -86,9 +87,19 @@ def _pusht_metrics(info: Mapping[str, Any], rewards: Sequence[float]) -> dict[st
     }
 
 
+def _imagenav_metrics(info: Mapping[str, Any], rewards: Sequence[float]) -> dict[str, float | bool]:
+    return {
+        "success": bool(info["is_success"]),
+        "collisions": float(info["collisions"]),
+        "spl": float(info["spl"]),
+        "path_length": float(info["path_length"]),
+    }
+
+
 _EPISODE_METRICS: dict[str, MetricFn] = {
     "fpg/Maze2D-v0": _maze2d_metrics,
     "fpg/PushT-v0": _pusht_metrics,
+    "fpg/ImageNav-v0": _imagenav_metrics,
 }
 
 

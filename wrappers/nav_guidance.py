@@ -13,10 +13,12 @@ NoMaD-style policies, and need no privileged scene geometry:
   to the last waypoint; zero for a straight chunk whatever its length, so it biases towards
   short, direct paths without penalising progress.
 
-Example (a policy whose chunks are per-step displacements, NoMaD's delta waypoints)::
+Example (the NoMaD-style policy of :mod:`fpg_gym.policies.imagenav`, whose chunks in env units are waypoint
+positions in metres; a policy whose env-unit chunks are per-step displacements passes ``cumulative=True``)::
 
     camera = env.unwrapped.camera
-    guidance = DepthClearanceGuidance(camera, cumulative=True) + 0.5 * DetourLoss(cumulative=True)
+    guidance = DepthClearanceGuidance(camera) + 0.5 * DetourLoss()
+    agent = FPGPolicyWrapper(load_policy("builtin:imagenav"), guidance, imagenav_sampler_config(method="fpg-ops"))
 """
 
 from __future__ import annotations

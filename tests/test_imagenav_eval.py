@@ -1,0 +1,181 @@
+"""``eval imagenav``, the TFDS study, trajectory figures and ``bench latency --policy``, on tiny untrained policies.
+
+The numbers here mean nothing (random weights, a few steps per episode); the tests check the protocol: seeds and
+routes, per-scene aggregation, learned localisation by goal image, the perturbations and the CLI wiring.
+"""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from fpg_gym.imagenav_eval import (
+    IMAGENAV_METHODS,
+    ImageNavEvalSettings,
+    RouteOptions,
+    TopomapLibraryAgent,
+    format_imagenav_table,
+    route_topomaps,
+    run_imagenav_eval,
+)
+from fpg_gym.imagenav_study import PerturbedObservations, UncertaintySettings, run_uncertainty_study
+
+TINY = {"token_dim": 32, "n_layers": 1, "small_channels": (8, 8, 8, 8), "unet": {
+    "down_dims": [16, 32], "kernel_size": 3, "diffusion_step_embed_dim": 16, "n_groups": 4,
+    "cond_predict_scale": False}}
+ROUTES = ("open-0-0", "indoor-1-0")
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory):
+    import torch
+
+    from fpg_gym.policies.training_imagenav import ImageNavTrainConfig, build_imagenav_policy
+
+    torch.manual_seed(0)
+    root = tmp_path_factory.mktemp("imagenav_ckpt")
+    diffusion = build_imagenav_policy(ImageNavTrainConfig(kind="diffusion", policy=TINY))
+    regression = build_imagenav_policy(ImageNavTrainConfig(
+        kind="regression", policy={k: v for k, v in TINY.items() if k != "unet"} | {"head_hidden": 32}))
+    diffusion.save(root / "nav")
+    regression.save(root / "vint")
+    return str(root / "nav"), str(root / "vint")
+
+
+def settings(checkpoints, **kw) -> ImageNavEvalSettings:
+    base = {"checkpoint": checkpoints[0], "regression_checkpoint": checkpoints[1], "routes": ROUTES, "repeats": 2,
+            "max_episode_steps": 4, "num_candidates": 2, "num_inference_steps": 2}
+    return ImageNavEvalSettings(**{**base, **kw})
+
+
+def test_table_rows_scenes_and_seeds(checkpoints, tmp_path):
+    methods = ("vint", "nomad", "nomad+fpg", "full", "nomad+fpg+randblend")
+    table = run_imagenav_eval(settings(checkpoints, methods=methods), out_dir=tmp_path, progress=False)
+    assert list(table["methods"]) == list(methods)
+    assert table["seeds"] == [0, 1001] and table["routes"] == list(ROUTES)
+    for row in table["methods"].values():
+        assert row["overall"]["n"] == 4 and row["env_steps"] == 16  # 2 routes x 2 repeats x 4 steps
+        assert set(row["by_group"]) == {"open", "indoor"} and row["by_group"]["open"]["n"] == 2
+        assert set(row["by_scene"]) == {"open-0", "indoor-1"}
+        assert set(row["by_route"]) == set(ROUTES) and len(row["by_route"]["open-0-0"]["success"]) == 2
+        assert {"success", "collisions", "spl", "path_length"} <= set(row["overall"])
+    assert (tmp_path / "imagenav_bars.png").is_file()
+    text = format_imagenav_table(table)
+    assert text.count("\n") == len(methods) + 1 and "| full |" in text
+    json.dumps(table)
+
+
+def test_oracle_and_learned_localisation_both_run(checkpoints):
+    for localization in ("oracle", "learned"):
+        table = run_imagenav_eval(settings(checkpoints, methods=("nomad",), repeats=1, localization=localization),
+                                  progress=False)
+        assert table["methods"]["nomad"]["overall"]["n"] == 2
+
+
+def test_topomap_library_picks_the_map_of_the_goal(checkpoints):
+    from fpg_gym.policies import load_policy
+    from fpg_gym.wrappers import FPGPolicyWrapper
+
+    maps = route_topomaps(ROUTES)
+    policy = load_policy(checkpoints[0])
+    agent = TopomapLibraryAgent(FPGPolicyWrapper(policy, None), policy.predict_distance, maps)
+    env = gym.make("fpg/ImageNav-v0")
+    obs, _ = env.reset(seed=0, options={"route": "indoor-1-0"})
+    agent.reset(1)
+    agent.predict({k: v[None] for k, v in obs.items()}, episode_start=np.array([True]))
+    localizer = agent.nav.localizers[0]
+    assert localizer is not None and np.array_equal(localizer.topomap, maps["indoor-1-0"])
+    obs["goal_image"] = np.zeros_like(obs["goal_image"])
+    with pytest.raises(ValueError, match="matches none"):
+        agent.predict({k: v[None] for k, v in obs.items()}, episode_start=np.array([True]))
+    env.close()
+
+
+def test_route_options_and_bad_settings():
+    options = RouteOptions({5: "open-0-0"})
+    assert options(5) == {"route": "open-0-0"}
+    with pytest.raises(ValueError, match="unknown methods"):
+        ImageNavEvalSettings(methods=("nomad", "magic"))
+    with pytest.raises(ValueError, match="unknown routes"):
+        ImageNavEvalSettings(routes=("open-9-9",))
+    with pytest.raises(ValueError, match="localization"):
+        ImageNavEvalSettings(localization="gps")
+    assert set(ImageNavEvalSettings().methods) <= set(IMAGENAV_METHODS)
+
+
+def test_perturbations_act_only_inside_their_window():
+    env = gym.make("fpg/ImageNav-v0", route="open-0-0")
+    wrong = np.full((96, 96, 3), 7, dtype=np.uint8)
+    clean = gym.make("fpg/ImageNav-v0", route="open-0-0")
+    for kind in ("noise", "occlusion", "wrong_goal"):
+        wrapped = PerturbedObservations(gym.make("fpg/ImageNav-v0", route="open-0-0"), kind, (1, 2), wrong_goal=wrong)
+        a, _ = wrapped.reset(seed=0)
+        b, _ = clean.reset(seed=0)
+        assert all(np.array_equal(a[k], b[k]) for k in a)  # step 0: outside the window
+        changed = []
+        for _ in range(3):
+            a, *_ = wrapped.step(np.array([0.1, 0.0], dtype=np.float32))
+            b, *_ = clean.step(np.array([0.1, 0.0], dtype=np.float32))
+            changed.append(any(not np.array_equal(a[k], b[k]) for k in a))
+        assert changed == [True, True, False]
+        if kind == "wrong_goal":
+            wrapped.reset(seed=0)
+            wrapped.step(np.zeros(2, dtype=np.float32))
+        wrapped.close()
+    with pytest.raises(ValueError, match="kind"):
+        PerturbedObservations(env, "blur", (0, 1))
+    with pytest.raises(ValueError, match="wrong_goal"):
+        PerturbedObservations(env, "wrong_goal", (0, 1), wrong_goal=np.zeros((8, 8, 3), np.uint8))
+    with pytest.raises(ValueError, match="window"):
+        PerturbedObservations(env, "noise", (3, 1))
+    env.close()
+    clean.close()
+
+
+def test_uncertainty_study_and_figures(checkpoints, tmp_path):
+    from fpg_gym.imagenav_study import plot_uncertainty, trajectory_figure
+
+    study = UncertaintySettings(checkpoint=checkpoints[0], routes=ROUTES, window=(2, 4), max_steps=6,
+                                num_candidates=2, num_inference_steps=2)
+    summary, traces = run_uncertainty_study(study, progress=False)
+    assert set(summary["auroc"]) == {"noise", "occlusion", "wrong_goal", "pooled"}
+    assert all(0.0 <= v <= 1.0 for v in summary["auroc"].values())
+    assert summary["n_perturbed_decisions"] == {"noise": 6, "occlusion": 6, "wrong_goal": 6}
+    assert len(traces) == 8 and all(t.log_tfds.size == 6 and np.isfinite(t.log_tfds).all() for t in traces)
+    assert traces[0].candidates[0].shape == (2, 8, 2)
+    assert plot_uncertainty(traces, tmp_path / "u.png").is_file()
+    assert trajectory_figure({"a": traces[0], "b": traces[1]}, tmp_path / "t.png").is_file()
+
+
+def test_cli_eval_and_latency(checkpoints, tmp_path, capsys):
+    from fpg_gym.cli import main
+
+    out = tmp_path / "t.json"
+    assert main(["eval", "imagenav", "--policy", checkpoints[0], "--regression-policy", checkpoints[1],
+                 "--routes", "open-0-0", "--repeats", "1", "--max-episode-steps", "3", "--methods", "vint", "full",
+                 "--num-candidates", "2", "--steps", "2", "--json", str(out)]) == 0
+    assert set(json.loads(out.read_text())["methods"]) == {"vint", "full"}
+    assert (tmp_path / "imagenav_bars.png").is_file()
+    lat = tmp_path / "lat.json"
+    assert main(["bench", "latency", "--policy", checkpoints[0], "--quick", "--repeats", "1", "--no-progress",
+                 "--json", str(lat)]) == 0
+    result = json.loads(lat.read_text())
+    assert {r["row"] for r in result["rows"]} == {"nomad", "vjp-fisher", "fpg-ops", "full"}
+    assert all(r["steps"] == 4 and r["total_ms"] >= r["denoise_ms"] > 0 for r in result["rows"])
+    capsys.readouterr()
+    assert main(["eval", "imagenav", "--routes", "nowhere-1"]) == 2
+    assert "unknown routes" in capsys.readouterr().err
+
+
+def test_cli_collect_and_train(tmp_path):
+    from fpg_gym.cli import main
+
+    store = tmp_path / "nav.zarr"
+    assert main(["collect", "imagenav", "--episodes", "1", "--out", str(store), "--max-steps", "20"]) == 0
+    run = tmp_path / "run"
+    assert main(["train", "imagenav", "--data", str(store), "--out", str(run), "--steps", "2", "--batch-size",
+                 "4"]) == 0
+    assert (run / "config.json").is_file() and (run / "model.safetensors").is_file()
