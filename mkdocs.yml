@@ -76,13 +76,16 @@ nav:
       - LeRobot checkpoints: checkpoints_lerobot.md
       - Evaluation runner: evaluation.md
       - PointMaze (gymnasium-robotics): pointmaze.md
+      - ImageNav policies and localisation: policies_imagenav.md
   - Environments:
       - Maze2D: envs/maze2d.md
       - PushT: envs/pusht.md
       - PushT data: envs/pusht_data.md
+      - ImageNav: envs/imagenav.md
   - Results:
       - Maze2D results: maze2d_results.md
       - PushT results: pusht_results.md
+      - ImageNav results: imagenav_results.md
       - Benchmarks: benchmarks.md
   - API reference:
       - fpg_gym: api/fpg_gym.md

@@ -31,6 +31,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from fpg_gym.bench_eval import bench_eval
 
         result = bench_eval(episodes=args.episodes, rounds=args.rounds, max_episode_steps=args.max_episode_steps)
+    elif args.env == "imagenav":
+        from fpg_gym.imagenav_scenes import bench_render
+
+        result = {"env": "fpg/ImageNav-v0", "render": [bench_render(frames=min(args.steps, 2000), scene_id=scene)
+                                                       for scene in ("indoor-0", "open-0")]}
     elif args.env == "pusht":
         from fpg_gym.bench_pusht import bench_pusht
 
@@ -109,6 +114,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
         from fpg_gym.cli_imagenav import cmd_eval as eval_imagenav
 
         return eval_imagenav(args)
+    if args.env == "imagenav-uncertainty":
+        from fpg_gym.cli_imagenav import cmd_uncertainty
+
+        return cmd_uncertainty(args)
     from fpg_gym.maze2d_eval import EvalSettings, format_table, plot_tables, run_maze2d_eval
 
     settings = EvalSettings(
@@ -183,7 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", default=None, help="write results to this JSON file")
     bench.add_argument("--repeats", type=int, default=20)
     bench.add_argument("--steps", type=int, default=20000, help="env steps (bench env)")
-    bench.add_argument("--env", choices=["maze2d", "pusht"], default="maze2d", help="env for bench env")
+    bench.add_argument("--env", choices=["maze2d", "pusht", "imagenav"], default="maze2d",
+                       help="env for bench env (imagenav: egocentric 96x96 rendering, frames/s)")
     bench.add_argument("--episodes", type=int, default=8, help="episodes per setting (bench eval)")
     bench.add_argument("--rounds", type=int, default=3, help="interleaved rounds (bench eval)")
     bench.add_argument("--max-episode-steps", type=int, default=64, help="episode cap (bench eval)")
@@ -228,9 +238,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("eval", help="evaluation tables (the paper's Maze2D, PushT and navigation comparisons)")
     ev_sub = ev.add_subparsers(dest="env", required=True)
-    from fpg_gym.cli_imagenav import add_eval_parser
+    from fpg_gym.cli_imagenav import add_eval_parser, add_uncertainty_parser
 
     add_eval_parser(ev_sub)
+    add_uncertainty_parser(ev_sub)
 
     evm = ev_sub.add_parser("maze2d", help="Maze2D: open-loop plans and closed-loop driving on held-out maps")
     evm.add_argument("--checkpoint", default="builtin:maze2d")

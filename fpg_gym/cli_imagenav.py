@@ -11,7 +11,8 @@ import json
 import sys
 from pathlib import Path
 
-__all__ = ["TRAIN_DEFAULTS", "add_eval_parser", "cmd_collect", "cmd_eval", "cmd_train"]
+__all__ = ["TRAIN_DEFAULTS", "add_eval_parser", "add_uncertainty_parser", "cmd_collect", "cmd_eval", "cmd_train",
+           "cmd_uncertainty"]
 
 #: the shipped checkpoints' training runs (docs/imagenav_results.md)
 TRAIN_DEFAULTS = {
@@ -57,6 +58,8 @@ def add_eval_parser(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentPars
     evi.add_argument("--regression-policy", default=d.regression_checkpoint, help="ViNT-style baseline checkpoint")
     evi.add_argument("--json", default=None, help="write the table here; bar charts go next to it")
     evi.add_argument("--video", default=None, help="folder for a GIF per method (first route, local backend)")
+    evi.add_argument("--figure", default=None,
+                     help="PNG: candidates (blue) and executed path (red) per method on the first route")
     evi.add_argument("--routes", nargs="+", default=None, help="suite route ids (default: all 19)")
     evi.add_argument("--repeats", type=int, default=d.repeats, help="episodes per route (sampler seeds)")
     evi.add_argument("--methods", nargs="+", default=list(d.methods), choices=sorted(IMAGENAV_METHODS))
@@ -86,6 +89,42 @@ def cmd_eval(args: argparse.Namespace) -> int:
     )
     out_dir = str(Path(args.json).parent) if args.json else None
     table = run_imagenav_eval(settings, out_dir=out_dir, video=args.video, progress=True)
+    if args.figure:
+        from fpg_gym.imagenav_study import figure_for_settings
+
+        table["figure"] = str(figure_for_settings(settings, args.figure))
     _emit(table, args.json)
     print(format_imagenav_table(table), file=sys.stderr)
+    return 0
+
+
+def add_uncertainty_parser(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    from fpg_gym.imagenav_study import PERTURBATIONS, UncertaintySettings
+
+    d = UncertaintySettings()
+    evu = ev_sub.add_parser("imagenav-uncertainty",
+                            help="ImageNav: TFDS along nominal and perturbed episodes, AUROC, and its figure")
+    evu.add_argument("--policy", default=d.checkpoint)
+    evu.add_argument("--json", default=None, help="write the summary here; the figure goes next to it")
+    evu.add_argument("--routes", nargs="+", default=list(d.routes))
+    evu.add_argument("--perturbations", nargs="+", default=list(d.perturbations), choices=list(PERTURBATIONS))
+    evu.add_argument("--window", nargs=2, type=int, default=list(d.window), metavar=("FIRST", "LAST"))
+    evu.add_argument("--max-steps", type=int, default=d.max_steps)
+    evu.add_argument("--num-candidates", type=int, default=d.num_candidates)
+    evu.add_argument("--steps", type=int, default=d.num_inference_steps)
+    evu.add_argument("--seed", type=int, default=d.seed)
+    return evu
+
+
+def cmd_uncertainty(args: argparse.Namespace) -> int:
+    from fpg_gym.imagenav_study import UncertaintySettings, plot_uncertainty, run_uncertainty_study
+
+    settings = UncertaintySettings(checkpoint=args.policy, routes=tuple(args.routes),
+                                   perturbations=tuple(args.perturbations), window=tuple(args.window),
+                                   max_steps=args.max_steps, num_candidates=args.num_candidates,
+                                   num_inference_steps=args.steps, seed=args.seed)
+    summary, traces = run_uncertainty_study(settings, progress=True)
+    if args.json:
+        summary["figure"] = str(plot_uncertainty(traces, Path(args.json).with_suffix(".png")))
+    _emit(summary, args.json)
     return 0

@@ -7,6 +7,7 @@ random streams (sampler noise, candidate picks), which the runner derives from t
 
 Rows (:data:`IMAGENAV_METHODS`):
 
+* ``expert``: the privileged A* expert (reads the env's ``expert_waypoint``), a reference line;
 * ``vint``: the ViNT-style regression baseline (same encoder, MLP waypoint head);
 * ``nomad``: the NoMaD-style diffusion policy, K candidates, one picked at random (NoMaD's rule);
 * ``nomad+fpg``: + guidance (depth clearance + path efficiency, :mod:`fpg_gym.wrappers.nav_guidance`) with the
@@ -57,8 +58,9 @@ logger = logging.getLogger(__name__)
 
 ENV_ID = "fpg/ImageNav-v0"
 
-#: row name -> (policy, sampler method, blending). ``policy`` is "diffusion" or "regression".
+#: row name -> (policy, sampler method, blending). ``policy`` is "diffusion", "regression" or "expert".
 IMAGENAV_METHODS: dict[str, tuple[str, str, str]] = {
+    "expert": ("expert", "", ""),
     "vint": ("regression", "", ""),
     "nomad": ("diffusion", "none", "random"),
     "nomad+fpg": ("diffusion", "fpg-ops", "random"),
@@ -81,7 +83,7 @@ class ImageNavEvalSettings:
     regression_checkpoint: str = "builtin:imagenav_vint"
     routes: tuple[str, ...] | None = None  # None: the whole suite
     repeats: int = 10
-    methods: tuple[str, ...] = TABLE_METHODS + ("nomad+randblend", "nomad+fpg+randblend")
+    methods: tuple[str, ...] = ("expert", *TABLE_METHODS, "nomad+randblend", "nomad+fpg+randblend")
     num_candidates: int = 8
     num_inference_steps: int = 4
     scheduler: str = "ddim"
@@ -230,6 +232,10 @@ def imagenav_agent(settings: ImageNavEvalSettings, method: str, policies: Mappin
     from fpg_gym.wrappers import FPGPolicyWrapper
 
     kind, sampler_method, _ = IMAGENAV_METHODS[method]
+    if kind == "expert":
+        from fpg_gym.imagenav_expert import ImageNavExpertAgent
+
+        return ImageNavExpertAgent()  # privileged: follows the env's expert_waypoint, needs no localisation
     policy = policies[kind]
     if kind == "regression":
         from fpg_gym.policies.imagenav import ImageNavRegressionAgent
@@ -293,7 +299,8 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
         for method in settings.methods:
             start = time.perf_counter()
             agent = imagenav_agent(settings, method, policies, topomaps, Camera())
-            result = evaluate(agent, ENV_ID, seeds=seeds, num_envs=settings.num_envs, env_kwargs=env_kwargs,
+            row_kwargs = {**env_kwargs, "expert_obs": True} if IMAGENAV_METHODS[method][0] == "expert" else env_kwargs
+            result = evaluate(agent, ENV_ID, seeds=seeds, num_envs=settings.num_envs, env_kwargs=row_kwargs,
                               reset_options=options, progress=progress, agent_name=method,
                               backend=settings.backend, pool=pool)
             by_scene: dict[str, list[EpisodeRecord]] = {}
@@ -318,7 +325,7 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
             }
             if video is not None:
                 evaluate(imagenav_agent(settings, method, policies, topomaps, Camera()), ENV_ID, seeds=seeds[:1],
-                         env_kwargs=env_kwargs, reset_options=options, progress=False, agent_name=method,
+                         env_kwargs=row_kwargs, reset_options=options, progress=False, agent_name=method,
                          video_dir=video)
     table: dict[str, Any] = {
         "env_id": ENV_ID, "route_suite": "v0", "routes": routes, "repeats": settings.repeats,

@@ -37,6 +37,7 @@ __all__ = [
     "UncertaintySettings",
     "plot_uncertainty",
     "run_uncertainty_study",
+    "figure_for_settings",
     "trace_episode",
     "trajectory_figure",
 ]
@@ -131,13 +132,27 @@ def _to_world(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
     return points @ rot.T + pose[:2]
 
 
+def _decision_source(agent: Any) -> Any:
+    """The object whose ``last_decisions`` describe ``agent``'s plans (None for agents without candidates)."""
+    for inner in (agent, getattr(getattr(agent, "nav", None), "agent", None), getattr(agent, "agent", None)):
+        if inner is not None and hasattr(inner, "last_decisions"):
+            return inner
+    return None
+
+
 def trace_episode(agent: Any, route: str, perturbation: str = "none", window: tuple[int, int] = (20, 40),
                   max_steps: int = 200, seed: int = 0, wrong_goal: np.ndarray | None = None,
-                  perturbation_kwargs: Mapping[str, Any] | None = None) -> EpisodeTrace:
-    """Drive ``agent`` (an :class:`~fpg_gym.wrappers.FPGPolicyWrapper`) for one episode on ``route``."""
+                  perturbation_kwargs: Mapping[str, Any] | None = None,
+                  env_kwargs: Mapping[str, Any] | None = None) -> EpisodeTrace:
+    """Drive ``agent`` for one episode on ``route``, recording poses and (for diffusion agents) every decision.
+
+    ``agent`` is an :class:`~fpg_gym.wrappers.FPGPolicyWrapper`, or an agent around one (a topological
+    navigation agent); agents without candidates (the regression baseline, the expert) get NaN TFDS and no
+    candidates.
+    """
     import fpg_gym  # noqa: F401
 
-    env = gym.make("fpg/ImageNav-v0", max_episode_steps=max_steps)
+    env = gym.make("fpg/ImageNav-v0", max_episode_steps=max_steps, **dict(env_kwargs or {}))
     if perturbation != "none":
         env = PerturbedObservations(env, perturbation, window, seed=seed, wrong_goal=wrong_goal,
                                     **dict(perturbation_kwargs or {}))
@@ -146,17 +161,24 @@ def trace_episode(agent: Any, route: str, perturbation: str = "none", window: tu
         agent.reset(1)
         if hasattr(agent, "seed_episode"):
             agent.seed_episode(0, seed)
+        source = _decision_source(agent)
         poses, perturbed, log_tfds, candidates, executed = [info["pose"].copy()], [], [], [], []
         terminated = truncated = False
+        first = True
         while not (terminated or truncated):
             perturbed.append(bool(getattr(env, "active", False)))
-            action, _ = agent.predict({k: v[None] for k, v in obs.items()})
-            decision = agent.last_decisions[0]
+            action, _ = agent.predict({k: v[None] for k, v in obs.items()}, episode_start=np.array([first]))
+            first = False
             pose = np.asarray(info["pose"])
-            log_tfds.append(float(np.log(np.mean(decision.tfds) + 1e-30)))
-            candidates.append(np.stack([_to_world(c, pose) for c in decision.candidates]))
-            executed.append(_to_world(decision.chunk, pose))
-            obs, _, terminated, truncated, info = env.step(action[0])
+            decisions = getattr(source, "last_decisions", None) or []
+            if decisions:
+                decision = decisions[0]
+                log_tfds.append(float(np.log(np.mean(decision.tfds) + 1e-30)))
+                candidates.append(np.stack([_to_world(c, pose) for c in decision.candidates]))
+                executed.append(_to_world(decision.chunk, pose))
+            else:
+                log_tfds.append(float("nan"))
+            obs, _, terminated, truncated, info = env.step(np.asarray(action).reshape(-1))
             poses.append(np.asarray(info["pose"]).copy())
         return EpisodeTrace(route, perturbation, np.asarray(poses), np.asarray(perturbed), np.asarray(log_tfds),
                             candidates, executed, bool(info["is_success"]), int(info["collisions"]))
@@ -310,3 +332,22 @@ def trajectory_figure(traces: Mapping[str, EpisodeTrace], path: str | Path, ever
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def figure_for_settings(settings: Any, path: str | Path, route: str | None = None, every: int = 6) -> Path:
+    """:func:`trajectory_figure` of every row of an :class:`~fpg_gym.imagenav_eval.ImageNavEvalSettings`.
+
+    One episode per row on ``route`` (default: the settings' first route), sampler seed 0, with the row's own
+    agent and localisation.
+    """
+    from fpg_gym.imagenav_eval import IMAGENAV_METHODS, _load_policies, imagenav_agent, route_topomaps
+
+    route = route or settings.route_ids()[0]
+    policies = _load_policies(settings)
+    topomaps = route_topomaps(settings.route_ids()) if settings.localization == "learned" else None
+    traces = {}
+    for method in settings.methods:
+        agent = imagenav_agent(settings, method, policies, topomaps)
+        kwargs = {"expert_obs": True} if IMAGENAV_METHODS[method][0] == "expert" else {}
+        traces[method] = trace_episode(agent, route, max_steps=settings.max_episode_steps, env_kwargs=kwargs)
+    return trajectory_figure(traces, path, every=every)

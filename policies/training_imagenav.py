@@ -297,7 +297,10 @@ def train_imagenav(data: str | Path, out: str | Path, cfg: ImageNavTrainConfig |
         data: an ImageNav zarr store (``fpg-gym collect imagenav``).
         out: run folder (native checkpoint, ``trainer_state.pt``, ``train_summary.json``).
         cfg: :class:`ImageNavTrainConfig` (default: the small diffusion policy).
-        steps, batch_size, lr, ema_decay: override the corresponding ``cfg`` fields.
+        steps: overrides ``cfg.steps``.
+        batch_size: overrides ``cfg.batch_size``.
+        lr: overrides ``cfg.lr``.
+        ema_decay: overrides ``cfg.ema_decay``.
         resume: continue from ``out/trainer_state.pt`` if it exists (the policy config is the saved one).
         progress: show a tqdm progress bar.
 

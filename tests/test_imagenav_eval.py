@@ -52,7 +52,7 @@ def settings(checkpoints, **kw) -> ImageNavEvalSettings:
 
 
 def test_table_rows_scenes_and_seeds(checkpoints, tmp_path):
-    methods = ("vint", "nomad", "nomad+fpg", "full", "nomad+fpg+randblend")
+    methods = ("expert", "vint", "nomad", "nomad+fpg", "full", "nomad+fpg+randblend")
     table = run_imagenav_eval(settings(checkpoints, methods=methods), out_dir=tmp_path, progress=False)
     assert list(table["methods"]) == list(methods)
     assert table["seeds"] == [0, 1001] and table["routes"] == list(ROUTES)
@@ -179,3 +179,19 @@ def test_cli_collect_and_train(tmp_path):
     assert main(["train", "imagenav", "--data", str(store), "--out", str(run), "--steps", "2", "--batch-size",
                  "4"]) == 0
     assert (run / "config.json").is_file() and (run / "model.safetensors").is_file()
+
+
+def test_trajectory_figure_for_every_row_and_uncertainty_cli(checkpoints, tmp_path):
+    from fpg_gym.cli import main
+    from fpg_gym.imagenav_study import figure_for_settings
+
+    s = settings(checkpoints, methods=("expert", "vint", "full"), routes=("indoor-1-0",))
+    assert figure_for_settings(s, tmp_path / "traj.png").is_file()
+    out = tmp_path / "u.json"
+    assert main(["eval", "imagenav-uncertainty", "--policy", checkpoints[0], "--routes", "open-0-0",
+                 "--perturbations", "noise", "--window", "1", "2", "--max-steps", "4", "--num-candidates", "2",
+                 "--steps", "2", "--json", str(out)]) == 0
+    summary = json.loads(out.read_text())
+    assert set(summary["auroc"]) == {"noise", "pooled"} and (tmp_path / "u.png").is_file()
+    assert main(["bench", "env", "--env", "imagenav", "--steps", "20", "--json", str(tmp_path / "r.json")]) == 0
+    assert all(r["fps"] > 0 for r in json.loads((tmp_path / "r.json").read_text())["render"])
