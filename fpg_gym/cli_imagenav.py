@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -70,11 +71,20 @@ def add_eval_parser(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentPars
     evi.add_argument("--localization", default=d.localization, choices=["learned", "oracle"])
     evi.add_argument("--max-episode-steps", type=int, default=d.max_episode_steps)
     evi.add_argument("--seed-start", type=int, default=d.seed_start)
-    evi.add_argument("--num-envs", type=int, default=d.num_envs)
+    evi.add_argument("--num-envs", type=int, default=None,
+                     help="parallel envs (default: 1, or one per worker with --backend processes)")
     evi.add_argument("--backend", choices=["local", "processes"], default="local",
                      help="processes: agents and envs in local worker processes")
     evi.add_argument("--workers", type=int, default=None)
     return evi
+
+
+def _num_envs(args: argparse.Namespace) -> int:
+    if args.num_envs is not None:
+        return args.num_envs
+    if args.backend == "processes":
+        return args.workers or (os.cpu_count() or 1)
+    return 1
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
@@ -85,7 +95,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
         routes=tuple(args.routes) if args.routes else None, repeats=args.repeats, methods=tuple(args.methods),
         num_candidates=args.num_candidates, num_inference_steps=args.steps, scheduler=args.scheduler,
         gamma=args.gamma, localization=args.localization, max_episode_steps=args.max_episode_steps,
-        seed_start=args.seed_start, num_envs=args.num_envs, backend=args.backend, workers=args.workers,
+        seed_start=args.seed_start, num_envs=_num_envs(args), backend=args.backend, workers=args.workers,
     )
     out_dir = str(Path(args.json).parent) if args.json else None
     table = run_imagenav_eval(settings, out_dir=out_dir, video=args.video, progress=True)

@@ -84,7 +84,7 @@ class ImageNavEvalSettings:
     routes: tuple[str, ...] | None = None  # None: the whole suite
     repeats: int = 10
     methods: tuple[str, ...] = ("expert", *TABLE_METHODS, "nomad+randblend", "nomad+fpg+randblend")
-    num_candidates: int = 8
+    num_candidates: int = 4  # the paper's K (its hyperparameter table); NoMaD samples 8
     num_inference_steps: int = 4
     scheduler: str = "ddim"
     gamma: float = 0.5
