@@ -6,6 +6,8 @@ after a few expert steps), through :class:`~fpg_gym.wrappers.FPGPolicyWrapper` e
 * ``nomad``: unguided, K = 8, first sample executed, no TFDS (NoMaD itself);
 * ``vjp-fisher``: exact FPG (Fisher normal by double back-propagation), the navigation guidance, K = 8;
 * ``fpg-ops``: FPG-OPS with the same guidance, K = 8, TFDS blending;
+* ``fpg-ops-no-tfds``: the same guidance and projection, first candidate executed, no TFDS (the projection's own
+  cost, without the uncertainty signal);
 * ``full``: FPG-OPS + TFDS blending with K = 4 (the paper's K), the configuration of the 100 ms goal;
 
 each at 10 and 4 reverse steps (DDIM). Reported per row: ``encode_ms`` (observation and goal encoders plus the
@@ -33,6 +35,7 @@ ROWS: dict[str, tuple[str, str, int, bool]] = {
     "nomad": ("none", "first", 8, False),
     "vjp-fisher": ("fpg", "weighted", 8, True),
     "fpg-ops": ("fpg-ops", "weighted", 8, True),
+    "fpg-ops-no-tfds": ("fpg-ops", "first", 8, False),
     "full": ("fpg-ops", "weighted", 4, True),
 }
 
@@ -108,8 +111,9 @@ def bench_imagenav_latency(policy: str | Any = "builtin:imagenav", repeats: int 
     if 10 in step_counts and 4 in step_counts:
         targets["fpg-ops@4 faster than nomad@10"] = by[("fpg-ops", 4)]["total_ms"] < by[("nomad", 10)]["total_ms"]
     for steps in step_counts:
-        ratio = by[("fpg-ops", steps)]["total_ms"] / by[("nomad", steps)]["total_ms"]
-        targets[f"fpg-ops / nomad at {steps} steps (<= 1.3)"] = round(ratio, 3)
+        for row in ("fpg-ops", "fpg-ops-no-tfds"):
+            ratio = by[(row, steps)]["total_ms"] / by[("nomad", steps)]["total_ms"]
+            targets[f"{row} / nomad at {steps} steps (<= 1.3)"] = round(ratio, 3)
     if 4 in step_counts:
         targets["full (K=4, 4 steps) total ms (< 100)"] = by[("full", 4)]["total_ms"]
     return {"benchmark": "imagenav_latency", "policy": policy if isinstance(policy, str) else type(policy).__name__,

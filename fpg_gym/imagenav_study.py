@@ -315,9 +315,15 @@ def trajectory_figure(traces: Mapping[str, EpisodeTrace], path: str | Path, ever
         env.close()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig, axes = plt.subplots(1, len(traces), figsize=(3.4 * len(traces), 3.6), squeeze=False)
-    for ax, (name, trace) in zip(axes[0], traces.items(), strict=True):
+    cols = min(4, len(traces))
+    rows = -(-len(traces) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.6 * rows), squeeze=False)
+    for ax in axes.flat[len(traces):]:
+        ax.axis("off")
+    for ax, (name, trace) in zip(axes.flat, traces.items(), strict=False):
         ax.imshow(background, extent=(-half, half, -half, half))
+        ax.set_xlim(-half, half)
+        ax.set_ylim(-half, half)
         for k in range(0, len(trace.candidates), every):
             for cand in trace.candidates[k]:
                 ax.plot(cand[:, 0], cand[:, 1], color="#1f5fd6", lw=0.6, alpha=0.5)

@@ -163,7 +163,7 @@ def test_cli_eval_and_latency(checkpoints, tmp_path, capsys):
     assert main(["bench", "latency", "--policy", checkpoints[0], "--quick", "--repeats", "1", "--no-progress",
                  "--json", str(lat)]) == 0
     result = json.loads(lat.read_text())
-    assert {r["row"] for r in result["rows"]} == {"nomad", "vjp-fisher", "fpg-ops", "full"}
+    assert {r["row"] for r in result["rows"]} == {"nomad", "vjp-fisher", "fpg-ops", "fpg-ops-no-tfds", "full"}
     assert all(r["steps"] == 4 and r["total_ms"] >= r["denoise_ms"] > 0 for r in result["rows"])
     capsys.readouterr()
     assert main(["eval", "imagenav", "--routes", "nowhere-1"]) == 2
