@@ -63,13 +63,9 @@ FORMAT_VERSION = 1
 
 
 def _zarr() -> Any:
-    try:
-        import zarr
-    except ImportError as exc:  # pragma: no cover - zarr is a dependency
-        raise ImportError("ImageNav replay buffers need zarr 2.x: pip install 'zarr>=2.16,<3'") from exc
-    if int(zarr.__version__.split(".")[0]) >= 3:  # pragma: no cover - depends on the installation
-        raise ImportError(f"ImageNav replay buffers need zarr 2.x, found {zarr.__version__}")
-    return zarr
+    from fpg_gym.pusht_data import require_zarr2
+
+    return require_zarr2("ImageNav replay buffers")
 
 
 def _chunk_len(item_shape: tuple[int, ...], dtype: Any, target: float = 2e6) -> int:

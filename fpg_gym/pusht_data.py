@@ -64,14 +64,19 @@ TRAIN_SEED_START = 0
 EVAL_SEED_START = 100000
 
 
-def _zarr() -> Any:
+def require_zarr2(what: str = "PushT replay buffers") -> Any:
+    """The ``zarr`` module, checked to be 2.x (Diffusion Policy's replay-buffer format)."""
     try:
         import zarr
     except ImportError as exc:  # pragma: no cover - zarr is a dependency
-        raise ImportError("PushT replay buffers need zarr 2.x: pip install 'zarr>=2.16,<3'") from exc
+        raise ImportError(f"{what} need zarr 2.x: pip install 'zarr>=2.16,<3'") from exc
     if int(zarr.__version__.split(".")[0]) >= 3:  # pragma: no cover - depends on the installation
-        raise ImportError(f"PushT replay buffers need zarr 2.x (Diffusion Policy's format); found {zarr.__version__}")
+        raise ImportError(f"{what} need zarr 2.x (Diffusion Policy's format); found {zarr.__version__}")
     return zarr
+
+
+def _zarr() -> Any:
+    return require_zarr2()
 
 
 def dp_optimal_chunks(shape: tuple[int, ...], dtype: Any, target_chunk_bytes: float = 2e6) -> tuple[int, ...]:

@@ -45,6 +45,17 @@ class TrainConfig:
     save_every: int = 1000
 
 
+def ema_update(ema: torch.nn.Module, policy: torch.nn.Module, step: int, max_decay: float) -> None:
+    """One EMA step of ``ema`` towards ``policy`` (decay warmed up as ``min(max_decay, (1 + step) / (10 + step))``);
+    buffers are copied."""
+    decay = min(max_decay, (1 + step) / (10 + step))
+    with torch.no_grad():
+        for p_ema, p in zip(ema.parameters(), policy.parameters(), strict=True):
+            p_ema.lerp_(p, 1 - decay)
+        for b_ema, b in zip(ema.buffers(), policy.buffers(), strict=True):
+            b_ema.copy_(b)
+
+
 def _lr_factor(step: int, cfg: TrainConfig) -> float:
     if step < cfg.warmup_steps:
         return (step + 1) / cfg.warmup_steps
@@ -113,12 +124,7 @@ def train_policy(policy: NativePolicy, batch_fn: BatchFn, out_dir: str | Path, c
         loss.backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
         opt.step()
-        decay = min(cfg.ema_decay, (1 + step) / (10 + step))
-        with torch.no_grad():
-            for p_ema, p in zip(ema.parameters(), policy.parameters(), strict=True):
-                p_ema.lerp_(p, 1 - decay)
-            for b_ema, b in zip(ema.buffers(), policy.buffers(), strict=True):
-                b_ema.copy_(b)
+        ema_update(ema, policy, step, cfg.ema_decay)
         running.append(loss.item())
         if (step + 1) % cfg.log_every == 0:
             mean = float(np.mean(running))

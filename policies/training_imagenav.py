@@ -47,6 +47,7 @@ from fpg_gym.policies.imagenav import (
     ImageNavRegressionConfig,
     ImageNavRegressionPolicy,
 )
+from fpg_gym.policies.training import ema_update
 
 __all__ = [
     "ImageNavBatch",
@@ -379,12 +380,7 @@ def train_imagenav(data: str | Path, out: str | Path, cfg: ImageNavTrainConfig |
         loss.backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
         opt.step()
-        decay = min(cfg.ema_decay, (1 + step) / (10 + step))
-        with torch.no_grad():
-            for p_ema, p in zip(ema.parameters(), policy.parameters(), strict=True):
-                p_ema.lerp_(p, 1 - decay)
-            for b_ema, b in zip(ema.buffers(), policy.buffers(), strict=True):
-                b_ema.copy_(b)
+        ema_update(ema, policy, step, cfg.ema_decay)
         running.append((loss.item(), parts["action_loss"], parts["dist_loss"]))
         if (step + 1) % cfg.log_every == 0:
             means = np.mean(running, axis=0)
