@@ -20,6 +20,7 @@ from fpg_gym.geometry import (
     inflate,
     line_of_sight,
     path_length,
+    project_onto_path,
     resample_path,
     shortcut_path,
     world_to_cell,
@@ -307,18 +308,4 @@ class Maze2DExpertAgent:
 
 def _project(plan: _Plan, pos: np.ndarray) -> tuple[float, float]:
     """Arc length of the closest point on the plan at or after ``plan.progress``, and distance."""
-    pts, cum = plan.points, plan.cum
-    a, b = pts[:-1], pts[1:]
-    ab = b - a
-    seg_len = np.hypot(*ab.T)
-    safe = np.where(seg_len > 0, seg_len, 1.0)
-    t = np.einsum("ij,ij->i", pos - a, ab) / (safe * safe)
-    t_min = np.clip((plan.progress - cum[:-1]) / safe, 0.0, 1.0)
-    t = np.clip(t, t_min, 1.0)
-    proj = a + t[:, None] * ab
-    d = np.hypot(*(proj - pos).T)
-    d = np.where(cum[1:] >= plan.progress - 1e-12, d, np.inf)
-    if not np.isfinite(d).any():
-        return float(cum[-1]), float(np.hypot(*(pts[-1] - pos)))
-    k = int(np.argmin(d))
-    return float(cum[k] + t[k] * seg_len[k]), float(d[k])
+    return project_onto_path(plan.points, plan.cum, plan.progress, pos)

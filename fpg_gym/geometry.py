@@ -424,6 +424,31 @@ def shortcut_path(free_mask: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.asarray(out)
 
 
+def project_onto_path(points: np.ndarray, cum: np.ndarray, progress: float, pos: np.ndarray,
+                      lookahead: float = math.inf) -> tuple[float, float]:
+    """Closest point to ``pos`` on a polyline at or after arc length ``progress``: ``(arc length, distance)``.
+
+    ``points`` is ``(P, 2)`` with ``P >= 2`` and ``cum`` its cumulative arc lengths ``(P,)``. Only segments that
+    start within ``lookahead`` of ``progress`` are searched (so a path folding back is not skipped). If none
+    qualifies, the end of the path is returned.
+    """
+    a, b = points[:-1], points[1:]
+    ab = b - a
+    seg_len = np.hypot(*ab.T)
+    safe = np.where(seg_len > 0, seg_len, 1.0)
+    t = np.einsum("ij,ij->i", pos - a, ab) / (safe * safe)
+    t_min = np.clip((progress - cum[:-1]) / safe, 0.0, 1.0)
+    t = np.clip(t, t_min, 1.0)
+    proj = a + t[:, None] * ab
+    d = np.hypot(*(proj - pos).T)
+    d = np.where(cum[1:] >= progress - 1e-12, d, np.inf)
+    d = np.where(cum[:-1] <= progress + lookahead, d, np.inf)
+    if not np.isfinite(d).any():
+        return float(cum[-1]), float(np.hypot(*(points[-1] - pos)))
+    k = int(np.argmin(d))
+    return float(cum[k] + t[k] * seg_len[k]), float(d[k])
+
+
 def path_length(points: np.ndarray | Sequence[Sequence[float]]) -> float:
     """Total Euclidean length of a polyline ``(K, 2)`` (0 for fewer than two points)."""
     pts = np.asarray(points, dtype=np.float64)

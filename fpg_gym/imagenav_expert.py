@@ -107,23 +107,10 @@ class ImageNavExpert:
         self._progress = 0.0
 
     def _project(self, xy: np.ndarray) -> tuple[float, float]:
-        pts, cum = self.path, self._cum
-        if len(pts) < 2:
-            return 0.0, float(np.hypot(*(xy - pts[0])))
-        a, b = pts[:-1], pts[1:]
-        ab = b - a
-        seg = np.hypot(*ab.T)
-        safe = np.where(seg > 0, seg, 1.0)
-        t = np.einsum("ij,ij->i", xy - a, ab) / (safe * safe)
-        t_min = np.clip((self._progress - cum[:-1]) / safe, 0.0, 1.0)
-        t = np.clip(t, t_min, 1.0)
-        proj = a + t[:, None] * ab
-        d = np.hypot(*(proj - xy).T)
-        d = np.where(cum[1:] >= self._progress - 1e-12, d, np.inf)
-        # only look a little ahead of the current progress, so that a path folding back is not skipped
-        d = np.where(cum[:-1] <= self._progress + 2.0, d, np.inf)
-        k = int(np.argmin(d))
-        return float(cum[k] + t[k] * seg[k]), float(d[k])
+        if len(self.path) < 2:
+            return 0.0, float(np.hypot(*(xy - self.path[0])))
+        # look only 2 m ahead of the current progress, so that a path folding back is not skipped
+        return geometry.project_onto_path(self.path, self._cum, self._progress, xy, lookahead=2.0)
 
     def waypoint(self, pose: np.ndarray) -> np.ndarray:
         """Robot-frame waypoint ``(2,)`` float32 for the robot at ``pose = (x, y, yaw)``."""
