@@ -5,10 +5,9 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from fpg_gym.policies import imagenav as _imagenav  # noqa: F401  (registers the 'imagenav*' native kinds)
 from fpg_gym.policies.adapter import DiffusionPolicyAdapter
-from fpg_gym.policies.dp_checkpoint import is_dp_checkpoint_path, load_dp_checkpoint
-from fpg_gym.policies.lerobot import is_lerobot_folder, load_lerobot_policy
+from fpg_gym.policies.loaders.dp_checkpoint import is_dp_checkpoint_path, load_dp_checkpoint
+from fpg_gym.policies.loaders.lerobot import is_lerobot_folder, load_lerobot_policy
 from fpg_gym.policies.native import FORMAT_NAME, load_native
 
 BUILTIN_PREFIX = "builtin:"
@@ -28,9 +27,9 @@ def load_policy(source: str | Path) -> DiffusionPolicyAdapter:
     """Load a policy from ``builtin:NAME``, a native or LeRobot checkpoint folder or a Diffusion Policy ``.ckpt``.
 
     Loading never executes code from the checkpoint: native checkpoints are JSON plus
-    safetensors, LeRobot folders JSON plus safetensors (:mod:`fpg_gym.policies.lerobot`);
+    safetensors, LeRobot folders JSON plus safetensors (:mod:`fpg_gym.policies.loaders.lerobot`);
     Diffusion Policy pickles go through a restricted unpickler
-    (:mod:`fpg_gym.policies.dp_checkpoint`).
+    (:mod:`fpg_gym.policies.loaders.dp_checkpoint`).
     """
     text = str(source)
     if text.startswith(BUILTIN_PREFIX):

@@ -13,6 +13,7 @@ Maze2D planner) register themselves in :data:`POLICY_KINDS`.
 
 from __future__ import annotations
 
+import importlib
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -170,13 +171,32 @@ class LowdimDiffusionPolicy(NativePolicy):
         return self.model(noisy_actions, timesteps, global_cond=cond)
 
 
-POLICY_KINDS: dict[str, type[NativePolicy]] = {LowdimDiffusionPolicy.kind: LowdimDiffusionPolicy}
+# kind -> class, or an entry-point string "package.module:Class" imported on first use (the task
+# networks live with their tasks, above this layer, so they are named here and never imported)
+POLICY_KINDS: dict[str, type[NativePolicy] | str] = {
+    LowdimDiffusionPolicy.kind: LowdimDiffusionPolicy,
+    "maze2d": "fpg_gym.tasks.maze2d.policy:Maze2DPlanner",
+    "imagenav": "fpg_gym.tasks.imagenav.policy:ImageNavDiffusionPolicy",
+    "imagenav_regression": "fpg_gym.tasks.imagenav.policy:ImageNavRegressionPolicy",
+}
 
 
 def register_policy_kind(cls: type[NativePolicy]) -> type[NativePolicy]:
     """Class decorator: make a native policy kind loadable by :func:`load_native`."""
     POLICY_KINDS[cls.kind] = cls
     return cls
+
+
+def policy_kind(kind: str) -> type[NativePolicy]:
+    """The class of a registered native policy kind (importing its entry point if needed)."""
+    if kind not in POLICY_KINDS:
+        raise ValueError(f"unknown policy kind {kind!r}; expected one of {sorted(POLICY_KINDS)}")
+    entry = POLICY_KINDS[kind]
+    if isinstance(entry, str):
+        module_name, _, attr = entry.partition(":")
+        entry = getattr(importlib.import_module(module_name), attr)
+        POLICY_KINDS[kind] = entry
+    return entry
 
 
 def load_native(path: str | Path) -> NativePolicy:
@@ -206,7 +226,7 @@ def load_native(path: str | Path) -> NativePolicy:
     kind = meta.get("kind")
     if kind not in POLICY_KINDS:
         raise ValueError(f"{config_file}: unknown policy kind {kind!r}; expected one of {sorted(POLICY_KINDS)}")
-    policy = POLICY_KINDS[kind].from_config_dict(meta.get("policy", {}))
+    policy = policy_kind(kind).from_config_dict(meta.get("policy", {}))
     try:
         state = load_file(str(weights_file))
     except Exception as err:  # safetensors raises its own error types

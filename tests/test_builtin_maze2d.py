@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from fpg_gym.maze2d_eval import EvalSettings, evaluate_open_loop, run_demo, score_plan
 from fpg_gym.policies import Maze2DPlanner, load_policy
+from fpg_gym.tasks.maze2d.protocol import EvalSettings, evaluate_open_loop, run_demo, score_plan
 
 
 @pytest.fixture(scope="module")

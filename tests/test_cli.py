@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from fpg_gym.cli import main
+from fpg_gym.cli.main import main
 
 
 def test_collect_train_pusht_cli(tmp_path, capsys):

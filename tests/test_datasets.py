@@ -1,4 +1,4 @@
-"""Tests for fpg_gym.datasets (Maze2D expert data on disk)."""
+"""Tests for fpg_gym.tasks.maze2d.data (Maze2D expert data on disk)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from fpg_gym.datasets import (
+from fpg_gym.core.geometry import inflate, line_of_sight
+from fpg_gym.tasks.maze2d.data import (
     EVAL_SEED_START,
     FORMAT_NAME,
     FORMAT_VERSION,
@@ -16,8 +17,7 @@ from fpg_gym.datasets import (
     collect_maze2d,
     load_maze2d_dataset,
 )
-from fpg_gym.geometry import inflate, line_of_sight
-from fpg_gym.maps import generate_map
+from fpg_gym.tasks.maze2d.maps import generate_map
 
 
 def test_seed_conventions():

@@ -41,12 +41,12 @@ def _text(path: Path) -> str:
 
 def test_api_reference_has_documented_symbols(site):
     expected = {
-        "api/fpg_gym.html": ["fpg_gym.evaluation.evaluate", "fpg_gym.evaluation.EvalResult",
-                             "fpg_gym.agents.RandomAgent", "fpg_gym.experts", "fpg_gym.datasets",
-                             "fpg_gym.envs.maze2d.Maze2DEnv"],
+        "api/fpg_gym.html": ["fpg_gym.evaluation.runner.evaluate", "fpg_gym.evaluation.runner.EvalResult",
+                             "fpg_gym.evaluation.agents.RandomAgent", "fpg_gym.tasks.maze2d.expert", "fpg_gym.tasks.maze2d.data",
+                             "fpg_gym.tasks.maze2d.env.Maze2DEnv"],
         "api/policies.html": ["fpg_gym.policies.loading.load_policy", "fpg_gym.policies.adapter.DiffusionPolicyAdapter",
-                              "fpg_gym.policies.native", "fpg_gym.policies.dp_checkpoint",
-                              "fpg_gym.policies.lerobot"],
+                              "fpg_gym.policies.native", "fpg_gym.policies.loaders.dp_checkpoint",
+                              "fpg_gym.policies.loaders.lerobot"],
         "api/wrappers.html": ["fpg_gym.wrappers.agent.FPGPolicyWrapper", "fpg_gym.wrappers.sampler.GuidedSampler",
                               "fpg_gym.wrappers.sampler.FPGConfig", "fpg_gym.wrappers.guidance.GuidanceLoss",
                               "fpg_gym.wrappers.guidance.TSDFGuidance", "fpg_gym.wrappers.fisher",

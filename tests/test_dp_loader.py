@@ -20,7 +20,7 @@ import torch
 from torch import nn
 
 from fpg_gym.policies import load_native
-from fpg_gym.policies.dp_checkpoint import (
+from fpg_gym.policies.loaders.dp_checkpoint import (
     DPLowdimPolicy,
     UnsafeCheckpointError,
     load_dp_checkpoint,

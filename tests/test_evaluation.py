@@ -10,10 +10,10 @@ import pytest
 import torch
 
 import fpg_gym
-from fpg_gym.agents import RandomAgent
-from fpg_gym.evaluation import EvalResult, aggregate, evaluate, register_episode_metrics, resolve_seeds
-from fpg_gym.experts import Maze2DExpertAgent
+from fpg_gym.evaluation.agents import RandomAgent
+from fpg_gym.evaluation.runner import EvalResult, aggregate, evaluate, register_episode_metrics, resolve_seeds
 from fpg_gym.policies import LowdimDiffusionPolicy, LowdimPolicyConfig
+from fpg_gym.tasks.maze2d.expert import Maze2DExpertAgent
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, GuidedSampler
 
 MAZE = "fpg/Maze2D-v0"
@@ -161,15 +161,15 @@ def test_video_written(tmp_path, maze_env):
 def test_custom_metrics_registry(maze_env):
     register_episode_metrics("fpg/Maze2D-v0-test-metric", lambda info, rewards: {"n": float(len(rewards))})
     try:
-        assert "fpg/Maze2D-v0-test-metric" in fpg_gym.evaluation._EPISODE_METRICS
+        assert "fpg/Maze2D-v0-test-metric" in fpg_gym.evaluation.runner._EPISODE_METRICS
     finally:
-        fpg_gym.evaluation._EPISODE_METRICS.pop("fpg/Maze2D-v0-test-metric")
+        fpg_gym.evaluation.runner._EPISODE_METRICS.pop("fpg/Maze2D-v0-test-metric")
     with pytest.raises(ValueError, match="callable"):
         register_episode_metrics("x", 3)
 
 
 def test_aggregate_rates_and_means():
-    from fpg_gym.evaluation import EpisodeRecord
+    from fpg_gym.evaluation.runner import EpisodeRecord
 
     recs = [EpisodeRecord(i, i, float(i), 10, True, False, {"success": i % 2 == 0, "x": float(i)}) for i in range(4)]
     out = aggregate(recs)
@@ -233,7 +233,7 @@ def test_bad_backend_and_vectorization(maze_env):
 
 
 def test_package_level_evaluate():
-    from fpg_gym.evaluation import evaluate as runner
+    from fpg_gym.evaluation.runner import evaluate as runner
 
     assert fpg_gym.evaluate is runner
     with pytest.raises(AttributeError):

@@ -1,4 +1,4 @@
-"""Tests for fpg_gym.geometry and fpg_gym.maps."""
+"""Tests for fpg_gym.core.geometry and fpg_gym.tasks.maze2d.maps."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from fpg_gym.geometry import (
+from fpg_gym.core.geometry import (
     astar,
     bilinear_lookup,
     cell_size,
@@ -22,7 +22,7 @@ from fpg_gym.geometry import (
     world_to_cell,
     world_to_grid,
 )
-from fpg_gym.maps import MAP_STYLES, generate_map, sample_start_goal
+from fpg_gym.tasks.maze2d.maps import MAP_STYLES, generate_map, sample_start_goal
 
 G = 64
 H_CELL = 2.0 / G

@@ -11,23 +11,11 @@ import pybullet as p
 import pytest
 
 import fpg_gym  # noqa: F401  (registers the envs)
-from fpg_gym.envs.imagenav import ImageNavEnv
-from fpg_gym.imagenav_scenes import (
-    DT,
-    ROBOT_RADIUS,
-    ROUTE_SUITE,
-    SUITE_ROUTES,
-    SUITE_SCENES,
-    V_MAX,
-    W_MAX,
-    Route,
-    bench_render,
-    get_scene,
-    list_routes,
-    list_scenes,
-    track_waypoint,
-    waypoint_velocity,
-)
+from fpg_gym.tasks.imagenav.env import ImageNavEnv
+from fpg_gym.tasks.imagenav.render import bench_render
+from fpg_gym.tasks.imagenav.robot import DT, V_MAX, W_MAX, track_waypoint, waypoint_velocity
+from fpg_gym.tasks.imagenav.routes import ROUTE_SUITE, SUITE_ROUTES, SUITE_SCENES, Route, list_routes
+from fpg_gym.tasks.imagenav.scenes import ROBOT_RADIUS, get_scene, list_scenes
 
 ROUTE = "indoor-1-0"
 INFO_KEYS = {"pose", "goal_pose", "collisions", "path_length", "shortest_path_length", "distance_to_goal",
@@ -232,7 +220,7 @@ def test_camera_depth_and_backprojection(env):
 
 
 def test_expert_run_metrics_and_monotone_subgoal():
-    from fpg_gym.imagenav_expert import expert_waypoint
+    from fpg_gym.tasks.imagenav.expert import expert_waypoint
 
     e = gym.make("fpg/ImageNav-v0", route=ROUTE, render_mode="rgb_array")
     try:

@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from fpg_gym.imagenav_eval import (
+from fpg_gym.tasks.imagenav.protocol import (
     IMAGENAV_METHODS,
     ImageNavEvalSettings,
     RouteOptions,
@@ -21,7 +21,7 @@ from fpg_gym.imagenav_eval import (
     route_topomaps,
     run_imagenav_eval,
 )
-from fpg_gym.imagenav_study import PerturbedObservations, UncertaintySettings, run_uncertainty_study
+from fpg_gym.tasks.imagenav.study import PerturbedObservations, UncertaintySettings, run_uncertainty_study
 
 TINY = {"token_dim": 32, "n_layers": 1, "small_channels": (8, 8, 8, 8), "unet": {
     "down_dims": [16, 32], "kernel_size": 3, "diffusion_step_embed_dim": 16, "n_groups": 4,
@@ -33,7 +33,7 @@ ROUTES = ("open-0-0", "indoor-1-0")
 def checkpoints(tmp_path_factory):
     import torch
 
-    from fpg_gym.policies.training_imagenav import ImageNavTrainConfig, build_imagenav_policy
+    from fpg_gym.tasks.imagenav.train import ImageNavTrainConfig, build_imagenav_policy
 
     torch.manual_seed(0)
     root = tmp_path_factory.mktemp("imagenav_ckpt")
@@ -136,7 +136,7 @@ def test_perturbations_act_only_inside_their_window():
 
 
 def test_uncertainty_study_and_figures(checkpoints, tmp_path):
-    from fpg_gym.imagenav_study import plot_uncertainty, trajectory_figure
+    from fpg_gym.tasks.imagenav.study import plot_uncertainty, trajectory_figure
 
     study = UncertaintySettings(checkpoint=checkpoints[0], routes=ROUTES, window=(2, 4), max_steps=6,
                                 num_candidates=2, num_inference_steps=2)
@@ -151,7 +151,7 @@ def test_uncertainty_study_and_figures(checkpoints, tmp_path):
 
 
 def test_cli_eval_and_latency(checkpoints, tmp_path, capsys):
-    from fpg_gym.cli import main
+    from fpg_gym.cli.main import main
 
     out = tmp_path / "t.json"
     assert main(["eval", "imagenav", "--policy", checkpoints[0], "--regression-policy", checkpoints[1],
@@ -171,7 +171,7 @@ def test_cli_eval_and_latency(checkpoints, tmp_path, capsys):
 
 
 def test_cli_collect_and_train(tmp_path):
-    from fpg_gym.cli import main
+    from fpg_gym.cli.main import main
 
     store = tmp_path / "nav.zarr"
     assert main(["collect", "imagenav", "--episodes", "1", "--out", str(store), "--max-steps", "20"]) == 0
@@ -182,8 +182,8 @@ def test_cli_collect_and_train(tmp_path):
 
 
 def test_trajectory_figure_for_every_row_and_uncertainty_cli(checkpoints, tmp_path):
-    from fpg_gym.cli import main
-    from fpg_gym.imagenav_study import figure_for_settings
+    from fpg_gym.cli.main import main
+    from fpg_gym.tasks.imagenav.study import figure_for_settings
 
     s = settings(checkpoints, methods=("expert", "vint", "full"), routes=("indoor-1-0",))
     assert figure_for_settings(s, tmp_path / "traj.png").is_file()

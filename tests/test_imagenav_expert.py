@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 import fpg_gym  # noqa: F401  (registers the envs)
-from fpg_gym.imagenav_data import collect_imagenav, load_imagenav_replay, plan_episode
-from fpg_gym.imagenav_expert import ExpertConfig, ImageNavExpertAgent, expert_rollout, expert_waypoint
-from fpg_gym.imagenav_scenes import SUITE_ROUTES, TRAIN_SEED_OFFSET, _parse_scene_id, get_scene, list_routes
+from fpg_gym.tasks.imagenav.data import collect_imagenav, load_imagenav_replay, plan_episode
+from fpg_gym.tasks.imagenav.expert import ExpertConfig, ImageNavExpertAgent, expert_rollout, expert_waypoint
+from fpg_gym.tasks.imagenav.routes import SUITE_ROUTES, list_routes
+from fpg_gym.tasks.imagenav.scenes import TRAIN_SEED_OFFSET, _parse_scene_id, get_scene
 
 
 @pytest.mark.parametrize("route_id", list_routes())
@@ -40,7 +41,7 @@ def test_env_with_expert_matches_the_kinematic_rollout():
 
 
 def test_expert_agent_in_the_runner_and_with_env():
-    from fpg_gym.evaluation import evaluate
+    from fpg_gym.evaluation.runner import evaluate
 
     res = evaluate(ImageNavExpertAgent(), "fpg/ImageNav-v0", episodes=1, progress=False,
                    env_kwargs={"expert_obs": True, "route": "indoor-1-1"})

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from fpg_gym.policies import load_policy
-from fpg_gym.policies.imagenav import (
+from fpg_gym.tasks.imagenav.policy import (
     ImageNavDiffusionPolicy,
     ImageNavPolicyConfig,
     ImageNavRegressionAgent,
@@ -18,7 +18,7 @@ from fpg_gym.policies.imagenav import (
     ImageNavRegressionPolicy,
     imagenav_sampler_config,
 )
-from fpg_gym.policies.training_imagenav import (
+from fpg_gym.tasks.imagenav.train import (
     ImageNavTrainConfig,
     ImageNavWindows,
     imagenav_loss,
@@ -275,7 +275,7 @@ def test_training_lowers_loss_and_resumes(tmp_path):
             loss, parts = imagenav_loss(policy, fixed, torch.Generator().manual_seed(0), cfg.distance_weight)
         return float(loss), parts["action_loss"]
 
-    from fpg_gym.policies.training_imagenav import build_imagenav_policy
+    from fpg_gym.tasks.imagenav.train import build_imagenav_policy
 
     torch.manual_seed(cfg.seed)
     before = loss_of(build_imagenav_policy(cfg).eval())  # the same initial weights training starts from
@@ -324,10 +324,10 @@ def test_regression_baseline_trains_saves_and_predicts(tmp_path):
 @pytest.mark.parametrize("method", ["none", "fpg-ops"])
 def test_wrapper_and_localiser_drive_the_real_env(method):
     pytest.importorskip("pybullet")
-    pytest.importorskip("fpg_gym.envs.imagenav")
+    pytest.importorskip("fpg_gym.tasks.imagenav.env")
     import gymnasium as gym
 
-    from fpg_gym.topomap import TopoNavAgent
+    from fpg_gym.tasks.imagenav.topomap import TopoNavAgent
 
     policy = tiny_policy()
     env = gym.make("fpg/ImageNav-v0")

@@ -21,9 +21,9 @@ import pytest
 import torch
 from safetensors.torch import load_file, save_file
 
-from fpg_gym.policies import lerobot as lr
 from fpg_gym.policies import load_policy
-from fpg_gym.policies.lerobot import LeRobotDiffusionPolicy, is_lerobot_folder, load_lerobot_policy
+from fpg_gym.policies.loaders import lerobot as lr
+from fpg_gym.policies.loaders.lerobot import LeRobotDiffusionPolicy, is_lerobot_folder, load_lerobot_policy
 from fpg_gym.wrappers import FPGConfig, GuidedSampler
 from fpg_gym.wrappers.guidance import GoalReachingLoss
 

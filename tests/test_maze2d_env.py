@@ -11,10 +11,8 @@ import pytest
 from scipy import ndimage
 
 import fpg_gym  # noqa: F401  (registers fpg/Maze2D-v0)
-from fpg_gym.bench import bench_env
-from fpg_gym.envs.maze2d import Maze2DEnv
-from fpg_gym.experts import Maze2DExpertAgent, expert_plan
-from fpg_gym.geometry import (
+from fpg_gym.bench.env import bench_env
+from fpg_gym.core.geometry import (
     bilinear_lookup,
     cell_to_world,
     inflate,
@@ -22,7 +20,9 @@ from fpg_gym.geometry import (
     tsdf,
     world_to_cell,
 )
-from fpg_gym.maps import generate_map
+from fpg_gym.tasks.maze2d.env import Maze2DEnv
+from fpg_gym.tasks.maze2d.expert import Maze2DExpertAgent, expert_plan
+from fpg_gym.tasks.maze2d.maps import generate_map
 
 G = 64
 INFO_KEYS = {

@@ -80,8 +80,9 @@ def test_pursue_waypoints_traces_the_polyline():
 
 
 def test_training_reduces_the_loss_and_resumes(tmp_path):
-    from fpg_gym.datasets import collect_maze2d
-    from fpg_gym.policies.training import TrainConfig, train_maze2d
+    from fpg_gym.policies.training import TrainConfig
+    from fpg_gym.tasks.maze2d.data import collect_maze2d
+    from fpg_gym.tasks.maze2d.train import train_maze2d
 
     data = collect_maze2d(tmp_path / "data", episodes=16, progress=False)
     cfg = TrainConfig(steps=30, batch_size=8, log_every=10, save_every=20, warmup_steps=5)
@@ -98,7 +99,7 @@ def test_training_reduces_the_loss_and_resumes(tmp_path):
 
 
 def test_eval_json_shape_and_figure(tiny_checkpoint, tmp_path):
-    from fpg_gym.maze2d_eval import EvalSettings, run_maze2d_eval
+    from fpg_gym.tasks.maze2d.protocol import EvalSettings, run_maze2d_eval
 
     settings = EvalSettings(checkpoint=str(tiny_checkpoint), n_maps=2, closed_loop_maps=1, max_episode_steps=9,
                             methods=("none", "fpg-ops", "tg", "fpg-ops+tg"), batch_maps=2, drift_maps=2,
@@ -122,7 +123,7 @@ def test_eval_json_shape_and_figure(tiny_checkpoint, tmp_path):
 
 
 def test_cli_bench_and_errors(tmp_path, capsys):
-    from fpg_gym.cli import main
+    from fpg_gym.cli.main import main
 
     out = tmp_path / "lat.json"
     assert main(["bench", "latency", "--quick", "--no-progress", "--json", str(out)]) == 0

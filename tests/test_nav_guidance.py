@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from fpg_gym.imagenav_scenes import Camera
+from fpg_gym.tasks.imagenav.robot import Camera
 from fpg_gym.wrappers.guidance import GuidanceContext
 from fpg_gym.wrappers.nav_guidance import DepthClearanceGuidance, DetourLoss, local_occupancy
 

@@ -9,8 +9,8 @@ pytest.importorskip("gymnasium_robotics", reason="the robotics extra is not inst
 pytest.importorskip("mujoco")
 
 from fpg_gym import evaluate  # noqa: E402
-from fpg_gym.geometry import cell_to_world, world_to_cell  # noqa: E402
-from fpg_gym.pointmaze import (  # noqa: E402
+from fpg_gym.core.geometry import cell_to_world, world_to_cell  # noqa: E402
+from fpg_gym.tasks.pointmaze.protocol import (  # noqa: E402
     DEFAULT_ENV_ID,
     PointMazeExpertAgent,
     PointMazeFPGAgent,
@@ -108,7 +108,7 @@ def test_fpg_agent_runs_through_evaluate(env):
 
 
 def test_collect_pointmaze_writes_a_maze2d_dataset(tmp_path, frame):
-    from fpg_gym.datasets import load_maze2d_dataset
+    from fpg_gym.tasks.maze2d.data import load_maze2d_dataset
 
     data = load_maze2d_dataset(collect_pointmaze(tmp_path / "data", episodes=3))
     assert data.maps.shape == (3, 64, 64) and data.horizon == 32
@@ -120,8 +120,8 @@ def test_collect_pointmaze_writes_a_maze2d_dataset(tmp_path, frame):
 def test_finetune_pointmaze_writes_a_loadable_checkpoint(tmp_path):
     import json
 
-    from fpg_gym.pointmaze import finetune_pointmaze
     from fpg_gym.policies import load_policy
+    from fpg_gym.tasks.pointmaze.protocol import finetune_pointmaze
 
     summary = finetune_pointmaze(tmp_path / "ckpt", episodes=4, steps=2, batch_size=4, warmup_steps=1)
     assert summary["steps"] == 2 and np.isfinite(summary["final_loss"])

@@ -16,9 +16,16 @@ import pymunk
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from fpg_gym import pusht_geometry as G
-from fpg_gym.bench_pusht import bench_pusht
-from fpg_gym.envs.pusht import OBS_TYPES, VERIFIED_PYGAME, VERIFIED_PYMUNK, PushTEnv, _pymunk_version_ok, pymunk_version
+from fpg_gym.bench.env_pusht import bench_pusht
+from fpg_gym.tasks.pusht import geometry as G
+from fpg_gym.tasks.pusht.env import (
+    OBS_TYPES,
+    VERIFIED_PYGAME,
+    VERIFIED_PYMUNK,
+    PushTEnv,
+    _pymunk_version_ok,
+    pymunk_version,
+)
 
 DATA = Path(__file__).parent / "data"
 REF = np.load(DATA / "pusht_reference.npz")

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from fpg_gym.policies import LowdimDiffusionPolicy, LowdimPolicyConfig
-from fpg_gym.pusht_eval import PushTEvalSettings, format_pusht_table, pusht_agent, run_pusht_eval
+from fpg_gym.tasks.pusht.protocol import PushTEvalSettings, format_pusht_table, pusht_agent, run_pusht_eval
 
 
 def tiny_pusht_policy() -> LowdimDiffusionPolicy:
@@ -62,7 +62,7 @@ def test_pusht_settings_errors():
 
 
 def test_quick_eval_pusht_runs_through_the_runner():
-    from fpg_gym.policies.training_pusht import quick_eval_pusht
+    from fpg_gym.tasks.pusht.train import quick_eval_pusht
     from fpg_gym.wrappers import FPGConfig
 
     out = quick_eval_pusht(tiny_pusht_policy(), [3, 4], max_steps=10,

@@ -9,16 +9,16 @@ pytest.importorskip("zarr")
 
 import zarr  # noqa: E402
 
-from fpg_gym import pusht_geometry as G  # noqa: E402
-from fpg_gym.envs.pusht import PushTEnv  # noqa: E402
-from fpg_gym.pusht_data import (  # noqa: E402
+from fpg_gym.tasks.pusht import geometry as G  # noqa: E402
+from fpg_gym.tasks.pusht.data import (  # noqa: E402
     PushTReplay,
     PushTWindows,
     collect_pusht,
     dp_optimal_chunks,
     load_pusht_replay,
 )
-from fpg_gym.pusht_expert import PushTExpert, PushTSim, WorldState, keypoint_error, run_expert_episode  # noqa: E402
+from fpg_gym.tasks.pusht.env import PushTEnv  # noqa: E402
+from fpg_gym.tasks.pusht.expert import PushTExpert, PushTSim, WorldState, keypoint_error, run_expert_episode  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from fpg_gym.sb3_baselines import SB3Settings, load_sb3_model, run_sb3_comparison, train_sb3  # noqa: E402
+from fpg_gym.baselines.sb3 import SB3Settings, load_sb3_model, run_sb3_comparison, train_sb3  # noqa: E402
 
 
 def test_her_uses_the_goal_env_reward():

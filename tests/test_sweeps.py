@@ -12,10 +12,10 @@ import gymnasium as gym
 import pytest
 from test_evaluation import tiny_maze_policy
 
-from fpg_gym.agents import RandomAgent
-from fpg_gym.evaluation import evaluate
-from fpg_gym.experts import Maze2DExpertAgent
-from fpg_gym.sweeps import SweepJob, connect_ray, run_sweep
+from fpg_gym.evaluation.agents import RandomAgent
+from fpg_gym.evaluation.runner import evaluate
+from fpg_gym.evaluation.sweeps import SweepJob, connect_ray, run_sweep
+from fpg_gym.tasks.maze2d.expert import Maze2DExpertAgent
 
 ray = pytest.importorskip("ray")
 

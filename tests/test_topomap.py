@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fpg_gym.topomap import LocalizerConfig, TopologicalLocalizer, TopoNavAgent
+from fpg_gym.tasks.imagenav.topomap import LocalizerConfig, TopologicalLocalizer, TopoNavAgent
 
 SPACING = 4.0  # env steps between consecutive nodes
 

@@ -8,9 +8,9 @@ import pytest
 import torch
 from test_evaluation import tiny_maze_policy
 
-from fpg_gym.agents import RandomAgent
-from fpg_gym.evaluation import evaluate
-from fpg_gym.workers import EvalWorkers, worker_pool
+from fpg_gym.evaluation.agents import RandomAgent
+from fpg_gym.evaluation.runner import evaluate
+from fpg_gym.evaluation.workers import EvalWorkers, worker_pool
 
 MAZE = "fpg/Maze2D-v0"
 SHORT = {"max_episode_steps": 20}
@@ -128,7 +128,7 @@ def test_a_closed_pool_says_so():
 def test_cli_eval_on_worker_processes(tmp_path, capsys):
     import json
 
-    from fpg_gym.cli import main
+    from fpg_gym.cli.main import main
 
     out = tmp_path / "t.json"
     assert main(["eval", "pusht", "--episodes", "2", "--num-envs", "2", "--steps", "2", "--methods", "none",

@@ -271,7 +271,7 @@ class TSDFGuidance(TSDFBarrierLoss):
 
     The TSDF comes from the context's extras or info under ``tsdf_key``; when neither has
     it (e.g. SB3-style ``predict`` calls, which get no info), it is computed from the
-    observation's occupancy map (``map_key``) with :func:`fpg_gym.geometry.tsdf` and
+    observation's occupancy map (``map_key``) with :func:`fpg_gym.core.geometry.tsdf` and
     cached per map.
     """
 
@@ -284,7 +284,7 @@ class TSDFGuidance(TSDFBarrierLoss):
         self._cache: dict[bytes, np.ndarray] = {}
 
     def _tsdf_of(self, occupancy: np.ndarray) -> np.ndarray:
-        from fpg_gym.geometry import DEFAULT_TRUNCATION, tsdf
+        from fpg_gym.core.geometry import DEFAULT_TRUNCATION, tsdf
 
         key = occupancy.tobytes() + bytes(str(occupancy.shape), "ascii")
         if key not in self._cache:

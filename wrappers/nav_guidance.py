@@ -6,14 +6,14 @@ NoMaD-style policies, and need no privileged scene geometry:
 * :class:`DepthClearanceGuidance`: the egocentric depth image is back-projected to
   robot-frame points; points between ``obstacle_height`` bounds (not floor, not above the
   robot) mark the cells of a local occupancy grid centred on the robot; its TSDF (the core
-  :func:`fpg_gym.geometry.tsdf`, in metres) feeds the paper's TSDF barrier
+  :func:`fpg_gym.core.geometry.tsdf`, in metres) feeds the paper's TSDF barrier
   (:class:`~fpg_gym.wrappers.guidance.TSDFBarrierLoss`). Space the camera does not see
   (behind the robot, outside the field of view, beyond ``extent``) counts as free.
 * :class:`DetourLoss`: path efficiency, the chunk's length minus its chord from the robot
   to the last waypoint; zero for a straight chunk whatever its length, so it biases towards
   short, direct paths without penalising progress.
 
-Example (the NoMaD-style policy of :mod:`fpg_gym.policies.imagenav`, whose chunks in env units are waypoint
+Example (the NoMaD-style policy of :mod:`fpg_gym.tasks.imagenav.policy`, whose chunks in env units are waypoint
 positions in metres; a policy whose env-unit chunks are per-step displacements passes ``cumulative=True``)::
 
     camera = env.unwrapped.camera
@@ -35,7 +35,7 @@ __all__ = ["DepthCamera", "DepthClearanceGuidance", "DetourLoss", "local_occupan
 
 
 class DepthCamera(Protocol):
-    """What the clearance loss needs of a camera (``fpg_gym.imagenav_scenes.Camera`` has it)."""
+    """What the clearance loss needs of a camera (``fpg_gym.tasks.imagenav.robot.Camera`` has it)."""
 
     far: float
 
@@ -113,7 +113,7 @@ class DepthClearanceGuidance(TSDFBarrierLoss):
 
     def local_tsdf(self, depth: np.ndarray) -> np.ndarray:
         """Signed clearance (m) over the local map of one depth image (cached)."""
-        from fpg_gym.geometry import tsdf
+        from fpg_gym.core.geometry import tsdf
 
         key = np.ascontiguousarray(depth).tobytes()
         if key not in self._cache:

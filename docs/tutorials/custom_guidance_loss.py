@@ -24,10 +24,10 @@ import torch
 import torch.nn.functional as F
 
 import fpg_gym  # noqa: F401  (registers the fpg/* envs)
-from fpg_gym.datasets import EVAL_SEED_START
-from fpg_gym.geometry import bilinear_lookup
-from fpg_gym.maze2d_eval import dense_polyline
+from fpg_gym.core.geometry import bilinear_lookup
 from fpg_gym.policies import load_policy
+from fpg_gym.tasks.maze2d.data import EVAL_SEED_START
+from fpg_gym.tasks.maze2d.protocol import dense_polyline
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, GuidanceContext, GuidanceLoss, TSDFGuidance
 
 OUT = Path(os.environ.get("FPG_TUTORIAL_OUT") or tempfile.mkdtemp(prefix="fpg-tutorial-"))

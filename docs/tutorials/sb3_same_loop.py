@@ -20,11 +20,11 @@ import gymnasium as gym
 from stable_baselines3 import PPO
 
 import fpg_gym  # noqa: F401  (registers the fpg/* envs)
-from fpg_gym.agents import RandomAgent
-from fpg_gym.datasets import EVAL_SEED_START
-from fpg_gym.evaluation import evaluate
-from fpg_gym.experts import Maze2DExpertAgent
+from fpg_gym.evaluation.agents import RandomAgent
+from fpg_gym.evaluation.runner import evaluate
 from fpg_gym.policies import load_policy
+from fpg_gym.tasks.maze2d.data import EVAL_SEED_START
+from fpg_gym.tasks.maze2d.expert import Maze2DExpertAgent
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, TSDFGuidance
 
 OUT = Path(os.environ.get("FPG_TUTORIAL_OUT") or tempfile.mkdtemp(prefix="fpg-tutorial-"))

@@ -1,18 +1,34 @@
-"""Environment registration for the ``fpg/*`` namespace."""
+"""Registration of the ``fpg/*`` environments, by entry-point strings as Gymnasium does.
+
+Each env lives in its task's folder (``fpg_gym/tasks/<task>/env.py``) and is imported only
+when it is made. Its per-episode metric function (``fpg_gym/tasks/<task>/metrics.py``) is
+registered with the evaluation runner the same way, as a string.
+
+The modules ``fpg_gym.envs.maze2d``, ``fpg_gym.envs.pusht`` and ``fpg_gym.envs.imagenav`` are
+re-export shims of the old import paths, kept for one release.
+"""
 
 from __future__ import annotations
 
 import gymnasium as gym
 
-_ENVS: dict[str, dict] = {
-    "fpg/Maze2D-v0": {"entry_point": "fpg_gym.envs.maze2d:Maze2DEnv", "max_episode_steps": 256},
-    "fpg/PushT-v0": {"entry_point": "fpg_gym.envs.pusht:PushTEnv", "max_episode_steps": 300},
-    "fpg/ImageNav-v0": {"entry_point": "fpg_gym.envs.imagenav:ImageNavEnv", "max_episode_steps": 400},
+from fpg_gym.evaluation.metrics import register_episode_metrics
+
+__all__ = ["ENV_SPECS", "register_envs"]
+
+ENV_SPECS: dict[str, dict[str, object]] = {
+    "fpg/Maze2D-v0": {"entry_point": "fpg_gym.tasks.maze2d.env:Maze2DEnv", "max_episode_steps": 256,
+                      "metrics": "fpg_gym.tasks.maze2d.metrics:episode_metrics"},
+    "fpg/PushT-v0": {"entry_point": "fpg_gym.tasks.pusht.env:PushTEnv", "max_episode_steps": 300,
+                     "metrics": "fpg_gym.tasks.pusht.metrics:episode_metrics"},
+    "fpg/ImageNav-v0": {"entry_point": "fpg_gym.tasks.imagenav.env:ImageNavEnv", "max_episode_steps": 400,
+                        "metrics": "fpg_gym.tasks.imagenav.metrics:episode_metrics"},
 }
 
 
 def register_envs() -> None:
-    """Register every ``fpg/*`` env id with Gymnasium (idempotent)."""
-    for env_id, kwargs in _ENVS.items():
+    """Register every ``fpg/*`` env id with Gymnasium and its metrics with the runner (idempotent)."""
+    for env_id, spec in ENV_SPECS.items():
         if env_id not in gym.envs.registry:
-            gym.register(id=env_id, **kwargs)
+            gym.register(id=env_id, entry_point=spec["entry_point"], max_episode_steps=spec["max_episode_steps"])
+        register_episode_metrics(env_id, str(spec["metrics"]))

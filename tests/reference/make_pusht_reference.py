@@ -10,7 +10,7 @@ It imports gym-pusht's ``PushTEnv`` and Diffusion Policy's ``PushTKeypointsEnv``
 old ``gym`` package; ``gymnasium`` is aliased in its place), plays fixed seeded action sequences
 and scripted pushing episodes in them, and records states, keypoints, rewards, termination flags,
 info values and some 96x96 frames. ``tests/test_pusht_env.py`` replays the same seeds and actions
-in :class:`fpg_gym.envs.pusht.PushTEnv`. Nothing of either project is copied here.
+in :class:`fpg_gym.tasks.pusht.env.PushTEnv`. Nothing of either project is copied here.
 """
 
 from __future__ import annotations

@@ -1,0 +1,192 @@
+"""Stable-Baselines3 baselines on our envs, evaluated in the same loop as the diffusion agents.
+
+``fpg-gym train-sb3 maze2d --algo sac-her|ppo`` trains an SB3 agent on ``fpg/Maze2D-v0`` as
+it is (dict observations with ``MultiInputPolicy``; SAC with Hindsight Experience Replay on
+the env's GoalEnv interface ``observation`` / ``achieved_goal`` / ``desired_goal`` +
+``compute_reward``), saves it, and evaluates it with :func:`fpg_gym.evaluate` beside a
+random agent, the A* expert and the shipped diffusion planner (baseline and FPG rows), on
+the same held-out map seeds: one table, one command.
+
+Requires the ``[sb3]`` extra (``pip install "fpg-gym[sb3]"``).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from fpg_gym.tasks.maze2d.data import EVAL_SEED_START
+
+__all__ = ["SB3Settings", "make_sb3_model", "train_sb3", "run_sb3_comparison"]
+
+logger = logging.getLogger(__name__)
+
+ALGOS = ("sac-her", "ppo", "sac")
+
+
+@dataclass
+class SB3Settings:
+    """Settings of ``train-sb3 maze2d``."""
+
+    algo: str = "sac-her"
+    timesteps: int = 10_000
+    net_arch: tuple[int, ...] = (128, 128)  # the flattened 64 x 64 map makes wider nets slow on 2 cores
+    seed: int = 0
+    max_episode_steps: int = 100  # training episodes; evaluation uses the table's protocol
+    eval_episodes: int = 50
+    eval_seed_start: int = EVAL_SEED_START
+    eval_max_episode_steps: int = 256
+    num_envs: int = 10
+    diffusion_methods: tuple[str, ...] = ("none", "fpg-ops+tg")
+    checkpoint: str = "builtin:maze2d"
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"unknown algo {self.algo!r}; expected one of {list(ALGOS)}")
+        if self.timesteps < 1 or self.eval_episodes < 1:
+            raise ValueError(f"timesteps and eval_episodes must be >= 1, got {self.timesteps}, {self.eval_episodes}")
+
+
+def _require_sb3():
+    try:
+        import stable_baselines3
+    except ImportError as err:  # pragma: no cover - depends on the install
+        raise ValueError('Stable-Baselines3 is not installed: pip install "fpg-gym[sb3]"') from err
+    return stable_baselines3
+
+
+def make_sb3_model(settings: SB3Settings, env: gym.Env):
+    """An untrained SB3 model for ``env`` (``MultiInputPolicy``; HER for ``sac-her``)."""
+    sb3 = _require_sb3()
+    if settings.algo == "ppo":
+        return sb3.PPO("MultiInputPolicy", env, seed=settings.seed, n_steps=512, batch_size=128, verbose=0,
+                       policy_kwargs={"net_arch": list(settings.net_arch)})
+    kwargs: dict[str, Any] = {}
+    if settings.algo == "sac-her":
+        from stable_baselines3 import HerReplayBuffer
+
+        kwargs = {"replay_buffer_class": HerReplayBuffer,
+                  "replay_buffer_kwargs": {"n_sampled_goal": 4, "goal_selection_strategy": "future"}}
+    learning_starts = min(1000, max(100, settings.timesteps // 4))
+    return sb3.SAC("MultiInputPolicy", env, seed=settings.seed, learning_starts=learning_starts, batch_size=256,
+                   buffer_size=max(settings.timesteps, 10_000), verbose=0,
+                   policy_kwargs={"net_arch": list(settings.net_arch)}, **kwargs)
+
+
+def _TqdmCallback(total: int, enabled: bool):  # noqa: N802  (a class factory: SB3 is imported lazily)
+    """A tqdm progress bar over training timesteps (SB3's own needs ``rich``)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+    from tqdm.auto import tqdm
+
+    class TqdmCallback(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(total=total, desc="train-sb3", unit="step", disable=not enabled)
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.training_env.num_envs)
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    return TqdmCallback()
+
+
+def train_sb3(settings: SB3Settings, out_dir: str | Path, progress: bool = True) -> dict[str, Any]:
+    """Train and save ``<out_dir>/sb3_<algo>.zip``; returns the training record."""
+    _require_sb3()
+    import fpg_gym  # noqa: F401  (registers the envs)
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    env = gym.make("fpg/Maze2D-v0", max_episode_steps=settings.max_episode_steps)
+    model = make_sb3_model(settings, env)
+    start = time.perf_counter()
+    model.learn(total_timesteps=settings.timesteps, callback=_TqdmCallback(settings.timesteps, progress))
+    elapsed = time.perf_counter() - start
+    path = out_dir / f"sb3_{settings.algo}.zip"
+    model.save(path)
+    env.close()
+    return {"algo": settings.algo, "timesteps": settings.timesteps, "train_time_s": elapsed, "model": str(path),
+            "settings": asdict(settings)}
+
+
+def load_sb3_model(settings: SB3Settings, path: str | Path):
+    """Load a saved model.
+
+    SB3's zip format unpickles parts of the file (SB3's own loader, not ours): load only
+    models you trained yourself. HER needs the env to rebuild its buffer, so one is made.
+    """
+    sb3 = _require_sb3()
+    import fpg_gym  # noqa: F401  (registers the envs)
+
+    cls = sb3.PPO if settings.algo == "ppo" else sb3.SAC
+    env = gym.make("fpg/Maze2D-v0", max_episode_steps=settings.max_episode_steps)
+    return cls.load(str(path), env=env)
+
+
+def run_sb3_comparison(settings: SB3Settings, out_dir: str | Path, model=None, progress: bool = True,
+                       video_dir: str | Path | None = None) -> dict[str, Any]:
+    """Evaluate the SB3 model, a random agent, the A* expert and the diffusion rows in one table."""
+    from fpg_gym.evaluation.agents import RandomAgent
+    from fpg_gym.evaluation.plots import plot_table_bars
+    from fpg_gym.evaluation.runner import evaluate
+    from fpg_gym.policies import load_policy
+    from fpg_gym.tasks.maze2d.expert import Maze2DExpertAgent
+    from fpg_gym.tasks.maze2d.protocol import EvalSettings, maze2d_agent
+
+    out_dir = Path(out_dir)
+    seeds = list(range(settings.eval_seed_start, settings.eval_seed_start + settings.eval_episodes))
+    env_kwargs = {"max_episode_steps": settings.eval_max_episode_steps}
+    probe = gym.make("fpg/Maze2D-v0", **env_kwargs)
+    agents: dict[str, Any] = {f"sb3-{settings.algo}": model, "random": RandomAgent.from_env(probe, seed=0),
+                              "expert": Maze2DExpertAgent.from_env(probe)}
+    probe.close()
+    policy = None
+    if settings.diffusion_methods:
+        policy = load_policy(settings.checkpoint)
+        # the diffusion rows use the Maze2D table's settings; the env keeps this table's episode cap
+        eval_settings = EvalSettings(checkpoint=settings.checkpoint)
+        for method in settings.diffusion_methods:
+            agents[f"diffusion:{method}"] = maze2d_agent(eval_settings, method, policy)
+        env_kwargs["horizon"] = policy.horizon
+    rows: dict[str, Any] = {}
+    results = {}
+    for name, agent in agents.items():
+        if agent is None:
+            continue
+        result = evaluate(agent, "fpg/Maze2D-v0", seeds=seeds, num_envs=settings.num_envs, env_kwargs=env_kwargs,
+                          progress=progress, agent_name=name, video_dir=video_dir)
+        results[name] = result
+        m = result.metrics
+        rows[name] = {
+            "success_rate": m["success"]["mean"], "success_rate_ci": m["success"]["ci"],
+            "collision_rate": m["collision"]["mean"], "collision_rate_ci": m["collision"]["ci"],
+            "path_length": m["path_length"]["mean"], "path_length_ci": m["path_length"]["ci"],
+            "mean_episode_steps": m["length"]["mean"], "n": m["success"]["n"], "wall_time_s": result.wall_time_s,
+        }
+    table = {"env_id": "fpg/Maze2D-v0", "n_episodes": len(seeds), "seeds": [seeds[0], seeds[-1]],
+             "env_kwargs": env_kwargs, "agents": rows}
+    table["figure"] = str(plot_table_bars(
+        rows, [("success_rate", "success_rate_ci", "success rate"),
+               ("collision_rate", "collision_rate_ci", "collision rate"),
+               ("path_length", "path_length_ci", "path length")],
+        out_dir / "sb3_comparison.png", title=f"Maze2D, {len(seeds)} held-out maps"))
+    (out_dir / "sb3_comparison.json").write_text(json.dumps(table, indent=2) + "\n")
+    return table
+
+
+def format_agents_table(table: dict[str, Any]) -> str:
+    lines = [f"Maze2D ({table['n_episodes']} held-out maps, seeds {table['seeds'][0]}..{table['seeds'][1]})",
+             f"{'agent':<22} {'success':>8} {'95% CI':>15} {'collision':>9} {'path':>6}"]
+    for name, r in table["agents"].items():
+        lo, hi = r["success_rate_ci"]
+        lines.append(f"{name:<22} {r['success_rate']:>8.3f} [{lo:5.3f}, {hi:5.3f}] {r['collision_rate']:>9.3f} "
+                     f"{r['path_length']:>6.2f}")
+    return "\n".join(lines)

@@ -1,0 +1,1 @@
+"""Benchmarks: env step throughput, per-decision sampler latency, evaluation throughput (``fpg-gym bench``)."""

@@ -1,0 +1,367 @@
+"""``fpg-gym eval imagenav``: the paper's visual-navigation tables on ``fpg/ImageNav-v0``.
+
+Every row runs through :func:`fpg_gym.evaluate` on the fixed route suite (``v0``: 3 open scenes x 3 routes,
+5 indoor scenes x 2 routes), each route repeated ``repeats`` times. Episode ``j`` of route ``r`` has reset seed
+``seed_start + 1000 r + j``; the route is fixed by the reset options, so repeats differ only in the agents'
+random streams (sampler noise, candidate picks), which the runner derives from the episode seed.
+
+Rows (:data:`IMAGENAV_METHODS`):
+
+* ``expert``: the privileged A* expert (reads the env's ``expert_waypoint``), a reference line;
+* ``vint``: the ViNT-style regression baseline (same encoder, MLP waypoint head);
+* ``nomad``: the NoMaD-style diffusion policy, K candidates, one picked at random (NoMaD's rule);
+* ``nomad+fpg``: + guidance (depth clearance + path efficiency, :mod:`fpg_gym.wrappers.nav_guidance`) with the
+  FPG-OPS projection, random pick;
+* ``nomad+blend``: unguided, TFDS uncertainty-guided blending;
+* ``full``: FPG-OPS guidance + TFDS blending (the paper's method);
+* ablation extras: ``nomad+randblend`` / ``nomad+fpg+randblend`` (blending with random weights instead of TFDS),
+  ``nomad+tg`` (the same guidance without projection).
+
+Localisation (``localization``): ``"learned"`` (default, NoMaD's deployment) puts a
+:class:`fpg_gym.tasks.imagenav.topomap.TopoNavAgent` in front of every agent: it localises on the route's topological map by
+the policy's predicted temporal distances, with hysteresis, and picks the subgoal image itself; the map of an
+episode is looked up by its goal image (:class:`TopomapLibraryAgent`). ``"oracle"`` uses the env's privileged
+subgoal image instead (isolates the waypoint policy from localisation errors).
+
+Metrics per episode: success, collisions (contact events), SPL, path length; aggregated per scene and overall,
+with 95 % intervals (Wilson for rates, normal for means).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fpg_gym.evaluation.runner import EpisodeRecord, aggregate
+
+__all__ = [
+    "ABLATION_METHODS",
+    "IMAGENAV_METHODS",
+    "TABLE_METHODS",
+    "ImageNavEvalSettings",
+    "RouteOptions",
+    "TopomapLibraryAgent",
+    "format_imagenav_table",
+    "imagenav_agent",
+    "route_topomaps",
+    "run_imagenav_eval",
+]
+
+logger = logging.getLogger(__name__)
+
+ENV_ID = "fpg/ImageNav-v0"
+
+#: row name -> (policy, sampler method, blending). ``policy`` is "diffusion", "regression" or "expert".
+IMAGENAV_METHODS: dict[str, tuple[str, str, str]] = {
+    "expert": ("expert", "", ""),
+    "vint": ("regression", "", ""),
+    "nomad": ("diffusion", "none", "random"),
+    "nomad+fpg": ("diffusion", "fpg-ops", "random"),
+    "nomad+blend": ("diffusion", "none", "weighted"),
+    "full": ("diffusion", "fpg-ops", "weighted"),
+    "nomad+randblend": ("diffusion", "none", "random-weights"),
+    "nomad+fpg+randblend": ("diffusion", "fpg-ops", "random-weights"),
+    "nomad+tg": ("diffusion", "tg", "random"),
+}
+TABLE_METHODS = ("vint", "nomad", "nomad+fpg", "nomad+blend", "full")
+#: FPG yes/no x blending no (random pick) / yes (TFDS) / random weights.
+ABLATION_METHODS = ("nomad", "nomad+blend", "nomad+randblend", "nomad+fpg", "full", "nomad+fpg+randblend")
+
+
+@dataclass
+class ImageNavEvalSettings:
+    """Settings of ``fpg-gym eval imagenav`` (defaults: the documented protocol)."""
+
+    checkpoint: str = "builtin:imagenav"
+    regression_checkpoint: str = "builtin:imagenav_vint"
+    routes: tuple[str, ...] | None = None  # None: the whole suite
+    repeats: int = 10
+    methods: tuple[str, ...] = ("expert", *TABLE_METHODS, "nomad+randblend", "nomad+fpg+randblend")
+    num_candidates: int = 4  # the paper's K (its hyperparameter table); NoMaD samples 8
+    num_inference_steps: int = 4
+    scheduler: str = "ddim"
+    gamma: float = 0.5
+    clearance_margin: float = 0.35
+    clearance_weight: float = 1.0
+    detour_weight: float = 0.5
+    localization: str = "learned"
+    max_episode_steps: int = 300
+    seed_start: int = 0
+    num_envs: int = 1
+    backend: str = "local"
+    workers: int | None = None
+    sampler_overrides: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        unknown = [m for m in self.methods if m not in IMAGENAV_METHODS]
+        if unknown:
+            raise ValueError(f"unknown methods {unknown}; expected some of {sorted(IMAGENAV_METHODS)}")
+        if self.localization not in ("learned", "oracle"):
+            raise ValueError(f"localization must be 'learned' or 'oracle', got {self.localization!r}")
+        if self.repeats < 1 or self.num_envs < 1 or self.max_episode_steps < 1:
+            raise ValueError(f"repeats, num_envs and max_episode_steps must be >= 1, got {self.repeats}, "
+                             f"{self.num_envs}, {self.max_episode_steps}")
+        if self.routes is not None:
+            from fpg_gym.tasks.imagenav.routes import list_routes
+
+            bad = [r for r in self.routes if r not in list_routes()]
+            if bad:
+                raise ValueError(f"unknown routes {bad}; the suite has {list_routes()}")
+
+    def route_ids(self) -> list[str]:
+        from fpg_gym.tasks.imagenav.routes import list_routes
+
+        return list(self.routes) if self.routes is not None else list_routes()
+
+
+@dataclass(frozen=True)
+class RouteOptions:
+    """Picklable ``seed -> reset options``: the route of each episode seed."""
+
+    route_of_seed: Mapping[int, str]
+
+    def __call__(self, seed: int) -> dict[str, str]:
+        return {"route": self.route_of_seed[int(seed)]}
+
+
+def _image_key(image: np.ndarray) -> str:
+    return hashlib.sha1(np.ascontiguousarray(image, dtype=np.uint8).tobytes()).hexdigest()
+
+
+def route_topomaps(route_ids: Sequence[str]) -> dict[str, np.ndarray]:
+    """The topological map ``(M, 96, 96, 3)`` of every route, rendered by the env."""
+    import gymnasium as gym
+
+    import fpg_gym  # noqa: F401
+
+    env = gym.make(ENV_ID, depth=False)
+    try:
+        maps = {}
+        for route in route_ids:
+            env.reset(seed=0, options={"route": route})
+            maps[route] = np.asarray(env.unwrapped.topomap).copy()
+        return maps
+    finally:
+        env.close()
+
+
+class TopomapLibraryAgent:
+    """A :class:`fpg_gym.tasks.imagenav.topomap.TopoNavAgent` that picks each episode's topological map by its goal image.
+
+    ``topomaps`` maps a route to its ``(M, S, S, 3)`` node images, whose last node is the goal image; at every
+    episode start the agent finds the map whose goal equals ``obs["goal_image"]`` (as a robot would be handed the
+    map of the goal it is sent to). An unknown goal image is an error.
+    """
+
+    def __init__(self, agent: Any, distance: Any, topomaps: Mapping[str, np.ndarray], config: Any = None):
+        from fpg_gym.tasks.imagenav.topomap import TopoNavAgent
+
+        self.nav = TopoNavAgent(agent, distance, None, config)
+        self.by_goal = {_image_key(m[-1]): np.asarray(m) for m in topomaps.values()}
+        self._goal_of_env: list[str | None] = []
+
+    def reset(self, n_envs: int | None = None) -> None:
+        self.nav.reset(n_envs)
+        self._goal_of_env = [None] * (n_envs or 1)
+
+    def seed_episode(self, index: int, seed: int) -> None:
+        self.nav.seed_episode(index, seed)
+        while len(self._goal_of_env) <= index:
+            self._goal_of_env.append(None)
+        self._goal_of_env[index] = None  # look the map up again at the next observation
+
+    def set_idle(self, index: int) -> None:
+        self.nav.set_idle(index)
+
+    @property
+    def nodes(self) -> list[int | None]:
+        return self.nav.nodes
+
+    def predict(self, observation: Mapping[str, Any], state: Any = None, episode_start: np.ndarray | None = None,
+                deterministic: bool = False) -> tuple[np.ndarray, Any]:
+        goals = np.asarray(observation["goal_image"])
+        single = goals.ndim == 3
+        goals = goals[None] if single else goals
+        while len(self._goal_of_env) < len(goals):
+            self._goal_of_env.append(None)
+        starts = np.zeros(len(goals), dtype=bool) if episode_start is None else np.asarray(episode_start, bool)
+        for i, goal in enumerate(goals):
+            key = _image_key(goal)
+            if starts.reshape(-1)[i] or self._goal_of_env[i] != key:
+                if key not in self.by_goal:
+                    raise ValueError("the episode's goal image matches none of the agent's topological maps")
+                self.nav.set_topomap(self.by_goal[key], i)
+                self._goal_of_env[i] = key
+        return self.nav.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def _guidance(settings: ImageNavEvalSettings, camera: Any):
+    from fpg_gym.wrappers.nav_guidance import DepthClearanceGuidance, DetourLoss
+
+    clearance = DepthClearanceGuidance(camera, margin=settings.clearance_margin, weight=settings.clearance_weight)
+    if settings.detour_weight <= 0:
+        return clearance
+    return clearance + DetourLoss(weight=settings.detour_weight)
+
+
+def sampler_config(settings: ImageNavEvalSettings, method: str, policy: Any):
+    """The :class:`FPGConfig` of a diffusion row."""
+    from fpg_gym.tasks.imagenav.policy import imagenav_sampler_config
+
+    _, sampler_method, blending = IMAGENAV_METHODS[method]
+    # rows that do not blend by TFDS skip its tail accumulation (it would not change their actions' distribution)
+    tail = settings.num_inference_steps if blending in ("weighted", "best", "cluster") else 0
+    overrides = {"tail_steps": tail, **settings.sampler_overrides}
+    return imagenav_sampler_config(policy, method=sampler_method, blending=blending,
+                                   num_candidates=settings.num_candidates,
+                                   num_inference_steps=settings.num_inference_steps, scheduler=settings.scheduler,
+                                   gamma=settings.gamma, **overrides)
+
+
+def imagenav_agent(settings: ImageNavEvalSettings, method: str, policies: Mapping[str, Any],
+                   topomaps: Mapping[str, np.ndarray] | None = None, camera: Any = None) -> Any:
+    """The agent of one row; ``policies`` holds ``"diffusion"`` and/or ``"regression"`` policies."""
+    from fpg_gym.tasks.imagenav.robot import Camera
+    from fpg_gym.wrappers import FPGPolicyWrapper
+
+    kind, sampler_method, _ = IMAGENAV_METHODS[method]
+    if kind == "expert":
+        from fpg_gym.tasks.imagenav.expert import ImageNavExpertAgent
+
+        return ImageNavExpertAgent()  # privileged: follows the env's expert_waypoint, needs no localisation
+    policy = policies[kind]
+    if kind == "regression":
+        from fpg_gym.tasks.imagenav.policy import ImageNavRegressionAgent
+
+        agent: Any = ImageNavRegressionAgent(policy)
+    else:
+        guidance = None if sampler_method == "none" else _guidance(settings, camera or Camera())
+        agent = FPGPolicyWrapper(policy, guidance, sampler_config(settings, method, policy))
+    if settings.localization == "oracle":
+        return agent
+    if topomaps is None:
+        raise ValueError("localization='learned' needs the routes' topological maps (route_topomaps)")
+    return TopomapLibraryAgent(agent, policy.predict_distance, topomaps)
+
+
+def _row(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
+    metrics = aggregate(records)
+    out = {name: metrics[name] for name in ("success", "collisions", "spl", "path_length") if name in metrics}
+    successes = [r.metrics["path_length"] for r in records if r.metrics.get("success")]
+    if successes:
+        arr = np.asarray(successes, dtype=np.float64)
+        out["path_length_successful"] = {"mean": float(arr.mean()), "std": float(arr.std()), "n": len(arr)}
+    out["n"] = len(records)
+    return out
+
+
+def _load_policies(settings: ImageNavEvalSettings) -> dict[str, Any]:
+    from fpg_gym.policies import load_policy
+
+    kinds = {IMAGENAV_METHODS[m][0] for m in settings.methods}
+    policies = {}
+    if "diffusion" in kinds:
+        policies["diffusion"] = load_policy(settings.checkpoint)
+    if "regression" in kinds:
+        policies["regression"] = load_policy(settings.regression_checkpoint)
+    return policies
+
+
+def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any] | None = None,
+                      out_dir: str | Path | None = None, video: str | Path | None = None,
+                      progress: bool = True) -> dict[str, Any]:
+    """Evaluate every row of ``settings.methods``; returns the ``eval imagenav`` JSON object.
+
+    ``out_dir`` gets the bar charts; ``video`` one GIF per row (first route, first repeat, local backend).
+    """
+    from fpg_gym.evaluation.runner import evaluate
+    from fpg_gym.evaluation.workers import worker_pool
+    from fpg_gym.tasks.imagenav.robot import Camera
+    from fpg_gym.tasks.imagenav.routes import get_route
+
+    policies = dict(policies) if policies is not None else _load_policies(settings)
+    routes = settings.route_ids()
+    route_of_seed = {settings.seed_start + 1000 * r + j: route
+                     for r, route in enumerate(routes) for j in range(settings.repeats)}
+    seeds = sorted(route_of_seed)
+    options = RouteOptions(route_of_seed)
+    topomaps = route_topomaps(routes) if settings.localization == "learned" else None
+    env_kwargs = {"max_episode_steps": settings.max_episode_steps}
+    scene_of_route = {route: get_route(route).scene_id for route in routes}
+    rows: dict[str, Any] = {}
+    with worker_pool(settings.backend, settings.workers, settings.num_envs) as pool:
+        for method in settings.methods:
+            start = time.perf_counter()
+            agent = imagenav_agent(settings, method, policies, topomaps, Camera())
+            row_kwargs = {**env_kwargs, "expert_obs": True} if IMAGENAV_METHODS[method][0] == "expert" else env_kwargs
+            result = evaluate(agent, ENV_ID, seeds=seeds, num_envs=settings.num_envs, env_kwargs=row_kwargs,
+                              reset_options=options, progress=progress, agent_name=method,
+                              backend=settings.backend, pool=pool)
+            by_scene: dict[str, list[EpisodeRecord]] = {}
+            by_route: dict[str, list[EpisodeRecord]] = {}
+            for record in result.episodes:
+                route = route_of_seed[record.seed]
+                by_route.setdefault(route, []).append(record)
+                by_scene.setdefault(scene_of_route[route], []).append(record)
+            rows[method] = {
+                "overall": _row(result.episodes),
+                "by_group": {group: _row([r for r in result.episodes
+                                          if route_of_seed[r.seed].startswith(group + "-")])
+                             for group in ("open", "indoor")
+                             if any(route.startswith(group + "-") for route in routes)},
+                "by_scene": {scene: _row(recs) for scene, recs in sorted(by_scene.items())},
+                "by_route": {route: {"success": [bool(r.metrics["success"]) for r in recs],
+                                     "collisions": [r.metrics["collisions"] for r in recs],
+                                     "spl": [r.metrics["spl"] for r in recs]}
+                             for route, recs in by_route.items()},
+                "wall_time_s": time.perf_counter() - start,
+                "env_steps": result.env_steps,
+            }
+            if video is not None:
+                evaluate(imagenav_agent(settings, method, policies, topomaps, Camera()), ENV_ID, seeds=seeds[:1],
+                         env_kwargs=row_kwargs, reset_options=options, progress=False, agent_name=method,
+                         video_dir=video)
+    table: dict[str, Any] = {
+        "env_id": ENV_ID, "route_suite": "v0", "routes": routes, "repeats": settings.repeats,
+        "seeds": [seeds[0], seeds[-1]], "settings": {k: v for k, v in asdict(settings).items() if k != "methods"},
+        "methods": rows,
+    }
+    if out_dir is not None:
+        plot_imagenav_bars(table, Path(out_dir) / "imagenav_bars.png")
+    return table
+
+
+def plot_imagenav_bars(table: Mapping[str, Any], path: str | Path) -> Path:
+    """Bar charts with 95 % intervals: success, collisions and SPL per row (overall)."""
+    from fpg_gym.evaluation.plots import plot_table_bars
+
+    rows = {}
+    for method, row in table["methods"].items():
+        flat = {}
+        for name in ("success", "collisions", "spl"):
+            flat[name], flat[name + "_ci"] = row["overall"][name]["mean"], row["overall"][name]["ci"]
+        rows[method] = flat
+    metrics = [("success", "success_ci", "success rate"), ("collisions", "collisions_ci", "collisions / episode"),
+               ("spl", "spl_ci", "SPL")]
+    return plot_table_bars(rows, metrics, path, title=f"fpg/ImageNav-v0: {len(table['routes'])} routes x "
+                                                      f"{table['repeats']} repeats")
+
+
+def format_imagenav_table(table: Mapping[str, Any]) -> str:
+    """Markdown table: success rate, collisions, SPL per row, overall and per route group."""
+    groups = sorted({g for row in table["methods"].values() for g in row["by_group"]})
+    head = "| method | SR | collisions | SPL |" + "".join(f" SR {g} | coll. {g} | SPL {g} |" for g in groups)
+    lines = [head, "|---" * (4 + 3 * len(groups)) + "|"]
+    for method, row in table["methods"].items():
+        def cells(r: Mapping[str, Any]) -> str:
+            return (f" {r['success']['mean']:.3f} [{r['success']['ci'][0]:.2f}, {r['success']['ci'][1]:.2f}] |"
+                    f" {r['collisions']['mean']:.2f} | {r['spl']['mean']:.3f} |")
+        lines.append(f"| {method} |" + cells(row["overall"]) + "".join(cells(row["by_group"][g]) for g in groups))
+    return "\n".join(lines)

@@ -1,0 +1,359 @@
+"""ImageNav diagnostics: TFDS as an uncertainty signal under perturbed observations, and trajectory figures.
+
+Both need per-decision internals of the agent (candidate chunks, TFDS), which the evaluation runner does not
+record, so they drive single episodes with :func:`trace_episode`. The tables' metrics always come from
+:func:`fpg_gym.evaluate` (:mod:`fpg_gym.tasks.imagenav.protocol`); these are figures and a detection score.
+
+Uncertainty study (:func:`run_uncertainty_study`, the paper's uncertainty figure): for each route, one nominal
+episode and one episode per perturbation, all with the same sampler seed. A perturbation acts on the observations
+the agent sees during a window of steps (:class:`PerturbedObservations`):
+
+* ``"noise"``: Gaussian camera noise (std ``noise_std`` grey levels) on the current and context frames;
+* ``"occlusion"``: a grey square covering ``occlusion_frac`` of the image, at a random place per step;
+* ``"wrong_goal"``: the subgoal image replaced by a node image of another route.
+
+The score of a decision is ``log`` of the mean TFDS over the K candidates. AUROC (scikit-learn) separates the
+decisions inside perturbation windows (positives) from all decisions of the nominal episodes (negatives), per
+perturbation and pooled. Localisation uses the env's oracle subgoal, so a wrong goal image is the agent's input
+only, not the localiser's.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from tqdm.auto import tqdm
+
+__all__ = [
+    "PERTURBATIONS",
+    "EpisodeTrace",
+    "PerturbedObservations",
+    "UncertaintySettings",
+    "plot_uncertainty",
+    "run_uncertainty_study",
+    "figure_for_settings",
+    "trace_episode",
+    "trajectory_figure",
+]
+
+logger = logging.getLogger(__name__)
+
+PERTURBATIONS = ("noise", "occlusion", "wrong_goal")
+
+
+class PerturbedObservations(gym.ObservationWrapper):
+    """Perturb what the agent sees during steps ``window = (first, last)`` (inclusive, counted from reset = 0).
+
+    Args:
+        env: an ``fpg/ImageNav-v0`` env.
+        kind: one of :data:`PERTURBATIONS`.
+        window: the steps to perturb.
+        seed: seed of the perturbation's own random stream.
+        noise_std: camera noise std in grey levels (``"noise"``).
+        occlusion_frac: side of the occluding square as a fraction of the image side (``"occlusion"``).
+        wrong_goal: ``(S, S, 3)`` uint8 image shown as the subgoal (``"wrong_goal"``).
+    """
+
+    def __init__(self, env: gym.Env, kind: str, window: tuple[int, int], seed: int = 0, noise_std: float = 40.0,
+                 occlusion_frac: float = 0.5, wrong_goal: np.ndarray | None = None):
+        super().__init__(env)
+        if kind not in PERTURBATIONS:
+            raise ValueError(f"kind must be one of {PERTURBATIONS}, got {kind!r}")
+        if kind == "wrong_goal":
+            if wrong_goal is None:
+                raise ValueError("kind='wrong_goal' needs the wrong_goal image")
+            wrong_goal = np.asarray(wrong_goal)
+            if wrong_goal.dtype != np.uint8 or wrong_goal.shape != env.observation_space["subgoal_image"].shape:
+                raise ValueError(f"wrong_goal must be uint8 {env.observation_space['subgoal_image'].shape}, "
+                                 f"got {wrong_goal.dtype} {wrong_goal.shape}")
+        if not 0 <= window[0] <= window[1]:
+            raise ValueError(f"window must be (first, last) with 0 <= first <= last, got {window}")
+        self.kind, self.window, self.seed = kind, (int(window[0]), int(window[1])), seed
+        self.noise_std, self.occlusion_frac, self.wrong_goal = noise_std, occlusion_frac, wrong_goal
+        self._rng = np.random.default_rng(seed)
+        self.t = 0
+
+    def reset(self, **kwargs: Any):
+        self.t = 0
+        self._rng = np.random.default_rng(self.seed)
+        return super().reset(**kwargs)
+
+    def step(self, action):
+        self.t += 1
+        return super().step(action)
+
+    @property
+    def active(self) -> bool:
+        return self.window[0] <= self.t <= self.window[1]
+
+    def observation(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        if not self.active:
+            return observation
+        obs = dict(observation)
+        if self.kind == "noise":
+            for key in ("image", "context"):
+                noisy = obs[key].astype(np.float32) + self._rng.normal(0.0, self.noise_std, obs[key].shape)
+                obs[key] = np.clip(noisy, 0, 255).astype(np.uint8)
+        elif self.kind == "occlusion":
+            image = obs["image"].copy()
+            side = max(1, int(round(self.occlusion_frac * image.shape[0])))
+            r, c = self._rng.integers(0, image.shape[0] - side + 1, size=2)
+            image[r : r + side, c : c + side] = 128
+            obs["image"] = image
+        else:
+            obs["subgoal_image"] = self.wrong_goal.copy()
+        return obs
+
+
+@dataclass
+class EpisodeTrace:
+    """One traced episode: per step the pose, whether the agent's input was perturbed, and per decision TFDS."""
+
+    route: str
+    perturbation: str
+    poses: np.ndarray  # (T + 1, 3) world poses, reset included
+    perturbed: np.ndarray  # (T,) bool, the observation the agent acted on was perturbed
+    log_tfds: np.ndarray  # (T,) log of the mean TFDS over the candidates of each decision
+    candidates: list[np.ndarray]  # per decision (K, H, 2) candidate waypoints in the world frame
+    executed: list[np.ndarray]  # per decision (H, 2) blended chunk in the world frame
+    success: bool
+    collisions: int
+
+
+def _to_world(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    rot = np.array([[c, -s], [s, c]])
+    return points @ rot.T + pose[:2]
+
+
+def _decision_source(agent: Any) -> Any:
+    """The object whose ``last_decisions`` describe ``agent``'s plans (None for agents without candidates)."""
+    for inner in (agent, getattr(getattr(agent, "nav", None), "agent", None), getattr(agent, "agent", None)):
+        if inner is not None and hasattr(inner, "last_decisions"):
+            return inner
+    return None
+
+
+def trace_episode(agent: Any, route: str, perturbation: str = "none", window: tuple[int, int] = (20, 40),
+                  max_steps: int = 200, seed: int = 0, wrong_goal: np.ndarray | None = None,
+                  perturbation_kwargs: Mapping[str, Any] | None = None,
+                  env_kwargs: Mapping[str, Any] | None = None) -> EpisodeTrace:
+    """Drive ``agent`` for one episode on ``route``, recording poses and (for diffusion agents) every decision.
+
+    ``agent`` is an :class:`~fpg_gym.wrappers.FPGPolicyWrapper`, or an agent around one (a topological
+    navigation agent); agents without candidates (the regression baseline, the expert) get NaN TFDS and no
+    candidates.
+    """
+    import fpg_gym  # noqa: F401
+
+    env = gym.make("fpg/ImageNav-v0", max_episode_steps=max_steps, **dict(env_kwargs or {}))
+    if perturbation != "none":
+        env = PerturbedObservations(env, perturbation, window, seed=seed, wrong_goal=wrong_goal,
+                                    **dict(perturbation_kwargs or {}))
+    try:
+        obs, info = env.reset(seed=seed, options={"route": route})
+        agent.reset(1)
+        if hasattr(agent, "seed_episode"):
+            agent.seed_episode(0, seed)
+        source = _decision_source(agent)
+        poses, perturbed, log_tfds, candidates, executed = [info["pose"].copy()], [], [], [], []
+        terminated = truncated = False
+        first = True
+        while not (terminated or truncated):
+            perturbed.append(bool(getattr(env, "active", False)))
+            action, _ = agent.predict({k: v[None] for k, v in obs.items()}, episode_start=np.array([first]))
+            first = False
+            pose = np.asarray(info["pose"])
+            decisions = getattr(source, "last_decisions", None) or []
+            if decisions:
+                decision = decisions[0]
+                log_tfds.append(float(np.log(np.mean(decision.tfds) + 1e-30)))
+                candidates.append(np.stack([_to_world(c, pose) for c in decision.candidates]))
+                executed.append(_to_world(decision.chunk, pose))
+            else:
+                log_tfds.append(float("nan"))
+            obs, _, terminated, truncated, info = env.step(np.asarray(action).reshape(-1))
+            poses.append(np.asarray(info["pose"]).copy())
+        return EpisodeTrace(route, perturbation, np.asarray(poses), np.asarray(perturbed), np.asarray(log_tfds),
+                            candidates, executed, bool(info["is_success"]), int(info["collisions"]))
+    finally:
+        env.close()
+
+
+@dataclass
+class UncertaintySettings:
+    """Settings of :func:`run_uncertainty_study`."""
+
+    checkpoint: str = "builtin:imagenav"
+    routes: tuple[str, ...] = ("open-0-0", "open-1-1", "indoor-0-0", "indoor-2-1", "indoor-4-0")
+    perturbations: tuple[str, ...] = PERTURBATIONS
+    window: tuple[int, int] = (15, 35)
+    max_steps: int = 120
+    num_candidates: int = 8
+    num_inference_steps: int = 4
+    seed: int = 0
+
+
+def _study_agent(policy: Any, settings: UncertaintySettings):
+    from fpg_gym.tasks.imagenav.policy import imagenav_sampler_config
+    from fpg_gym.wrappers import FPGPolicyWrapper
+
+    cfg = imagenav_sampler_config(policy, method="none", blending="weighted", num_candidates=settings.num_candidates,
+                                  num_inference_steps=settings.num_inference_steps, seed=settings.seed)
+    return FPGPolicyWrapper(policy, None, cfg)
+
+
+def run_uncertainty_study(settings: UncertaintySettings, policy: Any = None, progress: bool = True
+                          ) -> tuple[dict[str, Any], list[EpisodeTrace]]:
+    """Trace nominal and perturbed episodes; returns the JSON summary (AUROCs) and the traces."""
+    from sklearn.metrics import roc_auc_score
+
+    from fpg_gym.policies import load_policy
+    from fpg_gym.tasks.imagenav.protocol import route_topomaps
+
+    policy = policy if policy is not None else load_policy(settings.checkpoint)
+    bad = [p for p in settings.perturbations if p not in PERTURBATIONS]
+    if bad:
+        raise ValueError(f"unknown perturbations {bad}; expected some of {PERTURBATIONS}")
+    routes = list(settings.routes)
+    maps = route_topomaps(routes)
+    traces: list[EpisodeTrace] = []
+    bar = tqdm(total=len(routes) * (1 + len(settings.perturbations)), desc="TFDS study", disable=not progress)
+    for i, route in enumerate(routes):
+        other = maps[routes[(i + 1) % len(routes)]] if len(routes) > 1 else maps[route][::-1]
+        wrong = other[len(other) // 2]
+        for kind in ("none", *settings.perturbations):
+            traces.append(trace_episode(_study_agent(policy, settings), route, kind, settings.window,
+                                        settings.max_steps, settings.seed, wrong_goal=wrong))
+            bar.update(1)
+    bar.close()
+    negatives = np.concatenate([t.log_tfds for t in traces if t.perturbation == "none"])
+    auroc: dict[str, float | None] = {}
+    pooled: list[np.ndarray] = []
+    for kind in settings.perturbations:
+        positives = np.concatenate([t.log_tfds[t.perturbed] for t in traces if t.perturbation == kind])
+        pooled.append(positives)
+        auroc[kind] = _auroc(roc_auc_score, positives, negatives)
+    auroc["pooled"] = _auroc(roc_auc_score, np.concatenate(pooled), negatives) if pooled else None
+    summary = {
+        "settings": {**settings.__dict__, "routes": routes},
+        "auroc": auroc,
+        "n_nominal_decisions": int(negatives.size),
+        "n_perturbed_decisions": {k: int(sum(t.perturbed.sum() for t in traces if t.perturbation == k))
+                                  for k in settings.perturbations},
+        "mean_log_tfds": {kind: float(np.mean(np.concatenate(
+            [t.log_tfds[t.perturbed] if kind != "none" else t.log_tfds for t in traces if t.perturbation == kind])))
+            for kind in ("none", *settings.perturbations)},
+        "episodes": [{"route": t.route, "perturbation": t.perturbation, "success": t.success,
+                      "collisions": t.collisions, "steps": int(t.perturbed.size)} for t in traces],
+    }
+    return summary, traces
+
+
+def _auroc(score_fn, positives: np.ndarray, negatives: np.ndarray) -> float | None:
+    if positives.size == 0 or negatives.size == 0:
+        return None
+    labels = np.concatenate([np.ones(positives.size), np.zeros(negatives.size)])
+    return float(score_fn(labels, np.concatenate([positives, negatives])))
+
+
+def plot_uncertainty(traces: Sequence[EpisodeTrace], path: str | Path, route: str | None = None) -> Path:
+    """log TFDS along the nominal and the perturbed episodes of one route, the perturbation window shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    route = route or traces[0].route
+    chosen = [t for t in traces if t.route == route]
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    colours = {"none": "#222222", "noise": "#D55E00", "occlusion": "#0072B2", "wrong_goal": "#009E73"}
+    for t in chosen:
+        ax.plot(np.arange(t.log_tfds.size), t.log_tfds, color=colours.get(t.perturbation, "grey"),
+                lw=1.8 if t.perturbation == "none" else 1.2, label=t.perturbation)
+        if t.perturbed.any():
+            steps = np.flatnonzero(t.perturbed)
+            ax.axvspan(steps[0], steps[-1], color="#cccccc", alpha=0.15, lw=0)
+    ax.set_xlabel("step")
+    ax.set_ylabel("log TFDS")
+    ax.set_title(f"TFDS along nominal and perturbed episodes ({route}; shaded: perturbation window)", fontsize=9)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def trajectory_figure(traces: Mapping[str, EpisodeTrace], path: str | Path, every: int = 6) -> Path:
+    """One panel per method: the scene map, sampled candidates (blue) every ``every`` decisions, executed path (red).
+
+    ``traces`` maps a method name to a trace of the same route.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import fpg_gym  # noqa: F401
+
+    first = next(iter(traces.values()))
+    env = gym.make("fpg/ImageNav-v0", render_mode="rgb_array", depth=False)
+    try:
+        env.reset(seed=0, options={"route": first.route})
+        background = env.render()
+        half = env.unwrapped.scene.half
+    finally:
+        env.close()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cols = min(4, len(traces))
+    rows = -(-len(traces) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.6 * rows), squeeze=False)
+    for ax in axes.flat[len(traces):]:
+        ax.axis("off")
+    for ax, (name, trace) in zip(axes.flat, traces.items(), strict=False):
+        ax.imshow(background, extent=(-half, half, -half, half))
+        ax.set_xlim(-half, half)
+        ax.set_ylim(-half, half)
+        for k in range(0, len(trace.candidates), every):
+            for cand in trace.candidates[k]:
+                ax.plot(cand[:, 0], cand[:, 1], color="#1f5fd6", lw=0.6, alpha=0.5)
+        ax.plot(trace.poses[:, 0], trace.poses[:, 1], color="#d62728", lw=1.8)
+        ax.plot(*trace.poses[0, :2], "o", color="#2ca02c", ms=5)
+        outcome = "success" if trace.success else "failure"
+        ax.set_title(f"{name}: {outcome}, {trace.collisions} coll.", fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(f"{first.route}: candidates (blue), executed path (red)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def figure_for_settings(settings: Any, path: str | Path, route: str | None = None, every: int = 6) -> Path:
+    """:func:`trajectory_figure` of every row of an :class:`~fpg_gym.tasks.imagenav.protocol.ImageNavEvalSettings`.
+
+    One episode per row on ``route`` (default: the settings' first route), sampler seed 0, with the row's own
+    agent and localisation.
+    """
+    from fpg_gym.tasks.imagenav.protocol import IMAGENAV_METHODS, _load_policies, imagenav_agent, route_topomaps
+
+    route = route or settings.route_ids()[0]
+    policies = _load_policies(settings)
+    topomaps = route_topomaps(settings.route_ids()) if settings.localization == "learned" else None
+    traces = {}
+    for method in settings.methods:
+        agent = imagenav_agent(settings, method, policies, topomaps)
+        kwargs = {"expert_obs": True} if IMAGENAV_METHODS[method][0] == "expert" else {}
+        traces[method] = trace_episode(agent, route, max_steps=settings.max_episode_steps, env_kwargs=kwargs)
+    return trajectory_figure(traces, path, every=every)

@@ -1,0 +1,387 @@
+"""Training the ImageNav policies (NoMaD-style diffusion, ViNT-style regression) on an ImageNav replay store.
+
+The store is the zarr (v2) layout of ``fpg_gym.tasks.imagenav.data`` (Diffusion Policy's replay-buffer family):
+``data/img`` uint8 ``(N, S, S, 3)``, ``data/pose`` float32 ``(N, 3)`` world ``[x, y, yaw]``, ``data/action``,
+``meta/episode_ends`` int64 ``(E,)``. Everything is read into memory once (uint8 images); batches are built by
+numpy fancy indexing and converted to float per batch inside the model.
+
+Training windows (:class:`ImageNavWindows`), for a frame ``t`` drawn uniformly from all frames:
+
+* context frames ``t-3 .. t`` (``context_size`` past frames + current), clamped at the episode start;
+* goal frame ``t + d`` with ``d`` uniform in ``[0, max_goal_dist]``, clamped at the episode end; the temporal
+  distance label is the clamped ``d`` (env steps);
+* target: poses ``t+1 .. t+horizon`` (clamped at the episode end) in the robot frame at ``t``, as deltas divided
+  by ``waypoint_spacing`` and clipped to ``[-1, 1]`` (the policy's normalised action);
+* goal mask (True = goal hidden) with probability ``goal_mask_prob`` (NoMaD: 0.5; the regression baseline: 0).
+
+Loss (NoMaD's form): ``(1 - alpha) * L_action + alpha * L_dist`` with ``alpha = distance_weight``. ``L_action`` is
+the epsilon-prediction MSE (diffusion; DDPM with 10 train steps) or, for the regression baseline, the MSE of the
+normalised cumulative waypoint positions (ViNT's). ``L_dist`` is the MSE of the distance head in env steps over
+the samples whose goal is *not* masked. NoMaD uses ``alpha = 1e-4`` with its long GPU schedule; the default here
+is ``0.01`` so the distance head (which the topological localiser relies on) trains within a CPU budget.
+
+Optimiser: AdamW, linear warm-up then cosine decay to 10 % of ``lr``, gradient clipping at 1, EMA of the weights
+(the EMA model is what is saved). A run folder holds the EMA policy as a native checkpoint (``config.json`` +
+``model.safetensors``), ``trainer_state.pt`` (raw weights, optimiser, generator, step, loss history; loaded with
+``weights_only=True``) and ``train_summary.json``; ``resume=True`` continues from it.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from fpg_gym.core.replay import read_replay
+from fpg_gym.policies.training import ema_update
+from fpg_gym.tasks.imagenav.policy import (
+    ImageNavDiffusionPolicy,
+    ImageNavPolicyConfig,
+    ImageNavRegressionConfig,
+    ImageNavRegressionPolicy,
+)
+
+__all__ = [
+    "ImageNavBatch",
+    "ImageNavReplay",
+    "ImageNavTrainConfig",
+    "ImageNavWindows",
+    "build_imagenav_policy",
+    "imagenav_loss",
+    "load_imagenav_store",
+    "train_imagenav",
+]
+
+logger = logging.getLogger(__name__)
+
+KINDS = ("diffusion", "regression")
+
+
+@dataclass
+class ImageNavTrainConfig:
+    """Settings of :func:`train_imagenav`.
+
+    Attributes:
+        kind: ``"diffusion"`` (NoMaD-style, :class:`ImageNavDiffusionPolicy`) or ``"regression"`` (ViNT-style).
+        encoder: ``"small"`` (CPU) or ``"efficientnet_b0"`` (NoMaD's sizes: token_dim 256, 4 layers).
+        policy: further policy-config fields (e.g. ``{"token_dim": 128, "n_layers": 4}``).
+        steps, batch_size, lr, weight_decay, warmup_steps, ema_decay: optimiser (AdamW, cosine LR with warm-up).
+        goal_mask_prob: probability of hiding the goal (None: 0.5 for diffusion, 0 for regression).
+        max_goal_dist: goals are ``d ~ U{0..max_goal_dist}`` frames ahead.
+        distance_weight: alpha of ``(1 - alpha) L_action + alpha L_dist``.
+        augment: random per-image brightness/contrast jitter (gain 0.8-1.2, offset +-20 levels).
+        max_episodes: use only the first episodes of the store.
+        seed, log_every, save_every: as in :class:`fpg_gym.policies.training.TrainConfig`.
+    """
+
+    kind: str = "diffusion"
+    encoder: str = "small"
+    policy: dict = field(default_factory=dict)
+    steps: int = 6000
+    batch_size: int = 64
+    lr: float = 5e-4
+    weight_decay: float = 1e-4
+    warmup_steps: int = 200
+    ema_decay: float = 0.999
+    goal_mask_prob: float | None = None
+    max_goal_dist: int = 20
+    distance_weight: float = 0.01
+    augment: bool = True
+    max_episodes: int | None = None
+    seed: int = 0
+    log_every: int = 50
+    save_every: int = 500
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
+        for name in ("steps", "batch_size", "log_every", "save_every"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if not isinstance(self.max_goal_dist, int) or self.max_goal_dist < 0:
+            raise ValueError(f"max_goal_dist must be an integer >= 0, got {self.max_goal_dist!r}")
+        if not 0.0 <= self.distance_weight <= 1.0:
+            raise ValueError(f"distance_weight must be in [0, 1], got {self.distance_weight}")
+        if self.goal_mask_prob is not None and not 0.0 <= self.goal_mask_prob <= 1.0:
+            raise ValueError(f"goal_mask_prob must be None or in [0, 1], got {self.goal_mask_prob}")
+
+    @property
+    def mask_prob(self) -> float:
+        if self.goal_mask_prob is not None:
+            return float(self.goal_mask_prob)
+        return 0.5 if self.kind == "diffusion" else 0.0
+
+
+# ---------------------------------------------------------------------------------------------------------- data
+@dataclass
+class ImageNavReplay:
+    """An ImageNav replay store in memory: ``img`` uint8 ``(N, S, S, 3)``, ``pose`` ``(N, 3)``, ``episode_ends``."""
+
+    img: np.ndarray
+    pose: np.ndarray
+    episode_ends: np.ndarray
+    attrs: dict = field(default_factory=dict)
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.img.shape[0])
+
+    @property
+    def n_episodes(self) -> int:
+        return int(self.episode_ends.shape[0])
+
+
+def load_imagenav_store(path: str | Path, max_episodes: int | None = None) -> ImageNavReplay:
+    """Read ``data/img``, ``data/pose`` and ``meta/episode_ends`` of an ImageNav zarr store into memory."""
+    replay = read_replay(path, "ImageNav replay store", ("data/img", "data/pose"), keys=("img", "pose"),
+                         max_episodes=max_episodes)
+    ends, n, attrs = replay.episode_ends, replay.num_steps, replay.attrs
+    img, pose = replay.data["img"], replay.data["pose"]
+    if n == 0:
+        raise ValueError(f"{path} holds no frames")
+    if img.dtype != np.uint8 or img.ndim != 4 or img.shape[-1] != 3 or img.shape[1] != img.shape[2]:
+        raise ValueError(f"{path}: data/img must be uint8 (N, S, S, 3), got {img.dtype} {img.shape}")
+    if pose.ndim != 2 or pose.shape[1] != 3 or pose.shape[0] < n or img.shape[0] < n:
+        raise ValueError(f"{path}: data/pose must be (N, 3) with N = episode_ends[-1] = {n}, got {pose.shape}; "
+                         f"data/img has {img.shape[0]} frames")
+    return ImageNavReplay(img, pose.astype(np.float64), ends, attrs)
+
+
+@dataclass
+class ImageNavBatch:
+    """One training batch (torch tensors)."""
+
+    frames: torch.Tensor  # uint8 (B, T, S, S, 3), oldest first, current last
+    goal: torch.Tensor  # uint8 (B, S, S, 3)
+    deltas: torch.Tensor  # float32 (B, H, 2) normalised, clipped deltas
+    distance: torch.Tensor  # float32 (B,) env steps to the goal frame
+    goal_mask: torch.Tensor  # bool (B,), True = goal hidden
+
+
+class ImageNavWindows:
+    """Draws training windows from an :class:`ImageNavReplay` (see the module docstring)."""
+
+    def __init__(self, replay: ImageNavReplay, context_size: int = 3, horizon: int = 8, max_goal_dist: int = 20,
+                 waypoint_spacing: float = 0.15, goal_mask_prob: float = 0.5, augment: bool = False):
+        self.replay = replay
+        self.context_size = context_size
+        self.horizon = horizon
+        self.max_goal_dist = max_goal_dist
+        self.waypoint_spacing = waypoint_spacing
+        self.goal_mask_prob = goal_mask_prob
+        self.augment = augment
+        ends = replay.episode_ends
+        starts = np.concatenate([[0], ends[:-1]])
+        lengths = ends - starts
+        self.start_of = np.repeat(starts, lengths)
+        self.last_of = np.repeat(ends - 1, lengths)
+
+    def __len__(self) -> int:
+        return self.replay.n_frames
+
+    def targets(self, t: np.ndarray) -> np.ndarray:
+        """Normalised clipped deltas ``(B, H, 2)`` of poses ``t+1..t+H`` (clamped) in the robot frame at ``t``."""
+        pose = self.replay.pose
+        future = np.minimum(t[:, None] + np.arange(1, self.horizon + 1), self.last_of[t][:, None])
+        x0, y0, yaw0 = pose[t, 0], pose[t, 1], pose[t, 2]
+        dx, dy = pose[future, 0] - x0[:, None], pose[future, 1] - y0[:, None]
+        c, s = np.cos(yaw0)[:, None], np.sin(yaw0)[:, None]
+        local = np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)  # (B, H, 2) robot frame at t
+        previous = np.concatenate([np.zeros_like(local[:, :1]), local[:, :-1]], axis=1)
+        return np.clip((local - previous) / self.waypoint_spacing, -1.0, 1.0)
+
+    def sample(self, batch_size: int, generator: torch.Generator) -> ImageNavBatch:
+        t = torch.randint(0, len(self), (batch_size,), generator=generator).numpy()
+        d = torch.randint(0, self.max_goal_dist + 1, (batch_size,), generator=generator).numpy()
+        masked = torch.rand(batch_size, generator=generator).numpy() < self.goal_mask_prob
+        return self.batch_at(t, d, masked, generator if self.augment else None)
+
+    def batch_at(self, t: np.ndarray, d: np.ndarray, masked: np.ndarray,
+                 generator: torch.Generator | None = None) -> ImageNavBatch:
+        """The windows at frames ``t`` with goal offsets ``d`` (clamped) and goal masks ``masked``."""
+        t = np.asarray(t, dtype=np.int64)
+        offsets = np.arange(-self.context_size, 1)
+        context = np.maximum(t[:, None] + offsets, self.start_of[t][:, None])
+        goal_index = np.minimum(t + np.asarray(d, dtype=np.int64), self.last_of[t])
+        img = self.replay.img
+        frames = torch.from_numpy(img[context])
+        goal = torch.from_numpy(img[goal_index])
+        if generator is not None:
+            frames, goal = _jitter(frames, generator), _jitter(goal[:, None], generator)[:, 0]
+        return ImageNavBatch(frames=frames, goal=goal,
+                             deltas=torch.as_tensor(self.targets(t), dtype=torch.float32),
+                             distance=torch.as_tensor(goal_index - t, dtype=torch.float32),
+                             goal_mask=torch.as_tensor(np.asarray(masked, dtype=bool)))
+
+
+def _jitter(images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+    """Brightness/contrast jitter per sample (same for all frames of a row): uint8 ``(B, T, S, S, 3)``."""
+    batch = images.shape[0]
+    gain = 0.8 + 0.4 * torch.rand(batch, 1, 1, 1, 1, generator=generator)
+    offset = 40.0 * torch.rand(batch, 1, 1, 1, 1, generator=generator) - 20.0
+    return (images.to(torch.float32) * gain + offset).clamp_(0, 255).to(torch.uint8)
+
+
+# ---------------------------------------------------------------------------------------------------------- model
+def build_imagenav_policy(cfg: ImageNavTrainConfig) -> ImageNavDiffusionPolicy | ImageNavRegressionPolicy:
+    """A fresh policy of ``cfg.kind`` with ``cfg.encoder`` and ``cfg.policy`` overrides."""
+    overrides = {"max_goal_dist": cfg.max_goal_dist, **cfg.policy, "encoder": cfg.encoder}
+    if cfg.kind == "diffusion":
+        pcfg = (ImageNavPolicyConfig.nomad(**overrides) if cfg.encoder == "efficientnet_b0"
+                else ImageNavPolicyConfig(**overrides))
+        return ImageNavDiffusionPolicy(pcfg)
+    if cfg.encoder == "efficientnet_b0":
+        overrides = {"token_dim": 256, "n_layers": 4, **overrides}
+    return ImageNavRegressionPolicy(ImageNavRegressionConfig(**overrides))
+
+
+def imagenav_loss(policy: ImageNavDiffusionPolicy | ImageNavRegressionPolicy, batch: ImageNavBatch,
+                  generator: torch.Generator, distance_weight: float = 0.01, scheduler: Any = None
+                  ) -> tuple[torch.Tensor, dict[str, float]]:
+    """``(1 - alpha) L_action + alpha L_dist`` on one batch; returns the loss and its parts."""
+    dist_weight = (~batch.goal_mask).to(torch.float32)
+    if isinstance(policy, ImageNavDiffusionPolicy):
+        scheduler = scheduler or policy.scheduler
+        cond = policy.vision(batch.frames, batch.goal, batch.goal_mask)
+        actions = batch.deltas.to(cond.dtype)
+        noise = torch.randn(actions.shape, generator=generator, dtype=actions.dtype)
+        t = torch.randint(0, scheduler.config.num_train_timesteps, (actions.shape[0],), generator=generator)
+        noisy = scheduler.add_noise(actions, noise, t)
+        action_loss = (policy.predict_eps(noisy, t, cond) - noise).pow(2).mean()
+        dist_pred = policy.vision.distance(cond)
+    else:
+        deltas, dist_pred = policy(batch.frames, batch.goal, batch.goal_mask)
+        action_loss = (deltas.cumsum(1) - batch.deltas.cumsum(1)).pow(2).mean()
+    dist_err = (dist_pred - batch.distance.to(dist_pred.dtype)).pow(2)
+    dist_loss = (dist_err * dist_weight).sum() / dist_weight.sum().clamp_min(1.0)
+    loss = (1.0 - distance_weight) * action_loss + distance_weight * dist_loss
+    return loss, {"action_loss": action_loss.item(), "dist_loss": dist_loss.item()}
+
+
+def _lr_factor(step: int, steps: int, warmup: int) -> float:
+    if step < warmup:
+        return (step + 1) / warmup
+    progress = (step - warmup) / max(1, steps - warmup)
+    return 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(progress, 1.0)))
+
+
+# ---------------------------------------------------------------------------------------------------------- training
+def train_imagenav(data: str | Path, out: str | Path, cfg: ImageNavTrainConfig | None = None, *,
+                   steps: int | None = None, batch_size: int | None = None, lr: float | None = None,
+                   ema_decay: float | None = None, resume: bool = False, progress: bool = True) -> dict:
+    """Train an ImageNav policy on a replay store; the EMA policy is saved to ``out`` (``load_policy(out)``).
+
+    Args:
+        data: an ImageNav zarr store (``fpg-gym collect imagenav``).
+        out: run folder (native checkpoint, ``trainer_state.pt``, ``train_summary.json``).
+        cfg: :class:`ImageNavTrainConfig` (default: the small diffusion policy).
+        steps: overrides ``cfg.steps``.
+        batch_size: overrides ``cfg.batch_size``.
+        lr: overrides ``cfg.lr``.
+        ema_decay: overrides ``cfg.ema_decay``.
+        resume: continue from ``out/trainer_state.pt`` if it exists (the policy config is the saved one).
+        progress: show a tqdm progress bar.
+
+    Returns:
+        ``{"kind", "steps", "elapsed_s", "step_time_s", "final_loss", "final_action_loss", "final_dist_loss",
+        "episodes", "frames", "parameters"}``; ``final_*`` are means over the last ``log_every`` steps.
+    """
+    cfg = cfg or ImageNavTrainConfig()
+    changes = {k: v for k, v in {"steps": steps, "batch_size": batch_size, "lr": lr, "ema_decay": ema_decay}.items()
+               if v is not None}
+    cfg = replace(cfg, **changes) if changes else cfg
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    state_file = out / "trainer_state.pt"
+    replay = load_imagenav_store(data, cfg.max_episodes)
+    torch.manual_seed(cfg.seed)
+    generator = torch.Generator().manual_seed(cfg.seed)
+    resuming = resume and state_file.is_file()
+    if resuming:
+        from fpg_gym.policies.native import load_native
+
+        policy = load_native(out)
+        expected = ImageNavDiffusionPolicy if cfg.kind == "diffusion" else ImageNavRegressionPolicy
+        if not isinstance(policy, expected):
+            raise ValueError(f"{out} holds a {type(policy).__name__} checkpoint; cannot resume kind {cfg.kind!r}")
+    else:
+        policy = build_imagenav_policy(cfg)
+    pcfg = policy.config
+    if pcfg.image_size != replay.img.shape[1]:
+        raise ValueError(f"the policy expects {pcfg.image_size}x{pcfg.image_size} images, the store holds "
+                         f"{replay.img.shape[1]}x{replay.img.shape[2]}")
+    windows = ImageNavWindows(replay, pcfg.context_size, pcfg.horizon, cfg.max_goal_dist, pcfg.waypoint_spacing,
+                              cfg.mask_prob, cfg.augment)
+    ema = copy.deepcopy(policy).eval()
+    opt = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    start_step, history, elapsed_before = 0, [], 0.0
+    if resuming:
+        state = torch.load(state_file, weights_only=True)
+        policy.load_state_dict(state["model"])
+        ema.load_state_dict(state["ema"])
+        opt.load_state_dict(state["optimizer"])
+        generator.set_state(state["generator"])
+        start_step, history = int(state["step"]), [tuple(h) for h in state["history"]]
+        elapsed_before = float(state.get("elapsed_s", 0.0))
+        logger.info("resumed from step %d", start_step)
+    n_params = sum(p.numel() for p in policy.parameters())
+    logger.info("ImageNav %s training (%s encoder, %d parameters): %d episodes, %d frames", cfg.kind,
+                pcfg.encoder, n_params, replay.n_episodes, replay.n_frames)
+    scheduler = policy.scheduler if cfg.kind == "diffusion" else None
+
+    def summary(step: int, elapsed: float) -> dict:
+        last = history[-1] if history else (step, None, None, None)
+        return {"kind": cfg.kind, "encoder": pcfg.encoder, "steps": step, "elapsed_s": elapsed,
+                "step_time_s": elapsed / max(1, step), "final_loss": last[1], "final_action_loss": last[2],
+                "final_dist_loss": last[3], "episodes": replay.n_episodes, "frames": replay.n_frames,
+                "parameters": n_params, "train_config": asdict(cfg)}
+
+    def save(step: int, elapsed: float) -> None:
+        ema.save(out)
+        torch.save({"model": policy.state_dict(), "ema": ema.state_dict(), "optimizer": opt.state_dict(),
+                    "generator": generator.get_state(), "step": step, "history": history, "elapsed_s": elapsed},
+                   state_file)
+        (out / "train_summary.json").write_text(json.dumps(summary(step, elapsed), indent=2) + "\n")
+
+    policy.train()
+    t0 = time.perf_counter()
+    running: list[tuple[float, float, float]] = []
+    bar = tqdm(range(start_step, cfg.steps), initial=start_step, total=cfg.steps, disable=not progress,
+               desc=f"train imagenav ({cfg.kind})", dynamic_ncols=True)
+    for step in bar:
+        for group in opt.param_groups:
+            group["lr"] = cfg.lr * _lr_factor(step, cfg.steps, cfg.warmup_steps)
+        batch = windows.sample(cfg.batch_size, generator)
+        loss, parts = imagenav_loss(policy, batch, generator, cfg.distance_weight, scheduler)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
+        opt.step()
+        ema_update(ema, policy, step, cfg.ema_decay)
+        running.append((loss.item(), parts["action_loss"], parts["dist_loss"]))
+        if (step + 1) % cfg.log_every == 0:
+            means = np.mean(running, axis=0)
+            history.append((step + 1, *(float(m) for m in means)))
+            running = []
+            bar.set_postfix(loss=f"{means[0]:.4f}", dist=f"{means[2]:.2f}")
+        if (step + 1) % cfg.save_every == 0:
+            save(step + 1, elapsed_before + time.perf_counter() - t0)
+    elapsed = elapsed_before + time.perf_counter() - t0
+    if running:
+        means = np.mean(running, axis=0)
+        history.append((cfg.steps, *(float(m) for m in means)))
+    save(cfg.steps, elapsed)
+    policy.eval()
+    result = summary(cfg.steps, elapsed)
+    result.pop("train_config")
+    return result

@@ -1,0 +1,1 @@
+"""``fpg/Maze2D-v0``: occupancy-grid planning with TSDF guidance (maps, A* expert, data, planner, protocol)."""

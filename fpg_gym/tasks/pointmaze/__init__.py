@@ -1,0 +1,1 @@
+"""gymnasium-robotics' PointMaze driven through the same agent (an env we did not write)."""

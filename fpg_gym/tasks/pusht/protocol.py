@@ -1,0 +1,161 @@
+"""``fpg-gym eval pusht``: Diffusion Policy's PushT protocol for baseline and FPG rows.
+
+Protocol (Diffusion Policy's ``PushTKeypointsRunner``): closed-loop receding horizon on
+``fpg/PushT-v0`` with keypoint observations, at most 300 steps, score = the episode's max
+reward, fixed evaluation seeds (Diffusion Policy's test seeds start at 100000; training
+data uses seeds below that). Every row runs the same checkpoint with the same K, sampler
+and number of steps through :func:`fpg_gym.evaluate`:
+
+* ``none``: unguided DDPM, first candidate executed (Diffusion Policy draws one sample).
+* ``none+blend``: unguided, TFDS blending of the K candidates (ablation).
+* ``fpg-ops`` / ``fpg``: the Fisher-normal part of the sampler's injected noise is removed
+  at every step (FPG without a task loss, as in the paper's PushT row), then TFDS blending.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from fpg_gym.policies import load_policy
+from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper
+
+__all__ = ["PUSHT_METHODS", "PushTEvalSettings", "pusht_agent", "run_pusht_eval", "format_pusht_table"]
+
+#: row name -> (sampler method, blending)
+PUSHT_METHODS: dict[str, tuple[str, str]] = {
+    "none": ("none", "first"),
+    "none+blend": ("none", "weighted"),
+    "fpg-ops": ("fpg-ops", "weighted"),
+    "fpg": ("fpg", "weighted"),
+    "fpg-ops+first": ("fpg-ops", "first"),
+}
+
+PUSHT_TEST_SEED_START = 100_000
+
+
+@dataclass
+class PushTEvalSettings:
+    """Settings of ``eval pusht`` (defaults: the documented protocol)."""
+
+    checkpoint: str = "builtin:pusht"
+    episodes: int = 50
+    seed_start: int = PUSHT_TEST_SEED_START
+    methods: tuple[str, ...] = ("none", "fpg-ops", "fpg")
+    num_candidates: int = 4
+    num_inference_steps: int | None = None  # None: the checkpoint's own default, else 10
+    scheduler: str = "ddpm"
+    max_episode_steps: int = 300
+    num_envs: int = 10
+    sampler_seed: int = 0
+    video_size: int = 192
+    backend: str = "local"  # "processes" (local workers) or "ray": split the episodes across processes
+    ray_address: str | None = None
+    workers: int | None = None  # backend "processes": worker processes (default min(num_envs, cores))
+
+    def __post_init__(self) -> None:
+        unknown = [m for m in self.methods if m not in PUSHT_METHODS]
+        if unknown:
+            raise ValueError(f"unknown methods {unknown}; expected some of {sorted(PUSHT_METHODS)}")
+        if self.episodes < 1 or self.num_envs < 1:
+            raise ValueError(f"episodes and num_envs must be >= 1, got {self.episodes}, {self.num_envs}")
+
+
+def _sampler_settings(settings: PushTEvalSettings, policy) -> dict[str, Any]:
+    defaults = policy.sampler_defaults() if hasattr(policy, "sampler_defaults") else {}
+    steps = int(settings.num_inference_steps or defaults.get("num_inference_steps", 10))
+    return {"num_inference_steps": steps, "scheduler": settings.scheduler,
+            "tail_steps": min(FPGConfig().tail_steps, steps)}
+
+
+def pusht_agent(settings: PushTEvalSettings, method: str, policy) -> FPGPolicyWrapper:
+    """The agent of one table row."""
+    sampler_method, blending = PUSHT_METHODS[method]
+    cfg = replace(FPGConfig(), method=sampler_method, blending=blending, num_candidates=settings.num_candidates,
+                  **_sampler_settings(settings, policy))
+    return FPGPolicyWrapper(policy, None, cfg)
+
+
+def run_pusht_eval(settings: PushTEvalSettings, policy=None, out_dir: str | Path | None = None,
+                   video: str | Path | None = None, progress: bool = True) -> dict[str, Any]:
+    """Evaluate every row of ``settings.methods``; returns the ``eval pusht`` JSON object.
+
+    ``video`` writes a GIF of each row's first episode there; ``out_dir`` (if given) gets the
+    bar chart ``pusht_scores.png``.
+    """
+    from fpg_gym.evaluation.runner import evaluate
+
+    policy = policy or load_policy(settings.checkpoint)
+    seeds = list(range(settings.seed_start, settings.seed_start + settings.episodes))
+    env_kwargs = {"obs_type": "keypoints", "max_episode_steps": settings.max_episode_steps}
+    if video is not None:
+        env_kwargs.update(visualization_width=settings.video_size, visualization_height=settings.video_size)
+    from fpg_gym.evaluation.workers import worker_pool
+
+    rows: dict[str, Any] = {}
+    with worker_pool(settings.backend, settings.workers, settings.num_envs) as pool:
+        results = {method: evaluate(pusht_agent(settings, method, policy), "fpg/PushT-v0", seeds=seeds,
+                                    num_envs=settings.num_envs, env_kwargs=env_kwargs,
+                                    sampler_seed=settings.sampler_seed, progress=progress, video_dir=video,
+                                    agent_name=method, backend=settings.backend, ray_address=settings.ray_address,
+                                    pool=pool)
+                   for method in settings.methods}
+    for method, result in results.items():
+        m = result.metrics
+        rows[method] = {
+            "mean_score": m["score"]["mean"], "mean_score_ci": m["score"]["ci"],
+            "success_rate": m["success"]["mean"], "success_rate_ci": m["success"]["ci"], "n": m["score"]["n"],
+            "mean_episode_steps": m["length"]["mean"], "wall_time_s": result.wall_time_s,
+            "scores": [e.metrics["score"] for e in result.episodes],
+        }
+    table: dict[str, Any] = {
+        "checkpoint": settings.checkpoint, "n_episodes": len(seeds), "seeds": [seeds[0], seeds[-1]],
+        "protocol": {"obs_type": "keypoints", "max_episode_steps": settings.max_episode_steps,
+                     "num_candidates": settings.num_candidates, **_sampler_settings(settings, policy),
+                     "n_action_steps": policy.n_action_steps, "score": "max reward over the episode"},
+        "methods": rows,
+    }
+    if "none" in rows:
+        table["paired_difference_vs_none"] = {
+            m: _paired_difference(rows["none"]["scores"], r["scores"]) for m, r in rows.items() if m != "none"
+        }
+    if out_dir is not None:
+        from fpg_gym.evaluation.plots import plot_table_bars
+
+        table["figure"] = str(plot_table_bars(
+            rows, [("mean_score", "mean_score_ci", "mean score (max reward)"),
+                   ("success_rate", "success_rate_ci", "success rate")],
+            Path(out_dir) / "pusht_scores.png", title=f"PushT, {len(seeds)} episodes"))
+    return table
+
+
+def _paired_difference(base: list[float], other: list[float]) -> dict[str, Any]:
+    """Mean per-seed score difference ``other - base`` with its 95 % interval (same seeds)."""
+    import numpy as np
+
+    from fpg_gym.core.stats import mean_interval
+
+    diff = np.asarray(other, dtype=float) - np.asarray(base, dtype=float)
+    return {"mean": float(diff.mean()), "ci": mean_interval(diff), "n": int(len(diff))}
+
+
+def format_pusht_table(table: dict[str, Any]) -> str:
+    lines = [f"PushT ({table['n_episodes']} episodes, seeds {table['seeds'][0]}..{table['seeds'][1]}, "
+             f"{table['checkpoint']})",
+             f"{'method':<14} {'score':>6} {'95% CI':>15} {'success':>8}"]
+    for name, r in table["methods"].items():
+        lo, hi = r["mean_score_ci"]
+        lines.append(f"{name:<14} {r['mean_score']:>6.3f} [{lo:5.3f}, {hi:5.3f}] {r['success_rate']:>8.3f}")
+    for name, d in table.get("paired_difference_vs_none", {}).items():
+        lo, hi = d["ci"]
+        lines.append(f"{name} - none (paired): {d['mean']:+.3f} [{lo:+.3f}, {hi:+.3f}]")
+    return "\n".join(lines)
+
+
+def save_table(table: dict[str, Any], path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(table, indent=2) + "\n")
+    return path

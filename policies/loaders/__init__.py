@@ -1,0 +1,1 @@
+"""Loaders for checkpoints written by other libraries: LeRobot folders and Diffusion Policy ``.ckpt`` files."""
