@@ -11,7 +11,10 @@ import torch
 
 import fpg_gym
 from fpg_gym.evaluation.agents import RandomAgent
-from fpg_gym.evaluation.runner import EvalResult, aggregate, evaluate, register_episode_metrics, resolve_seeds
+from fpg_gym.evaluation.loop import resolve_seeds
+from fpg_gym.evaluation.metrics import register_episode_metrics
+from fpg_gym.evaluation.records import EvalResult, aggregate
+from fpg_gym.evaluation.runner import evaluate
 from fpg_gym.policies import LowdimDiffusionPolicy, LowdimPolicyConfig
 from fpg_gym.tasks.maze2d.expert import Maze2DExpertAgent
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, GuidedSampler
@@ -169,7 +172,7 @@ def test_custom_metrics_registry(maze_env):
 
 
 def test_aggregate_rates_and_means():
-    from fpg_gym.evaluation.runner import EpisodeRecord
+    from fpg_gym.evaluation.records import EpisodeRecord
 
     recs = [EpisodeRecord(i, i, float(i), 10, True, False, {"success": i % 2 == 0, "x": float(i)}) for i in range(4)]
     out = aggregate(recs)

@@ -30,6 +30,8 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
+from fpg_gym.tasks.imagenav.settings import PERTURBATIONS, UncertaintySettings
+
 __all__ = [
     "PERTURBATIONS",
     "EpisodeTrace",
@@ -44,7 +46,6 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-PERTURBATIONS = ("noise", "occlusion", "wrong_goal")
 
 
 class PerturbedObservations(gym.ObservationWrapper):
@@ -184,20 +185,6 @@ def trace_episode(agent: Any, route: str, perturbation: str = "none", window: tu
                             candidates, executed, bool(info["is_success"]), int(info["collisions"]))
     finally:
         env.close()
-
-
-@dataclass
-class UncertaintySettings:
-    """Settings of :func:`run_uncertainty_study`."""
-
-    checkpoint: str = "builtin:imagenav"
-    routes: tuple[str, ...] = ("open-0-0", "open-1-1", "indoor-0-0", "indoor-2-1", "indoor-4-0")
-    perturbations: tuple[str, ...] = PERTURBATIONS
-    window: tuple[int, int] = (15, 35)
-    max_steps: int = 120
-    num_candidates: int = 8
-    num_inference_steps: int = 4
-    seed: int = 0
 
 
 def _study_agent(policy: Any, settings: UncertaintySettings):

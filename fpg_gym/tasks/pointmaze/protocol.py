@@ -49,7 +49,7 @@ import torch
 
 from fpg_gym.core.geometry import bilinear_lookup, world_to_cell
 from fpg_gym.core.geometry import tsdf as compute_tsdf
-from fpg_gym.evaluation.runner import register_episode_metrics
+from fpg_gym.evaluation.metrics import register_episode_metrics
 from fpg_gym.policies.adapter import ObsHistory
 from fpg_gym.tasks.maze2d.expert import expert_plan, plan_path
 from fpg_gym.tasks.maze2d.policy import Maze2DPlanner
