@@ -6,7 +6,8 @@
 from importlib import import_module
 from typing import Any
 
-_MODULES = ("fpg_gym.tasks.pointmaze.protocol",)
+_MODULES = tuple(f"fpg_gym.tasks.pointmaze.{m}" for m in
+                 ("env", "metrics", "control", "policy", "expert", "data", "train", "protocol"))
 
 
 def __getattr__(name: str) -> Any:

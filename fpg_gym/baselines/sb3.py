@@ -21,7 +21,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from fpg_gym.tasks.maze2d.data import EVAL_SEED_START
+from fpg_gym.tasks.maze2d.settings import EVAL_SEED_START
 
 __all__ = ["SB3Settings", "make_sb3_model", "train_sb3", "run_sb3_comparison"]
 

@@ -14,7 +14,7 @@ import gymnasium as gym
 
 from fpg_gym.evaluation.metrics import register_episode_metrics
 
-__all__ = ["ENV_SPECS", "register_envs"]
+__all__ = ["ENV_SPECS", "EXTERNAL_METRICS", "register_envs"]
 
 ENV_SPECS: dict[str, dict[str, object]] = {
     "fpg/Maze2D-v0": {"entry_point": "fpg_gym.tasks.maze2d.env:Maze2DEnv", "max_episode_steps": 256,
@@ -26,9 +26,18 @@ ENV_SPECS: dict[str, dict[str, object]] = {
 }
 
 
+#: metric functions of envs registered by other packages (gymnasium-robotics' PointMaze)
+EXTERNAL_METRICS: dict[str, str] = {
+    env_id: "fpg_gym.tasks.pointmaze.metrics:pointmaze_metrics"
+    for env_id in ("PointMaze_Medium-v3", "PointMaze_UMaze-v3", "PointMaze_Large-v3")
+}
+
+
 def register_envs() -> None:
     """Register every ``fpg/*`` env id with Gymnasium and its metrics with the runner (idempotent)."""
     for env_id, spec in ENV_SPECS.items():
         if env_id not in gym.envs.registry:
             gym.register(id=env_id, entry_point=spec["entry_point"], max_episode_steps=spec["max_episode_steps"])
         register_episode_metrics(env_id, str(spec["metrics"]))
+    for env_id, entry_point in EXTERNAL_METRICS.items():
+        register_episode_metrics(env_id, entry_point)

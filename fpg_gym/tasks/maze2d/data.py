@@ -44,6 +44,7 @@ from fpg_gym.tasks.maze2d.maps import (
     generate_map,
     sample_start_goal,
 )
+from fpg_gym.tasks.maze2d.settings import EVAL_SEED_START, TRAIN_SEED_START
 
 __all__ = [
     "DATA_FILE",
@@ -60,10 +61,6 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-#: First map seed of training data.
-TRAIN_SEED_START = 0
-#: First map seed of evaluation maps (by convention disjoint from training seeds).
-EVAL_SEED_START = 1_000_000
 
 FORMAT_NAME = "fpg-gym-maze2d"
 FORMAT_VERSION = 1

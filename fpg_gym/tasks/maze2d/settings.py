@@ -9,12 +9,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from fpg_gym.tasks.maze2d.data import EVAL_SEED_START
-
 if TYPE_CHECKING:
     from fpg_gym.wrappers import FPGConfig
 
-__all__ = ["METHOD_SPECS", "EvalSettings"]
+__all__ = ["EVAL_SEED_START", "METHOD_SPECS", "TRAIN_SEED_START", "EvalSettings"]
+
+#: First map seed of training data.
+TRAIN_SEED_START = 0
+#: First map seed of evaluation maps (by convention disjoint from training seeds).
+EVAL_SEED_START = 1_000_000
 
 
 METHOD_SPECS: dict[str, tuple[str, bool]] = {

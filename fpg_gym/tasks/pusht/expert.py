@@ -187,10 +187,6 @@ def _to_body(points: np.ndarray, pos: np.ndarray, angle: float) -> np.ndarray:
     return G.rotate_points(np.atleast_2d(points) - pos, -angle)
 
 
-def _polyline_length(points: np.ndarray) -> float:
-    return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1))) if len(points) > 1 else 0.0
-
-
 def _travel_targets(points: np.ndarray, speed: float, lead: float = 2.0) -> np.ndarray:
     """Targets along a polyline: a trapezoidal speed profile (peak ``speed`` px/step) with velocity feed-forward.
 
@@ -265,7 +261,6 @@ class PushTExpert:
         self.contacts, self._tee, self._hull = _build_contacts(spacing, gap, hull_margin)
         self._points = np.stack([c.point for c in self.contacts])
         self._normals = np.stack([c.normal for c in self.contacts])
-        self._exits = np.stack([c.exit for c in self.contacts])
         self._hull_ring = self._hull.exterior
         self.sim = PushTSim()
         self._queue: deque[np.ndarray] = deque()

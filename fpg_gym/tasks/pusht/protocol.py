@@ -14,7 +14,6 @@ and number of steps through :func:`fpg_gym.evaluate`:
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -114,10 +113,3 @@ def format_pusht_table(table: dict[str, Any]) -> str:
         lo, hi = d["ci"]
         lines.append(f"{name} - none (paired): {d['mean']:+.3f} [{lo:+.3f}, {hi:+.3f}]")
     return "\n".join(lines)
-
-
-def save_table(table: dict[str, Any], path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(table, indent=2) + "\n")
-    return path

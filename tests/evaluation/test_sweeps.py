@@ -1,7 +1,7 @@
 """Sweeps and the Ray backend: same seeds, same results as the local backend.
 
 The tests that start a local Ray instance (about 30-90 s on 2 cores) are marked ``slow``:
-``pytest -m slow tests/test_sweeps.py``.
+``pytest -m slow tests/evaluation/test_sweeps.py``.
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ import pymunk
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from fpg_gym.bench.env_pusht import bench_pusht
+from fpg_gym.bench.env import bench_pusht
 from fpg_gym.tasks.pusht import geometry as G
 from fpg_gym.tasks.pusht.env import (
     OBS_TYPES,
@@ -27,7 +27,7 @@ from fpg_gym.tasks.pusht.env import (
     pymunk_version,
 )
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[2] / "data"
 REF = np.load(DATA / "pusht_reference.npz")
 META = json.loads((DATA / "pusht_reference.json").read_text())
 EPISODES = {ep["name"]: ep for ep in META["episodes"]}

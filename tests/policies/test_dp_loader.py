@@ -30,7 +30,7 @@ from fpg_gym.policies.loaders.dp_checkpoint import (
 )
 from fpg_gym.wrappers import FPGConfig, GuidedSampler
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 CKPT = DATA / "dp_lowdim_tiny.ckpt"
 TOL = {"atol": 1e-5, "rtol": 0.0}
 

@@ -27,7 +27,7 @@ from fpg_gym.policies.loaders.lerobot import LeRobotDiffusionPolicy, is_lerobot_
 from fpg_gym.wrappers import FPGConfig, GuidedSampler
 from fpg_gym.wrappers.guidance import GoalReachingLoss
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 VARIANTS = ("state", "image")
 TOL = {"atol": 1e-5, "rtol": 0.0}
 
@@ -132,7 +132,7 @@ def test_load_policy_dispatches_lerobot_folders(folders):
     for folder in folders.values():
         assert is_lerobot_folder(folder)
         assert isinstance(load_policy(folder), LeRobotDiffusionPolicy)
-    assert not is_lerobot_folder(Path(__file__).parents[1] / "policies" / "builtin" / "maze2d")
+    assert not is_lerobot_folder(Path(__file__).resolve().parents[2] / "policies" / "builtin" / "maze2d")
 
 
 # ---------------------------------------------------------------- numbers against LeRobot

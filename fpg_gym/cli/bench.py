@@ -1,0 +1,58 @@
+"""``fpg-gym bench latency|env|eval``: sampler latency, env step throughput, evaluation throughput."""
+
+from __future__ import annotations
+
+import argparse
+
+from fpg_gym.cli.output import write_json
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    bench = sub.add_parser("bench", help="benchmarks: sampler latency, env speed")
+    bench.add_argument("what", choices=["latency", "env", "eval"])
+    bench.add_argument("--json", default=None, help="write results to this JSON file")
+    bench.add_argument("--repeats", type=int, default=20)
+    bench.add_argument("--steps", type=int, default=20000, help="env steps (bench env)")
+    bench.add_argument("--env", choices=["maze2d", "pusht", "imagenav"], default="maze2d",
+                       help="env for bench env (imagenav: egocentric 96x96 rendering, frames/s)")
+    bench.add_argument("--episodes", type=int, default=8, help="episodes per setting (bench eval)")
+    bench.add_argument("--rounds", type=int, default=3, help="interleaved rounds (bench eval)")
+    bench.add_argument("--max-episode-steps", type=int, default=64, help="episode cap (bench eval)")
+    bench.add_argument("--policy", default=None,
+                       help="latency of a navigation checkpoint (e.g. builtin:imagenav) instead of stand-in models")
+    bench.add_argument("--quick", action="store_true", help="tiny settings (for tests)")
+    bench.add_argument("--no-progress", action="store_true")
+    bench.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.what == "latency" and args.policy is not None:
+        from fpg_gym.bench.latency_imagenav import bench_imagenav_latency
+
+        result = bench_imagenav_latency(args.policy, repeats=args.repeats, step_counts=(4,) if args.quick else (10, 4),
+                                        progress=not args.no_progress)
+    elif args.what == "latency":
+        from fpg_gym.bench.latency import bench_latency
+
+        result = bench_latency(repeats=args.repeats, quick=args.quick, progress=not args.no_progress)
+    elif args.what == "eval":
+        from fpg_gym.bench.eval import bench_eval
+
+        result = bench_eval(episodes=args.episodes, rounds=args.rounds, max_episode_steps=args.max_episode_steps)
+    elif args.env == "imagenav":
+        from fpg_gym.tasks.imagenav.render import bench_render
+
+        result = {"env": "fpg/ImageNav-v0", "render": [bench_render(frames=min(args.steps, 2000), scene_id=scene)
+                                                       for scene in ("indoor-0", "open-0")]}
+    elif args.env == "pusht":
+        from fpg_gym.bench.env import bench_pusht
+
+        result = {"env": "fpg/PushT-v0", "steps_per_second": bench_pusht(steps=args.steps)}
+    else:
+        from fpg_gym.bench.env import bench_env
+
+        result = bench_env(steps=args.steps)
+    write_json(result, args.json)
+    return 0

@@ -1,0 +1,23 @@
+"""``fpg-gym demo``: the main job, a small Maze2D comparison with the shipped checkpoint."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    demo = sub.add_parser("demo", help="small Maze2D comparison with the shipped checkpoint (~2 min)")
+    demo.add_argument("--out", default="fpg-gym-demo", help="output folder (JSON + figure)")
+    demo.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from fpg_gym.tasks.maze2d.protocol import run_demo
+
+    result = run_demo(Path(args.out))
+    print(result["table"])
+    print(f"\nwrote {result['json']} and {result['figure']}")
+    return 0

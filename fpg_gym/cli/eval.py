@@ -1,0 +1,207 @@
+"""``fpg-gym eval maze2d|pusht|imagenav|imagenav-uncertainty``: the paper's tables and studies."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from fpg_gym.cli.output import plot_path, write_json
+
+__all__ = ["add_parser"]
+
+
+def _add_backend(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=["local", "processes", "ray"], default="local",
+                   help="processes: agent and envs in local worker processes (--num-envs split across "
+                        "--workers); ray: split the episodes across Ray tasks (the [ray] extra)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes for --backend processes (default: min(num-envs, cores))")
+    p.add_argument("--ray-address", default=None, help="a running Ray cluster (default: start a local one)")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    from fpg_gym.tasks.maze2d.settings import EvalSettings
+    from fpg_gym.tasks.pusht.settings import PUSHT_TEST_SEED_START, PushTEvalSettings
+
+    ev = sub.add_parser("eval", help="evaluation tables (the paper's Maze2D, PushT and navigation comparisons)")
+    ev_sub = ev.add_subparsers(dest="env", required=True)
+    _add_imagenav(ev_sub)
+    _add_imagenav_uncertainty(ev_sub)
+
+    evm = ev_sub.add_parser("maze2d", help="Maze2D: open-loop plans and closed-loop driving on held-out maps")
+    evm.add_argument("--checkpoint", default="builtin:maze2d")
+    evm.add_argument("--json", default=None, help="write the table(s) here; a bar chart goes next to it")
+    evm.add_argument("--figure", default=None, help="PNG of representative trajectories")
+    evm.add_argument("--video", default=None, help="folder for a GIF of the first closed-loop episode per method")
+    evm.add_argument("--maps", type=int, default=200)
+    evm.add_argument("--closed-loop-maps", type=int, default=50)
+    evm.add_argument("--num-envs", type=int, default=EvalSettings.batch_maps,
+                     help="parallel envs (closed loop) / maps per batch (open loop)")
+    evm.add_argument("--map-seed-start", type=int, default=None)
+    evm.add_argument("--map-style", default="mixed")
+    evm.add_argument("--protocol", nargs="+", default=["open_loop", "closed_loop"],
+                     choices=["open_loop", "closed_loop"])
+    evm.add_argument("--methods", nargs="+", default=["none", "fpg", "fpg-ops", "tg", "fpg-ops+tg"])
+    evm.add_argument("--seed", type=int, default=0)
+    evm.add_argument("--gamma", type=float, default=EvalSettings.gamma, help="guidance step size")
+    evm.add_argument("--guidance-point", default=EvalSettings.guidance_point, choices=["a_t", "a_prev", "tweedie"])
+    evm.add_argument("--subsamples", type=int, default=EvalSettings.subsamples,
+                     help="TSDF loss points per segment between waypoints")
+    evm.add_argument("--margin", type=float, default=EvalSettings.margin, help="TSDF clearance margin mu")
+    evm.add_argument("--temperature", type=float, default=EvalSettings.temperature, help="TSDF barrier tau")
+    evm.add_argument("--drift-maps", type=int, default=EvalSettings.drift_maps,
+                     help="maps for the Fisher-drift diagnostics (0: off)")
+    evm.add_argument("--cosine-maps", type=int, default=EvalSettings.cosine_maps,
+                     help="maps for the OPS-vs-exact normal cosine (0: off)")
+
+    evm.set_defaults(func=_eval_maze2d)
+    _add_backend(evm)
+
+    evp = ev_sub.add_parser("pusht", help="PushT: Diffusion Policy's closed-loop protocol, baseline vs FPG")
+    evp.add_argument("--policy", default="builtin:pusht", help="builtin:NAME, a native/LeRobot folder or a DP .ckpt")
+    evp.add_argument("--json", default=None, help="write the table here; a bar chart goes next to it")
+    evp.add_argument("--video", default=None, help="folder for a GIF of the first episode per method")
+    evp.add_argument("--episodes", type=int, default=PushTEvalSettings.episodes)
+    evp.add_argument("--seed-start", type=int, default=PUSHT_TEST_SEED_START)
+    evp.add_argument("--methods", nargs="+", default=list(PushTEvalSettings.methods))
+    evp.add_argument("--num-candidates", type=int, default=PushTEvalSettings.num_candidates)
+    evp.add_argument("--steps", type=int, default=None, help="reverse diffusion steps (default: the checkpoint's)")
+    evp.add_argument("--num-envs", type=int, default=PushTEvalSettings.num_envs)
+    evp.add_argument("--seed", type=int, default=0, help="sampler seed")
+    evp.set_defaults(func=_eval_pusht)
+    _add_backend(evp)
+
+
+def _eval_maze2d(args: argparse.Namespace) -> int:
+    from fpg_gym.tasks.maze2d.protocol import EvalSettings, format_table, plot_tables, run_maze2d_eval
+
+    settings = EvalSettings(
+        checkpoint=args.checkpoint, n_maps=args.maps, map_seed_start=args.map_seed_start,
+        map_style=args.map_style, protocols=tuple(args.protocol), methods=tuple(args.methods),
+        closed_loop_maps=args.closed_loop_maps, seed=args.seed, gamma=args.gamma, margin=args.margin,
+        temperature=args.temperature, subsamples=args.subsamples, guidance_point=args.guidance_point,
+        drift_maps=args.drift_maps, cosine_maps=args.cosine_maps, batch_maps=args.num_envs,
+        backend=args.backend, ray_address=args.ray_address, workers=args.workers,
+    )
+    result = run_maze2d_eval(settings, figure=args.figure, progress=True, video_dir=args.video)
+    bars = plot_path(args.json, "bars")
+    if bars is not None:
+        plot_tables(result, bars)
+    write_json(result, args.json)
+    print(format_table(result), file=sys.stderr)
+    return 0
+
+
+
+def _eval_pusht(args: argparse.Namespace) -> int:
+    from fpg_gym.tasks.pusht.protocol import PushTEvalSettings, format_pusht_table, run_pusht_eval
+
+    settings = PushTEvalSettings(
+        checkpoint=args.policy, episodes=args.episodes, seed_start=args.seed_start, methods=tuple(args.methods),
+        num_candidates=args.num_candidates, num_inference_steps=args.steps, num_envs=args.num_envs,
+        sampler_seed=args.seed, backend=args.backend, ray_address=args.ray_address, workers=args.workers,
+    )
+    out_dir = str(Path(args.json).parent) if args.json else None
+    table = run_pusht_eval(settings, out_dir=out_dir, video=args.video, progress=True)
+    write_json(table, args.json)
+    print(format_pusht_table(table), file=sys.stderr)
+    return 0
+
+
+
+def _add_imagenav(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    from fpg_gym.tasks.imagenav.settings import IMAGENAV_METHODS, ImageNavEvalSettings
+
+    d = ImageNavEvalSettings()
+    evi = ev_sub.add_parser("imagenav", help="ImageNav: the visual-navigation table and ablation on the route suite")
+    evi.add_argument("--policy", default=d.checkpoint, help="NoMaD-style diffusion checkpoint")
+    evi.add_argument("--regression-policy", default=d.regression_checkpoint, help="ViNT-style baseline checkpoint")
+    evi.add_argument("--json", default=None, help="write the table here; bar charts go next to it")
+    evi.add_argument("--video", default=None, help="folder for a GIF per method (first route, local backend)")
+    evi.add_argument("--figure", default=None,
+                     help="PNG: candidates (blue) and executed path (red) per method on the first route")
+    evi.add_argument("--routes", nargs="+", default=None, help="suite route ids (default: all 19)")
+    evi.add_argument("--repeats", type=int, default=d.repeats, help="episodes per route (sampler seeds)")
+    evi.add_argument("--methods", nargs="+", default=list(d.methods), choices=sorted(IMAGENAV_METHODS))
+    evi.add_argument("--num-candidates", type=int, default=d.num_candidates)
+    evi.add_argument("--steps", type=int, default=d.num_inference_steps, help="reverse diffusion steps")
+    evi.add_argument("--scheduler", default=d.scheduler, choices=["ddim", "ddpm"])
+    evi.add_argument("--gamma", type=float, default=d.gamma, help="guidance step size")
+    evi.add_argument("--localization", default=d.localization, choices=["learned", "oracle"])
+    evi.add_argument("--max-episode-steps", type=int, default=d.max_episode_steps)
+    evi.add_argument("--seed-start", type=int, default=d.seed_start)
+    evi.add_argument("--num-envs", type=int, default=None,
+                     help="parallel envs (default: 1, or one per worker with --backend processes)")
+    evi.add_argument("--backend", choices=["local", "processes"], default="local",
+                     help="processes: agents and envs in local worker processes")
+    evi.add_argument("--workers", type=int, default=None)
+    evi.set_defaults(func=_eval_imagenav)
+    return evi
+
+
+
+def _num_envs(args: argparse.Namespace) -> int:
+    if args.num_envs is not None:
+        return args.num_envs
+    if args.backend == "processes":
+        return args.workers or (os.cpu_count() or 1)
+    return 1
+
+
+
+def _eval_imagenav(args: argparse.Namespace) -> int:
+    from fpg_gym.tasks.imagenav.protocol import ImageNavEvalSettings, format_imagenav_table, run_imagenav_eval
+
+    settings = ImageNavEvalSettings(
+        checkpoint=args.policy, regression_checkpoint=args.regression_policy,
+        routes=tuple(args.routes) if args.routes else None, repeats=args.repeats, methods=tuple(args.methods),
+        num_candidates=args.num_candidates, num_inference_steps=args.steps, scheduler=args.scheduler,
+        gamma=args.gamma, localization=args.localization, max_episode_steps=args.max_episode_steps,
+        seed_start=args.seed_start, num_envs=_num_envs(args), backend=args.backend, workers=args.workers,
+    )
+    out_dir = str(Path(args.json).parent) if args.json else None
+    table = run_imagenav_eval(settings, out_dir=out_dir, video=args.video, progress=True)
+    if args.figure:
+        from fpg_gym.tasks.imagenav.study import figure_for_settings
+
+        table["figure"] = str(figure_for_settings(settings, args.figure))
+    write_json(table, args.json)
+    print(format_imagenav_table(table), file=sys.stderr)
+    return 0
+
+
+
+def _add_imagenav_uncertainty(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    from fpg_gym.tasks.imagenav.settings import PERTURBATIONS, UncertaintySettings
+
+    d = UncertaintySettings()
+    evu = ev_sub.add_parser("imagenav-uncertainty",
+                            help="ImageNav: TFDS along nominal and perturbed episodes, AUROC, and its figure")
+    evu.add_argument("--policy", default=d.checkpoint)
+    evu.add_argument("--json", default=None, help="write the summary here; the figure goes next to it")
+    evu.add_argument("--routes", nargs="+", default=list(d.routes))
+    evu.add_argument("--perturbations", nargs="+", default=list(d.perturbations), choices=list(PERTURBATIONS))
+    evu.add_argument("--window", nargs=2, type=int, default=list(d.window), metavar=("FIRST", "LAST"))
+    evu.add_argument("--max-steps", type=int, default=d.max_steps)
+    evu.add_argument("--num-candidates", type=int, default=d.num_candidates)
+    evu.add_argument("--steps", type=int, default=d.num_inference_steps)
+    evu.add_argument("--seed", type=int, default=d.seed)
+    evu.set_defaults(func=_eval_imagenav_uncertainty)
+    return evu
+
+
+
+def _eval_imagenav_uncertainty(args: argparse.Namespace) -> int:
+    from fpg_gym.tasks.imagenav.study import UncertaintySettings, plot_uncertainty, run_uncertainty_study
+
+    settings = UncertaintySettings(checkpoint=args.policy, routes=tuple(args.routes),
+                                   perturbations=tuple(args.perturbations), window=tuple(args.window),
+                                   max_steps=args.max_steps, num_candidates=args.num_candidates,
+                                   num_inference_steps=args.steps, seed=args.seed)
+    summary, traces = run_uncertainty_study(settings, progress=True)
+    if args.json:
+        summary["figure"] = str(plot_uncertainty(traces, Path(args.json).with_suffix(".png")))
+    write_json(summary, args.json)
+    return 0

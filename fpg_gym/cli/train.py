@@ -1,0 +1,60 @@
+"""``fpg-gym train maze2d|pusht|imagenav``: train a policy on collected expert data (resumable)."""
+
+from __future__ import annotations
+
+import argparse
+
+from fpg_gym.cli.output import write_json
+
+__all__ = ["TRAIN_DEFAULTS", "add_parser", "run"]
+
+#: the shipped checkpoints' training runs (their model cards in policies/builtin/*/README.md), by env (and kind)
+TRAIN_DEFAULTS: dict[str, dict[str, float | int]] = {
+    "maze2d": {"steps": 8000, "batch_size": 64, "lr": 1e-3, "warmup_steps": 200},
+    "pusht": {"steps": 7000, "batch_size": 256, "lr": 1e-3, "warmup_steps": 300, "save_every": 500},
+    "imagenav/diffusion": {"steps": 6000, "batch_size": 64, "lr": 5e-4},
+    "imagenav/regression": {"steps": 3000, "batch_size": 64, "lr": 5e-4},
+}
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    train = sub.add_parser("train", help="train a diffusion policy on expert data")
+    train.add_argument("env", choices=["maze2d", "pusht", "imagenav"])
+    train.add_argument("--data", required=True, help="collected data (pusht also takes DP's pusht_cchi_v7_replay.zarr)")
+    train.add_argument("--out", required=True)
+    train.add_argument("--steps", type=int, default=None, help="default: the shipped run's (maze2d 8000, pusht 7000)")
+    train.add_argument("--batch-size", type=int, default=None, help="default: maze2d 64, pusht 256")
+    train.add_argument("--lr", type=float, default=None, help="default 1e-3")
+    train.add_argument("--warmup-steps", type=int, default=None, help="default: maze2d 200, pusht 300")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--resume", action="store_true")
+    train.add_argument("--kind", default="diffusion", choices=["diffusion", "regression"],
+                       help="imagenav: NoMaD-style diffusion or the ViNT-style regression baseline")
+    train.add_argument("--encoder", default="small", choices=["small", "efficientnet_b0"], help="imagenav encoder")
+    train.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.env == "imagenav":
+        from fpg_gym.tasks.imagenav.train import ImageNavTrainConfig, train_imagenav
+
+        given = {k: getattr(args, k) for k in ("steps", "batch_size", "lr") if getattr(args, k) is not None}
+        cfg = ImageNavTrainConfig(kind=args.kind, encoder=args.encoder, seed=args.seed,
+                                  **{**TRAIN_DEFAULTS[f"imagenav/{args.kind}"], **given})
+        summary = train_imagenav(args.data, args.out, cfg, resume=args.resume, progress=True)
+        write_json(summary)
+        return 0
+    from fpg_gym.policies.training import TrainConfig
+
+    given = {k: getattr(args, k) for k in ("steps", "batch_size", "lr", "warmup_steps") if getattr(args, k) is not None}
+    cfg = TrainConfig(**{**TRAIN_DEFAULTS[args.env], **given, "seed": args.seed})
+    if args.env == "pusht":
+        from fpg_gym.tasks.pusht.train import train_pusht
+
+        summary = train_pusht(args.data, args.out, cfg, resume=args.resume, progress=True)
+    else:
+        from fpg_gym.tasks.maze2d.train import train_maze2d
+
+        summary = train_maze2d(args.data, args.out, cfg, resume=args.resume, progress=True)
+    write_json(summary)
+    return 0

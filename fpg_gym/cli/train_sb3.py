@@ -1,0 +1,44 @@
+"""``fpg-gym train-sb3 maze2d``: train a Stable-Baselines3 agent and compare it with the diffusion agents."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from fpg_gym.cli.output import write_json
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    from fpg_gym.baselines.sb3 import ALGOS, SB3Settings
+
+    sb3 = sub.add_parser("train-sb3", help="train an SB3 agent and compare it with the diffusion agents in one table")
+    sb3.add_argument("env", choices=["maze2d"])
+    sb3.add_argument("--algo", choices=list(ALGOS), default=SB3Settings.algo)
+    sb3.add_argument("--timesteps", type=int, default=SB3Settings.timesteps)
+    sb3.add_argument("--out", default="fpg-gym-sb3", help="folder for the model, table JSON and plot")
+    sb3.add_argument("--episodes", type=int, default=SB3Settings.eval_episodes, help="evaluation episodes (maps)")
+    sb3.add_argument("--num-envs", type=int, default=SB3Settings.num_envs)
+    sb3.add_argument("--diffusion-methods", nargs="*", default=list(SB3Settings.diffusion_methods),
+                     help="Maze2D table rows of the shipped planner to include (none for no diffusion rows)")
+    sb3.add_argument("--checkpoint", default=SB3Settings.checkpoint)
+    sb3.add_argument("--video", default=None, help="folder for a GIF of the first episode per agent")
+    sb3.add_argument("--seed", type=int, default=0)
+    sb3.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from fpg_gym.baselines.sb3 import SB3Settings, format_agents_table, load_sb3_model, run_sb3_comparison, train_sb3
+
+    settings = SB3Settings(algo=args.algo, timesteps=args.timesteps, seed=args.seed, eval_episodes=args.episodes,
+                           num_envs=args.num_envs, diffusion_methods=tuple(args.diffusion_methods),
+                           checkpoint=args.checkpoint)
+    record = train_sb3(settings, args.out, progress=True)
+    table = run_sb3_comparison(settings, args.out, model=load_sb3_model(settings, record["model"]), progress=True,
+                               video_dir=args.video)
+    table["training"] = record
+    write_json(table, str(Path(args.out) / "sb3_comparison.json"))
+    print(format_agents_table(table), file=sys.stderr)
+    return 0
