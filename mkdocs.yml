@@ -61,6 +61,7 @@ validation:                    # with --strict, every warning fails the build
 
 nav:
   - Home: index.md
+  - Architecture: architecture.md
   - Tutorials:
       - Quickstart on Maze2D: tutorials/quickstart_maze2d.md
       - Wrapping a LeRobot or Diffusion Policy checkpoint: tutorials/wrap_checkpoint.md
@@ -88,6 +89,17 @@ nav:
       - ImageNav results: imagenav_results.md
       - Benchmarks: benchmarks.md
   - API reference:
-      - fpg_gym: api/fpg_gym.md
+      - fpg_gym and fpg_gym.envs: api/fpg_gym.md
+      - fpg_gym.core: api/core.md
       - fpg_gym.policies: api/policies.md
       - fpg_gym.wrappers: api/wrappers.md
+      - fpg_gym.evaluation: api/evaluation.md
+      - fpg_gym.tasks:
+          - Overview: api/tasks.md
+          - fpg_gym.tasks.maze2d: api/tasks/maze2d.md
+          - fpg_gym.tasks.pusht: api/tasks/pusht.md
+          - fpg_gym.tasks.imagenav: api/tasks/imagenav.md
+          - fpg_gym.tasks.pointmaze: api/tasks/pointmaze.md
+      - fpg_gym.baselines: api/baselines.md
+      - fpg_gym.bench: api/bench.md
+      - fpg_gym.cli: api/cli.md

@@ -41,9 +41,10 @@ def _text(path: Path) -> str:
 
 def test_api_reference_has_documented_symbols(site):
     expected = {
-        "api/fpg_gym.html": ["fpg_gym.evaluation.runner.evaluate", "fpg_gym.evaluation.runner.EvalResult",
-                             "fpg_gym.evaluation.agents.RandomAgent", "fpg_gym.tasks.maze2d.expert", "fpg_gym.tasks.maze2d.data",
-                             "fpg_gym.tasks.maze2d.env.Maze2DEnv"],
+        "api/evaluation.html": ["fpg_gym.evaluation.runner.evaluate", "fpg_gym.evaluation.records.EvalResult",
+                                "fpg_gym.evaluation.agents.RandomAgent"],
+        "api/tasks/maze2d.html": ["fpg_gym.tasks.maze2d.expert", "fpg_gym.tasks.maze2d.data",
+                                  "fpg_gym.tasks.maze2d.env.Maze2DEnv"],
         "api/policies.html": ["fpg_gym.policies.loading.load_policy", "fpg_gym.policies.adapter.DiffusionPolicyAdapter",
                               "fpg_gym.policies.native", "fpg_gym.policies.loaders.dp_checkpoint",
                               "fpg_gym.policies.loaders.lerobot"],
@@ -59,7 +60,7 @@ def test_api_reference_has_documented_symbols(site):
     # docstring text is rendered, not only the headings
     wrappers = _text(site / "api/wrappers.html")
     assert "Receding-horizon FPG agent" in wrappers
-    assert "Stable-Baselines3" in _text(site / "api/fpg_gym.html")
+    assert "Stable-Baselines3" in _text(site / "api/baselines.html")
 
 
 def test_tutorials_and_guides_are_pages(site):
@@ -68,8 +69,9 @@ def test_tutorials_and_guides_are_pages(site):
         assert page.is_file(), name
         assert (site / "tutorials" / f"{name}.py").is_file()  # the script ships as a download
         assert "FPG_TUTORIAL_OUT" in _text(page)
-    for page in ("index.html", "sampler.html", "agent.html", "guidance.html", "policies.html", "envs/maze2d.html",
-                 "envs/pusht.html", "maze2d_results.html", "benchmarks.html", "checkpoints_dp.html"):
+    for page in ("index.html", "architecture.html", "sampler.html", "agent.html", "guidance.html", "policies.html",
+                 "envs/maze2d.html", "envs/pusht.html", "maze2d_results.html", "benchmarks.html",
+                 "checkpoints_dp.html"):
         assert (site / page).is_file(), page
     assert not (site / "hooks").exists()
 

@@ -7,15 +7,21 @@ turns it into a notebook, and this hook turns it into ``tutorials/<name>.md`` at
 (markdown cells as text, code cells as fenced Python), with a link to the script itself, which
 the site ships as a download. Nothing is executed and nothing is fetched during the build.
 
-It also lays out the installed package for mkdocstrings: ``policies/`` and ``wrappers/`` are
-mapped into ``fpg_gym`` by setuptools' ``package-dir``, which griffe cannot see in a source
-checkout, so the hook builds a temporary tree ``fpg_gym/{..., policies, wrappers}`` of symlinks
-(copies where symlinks are unavailable) and points the Python handler's ``paths`` at it. The
-API reference is then read statically from the source, with the import names users see.
+It also lays out the installed package for mkdocstrings: ``policies/`` and ``wrappers/`` (and
+their subpackages, e.g. ``policies/loaders``) are mapped into ``fpg_gym`` by setuptools'
+``package-dir``, which griffe cannot see in a source checkout, so the hook builds a temporary
+tree ``fpg_gym/{core, ..., tasks, policies/{..., loaders}, wrappers}`` laid out as the installed
+package, and points the Python handler's ``paths`` at it. Every package named in ``package-dir``
+is a real folder of the tree (its ``__init__.py`` copied, so griffe walks the tree, not the
+source folder, for submodules); everything else is a symlink (a copy where symlinks are
+unavailable). The API reference is then read statically from the source, with the import names
+users see.
 
-The hook also drops nav entries whose page is absent from this checkout (pages other people
-are still writing), logging them, and serves a short placeholder for a page that is linked but
-not written yet (``PENDING_PAGES``), so ``mkdocs build --strict`` stays green in between.
+Every page in the nav must exist: a nav entry whose page is neither in ``docs/`` nor generated
+here aborts the build (:class:`~mkdocs.exceptions.PluginError`), so a missing page fails
+``mkdocs build``, strict or not, instead of leaving a hole in the nav. And every library module
+must be rendered by a ``::: module`` directive of a page under ``docs/api/`` (or sit under one with
+``show_submodules: true``): a module that is not logs a warning, which fails ``--strict``.
 """
 
 from __future__ import annotations
@@ -28,23 +34,18 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from mkdocs.exceptions import PluginError
 from mkdocs.plugins import event_priority
 from mkdocs.structure.files import File, Files
 
 log = logging.getLogger("mkdocs.hooks.tutorials")
 
 TUTORIAL_DIR = "tutorials"
+API_DIR = "api"
+_DIRECTIVE = re.compile(r"^::: *(?P<name>[\w.]+) *$")
+_api_tree: Path | None = None  # set by on_config
 _CELL = re.compile(r"^# %%(?P<rest>.*)$")
 _MARKDOWN = re.compile(r"\[(markdown|md)\]")
-
-# pages the tutorials link to that are being written elsewhere: placeholder text until they exist
-PENDING_PAGES = {
-    "evaluation.md": (
-        "# Evaluation runner\n\n"
-        "This page is not written yet in this checkout. The runner is `fpg_gym.evaluate`; its\n"
-        "reference is generated from the docstrings in [the API reference](api/fpg_gym.md).\n"
-    ),
-}
 
 
 def percent_to_markdown(source: str, script_name: str) -> str:
@@ -98,38 +99,60 @@ def _only_comments(code: str) -> bool:
     return all(not ln.strip() or ln.lstrip().startswith("#") for ln in code.splitlines())
 
 
-def _nav_pages(nav) -> list[str]:
-    out = []
+def _missing_pages(nav, files: Files) -> list[str]:
+    """The nav entries (``title (path)``) whose page is not among the site's files."""
+    missing = []
     for item in nav or []:
-        if isinstance(item, str):
-            out.append(item)
-        elif isinstance(item, dict):
-            for value in item.values():
-                out.extend(_nav_pages(value) if isinstance(value, list) else [value])
+        entries = item.items() if isinstance(item, dict) else [(None, item)]
+        for title, value in entries:
+            if isinstance(value, list):
+                missing.extend(_missing_pages(value, files))
+            elif "://" not in str(value) and files.get_file_from_path(str(value)) is None:
+                missing.append(f"{title} ({value})" if title else str(value))
+    return missing
+
+
+def _tree_modules(tree: Path) -> set[str]:
+    """Every module of the packages laid out in ``tree`` (folders without ``__init__.py`` are data)."""
+    out: set[str] = set()
+    for folder, dirs, names in os.walk(tree, followlinks=True):
+        base = Path(folder)
+        dirs[:] = [d for d in dirs if d != "__pycache__" and (base / d / "__init__.py").is_file()]
+        prefix = base.relative_to(tree).parts
+        for name in names:
+            if name.endswith(".py") and prefix:
+                stem = name[:-3]
+                out.add(".".join(prefix if stem == "__init__" else (*prefix, stem)))
     return out
 
 
-def _filter_nav(nav, exists):
-    out = []
-    for item in nav:
-        if isinstance(item, str):
-            if exists(item):
-                out.append(item)
+def _documented(text: str) -> tuple[set[str], set[str]]:
+    """The modules named by ``::: module`` directives, and those rendered with their submodules."""
+    named, with_submodules = set(), set()
+    lines = text.splitlines()
+    for i, line in enumerate(lines):
+        match = _DIRECTIVE.match(line)
+        if not match:
             continue
-        if isinstance(item, dict):
-            kept = {}
-            for title, value in item.items():
-                if isinstance(value, list):
-                    sub = _filter_nav(value, exists)
-                    if sub:
-                        kept[title] = sub
-                elif "://" in str(value) or exists(value):
-                    kept[title] = value
-                else:
-                    log.info("nav: %s (%s) is not in this checkout; left out", title, value)
-            if kept:
-                out.append(kept)
-    return out
+        named.add(match["name"])
+        for option in lines[i + 1:]:
+            if not option.startswith(" "):
+                break
+            if re.match(r"^\s+show_submodules:\s*true\s*$", option):
+                with_submodules.add(match["name"])
+    return named, with_submodules
+
+
+def _undocumented(files: Files, tree: Path) -> list[str]:
+    """Library modules that no API page renders."""
+    named, with_submodules = set(), set()
+    for file in files.documentation_pages():
+        if file.src_uri.startswith(f"{API_DIR}/"):
+            a, b = _documented(file.content_string)
+            named |= a
+            with_submodules |= b
+    return sorted(m for m in _tree_modules(tree)
+                  if m not in named and not any(m.startswith(f"{p}.") for p in with_submodules))
 
 
 def _package_dirs(root: Path) -> dict[str, str]:
@@ -137,7 +160,8 @@ def _package_dirs(root: Path) -> dict[str, str]:
     try:
         import tomllib
     except ImportError:  # Python 3.10
-        return {"fpg_gym": "fpg_gym", "fpg_gym.policies": "policies", "fpg_gym.wrappers": "wrappers"}
+        return {"fpg_gym": "fpg_gym", "fpg_gym.policies": "policies", "fpg_gym.policies.loaders": "policies/loaders",
+                "fpg_gym.wrappers": "wrappers"}
     with open(root / "pyproject.toml", "rb") as fh:
         return dict(tomllib.load(fh)["tool"]["setuptools"]["package-dir"])
 
@@ -153,47 +177,47 @@ def _link(src: Path, dst: Path) -> None:
 
 
 def build_api_tree(root: Path) -> Path:
-    """A temporary folder holding the packages as installed (``package-dir`` applied)."""
+    """A temporary folder holding the packages as installed (``package-dir`` applied).
+
+    Each package of ``package-dir`` becomes a real folder: its ``__init__.py`` is copied and its
+    other entries are linked, except the subpackages that ``package-dir`` places themselves
+    (wherever their source folder is). Nothing is ever written into the source tree.
+    """
     mapping = _package_dirs(root)
     tree = Path(tempfile.mkdtemp(prefix="fpg-gym-api-"))
     atexit.register(shutil.rmtree, tree, ignore_errors=True)
-    # parents first, so a subpackage mapped elsewhere lands inside its parent's folder
-    for name in sorted(mapping, key=lambda n: n.count(".")):
-        src = (root / mapping[name]).resolve()
-        dst = tree.joinpath(*name.split("."))
-        if dst.exists() or dst.is_symlink():
-            continue  # a subpackage that already sits in its parent's folder
-        if "." not in name:
-            dst.mkdir(parents=True)
-            for entry in src.iterdir():
-                child = ".".join([name, entry.name])
-                if entry.name == "__pycache__" or child in mapping:
-                    continue
+
+    def place(name: str) -> None:
+        src, dst = (root / mapping[name]).resolve(), tree.joinpath(*name.split("."))
+        dst.mkdir(parents=True, exist_ok=True)
+        for entry in src.iterdir():
+            if entry.name == "__pycache__" or f"{name}.{entry.name}" in mapping:
+                continue
+            if entry.name == "__init__.py":
+                shutil.copy2(entry, dst / entry.name)  # griffe walks the folder of the resolved __init__.py
+            else:
                 _link(entry, dst / entry.name)
-        else:
-            _link(src, dst)
+        for sub in sorted(mapping):
+            if sub.rpartition(".")[0] == name:
+                place(sub)
+
+    for name in sorted(mapping):
+        if name.rpartition(".")[0] not in mapping:  # top-level packages; their subpackages recursively
+            place(name)
     return tree
 
 
 @event_priority(100)  # before mkdocstrings reads its handler options
 def on_config(config, **kwargs):
-    docs = Path(config["docs_dir"])
+    global _api_tree
     root = Path(config["config_file_path"]).parent
     plugin = config["plugins"].get("mkdocstrings")
+    _api_tree = None
     if plugin is not None:
         handlers = plugin.config.setdefault("handlers", {})
         python = handlers.setdefault("python", {})
-        python["paths"] = [str(build_api_tree(root))] + list(python.get("paths") or [])
-
-    def exists(page: str) -> bool:
-        path = docs / page
-        if path.exists() or page in PENDING_PAGES:
-            return True
-        # generated tutorial pages exist when their script does
-        return page.startswith(f"{TUTORIAL_DIR}/") and path.with_suffix(".py").exists()
-
-    if config.get("nav"):
-        config["nav"] = _filter_nav(config["nav"], exists)
+        _api_tree = build_api_tree(root)
+        python["paths"] = [str(_api_tree)] + list(python.get("paths") or [])
     return config
 
 
@@ -205,8 +229,11 @@ def on_files(files: Files, config, **kwargs) -> Files:
             continue  # a hand-written page wins
         content = percent_to_markdown(script.read_text(encoding="utf-8"), script.name)
         files.append(File.generated(config, page, content=content))
-    for page, content in PENDING_PAGES.items():
-        if files.get_file_from_path(page) is None:
-            log.info("%s is not written yet; serving a placeholder", page)
-            files.append(File.generated(config, page, content=content))
+    missing = _missing_pages(config.get("nav"), files)
+    if missing:
+        raise PluginError(f"nav entries without a page in {docs}: {', '.join(missing)}")
+    if _api_tree is not None:
+        undocumented = _undocumented(files, _api_tree)
+        if undocumented:  # a warning: `mkdocs build --strict` fails on it
+            log.warning("modules missing from the API reference (docs/%s/*.md): %s", API_DIR, ", ".join(undocumented))
     return files

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from fpg_gym.cli.args import output_file, positive_int
 from fpg_gym.cli.output import write_json
 
 __all__ = ["add_parser", "run"]
@@ -12,14 +13,14 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks: sampler latency, env speed")
     bench.add_argument("what", choices=["latency", "env", "eval"])
-    bench.add_argument("--json", default=None, help="write results to this JSON file")
-    bench.add_argument("--repeats", type=int, default=20)
-    bench.add_argument("--steps", type=int, default=20000, help="env steps (bench env)")
+    bench.add_argument("--json", type=output_file, default=None, help="write results to this JSON file")
+    bench.add_argument("--repeats", type=positive_int, default=20)
+    bench.add_argument("--steps", type=positive_int, default=20000, help="env steps (bench env)")
     bench.add_argument("--env", choices=["maze2d", "pusht", "imagenav"], default="maze2d",
                        help="env for bench env (imagenav: egocentric 96x96 rendering, frames/s)")
-    bench.add_argument("--episodes", type=int, default=8, help="episodes per setting (bench eval)")
-    bench.add_argument("--rounds", type=int, default=3, help="interleaved rounds (bench eval)")
-    bench.add_argument("--max-episode-steps", type=int, default=64, help="episode cap (bench eval)")
+    bench.add_argument("--episodes", type=positive_int, default=8, help="episodes per setting (bench eval)")
+    bench.add_argument("--rounds", type=positive_int, default=3, help="interleaved rounds (bench eval)")
+    bench.add_argument("--max-episode-steps", type=positive_int, default=64, help="episode cap (bench eval)")
     bench.add_argument("--policy", default=None,
                        help="latency of a navigation checkpoint (e.g. builtin:imagenav) instead of stand-in models")
     bench.add_argument("--quick", action="store_true", help="tiny settings (for tests)")

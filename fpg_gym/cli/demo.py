@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fpg_gym.cli.args import output_dir
+
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     demo = sub.add_parser("demo", help="small Maze2D comparison with the shipped checkpoint (~2 min)")
-    demo.add_argument("--out", default="fpg-gym-demo", help="output folder (JSON + figure)")
+    demo.add_argument("--out", type=output_dir, default="fpg-gym-demo", help="output folder (JSON + figure)")
     demo.set_defaults(func=run)
 
 

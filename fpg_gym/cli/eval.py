@@ -7,6 +7,7 @@ import os
 import sys
 from pathlib import Path
 
+from fpg_gym.cli.args import non_negative_float, non_negative_int, output_dir, output_file, positive_float, positive_int
 from fpg_gym.cli.output import plot_path, write_json
 
 __all__ = ["add_parser"]
@@ -16,7 +17,7 @@ def _add_backend(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=["local", "processes", "ray"], default="local",
                    help="processes: agent and envs in local worker processes (--num-envs split across "
                         "--workers); ray: split the episodes across Ray tasks (the [ray] extra)")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=positive_int, default=None,
                    help="worker processes for --backend processes (default: min(num-envs, cores))")
     p.add_argument("--ray-address", default=None, help="a running Ray cluster (default: start a local one)")
 
@@ -32,28 +33,30 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     evm = ev_sub.add_parser("maze2d", help="Maze2D: open-loop plans and closed-loop driving on held-out maps")
     evm.add_argument("--checkpoint", default="builtin:maze2d")
-    evm.add_argument("--json", default=None, help="write the table(s) here; a bar chart goes next to it")
-    evm.add_argument("--figure", default=None, help="PNG of representative trajectories")
-    evm.add_argument("--video", default=None, help="folder for a GIF of the first closed-loop episode per method")
-    evm.add_argument("--maps", type=int, default=200)
-    evm.add_argument("--closed-loop-maps", type=int, default=50)
-    evm.add_argument("--num-envs", type=int, default=EvalSettings.batch_maps,
+    evm.add_argument("--json", type=output_file, default=None,
+                     help="write the table(s) here; a bar chart goes next to it")
+    evm.add_argument("--figure", type=output_file, default=None, help="PNG of representative trajectories")
+    evm.add_argument("--video", type=output_dir, default=None,
+                     help="folder for a GIF of the first closed-loop episode per method")
+    evm.add_argument("--maps", type=positive_int, default=200)
+    evm.add_argument("--closed-loop-maps", type=non_negative_int, default=50)
+    evm.add_argument("--num-envs", type=positive_int, default=EvalSettings.batch_maps,
                      help="parallel envs (closed loop) / maps per batch (open loop)")
-    evm.add_argument("--map-seed-start", type=int, default=None)
+    evm.add_argument("--map-seed-start", type=non_negative_int, default=None)
     evm.add_argument("--map-style", default="mixed")
     evm.add_argument("--protocol", nargs="+", default=["open_loop", "closed_loop"],
                      choices=["open_loop", "closed_loop"])
     evm.add_argument("--methods", nargs="+", default=["none", "fpg", "fpg-ops", "tg", "fpg-ops+tg"])
-    evm.add_argument("--seed", type=int, default=0)
-    evm.add_argument("--gamma", type=float, default=EvalSettings.gamma, help="guidance step size")
+    evm.add_argument("--seed", type=non_negative_int, default=0)
+    evm.add_argument("--gamma", type=non_negative_float, default=EvalSettings.gamma, help="guidance step size")
     evm.add_argument("--guidance-point", default=EvalSettings.guidance_point, choices=["a_t", "a_prev", "tweedie"])
-    evm.add_argument("--subsamples", type=int, default=EvalSettings.subsamples,
+    evm.add_argument("--subsamples", type=non_negative_int, default=EvalSettings.subsamples,
                      help="TSDF loss points per segment between waypoints")
-    evm.add_argument("--margin", type=float, default=EvalSettings.margin, help="TSDF clearance margin mu")
-    evm.add_argument("--temperature", type=float, default=EvalSettings.temperature, help="TSDF barrier tau")
-    evm.add_argument("--drift-maps", type=int, default=EvalSettings.drift_maps,
+    evm.add_argument("--margin", type=non_negative_float, default=EvalSettings.margin, help="TSDF clearance margin mu")
+    evm.add_argument("--temperature", type=positive_float, default=EvalSettings.temperature, help="TSDF barrier tau")
+    evm.add_argument("--drift-maps", type=non_negative_int, default=EvalSettings.drift_maps,
                      help="maps for the Fisher-drift diagnostics (0: off)")
-    evm.add_argument("--cosine-maps", type=int, default=EvalSettings.cosine_maps,
+    evm.add_argument("--cosine-maps", type=non_negative_int, default=EvalSettings.cosine_maps,
                      help="maps for the OPS-vs-exact normal cosine (0: off)")
 
     evm.set_defaults(func=_eval_maze2d)
@@ -61,15 +64,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     evp = ev_sub.add_parser("pusht", help="PushT: Diffusion Policy's closed-loop protocol, baseline vs FPG")
     evp.add_argument("--policy", default="builtin:pusht", help="builtin:NAME, a native/LeRobot folder or a DP .ckpt")
-    evp.add_argument("--json", default=None, help="write the table here; a bar chart goes next to it")
-    evp.add_argument("--video", default=None, help="folder for a GIF of the first episode per method")
-    evp.add_argument("--episodes", type=int, default=PushTEvalSettings.episodes)
-    evp.add_argument("--seed-start", type=int, default=PUSHT_TEST_SEED_START)
+    evp.add_argument("--json", type=output_file, default=None, help="write the table here; a bar chart goes next to it")
+    evp.add_argument("--video", type=output_dir, default=None, help="folder for a GIF of the first episode per method")
+    evp.add_argument("--episodes", type=positive_int, default=PushTEvalSettings.episodes)
+    evp.add_argument("--seed-start", type=non_negative_int, default=PUSHT_TEST_SEED_START)
     evp.add_argument("--methods", nargs="+", default=list(PushTEvalSettings.methods))
-    evp.add_argument("--num-candidates", type=int, default=PushTEvalSettings.num_candidates)
-    evp.add_argument("--steps", type=int, default=None, help="reverse diffusion steps (default: the checkpoint's)")
-    evp.add_argument("--num-envs", type=int, default=PushTEvalSettings.num_envs)
-    evp.add_argument("--seed", type=int, default=0, help="sampler seed")
+    evp.add_argument("--num-candidates", type=positive_int, default=PushTEvalSettings.num_candidates)
+    evp.add_argument("--steps", type=positive_int, default=None,
+                     help="reverse diffusion steps (default: the checkpoint's)")
+    evp.add_argument("--num-envs", type=positive_int, default=PushTEvalSettings.num_envs)
+    evp.add_argument("--seed", type=non_negative_int, default=0, help="sampler seed")
     evp.set_defaults(func=_eval_pusht)
     _add_backend(evp)
 
@@ -118,25 +122,26 @@ def _add_imagenav(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentParser
     evi = ev_sub.add_parser("imagenav", help="ImageNav: the visual-navigation table and ablation on the route suite")
     evi.add_argument("--policy", default=d.checkpoint, help="NoMaD-style diffusion checkpoint")
     evi.add_argument("--regression-policy", default=d.regression_checkpoint, help="ViNT-style baseline checkpoint")
-    evi.add_argument("--json", default=None, help="write the table here; bar charts go next to it")
-    evi.add_argument("--video", default=None, help="folder for a GIF per method (first route, local backend)")
-    evi.add_argument("--figure", default=None,
+    evi.add_argument("--json", type=output_file, default=None, help="write the table here; bar charts go next to it")
+    evi.add_argument("--video", type=output_dir, default=None,
+                     help="folder for a GIF per method (first route, local backend)")
+    evi.add_argument("--figure", type=output_file, default=None,
                      help="PNG: candidates (blue) and executed path (red) per method on the first route")
     evi.add_argument("--routes", nargs="+", default=None, help="suite route ids (default: all 19)")
-    evi.add_argument("--repeats", type=int, default=d.repeats, help="episodes per route (sampler seeds)")
+    evi.add_argument("--repeats", type=positive_int, default=d.repeats, help="episodes per route (sampler seeds)")
     evi.add_argument("--methods", nargs="+", default=list(d.methods), choices=sorted(IMAGENAV_METHODS))
-    evi.add_argument("--num-candidates", type=int, default=d.num_candidates)
-    evi.add_argument("--steps", type=int, default=d.num_inference_steps, help="reverse diffusion steps")
+    evi.add_argument("--num-candidates", type=positive_int, default=d.num_candidates)
+    evi.add_argument("--steps", type=positive_int, default=d.num_inference_steps, help="reverse diffusion steps")
     evi.add_argument("--scheduler", default=d.scheduler, choices=["ddim", "ddpm"])
-    evi.add_argument("--gamma", type=float, default=d.gamma, help="guidance step size")
+    evi.add_argument("--gamma", type=non_negative_float, default=d.gamma, help="guidance step size")
     evi.add_argument("--localization", default=d.localization, choices=["learned", "oracle"])
-    evi.add_argument("--max-episode-steps", type=int, default=d.max_episode_steps)
-    evi.add_argument("--seed-start", type=int, default=d.seed_start)
-    evi.add_argument("--num-envs", type=int, default=None,
+    evi.add_argument("--max-episode-steps", type=positive_int, default=d.max_episode_steps)
+    evi.add_argument("--seed-start", type=non_negative_int, default=d.seed_start)
+    evi.add_argument("--num-envs", type=positive_int, default=None,
                      help="parallel envs (default: 1, or one per worker with --backend processes)")
     evi.add_argument("--backend", choices=["local", "processes"], default="local",
                      help="processes: agents and envs in local worker processes")
-    evi.add_argument("--workers", type=int, default=None)
+    evi.add_argument("--workers", type=positive_int, default=None)
     evi.set_defaults(func=_eval_imagenav)
     return evi
 
@@ -180,14 +185,15 @@ def _add_imagenav_uncertainty(ev_sub: argparse._SubParsersAction) -> argparse.Ar
     evu = ev_sub.add_parser("imagenav-uncertainty",
                             help="ImageNav: TFDS along nominal and perturbed episodes, AUROC, and its figure")
     evu.add_argument("--policy", default=d.checkpoint)
-    evu.add_argument("--json", default=None, help="write the summary here; the figure goes next to it")
+    evu.add_argument("--json", type=output_file, default=None,
+                     help="write the summary here; the figure goes next to it")
     evu.add_argument("--routes", nargs="+", default=list(d.routes))
     evu.add_argument("--perturbations", nargs="+", default=list(d.perturbations), choices=list(PERTURBATIONS))
-    evu.add_argument("--window", nargs=2, type=int, default=list(d.window), metavar=("FIRST", "LAST"))
-    evu.add_argument("--max-steps", type=int, default=d.max_steps)
-    evu.add_argument("--num-candidates", type=int, default=d.num_candidates)
-    evu.add_argument("--steps", type=int, default=d.num_inference_steps)
-    evu.add_argument("--seed", type=int, default=d.seed)
+    evu.add_argument("--window", nargs=2, type=positive_int, default=list(d.window), metavar=("FIRST", "LAST"))
+    evu.add_argument("--max-steps", type=positive_int, default=d.max_steps)
+    evu.add_argument("--num-candidates", type=positive_int, default=d.num_candidates)
+    evu.add_argument("--steps", type=positive_int, default=d.num_inference_steps)
+    evu.add_argument("--seed", type=non_negative_int, default=d.seed)
     evu.set_defaults(func=_eval_imagenav_uncertainty)
     return evu
 

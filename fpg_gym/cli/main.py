@@ -19,9 +19,17 @@ from fpg_gym.cli import eval as eval_cmd
 __all__ = ["build_parser", "main"]
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``fpg-gym CMD: error: ... (see fpg-gym CMD --help)``, exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="fpg-gym", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="fpg-gym", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="store_true")
+    parser.add_argument("--debug", action="store_true", help="show the full traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
     for group in (demo, bench, collect, train, eval_cmd, train_sb3):
         group.add_parser(sub)
@@ -33,8 +41,16 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
     try:
         return args.func(args)
-    except ValueError as err:
-        print(f"fpg-gym: error: {err}", file=sys.stderr)
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print(f"fpg-gym {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, OSError) as err:  # user errors: bad settings, checkpoints, paths; not bugs
+        if args.debug:
+            raise
+        text = " ".join(str(err).split()) or type(err).__name__
+        print(f"fpg-gym {args.command}: error: {text} (--debug shows the traceback)", file=sys.stderr)
         return 2
 
 

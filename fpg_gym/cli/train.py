@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from fpg_gym.cli.args import existing_path, non_negative_int, output_dir, positive_float, positive_int
 from fpg_gym.cli.output import write_json
 
 __all__ = ["TRAIN_DEFAULTS", "add_parser", "run"]
@@ -20,13 +21,15 @@ TRAIN_DEFAULTS: dict[str, dict[str, float | int]] = {
 def add_parser(sub: argparse._SubParsersAction) -> None:
     train = sub.add_parser("train", help="train a diffusion policy on expert data")
     train.add_argument("env", choices=["maze2d", "pusht", "imagenav"])
-    train.add_argument("--data", required=True, help="collected data (pusht also takes DP's pusht_cchi_v7_replay.zarr)")
-    train.add_argument("--out", required=True)
-    train.add_argument("--steps", type=int, default=None, help="default: the shipped run's (maze2d 8000, pusht 7000)")
-    train.add_argument("--batch-size", type=int, default=None, help="default: maze2d 64, pusht 256")
-    train.add_argument("--lr", type=float, default=None, help="default 1e-3")
-    train.add_argument("--warmup-steps", type=int, default=None, help="default: maze2d 200, pusht 300")
-    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--data", type=existing_path, required=True,
+                       help="collected data (pusht also takes DP's pusht_cchi_v7_replay.zarr)")
+    train.add_argument("--out", type=output_dir, required=True)
+    train.add_argument("--steps", type=positive_int, default=None,
+                       help="default: the shipped run's (maze2d 8000, pusht 7000)")
+    train.add_argument("--batch-size", type=positive_int, default=None, help="default: maze2d 64, pusht 256")
+    train.add_argument("--lr", type=positive_float, default=None, help="default 1e-3")
+    train.add_argument("--warmup-steps", type=non_negative_int, default=None, help="default: maze2d 200, pusht 300")
+    train.add_argument("--seed", type=non_negative_int, default=0)
     train.add_argument("--resume", action="store_true")
     train.add_argument("--kind", default="diffusion", choices=["diffusion", "regression"],
                        help="imagenav: NoMaD-style diffusion or the ViNT-style regression baseline")

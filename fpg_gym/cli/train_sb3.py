@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from fpg_gym.cli.args import non_negative_int, output_dir, positive_int
 from fpg_gym.cli.output import write_json
 
 __all__ = ["add_parser", "run"]
@@ -17,15 +18,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sb3 = sub.add_parser("train-sb3", help="train an SB3 agent and compare it with the diffusion agents in one table")
     sb3.add_argument("env", choices=["maze2d"])
     sb3.add_argument("--algo", choices=list(ALGOS), default=SB3Settings.algo)
-    sb3.add_argument("--timesteps", type=int, default=SB3Settings.timesteps)
-    sb3.add_argument("--out", default="fpg-gym-sb3", help="folder for the model, table JSON and plot")
-    sb3.add_argument("--episodes", type=int, default=SB3Settings.eval_episodes, help="evaluation episodes (maps)")
-    sb3.add_argument("--num-envs", type=int, default=SB3Settings.num_envs)
+    sb3.add_argument("--timesteps", type=positive_int, default=SB3Settings.timesteps)
+    sb3.add_argument("--out", type=output_dir, default="fpg-gym-sb3", help="folder for the model, table JSON and plot")
+    sb3.add_argument("--episodes", type=positive_int, default=SB3Settings.eval_episodes,
+                     help="evaluation episodes (maps)")
+    sb3.add_argument("--num-envs", type=positive_int, default=SB3Settings.num_envs)
     sb3.add_argument("--diffusion-methods", nargs="*", default=list(SB3Settings.diffusion_methods),
                      help="Maze2D table rows of the shipped planner to include (none for no diffusion rows)")
     sb3.add_argument("--checkpoint", default=SB3Settings.checkpoint)
-    sb3.add_argument("--video", default=None, help="folder for a GIF of the first episode per agent")
-    sb3.add_argument("--seed", type=int, default=0)
+    sb3.add_argument("--video", type=output_dir, default=None, help="folder for a GIF of the first episode per agent")
+    sb3.add_argument("--seed", type=non_negative_int, default=0)
     sb3.set_defaults(func=run)
 
 

@@ -57,7 +57,8 @@ class PointMazeFPGAgent(_PointMazeAgentBase):
         guidance: guidance losses (e.g. ``[TSDFGuidance(margin=0.05)]``) or None.
         config: the sampler's :class:`FPGConfig`.
         replan_every: control steps between plans (at most the planner's horizon).
-        speed, lookahead: setpoint reference speed (normalised units/s) and lookahead.
+        speed: setpoint reference speed (normalised units/s).
+        lookahead: setpoint lookahead along the plan (normalised units).
         controller: the PD controller.
     """
 
