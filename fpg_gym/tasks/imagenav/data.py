@@ -26,7 +26,8 @@ the expert's plus Gaussian noise of standard deviation ``noise`` m per axis; the
 it ended up.
 
 Scenes: ``scenes="train"`` (default) uses procedural training scenes ``train-{kind}-{k}`` (generator seeds from
-:data:`~fpg_gym.tasks.imagenav.scenes.TRAIN_SEED_OFFSET`, disjoint from the suite's), ``episodes_per_scene`` episodes per
+:data:`~fpg_gym.tasks.imagenav.scenes.TRAIN_SEED_OFFSET`, disjoint from the suite's), ``episodes_per_scene``
+episodes per
 scene; ``scenes="suite"`` uses the suite's scenes with random start/goal pairs, rejecting pairs whose start and goal
 both lie within 1 m of an evaluation route's.
 """

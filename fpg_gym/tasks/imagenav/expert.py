@@ -1,9 +1,11 @@
 """A* expert for ``fpg/ImageNav-v0``.
 
 The expert plans on the scene's inflated floor grid (:meth:`fpg_gym.tasks.imagenav.scenes.Scene.plan`: A* of
-:mod:`fpg_gym.core.geometry` on the occupancy grid inflated by :data:`~fpg_gym.tasks.imagenav.scenes.PLAN_INFLATION`, then
+:mod:`fpg_gym.core.geometry` on the occupancy grid inflated by
+:data:`~fpg_gym.tasks.imagenav.scenes.PLAN_INFLATION`, then
 line-of-sight shortcutting) and follows the path with a lookahead rule, producing the same kind of action as any
-policy: one robot-frame waypoint, tracked by the env's controller (:func:`~fpg_gym.tasks.imagenav.robot.track_waypoint`).
+policy: one robot-frame waypoint, tracked by the env's controller
+(:func:`~fpg_gym.tasks.imagenav.robot.track_waypoint`).
 
 Following rule (:class:`ExpertConfig`): project the robot position on the path (never backwards), take the point
 ``lookahead`` metres further along, express it in the robot frame; when its bearing exceeds ``turn_bearing`` the

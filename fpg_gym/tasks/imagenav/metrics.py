@@ -1,4 +1,5 @@
-"""Per-episode metrics of ``fpg/ImageNav-v0`` for the evaluation runner: success, collisions (contact events), SPL and path length.
+"""Per-episode metrics of ``fpg/ImageNav-v0`` for the evaluation runner: success, collisions (contact events), SPL and
+path length.
 
 Registered by entry-point string in :func:`fpg_gym.envs.register_envs`.
 """

@@ -18,7 +18,8 @@ Rows (:data:`IMAGENAV_METHODS`):
   ``nomad+tg`` (the same guidance without projection).
 
 Localisation (``localization``): ``"learned"`` (default, NoMaD's deployment) puts a
-:class:`fpg_gym.tasks.imagenav.topomap.TopoNavAgent` in front of every agent: it localises on the route's topological map by
+:class:`fpg_gym.tasks.imagenav.topomap.TopoNavAgent` in front of every agent: it localises on the route's
+topological map by
 the policy's predicted temporal distances, with hysteresis, and picks the subgoal image itself; the map of an
 episode is looked up by its goal image (:class:`TopomapLibraryAgent`). ``"oracle"`` uses the env's privileged
 subgoal image instead (isolates the waypoint policy from localisation errors).
@@ -91,7 +92,8 @@ def route_topomaps(route_ids: Sequence[str]) -> dict[str, np.ndarray]:
 
 
 class TopomapLibraryAgent:
-    """A :class:`fpg_gym.tasks.imagenav.topomap.TopoNavAgent` that picks each episode's topological map by its goal image.
+    """A :class:`fpg_gym.tasks.imagenav.topomap.TopoNavAgent` that picks each episode's topological map by its goal
+    image.
 
     ``topomaps`` maps a route to its ``(M, S, S, 3)`` node images, whose last node is the goal image; at every
     episode start the agent finds the map whose goal equals ``obs["goal_image"]`` (as a robot would be handed the

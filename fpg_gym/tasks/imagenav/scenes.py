@@ -206,7 +206,8 @@ class Scene:
 
     @property
     def occupancy(self) -> np.ndarray:
-        """bool ``(G, G)`` occupancy (True = a cell overlapping an obstacle), :mod:`fpg_gym.core.geometry` convention."""
+        """bool ``(G, G)`` occupancy (True = a cell overlapping an obstacle), in the grid convention of
+        :mod:`fpg_gym.core.geometry`."""
         occ = self._cache.get("occ")
         if occ is None:
             g, h = self.grid_size, self.half

@@ -1,4 +1,5 @@
-"""Per-episode metrics of ``fpg/Maze2D-v0`` for the evaluation runner: success, collision (any step below the clearance), collision steps and path length.
+"""Per-episode metrics of ``fpg/Maze2D-v0`` for the evaluation runner: success, collision (any step below the
+clearance), collision steps and path length.
 
 Registered by entry-point string in :func:`fpg_gym.envs.register_envs`.
 """

@@ -1,6 +1,7 @@
 """PushT expert demonstrations in Diffusion Policy's replay-buffer layout.
 
-:func:`collect_pusht` rolls out :class:`~fpg_gym.tasks.pusht.expert.PushTExpert` and writes a zarr (v2) store laid out as
+:func:`collect_pusht` rolls out :class:`~fpg_gym.tasks.pusht.expert.PushTExpert` and writes a zarr (v2) store laid
+out as
 Diffusion Policy's ``ReplayBuffer`` and its ``pusht_cchi_v7_replay.zarr``:
 
 =====================  ======================  ==========================================================

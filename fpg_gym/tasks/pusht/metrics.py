@@ -1,4 +1,5 @@
-"""Per-episode metrics of ``fpg/PushT-v0`` for the evaluation runner: score (max reward over the episode, Diffusion Policy's protocol) and success.
+"""Per-episode metrics of ``fpg/PushT-v0`` for the evaluation runner: score (max reward over the episode, Diffusion
+Policy's protocol) and success.
 
 Registered by entry-point string in :func:`fpg_gym.envs.register_envs`.
 """
