@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 from pathlib import Path
 
 from fpg_gym.cli.args import non_negative_float, non_negative_int, output_dir, output_file, positive_float, positive_int
-from fpg_gym.cli.output import plot_path, write_json
+from fpg_gym.cli.output import plot_path, save_json, write_json
 
 __all__ = ["add_parser"]
 
@@ -93,8 +92,8 @@ def _eval_maze2d(args: argparse.Namespace) -> int:
     bars = plot_path(args.json, "bars")
     if bars is not None:
         plot_tables(result, bars)
-    write_json(result, args.json)
-    print(format_table(result), file=sys.stderr)
+    save_json(result, args.json)
+    print(format_table(result))
     return 0
 
 
@@ -109,8 +108,8 @@ def _eval_pusht(args: argparse.Namespace) -> int:
     )
     out_dir = str(Path(args.json).parent) if args.json else None
     table = run_pusht_eval(settings, out_dir=out_dir, video=args.video, progress=True)
-    write_json(table, args.json)
-    print(format_pusht_table(table), file=sys.stderr)
+    save_json(table, args.json)
+    print(format_pusht_table(table))
     return 0
 
 
@@ -172,8 +171,8 @@ def _eval_imagenav(args: argparse.Namespace) -> int:
         from fpg_gym.tasks.imagenav.study import figure_for_settings
 
         table["figure"] = str(figure_for_settings(settings, args.figure))
-    write_json(table, args.json)
-    print(format_imagenav_table(table), file=sys.stderr)
+    save_json(table, args.json)
+    print(format_imagenav_table(table))
     return 0
 
 
@@ -209,5 +208,5 @@ def _eval_imagenav_uncertainty(args: argparse.Namespace) -> int:
     summary, traces = run_uncertainty_study(settings, progress=True)
     if args.json:
         summary["figure"] = str(plot_uncertainty(traces, Path(args.json).with_suffix(".png")))
-    write_json(summary, args.json)
+    write_json(summary, args.json)  # no table for the study: its summary is the output
     return 0

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-__all__ = ["plot_path", "to_strict_json", "write_json"]
+__all__ = ["plot_path", "save_json", "to_strict_json", "write_json"]
 
 
 def to_strict_json(obj: Any) -> Any:
@@ -21,13 +21,21 @@ def to_strict_json(obj: Any) -> Any:
     return obj
 
 
-def write_json(obj: object, path: str | None = None) -> None:
-    """Print ``obj`` as JSON on stdout, and write it to ``path`` too when given (NaN becomes ``null``)."""
-    text = json.dumps(to_strict_json(obj), indent=2, default=str, allow_nan=False)
+def _dumps(obj: object) -> str:
+    return json.dumps(to_strict_json(obj), indent=2, default=str, allow_nan=False)
+
+
+def save_json(obj: object, path: str | None) -> None:
+    """Write ``obj`` as strict JSON to ``path`` (NaN becomes ``null``); nothing without a path."""
     if path:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(text + "\n")
-    print(text)
+        Path(path).write_text(_dumps(obj) + "\n")
+
+
+def write_json(obj: object, path: str | None = None) -> None:
+    """Print ``obj`` as JSON on stdout (a command whose result is that JSON), and save it to ``path`` too."""
+    save_json(obj, path)
+    print(_dumps(obj))
 
 
 def plot_path(json_path: str | None, name: str) -> Path | None:

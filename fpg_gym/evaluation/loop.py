@@ -143,7 +143,7 @@ def run_episodes(
     state = None
     seed_episode = getattr(agent, "seed_episode", None)
     set_idle = getattr(agent, "set_idle", None)
-    bar = tqdm(total=len(seed_list), desc=f"eval {env_id}", unit="ep", disable=not progress)
+    bar = tqdm(total=len(seed_list), desc=f"eval {env_id} [{name}]", unit="ep", disable=not progress)
     try:
         _reset_agent(agent, num_envs)
 

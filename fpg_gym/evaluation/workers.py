@@ -126,7 +126,8 @@ class EvalWorkers:
         chunks = [seeds[i : i + per_task] for i in range(0, len(seeds), per_task)]
         worker_kwargs = {**kwargs, "num_envs": per_worker_envs}
         start = time.perf_counter()
-        bar = tqdm(total=len(seeds), desc=f"eval {env_id} ({workers} workers)", unit="ep", disable=not progress)
+        bar = tqdm(total=len(seeds), desc=f"eval {env_id} [{agent_name}] ({workers} workers)", unit="ep",
+                   disable=not progress)
         parts: list[list[EpisodeRecord]] = []
         pending: set[Future] = {executor.submit(_run_chunk, agent_bytes, env_id, chunk, worker_kwargs)
                                 for chunk in chunks}

@@ -161,14 +161,33 @@ def test_video_written(tmp_path, maze_env):
         assert img.n_frames == result.episodes[0].length + 1
 
 
-def test_custom_metrics_registry(maze_env):
-    register_episode_metrics("fpg/Maze2D-v0-test-metric", lambda info, rewards: {"n": float(len(rewards))})
-    try:
-        assert "fpg/Maze2D-v0-test-metric" in fpg_gym.evaluation.runner._EPISODE_METRICS
-    finally:
-        fpg_gym.evaluation.runner._EPISODE_METRICS.pop("fpg/Maze2D-v0-test-metric")
+def episode_length_metric(info, rewards):
+    """A metric function named by entry-point string in the test below."""
+    return {"steps_seen": float(len(rewards)), "ended_at_goal": bool(info["is_success"])}
+
+
+def test_evaluate_uses_the_registered_metrics(maze_env):
+    import gymnasium as gym
+
+    env_id = "fpg-test/Maze2DMetrics-v0"
+    if env_id not in gym.registry:
+        gym.register(env_id, entry_point="fpg_gym.tasks.maze2d.env:Maze2DEnv", max_episode_steps=256)
+    agent = Maze2DExpertAgent.from_env(maze_env)
+    default = evaluate(agent, env_id, seeds=[2], progress=False)
+    assert "steps_seen" not in default.metrics  # nothing registered: the generic metrics
+    register_episode_metrics(env_id, f"{__name__}:episode_length_metric")
+    result = evaluate(agent, env_id, seeds=[2, 3], progress=False)
+    assert [e.metrics["steps_seen"] for e in result.episodes] == [float(e.length) for e in result.episodes]
+    assert result.metrics["ended_at_goal"]["kind"] == "rate"
+    register_episode_metrics(env_id, lambda info, rewards: {"constant": 1.0})
+    assert evaluate(agent, env_id, seeds=[2], progress=False).metrics["constant"]["mean"] == 1.0
     with pytest.raises(ValueError, match="callable"):
         register_episode_metrics("x", 3)
+    with pytest.raises(ValueError, match="package.module:function"):
+        register_episode_metrics("x", "no_colon")
+    register_episode_metrics(env_id, "fpg_gym.no_such_module:fn")
+    with pytest.raises(ValueError, match="cannot be loaded"):
+        evaluate(agent, env_id, seeds=[2], progress=False)
 
 
 def test_aggregate_rates_and_means():
