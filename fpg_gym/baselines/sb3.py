@@ -12,7 +12,6 @@ Requires the ``[sb3]`` extra (``pip install "fpg-gym[sb3]"``).
 
 from __future__ import annotations
 
-import json
 import logging
 import time
 from dataclasses import asdict, dataclass
@@ -21,6 +20,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from fpg_gym.core.jsonio import write_json_file
 from fpg_gym.tasks.maze2d.settings import EVAL_SEED_START
 
 __all__ = ["SB3Settings", "make_sb3_model", "train_sb3", "run_sb3_comparison"]
@@ -178,7 +178,7 @@ def run_sb3_comparison(settings: SB3Settings, out_dir: str | Path, model=None, p
                ("collision_rate", "collision_rate_ci", "collision rate"),
                ("path_length", "path_length_ci", "path length")],
         out_dir / "sb3_comparison.png", title=f"Maze2D, {len(seeds)} held-out maps"))
-    (out_dir / "sb3_comparison.json").write_text(json.dumps(table, indent=2) + "\n")
+    write_json_file(table, out_dir / "sb3_comparison.json")
     return table
 
 

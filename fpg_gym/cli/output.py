@@ -2,34 +2,21 @@
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
-from typing import Any
+
+from fpg_gym.core.jsonio import dumps, to_strict_json, write_json_file
 
 __all__ = ["plot_path", "save_json", "to_strict_json", "write_json"]
 
 
-def to_strict_json(obj: Any) -> Any:
-    """``obj`` with NaN and infinities replaced by ``None`` (strict JSON has no such numbers)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: to_strict_json(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [to_strict_json(v) for v in obj]
-    return obj
-
-
 def _dumps(obj: object) -> str:
-    return json.dumps(to_strict_json(obj), indent=2, default=str, allow_nan=False)
+    return dumps(obj, default=str)
 
 
 def save_json(obj: object, path: str | None) -> None:
     """Write ``obj`` as strict JSON to ``path`` (NaN becomes ``null``); nothing without a path."""
     if path:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(_dumps(obj) + "\n")
+        write_json_file(obj, path, default=str)
 
 
 def write_json(obj: object, path: str | None = None) -> None:

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Sequence
 from pathlib import Path
 
 from fpg_gym.cli.args import existing_path, output_file, positive_float, positive_int
+from fpg_gym.core.jsonio import write_json_file
 from fpg_gym.tasks.pointmaze.env import DEFAULT_ENV_ID
 
 __all__ = ["main"]
@@ -49,7 +49,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                                                  replan_every=k) for k in args.replan_every}}
     path = Path(args.json)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out, indent=2) + "\n")
+    write_json_file(out, path)
     logger.info("wrote %s", path)
 
 

@@ -5,7 +5,6 @@ Booleans aggregate to rates with Wilson intervals, numbers to means with normal 
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -13,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from fpg_gym.core.jsonio import write_json_file
 from fpg_gym.core.stats import mean_interval, wilson_interval
 
 __all__ = ["EpisodeRecord", "EvalResult", "aggregate", "jsonable", "merge_records"]
@@ -72,7 +72,7 @@ class EvalResult:
     def save(self, path: str | Path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        write_json_file(self.to_dict(), path)
         return path
 
 

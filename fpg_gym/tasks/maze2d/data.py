@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
+from fpg_gym.core.jsonio import write_json_file
 from fpg_gym.tasks.maze2d.expert import expert_plan
 from fpg_gym.tasks.maze2d.maps import (
     DEFAULT_INFLATION,
@@ -188,7 +189,7 @@ def collect_maze2d(
             "min_separation": float(min_separation),
         },
     }
-    (out / META_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+    write_json_file(meta, out / META_FILE)
     logger.info("wrote %d Maze2D episodes to %s", episodes, out)
     return out
 

@@ -44,6 +44,7 @@ from tqdm.auto import tqdm
 
 from fpg_gym.core.geometry import bilinear_lookup, path_length
 from fpg_gym.core.geometry import tsdf as compute_tsdf
+from fpg_gym.core.jsonio import write_json_file
 from fpg_gym.core.stats import mean_interval, wilson_interval
 from fpg_gym.policies import load_policy
 from fpg_gym.tasks.maze2d.data import sample_episode
@@ -360,9 +361,12 @@ def format_table(tables: dict | list[dict]) -> str:
 
 
 def run_demo(out_dir: Path, n_maps: int = 40, closed_loop_maps: int = 8, progress: bool = True,
-             drift_maps: int = 8, cosine_maps: int = 2) -> dict:
-    """``fpg-gym demo``: a small version of the table with the shipped checkpoint."""
-    import json
+             drift_maps: int = 0, cosine_maps: int = 0) -> dict:
+    """``fpg-gym demo``: a small version of the table with the shipped checkpoint.
+
+    The Fisher diagnostics (drift per method, OPS-vs-exact normal cosine) are off here: they cost
+    more than the table itself; ``fpg-gym eval maze2d`` computes them (``--drift-maps``, ``--cosine-maps``).
+    """
 
     out_dir.mkdir(parents=True, exist_ok=True)
     settings = EvalSettings(n_maps=n_maps, closed_loop_maps=closed_loop_maps, drift_maps=drift_maps,
@@ -371,5 +375,5 @@ def run_demo(out_dir: Path, n_maps: int = 40, closed_loop_maps: int = 8, progres
     tables = run_maze2d_eval(settings, figure=figure, progress=progress)
     plot_tables(tables, out_dir / "maze2d_bars.png")
     json_path = out_dir / "maze2d_demo.json"
-    json_path.write_text(json.dumps(tables, indent=2) + "\n")
+    write_json_file(tables, json_path)
     return {"table": format_table(tables), "json": str(json_path), "figure": str(figure), "tables": tables}

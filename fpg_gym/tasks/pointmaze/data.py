@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
 import numpy as np
 
+from fpg_gym.core.jsonio import write_json_file
 from fpg_gym.tasks.maze2d.expert import expert_plan
 from fpg_gym.tasks.pointmaze.env import DEFAULT_ENV_ID, PointMazeFrame, make_pointmaze
 
@@ -49,6 +49,6 @@ def collect_pointmaze(out_dir: str | Path, episodes: int, seed_start: int = 0, e
             "seed_end": int(seed_start + episodes), "inflation": float(inflation), "min_separation": 0.0,
             "fpg_gym_version": __version__, "creation_args": {"env_id": env_id, "episodes": int(episodes),
                                                                "seed_start": int(seed_start)}}
-    (out / META_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+    write_json_file(meta, out / META_FILE)
     logger.info("wrote %d PointMaze expert plans to %s", episodes, out)
     return out

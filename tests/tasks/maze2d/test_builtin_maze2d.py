@@ -38,7 +38,7 @@ def test_unguided_open_loop_plans_on_held_out_maps(builtin):
 
 
 def test_demo_writes_json_and_figure(tmp_path):
-    result = run_demo(tmp_path, n_maps=4, closed_loop_maps=2, progress=False, drift_maps=2, cosine_maps=1)
+    result = run_demo(tmp_path, n_maps=4, closed_loop_maps=2, progress=False)
     tables = json.loads((tmp_path / "maze2d_demo.json").read_text())
     assert [t["protocol"] for t in tables] == ["open_loop", "closed_loop"]
     assert (tmp_path / "maze2d_trajectories.png").stat().st_size > 10_000
