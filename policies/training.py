@@ -1,12 +1,18 @@
 """Training native diffusion policies: epsilon-prediction DDPM loss, EMA, resumable.
 
-:func:`train_policy` is generic over a batch function; each task wires it to its data
-(``fpg_gym.tasks.<task>.train``).
+:func:`train_policy` is the one training loop of the project, generic over a batch function and a loss
+function; each task wires it to its data (``fpg_gym.tasks.<task>.train``). The default loss is the
+epsilon-prediction DDPM loss of :func:`diffusion_loss` on ``(obs_history, actions)`` batches; a task with
+another objective (the ImageNav policies' action + distance loss) passes its own ``loss_fn`` and any batch
+object its ``batch_fn`` draws.
+
+Optimiser: AdamW, linear warm-up then cosine decay to 10 % of ``lr`` (:func:`_lr_factor`), gradient
+clipping at 1, EMA of the weights (:func:`ema_update`; the EMA model is what is saved).
 
 A run folder holds the EMA policy as a native checkpoint (``config.json`` +
-``model.safetensors``, what ``load_policy`` reads) and ``trainer_state.pt`` (raw
-weights, optimizer state, step, loss history; loaded with ``weights_only=True``)
-so ``--resume`` continues where it stopped.
+``model.safetensors``, what ``load_policy`` reads), ``trainer_state.pt`` (raw
+weights, optimizer state, generator, step, loss history; loaded with ``weights_only=True``)
+so ``--resume`` continues where it stopped, and ``train_summary.json``.
 """
 
 from __future__ import annotations
@@ -16,9 +22,10 @@ import json
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -29,11 +36,30 @@ from fpg_gym.policies.native import NativePolicy
 
 logger = logging.getLogger(__name__)
 
-BatchFn = Callable[[torch.Generator], tuple[ObsHistory, torch.Tensor]]
+#: ``batch_fn(generator) -> batch``: draws one training batch (any object the loss function takes; for the default
+#: :func:`diffusion_loss_fn`, ``(obs_history, actions)``).
+BatchFn = Callable[[torch.Generator], Any]
+#: ``loss_fn(policy, batch, generator) -> (loss, logs)``: the scalar training loss and named floats to log.
+LossFn = Callable[[torch.nn.Module, Any, torch.Generator], tuple[torch.Tensor, Mapping[str, float]]]
+
+STATE_FILE = "trainer_state.pt"
 
 
 @dataclass
 class TrainConfig:
+    """Optimiser and run settings of :func:`train_policy` (tasks extend it with their own fields).
+
+    Attributes:
+        steps: optimiser steps of the whole run (a resumed run continues up to it).
+        batch_size: samples per batch (the batch functions read it).
+        lr, weight_decay: AdamW; ``lr`` is warmed up linearly over ``warmup_steps`` then decays by a cosine
+            to 10 %.
+        ema_decay: the largest EMA decay (warmed up as ``(1 + step) / (10 + step)``).
+        seed: seeds torch's global RNG and the batch / loss generator.
+        log_every: steps per loss-history entry (the mean over those steps).
+        save_every: steps between checkpoints (one is always written at the end).
+    """
+
     steps: int = 8000
     batch_size: int = 64
     lr: float = 1e-3
@@ -43,6 +69,12 @@ class TrainConfig:
     seed: int = 0
     log_every: int = 100
     save_every: int = 1000
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "batch_size", "log_every", "save_every"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
 
 
 def ema_update(ema: torch.nn.Module, policy: torch.nn.Module, step: int, max_decay: float) -> None:
@@ -80,9 +112,57 @@ def diffusion_loss(policy: NativePolicy, obs: ObsHistory, actions_env: torch.Ten
     return (policy.predict_eps(noisy, t, cond) - noise).pow(2).mean()
 
 
-def train_policy(policy: NativePolicy, batch_fn: BatchFn, out_dir: str | Path, cfg: TrainConfig,
-                 resume: bool = False, progress: bool = True) -> dict:
-    """Train ``policy`` in place (EMA copy saved to ``out_dir``). Returns a summary dict."""
+def diffusion_loss_fn(policy: NativePolicy, batch: tuple[ObsHistory, torch.Tensor],
+                      generator: torch.Generator) -> tuple[torch.Tensor, dict[str, float]]:
+    """The default ``loss_fn`` of :func:`train_policy`: :func:`diffusion_loss` on an ``(obs, actions)`` batch."""
+    obs, actions = batch
+    return diffusion_loss(policy, obs, actions, generator), {}
+
+
+def resumable_policy(out_dir: str | Path, resume: bool) -> NativePolicy | None:
+    """The checkpoint in ``out_dir`` when ``resume`` and it holds a ``trainer_state.pt``, else None.
+
+    A task's trainer builds a fresh policy when this is None; otherwise it continues the saved one (whose
+    config is the saved config) and :func:`train_policy` restores the raw weights, optimiser and generator.
+    """
+    if not (resume and (Path(out_dir) / STATE_FILE).is_file()):
+        return None
+    from fpg_gym.policies.native import load_native
+
+    return load_native(out_dir)
+
+
+def train_policy(policy: torch.nn.Module, batch_fn: BatchFn, out_dir: str | Path, cfg: TrainConfig,
+                 resume: bool = False, progress: bool = True, *, loss_fn: LossFn | None = None,
+                 log_keys: Sequence[str] = (), summary_extra: Mapping[str, Any] | None = None,
+                 desc: str = "train") -> dict:
+    """Train ``policy`` in place (EMA copy saved to ``out_dir``). Returns a summary dict.
+
+    Each step draws ``batch = batch_fn(generator)`` and minimises ``loss_fn(policy, batch, generator)``; the
+    one ``torch.Generator`` (seeded with ``cfg.seed``, saved in ``trainer_state.pt``) drives both, so a resumed
+    run draws what an uninterrupted one would have.
+
+    Args:
+        policy: a native policy (anything with ``save(folder)`` that ``load_policy`` reads back).
+        batch_fn: draws one batch from the generator.
+        out_dir: run folder.
+        cfg: :class:`TrainConfig` (or a task's subclass of it).
+        resume: continue from ``out_dir/trainer_state.pt`` if it exists (the caller passes the policy built
+            from the saved checkpoint, see :func:`resumable_policy`).
+        progress: show a tqdm progress bar.
+        loss_fn: ``(policy, batch, generator) -> (loss, logs)``; default :func:`diffusion_loss_fn`.
+        log_keys: the ``logs`` entries to record: the loss history holds ``(step, loss, *logs[k] for k in
+            log_keys)`` means over ``log_every`` steps and the summary ``final_<k>``.
+        summary_extra: fields added to the returned summary and to ``train_summary.json``.
+        desc: the progress bar's label.
+
+    Returns:
+        ``{"steps", "elapsed_s", "step_time_s", "final_loss", "final_<k>" for k in log_keys, **summary_extra}``;
+        ``final_*`` are the last history entry's means (None before any step).
+    """
+    loss_fn = loss_fn or diffusion_loss_fn
+    log_keys = tuple(log_keys)
+    extra = dict(summary_extra or {})
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
@@ -90,55 +170,61 @@ def train_policy(policy: NativePolicy, batch_fn: BatchFn, out_dir: str | Path, c
     ema = copy.deepcopy(policy).eval()
     opt = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     start_step, history, elapsed_before = 0, [], 0.0
-    state_file = out_dir / "trainer_state.pt"
+    state_file = out_dir / STATE_FILE
     if resume and state_file.is_file():
         state = torch.load(state_file, weights_only=True)
         policy.load_state_dict(state["model"])
         ema.load_state_dict(state["ema"])
         opt.load_state_dict(state["optimizer"])
         generator.set_state(state["generator"])
-        start_step, history = int(state["step"]), list(state["history"])
+        start_step, history = int(state["step"]), [tuple(h) for h in state["history"]]
         elapsed_before = float(state.get("elapsed_s", 0.0))
         logger.info("resumed from step %d", start_step)
+
+    def summary(step: int, elapsed: float) -> dict:
+        last = history[-1] if history else (step,) + (None,) * (1 + len(log_keys))
+        finals = {f"final_{k}": v for k, v in zip(log_keys, last[2:], strict=False)}
+        return {"steps": step, "elapsed_s": elapsed, "step_time_s": elapsed / max(1, step), "final_loss": last[1],
+                **finals, **extra}
 
     def save(step: int, elapsed: float) -> None:
         ema.save(out_dir)
         torch.save({"model": policy.state_dict(), "ema": ema.state_dict(), "optimizer": opt.state_dict(),
                     "generator": generator.get_state(), "step": step, "history": history,
                     "elapsed_s": elapsed}, state_file)
-        summary = {"step": step, "elapsed_s": elapsed, "final_loss": history[-1][1] if history else None,
-                   "train_config": asdict(cfg)}
-        (out_dir / "train_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        record = {"step": step, **summary(step, elapsed), "train_config": asdict(cfg)}
+        (out_dir / "train_summary.json").write_text(json.dumps(record, indent=2) + "\n")
+
+    def record_means(at: int) -> tuple[float, ...]:
+        means = tuple(float(m) for m in np.mean(running, axis=0))
+        history.append((at, *means))
+        return means
 
     policy.train()
     t0 = time.perf_counter()
-    running = []
+    running: list[tuple[float, ...]] = []
     bar = tqdm(range(start_step, cfg.steps), initial=start_step, total=cfg.steps, disable=not progress,
-               desc="train", dynamic_ncols=True)
+               desc=desc, dynamic_ncols=True)
     for step in bar:
         for group in opt.param_groups:
             group["lr"] = cfg.lr * _lr_factor(step, cfg)
-        obs, actions = batch_fn(generator)
-        loss = diffusion_loss(policy, obs, actions, generator)
+        batch = batch_fn(generator)
+        loss, logs = loss_fn(policy, batch, generator)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
         opt.step()
         ema_update(ema, policy, step, cfg.ema_decay)
-        running.append(loss.item())
+        running.append((loss.item(), *(float(logs[k]) for k in log_keys)))
         if (step + 1) % cfg.log_every == 0:
-            mean = float(np.mean(running))
-            history.append((step + 1, mean))
+            means = record_means(step + 1)
             running = []
-            bar.set_postfix(loss=f"{mean:.4f}")
+            bar.set_postfix(loss=f"{means[0]:.4f}", **{k: f"{m:.4g}" for k, m in zip(log_keys, means[1:], strict=True)})
         if (step + 1) % cfg.save_every == 0:
             save(step + 1, elapsed_before + time.perf_counter() - t0)
     elapsed = elapsed_before + time.perf_counter() - t0
     if running:
-        history.append((cfg.steps, float(np.mean(running))))
+        record_means(cfg.steps)
     save(cfg.steps, elapsed)
     policy.eval()
-    return {"steps": cfg.steps, "elapsed_s": elapsed, "final_loss": history[-1][1] if history else None}
-
-
-# ---------------------------------------------------------------- Maze2D
+    return summary(cfg.steps, elapsed)

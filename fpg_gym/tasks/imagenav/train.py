@@ -20,29 +20,27 @@ normalised cumulative waypoint positions (ViNT's). ``L_dist`` is the MSE of the 
 the samples whose goal is *not* masked. NoMaD uses ``alpha = 1e-4`` with its long GPU schedule; the default here
 is ``0.01`` so the distance head (which the topological localiser relies on) trains within a CPU budget.
 
-Optimiser: AdamW, linear warm-up then cosine decay to 10 % of ``lr``, gradient clipping at 1, EMA of the weights
-(the EMA model is what is saved). A run folder holds the EMA policy as a native checkpoint (``config.json`` +
-``model.safetensors``), ``trainer_state.pt`` (raw weights, optimiser, generator, step, loss history; loaded with
-``weights_only=True``) and ``train_summary.json``; ``resume=True`` continues from it.
+Optimiser and run folder: the generic trainer's (:func:`fpg_gym.policies.training.train_policy`, with
+:func:`imagenav_loss` as its loss and :meth:`ImageNavWindows.sample` as its batch function): AdamW, linear warm-up
+then cosine decay to 10 % of ``lr``, gradient clipping at 1, EMA of the weights (the EMA model is what is saved). A
+run folder holds the EMA policy as a native checkpoint (``config.json`` + ``model.safetensors``),
+``trainer_state.pt`` (raw weights, optimiser, generator, step, loss history; loaded with ``weights_only=True``)
+and ``train_summary.json``; ``resume=True`` continues from it.
 """
 
 from __future__ import annotations
 
-import copy
-import json
 import logging
-import math
-import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
 from fpg_gym.core.replay import read_replay
-from fpg_gym.policies.training import ema_update
+from fpg_gym.policies.training import TrainConfig, resumable_policy, train_policy
 from fpg_gym.tasks.imagenav.policy import (
     ImageNavDiffusionPolicy,
     ImageNavPolicyConfig,
@@ -67,47 +65,40 @@ KINDS = ("diffusion", "regression")
 
 
 @dataclass
-class ImageNavTrainConfig:
-    """Settings of :func:`train_imagenav`.
+class ImageNavTrainConfig(TrainConfig):
+    """Settings of :func:`train_imagenav`: :class:`~fpg_gym.policies.training.TrainConfig` (optimiser and run;
+    ImageNav's defaults: 6000 steps, lr 5e-4, weight decay 1e-4, a history entry every 50 steps and a checkpoint
+    every 500) plus the ImageNav fields.
 
     Attributes:
         kind: ``"diffusion"`` (NoMaD-style, :class:`ImageNavDiffusionPolicy`) or ``"regression"`` (ViNT-style).
         encoder: ``"small"`` (CPU) or ``"efficientnet_b0"`` (NoMaD's sizes: token_dim 256, 4 layers).
         policy: further policy-config fields (e.g. ``{"token_dim": 128, "n_layers": 4}``).
-        steps, batch_size, lr, weight_decay, warmup_steps, ema_decay: optimiser (AdamW, cosine LR with warm-up).
         goal_mask_prob: probability of hiding the goal (None: 0.5 for diffusion, 0 for regression).
         max_goal_dist: goals are ``d ~ U{0..max_goal_dist}`` frames ahead.
         distance_weight: alpha of ``(1 - alpha) L_action + alpha L_dist``.
         augment: random per-image brightness/contrast jitter (gain 0.8-1.2, offset +-20 levels).
         max_episodes: use only the first episodes of the store.
-        seed, log_every, save_every: as in :class:`fpg_gym.policies.training.TrainConfig`.
     """
 
+    steps: int = 6000
+    lr: float = 5e-4
+    weight_decay: float = 1e-4
+    log_every: int = 50
+    save_every: int = 500
     kind: str = "diffusion"
     encoder: str = "small"
     policy: dict = field(default_factory=dict)
-    steps: int = 6000
-    batch_size: int = 64
-    lr: float = 5e-4
-    weight_decay: float = 1e-4
-    warmup_steps: int = 200
-    ema_decay: float = 0.999
     goal_mask_prob: float | None = None
     max_goal_dist: int = 20
     distance_weight: float = 0.01
     augment: bool = True
     max_episodes: int | None = None
-    seed: int = 0
-    log_every: int = 50
-    save_every: int = 500
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
-        for name in ("steps", "batch_size", "log_every", "save_every"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        super().__post_init__()
         if not isinstance(self.max_goal_dist, int) or self.max_goal_dist < 0:
             raise ValueError(f"max_goal_dist must be an integer >= 0, got {self.max_goal_dist!r}")
         if not 0.0 <= self.distance_weight <= 1.0:
@@ -268,13 +259,6 @@ def imagenav_loss(policy: ImageNavDiffusionPolicy | ImageNavRegressionPolicy, ba
     return loss, {"action_loss": action_loss.item(), "dist_loss": dist_loss.item()}
 
 
-def _lr_factor(step: int, steps: int, warmup: int) -> float:
-    if step < warmup:
-        return (step + 1) / warmup
-    progress = (step - warmup) / max(1, steps - warmup)
-    return 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(progress, 1.0)))
-
-
 # ---------------------------------------------------------------------------------------------------------- training
 def train_imagenav(data: str | Path, out: str | Path, cfg: ImageNavTrainConfig | None = None, *,
                    steps: int | None = None, batch_size: int | None = None, lr: float | None = None,
@@ -300,88 +284,27 @@ def train_imagenav(data: str | Path, out: str | Path, cfg: ImageNavTrainConfig |
     changes = {k: v for k, v in {"steps": steps, "batch_size": batch_size, "lr": lr, "ema_decay": ema_decay}.items()
                if v is not None}
     cfg = replace(cfg, **changes) if changes else cfg
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    state_file = out / "trainer_state.pt"
     replay = load_imagenav_store(data, cfg.max_episodes)
     torch.manual_seed(cfg.seed)
-    generator = torch.Generator().manual_seed(cfg.seed)
-    resuming = resume and state_file.is_file()
-    if resuming:
-        from fpg_gym.policies.native import load_native
-
-        policy = load_native(out)
+    policy = resumable_policy(out, resume)
+    if policy is None:
+        policy = build_imagenav_policy(cfg)
+    else:
         expected = ImageNavDiffusionPolicy if cfg.kind == "diffusion" else ImageNavRegressionPolicy
         if not isinstance(policy, expected):
             raise ValueError(f"{out} holds a {type(policy).__name__} checkpoint; cannot resume kind {cfg.kind!r}")
-    else:
-        policy = build_imagenav_policy(cfg)
     pcfg = policy.config
     if pcfg.image_size != replay.img.shape[1]:
         raise ValueError(f"the policy expects {pcfg.image_size}x{pcfg.image_size} images, the store holds "
                          f"{replay.img.shape[1]}x{replay.img.shape[2]}")
     windows = ImageNavWindows(replay, pcfg.context_size, pcfg.horizon, cfg.max_goal_dist, pcfg.waypoint_spacing,
                               cfg.mask_prob, cfg.augment)
-    ema = copy.deepcopy(policy).eval()
-    opt = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    start_step, history, elapsed_before = 0, [], 0.0
-    if resuming:
-        state = torch.load(state_file, weights_only=True)
-        policy.load_state_dict(state["model"])
-        ema.load_state_dict(state["ema"])
-        opt.load_state_dict(state["optimizer"])
-        generator.set_state(state["generator"])
-        start_step, history = int(state["step"]), [tuple(h) for h in state["history"]]
-        elapsed_before = float(state.get("elapsed_s", 0.0))
-        logger.info("resumed from step %d", start_step)
     n_params = sum(p.numel() for p in policy.parameters())
     logger.info("ImageNav %s training (%s encoder, %d parameters): %d episodes, %d frames", cfg.kind,
                 pcfg.encoder, n_params, replay.n_episodes, replay.n_frames)
-    scheduler = policy.scheduler if cfg.kind == "diffusion" else None
-
-    def summary(step: int, elapsed: float) -> dict:
-        last = history[-1] if history else (step, None, None, None)
-        return {"kind": cfg.kind, "encoder": pcfg.encoder, "steps": step, "elapsed_s": elapsed,
-                "step_time_s": elapsed / max(1, step), "final_loss": last[1], "final_action_loss": last[2],
-                "final_dist_loss": last[3], "episodes": replay.n_episodes, "frames": replay.n_frames,
-                "parameters": n_params, "train_config": asdict(cfg)}
-
-    def save(step: int, elapsed: float) -> None:
-        ema.save(out)
-        torch.save({"model": policy.state_dict(), "ema": ema.state_dict(), "optimizer": opt.state_dict(),
-                    "generator": generator.get_state(), "step": step, "history": history, "elapsed_s": elapsed},
-                   state_file)
-        (out / "train_summary.json").write_text(json.dumps(summary(step, elapsed), indent=2) + "\n")
-
-    policy.train()
-    t0 = time.perf_counter()
-    running: list[tuple[float, float, float]] = []
-    bar = tqdm(range(start_step, cfg.steps), initial=start_step, total=cfg.steps, disable=not progress,
-               desc=f"train imagenav ({cfg.kind})", dynamic_ncols=True)
-    for step in bar:
-        for group in opt.param_groups:
-            group["lr"] = cfg.lr * _lr_factor(step, cfg.steps, cfg.warmup_steps)
-        batch = windows.sample(cfg.batch_size, generator)
-        loss, parts = imagenav_loss(policy, batch, generator, cfg.distance_weight, scheduler)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
-        opt.step()
-        ema_update(ema, policy, step, cfg.ema_decay)
-        running.append((loss.item(), parts["action_loss"], parts["dist_loss"]))
-        if (step + 1) % cfg.log_every == 0:
-            means = np.mean(running, axis=0)
-            history.append((step + 1, *(float(m) for m in means)))
-            running = []
-            bar.set_postfix(loss=f"{means[0]:.4f}", dist=f"{means[2]:.2f}")
-        if (step + 1) % cfg.save_every == 0:
-            save(step + 1, elapsed_before + time.perf_counter() - t0)
-    elapsed = elapsed_before + time.perf_counter() - t0
-    if running:
-        means = np.mean(running, axis=0)
-        history.append((cfg.steps, *(float(m) for m in means)))
-    save(cfg.steps, elapsed)
-    policy.eval()
-    result = summary(cfg.steps, elapsed)
-    result.pop("train_config")
-    return result
+    extra = {"kind": cfg.kind, "encoder": pcfg.encoder, "episodes": replay.n_episodes, "frames": replay.n_frames,
+             "parameters": n_params}
+    return train_policy(policy, partial(windows.sample, cfg.batch_size), out, cfg, resume, progress,
+                        loss_fn=partial(imagenav_loss, distance_weight=cfg.distance_weight),
+                        log_keys=("action_loss", "dist_loss"), summary_extra=extra,
+                        desc=f"train imagenav ({cfg.kind})")

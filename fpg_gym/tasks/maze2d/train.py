@@ -13,8 +13,7 @@ import numpy as np
 import torch
 
 from fpg_gym.core.geometry import tsdf as compute_tsdf
-from fpg_gym.policies.native import load_native
-from fpg_gym.policies.training import BatchFn, TrainConfig, train_policy
+from fpg_gym.policies.training import BatchFn, TrainConfig, resumable_policy, train_policy
 from fpg_gym.tasks.maze2d.data import load_maze2d_dataset
 from fpg_gym.tasks.maze2d.policy import Maze2DPlanner, Maze2DPolicyConfig
 
@@ -81,9 +80,9 @@ def train_maze2d(data: str | Path, out: str | Path, cfg: TrainConfig | None = No
             f"{pcfg.horizon} and {pcfg.map_size}"
         )
     torch.manual_seed(cfg.seed)
-    policy = Maze2DPlanner(pcfg)
-    if resume and (Path(out) / "trainer_state.pt").is_file():
-        policy = load_native(out).train()
+    policy = resumable_policy(out, resume)
+    if policy is None:
+        policy = Maze2DPlanner(pcfg)
     truncation = pcfg.tsdf_truncation if pcfg.tsdf_features else None
     summary = train_policy(policy, maze2d_batch_fn(data, cfg.batch_size, tsdf_truncation=truncation), out, cfg,
                            resume, progress)

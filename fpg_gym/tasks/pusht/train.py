@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 
 from fpg_gym.policies.native import DEFAULT_SCHEDULER, AffineNormalizer, LowdimDiffusionPolicy, LowdimPolicyConfig
-from fpg_gym.policies.training import BatchFn, TrainConfig, train_policy
+from fpg_gym.policies.training import BatchFn, TrainConfig, resumable_policy, train_policy
 
 __all__ = [
     "PUSHT_OBS_KEY",
@@ -105,11 +105,8 @@ def train_pusht(data: str | Path, out: str | Path, cfg: TrainConfig | None = Non
     windows = PushTWindows(replay, horizon=pcfg.horizon, pad_before=pcfg.n_obs_steps - 1,
                            pad_after=pcfg.n_action_steps - 1)
     torch.manual_seed(cfg.seed)
-    if resume and (Path(out) / "trainer_state.pt").is_file():
-        from fpg_gym.policies.native import load_native
-
-        policy = load_native(out).train()
-    else:
+    policy = resumable_policy(out, resume)
+    if policy is None:
         policy = LowdimDiffusionPolicy(pcfg)
         obs_norm = AffineNormalizer.from_data(torch.as_tensor(replay.obs))
         act_norm = AffineNormalizer.from_data(torch.as_tensor(replay.action))
