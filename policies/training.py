@@ -18,7 +18,6 @@ so ``--resume`` continues where it stopped, and ``train_summary.json``.
 from __future__ import annotations
 
 import copy
-import json
 import logging
 import math
 import time
@@ -31,6 +30,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from fpg_gym.core.jsonio import write_json_file
 from fpg_gym.policies.adapter import ObsHistory
 from fpg_gym.policies.native import NativePolicy
 
@@ -57,7 +57,10 @@ class TrainConfig:
         ema_decay: the largest EMA decay (warmed up as ``(1 + step) / (10 + step)``).
         seed: seeds torch's global RNG and the batch / loss generator.
         log_every: steps per loss-history entry (the mean over those steps).
-        save_every: steps between checkpoints (one is always written at the end).
+        save_every: steps between checkpoints (one is always written at the end, and one when the run is
+            interrupted with Ctrl-C).
+        overwrite: start over in a run folder that already holds a checkpoint (default: refuse, so that
+            nothing is lost; pass ``resume=True`` to :func:`train_policy` to continue it instead).
     """
 
     steps: int = 8000
@@ -69,12 +72,40 @@ class TrainConfig:
     seed: int = 0
     log_every: int = 100
     save_every: int = 1000
+    overwrite: bool = False
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "log_every", "save_every"):
             value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        for name in ("warmup_steps", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+        if not self.lr > 0:
+            raise ValueError(f"lr must be > 0, got {self.lr!r}")
+
+
+def check_run_folder(out_dir: str | Path, resume: bool, overwrite: bool = False) -> None:
+    """Refuse to train into ``out_dir`` when that would silently replace a checkpoint.
+
+    A folder holding a checkpoint (``config.json``, ``model.safetensors`` or ``trainer_state.pt``) is
+    refused unless ``resume`` (and it holds a ``trainer_state.pt`` to resume from) or ``overwrite``.
+    """
+    out_dir = Path(out_dir)
+    if overwrite or not out_dir.is_dir():
+        return
+    found = sorted(p.name for p in out_dir.iterdir() if p.name in ("config.json", "model.safetensors", STATE_FILE))
+    if not found:
+        return
+    if resume and (out_dir / STATE_FILE).is_file():
+        return
+    if resume:
+        raise ValueError(f"{out_dir} holds a checkpoint ({', '.join(found)}) but no {STATE_FILE} to resume "
+                         f"from; choose another folder, or overwrite it (--force / overwrite=True)")
+    raise ValueError(f"{out_dir} already holds a checkpoint ({', '.join(found)}); continue it with --resume "
+                     f"(resume=True) or replace it with --force (overwrite=True)")
 
 
 def ema_update(ema: torch.nn.Module, policy: torch.nn.Module, step: int, max_decay: float) -> None:
@@ -164,6 +195,10 @@ def train_policy(policy: torch.nn.Module, batch_fn: BatchFn, out_dir: str | Path
     log_keys = tuple(log_keys)
     extra = dict(summary_extra or {})
     out_dir = Path(out_dir)
+    check_run_folder(out_dir, resume, cfg.overwrite)
+    if cfg.warmup_steps > cfg.steps:
+        logger.warning("warmup_steps (%d) > steps (%d): the learning rate never reaches lr = %g",
+                       cfg.warmup_steps, cfg.steps, cfg.lr)
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     generator = torch.Generator().manual_seed(cfg.seed)
@@ -193,7 +228,7 @@ def train_policy(policy: torch.nn.Module, batch_fn: BatchFn, out_dir: str | Path
                     "generator": generator.get_state(), "step": step, "history": history,
                     "elapsed_s": elapsed}, state_file)
         record = {"step": step, **summary(step, elapsed), "train_config": asdict(cfg)}
-        (out_dir / "train_summary.json").write_text(json.dumps(record, indent=2) + "\n")
+        write_json_file(record, out_dir / "train_summary.json")
 
     def record_means(at: int) -> tuple[float, ...]:
         means = tuple(float(m) for m in np.mean(running, axis=0))
@@ -205,23 +240,39 @@ def train_policy(policy: torch.nn.Module, batch_fn: BatchFn, out_dir: str | Path
     running: list[tuple[float, ...]] = []
     bar = tqdm(range(start_step, cfg.steps), initial=start_step, total=cfg.steps, disable=not progress,
                desc=desc, dynamic_ncols=True)
-    for step in bar:
-        for group in opt.param_groups:
-            group["lr"] = cfg.lr * _lr_factor(step, cfg)
-        batch = batch_fn(generator)
-        loss, logs = loss_fn(policy, batch, generator)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
-        opt.step()
-        ema_update(ema, policy, step, cfg.ema_decay)
-        running.append((loss.item(), *(float(logs[k]) for k in log_keys)))
-        if (step + 1) % cfg.log_every == 0:
-            means = record_means(step + 1)
-            running = []
-            bar.set_postfix(loss=f"{means[0]:.4f}", **{k: f"{m:.4g}" for k, m in zip(log_keys, means[1:], strict=True)})
-        if (step + 1) % cfg.save_every == 0:
-            save(step + 1, elapsed_before + time.perf_counter() - t0)
+    done = start_step  # optimiser steps completed
+    show_every = max(1, cfg.log_every // 10)
+    try:
+        for step in bar:
+            for group in opt.param_groups:
+                group["lr"] = cfg.lr * _lr_factor(step, cfg)
+            batch = batch_fn(generator)
+            loss, logs = loss_fn(policy, batch, generator)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
+            opt.step()
+            ema_update(ema, policy, step, cfg.ema_decay)
+            done = step + 1
+            running.append((loss.item(), *(float(logs[k]) for k in log_keys)))
+            if done % cfg.log_every == 0:
+                means = record_means(done)
+                running = []
+                bar.set_postfix(loss=f"{means[0]:.4f}",
+                                **{k: f"{m:.4g}" for k, m in zip(log_keys, means[1:], strict=True)})
+            elif done % show_every == 0 or done - start_step <= 10:  # the loss from the first steps on
+                bar.set_postfix(loss=f"{float(np.mean([r[0] for r in running])):.4f}")
+            if done % cfg.save_every == 0:
+                save(done, elapsed_before + time.perf_counter() - t0)
+    except KeyboardInterrupt:
+        bar.close()
+        if done > start_step:
+            if running:
+                record_means(done)
+            save(done, elapsed_before + time.perf_counter() - t0)
+            logger.warning("interrupted at step %d: saved a resumable checkpoint to %s (continue with resume)",
+                           done, out_dir)
+        raise
     elapsed = elapsed_before + time.perf_counter() - t0
     if running:
         record_means(cfg.steps)

@@ -27,10 +27,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--steps", type=positive_int, default=None,
                        help="default: the shipped run's (maze2d 8000, pusht 7000)")
     train.add_argument("--batch-size", type=positive_int, default=None, help="default: maze2d 64, pusht 256")
-    train.add_argument("--lr", type=positive_float, default=None, help="default 1e-3")
+    train.add_argument("--lr", type=positive_float, default=None,
+                       help="default: the shipped run's (maze2d, pusht 1e-3; imagenav 5e-4)")
     train.add_argument("--warmup-steps", type=non_negative_int, default=None, help="default: maze2d 200, pusht 300")
     train.add_argument("--seed", type=non_negative_int, default=0)
-    train.add_argument("--resume", action="store_true")
+    train.add_argument("--resume", action="store_true", help="continue the run in --out (its trainer_state.pt)")
+    train.add_argument("--force", action="store_true",
+                       help="start over in an --out folder that already holds a checkpoint (it is replaced)")
     train.add_argument("--kind", default="diffusion", choices=["diffusion", "regression"],
                        help="imagenav: NoMaD-style diffusion or the ViNT-style regression baseline")
     train.add_argument("--encoder", default="small", choices=["small", "efficientnet_b0"], help="imagenav encoder")
@@ -38,11 +41,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fpg_gym.policies.training import check_run_folder
+
+    if args.resume and args.force:
+        raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")
+    check_run_folder(args.out, args.resume, args.force)  # before any data is loaded
     if args.env == "imagenav":
         from fpg_gym.tasks.imagenav.train import ImageNavTrainConfig, train_imagenav
 
-        given = {k: getattr(args, k) for k in ("steps", "batch_size", "lr") if getattr(args, k) is not None}
-        cfg = ImageNavTrainConfig(kind=args.kind, encoder=args.encoder, seed=args.seed,
+        given = {k: getattr(args, k) for k in ("steps", "batch_size", "lr", "warmup_steps")
+                 if getattr(args, k) is not None}
+        cfg = ImageNavTrainConfig(kind=args.kind, encoder=args.encoder, seed=args.seed, overwrite=args.force,
                                   **{**TRAIN_DEFAULTS[f"imagenav/{args.kind}"], **given})
         summary = train_imagenav(args.data, args.out, cfg, resume=args.resume, progress=True)
         write_json(summary)
@@ -50,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     from fpg_gym.policies.training import TrainConfig
 
     given = {k: getattr(args, k) for k in ("steps", "batch_size", "lr", "warmup_steps") if getattr(args, k) is not None}
-    cfg = TrainConfig(**{**TRAIN_DEFAULTS[args.env], **given, "seed": args.seed})
+    cfg = TrainConfig(**{**TRAIN_DEFAULTS[args.env], **given, "seed": args.seed, "overwrite": args.force})
     if args.env == "pusht":
         from fpg_gym.tasks.pusht.train import train_pusht
 

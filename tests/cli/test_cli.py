@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import json
 
+import pytest
+import torch
+
 from fpg_gym.cli.main import main
+from fpg_gym.policies.training import TrainConfig, train_policy
 
 
 def test_collect_train_pusht_cli(tmp_path, capsys):
@@ -25,3 +29,61 @@ def test_collect_train_pusht_cli(tmp_path, capsys):
 def test_cli_reports_bad_input(capsys):
     assert main(["eval", "pusht", "--policy", "builtin:nope", "--episodes", "1"]) == 2
     assert "unknown builtin checkpoint" in capsys.readouterr().err
+
+
+def test_train_refuses_to_overwrite_a_checkpoint(tmp_path, capsys):
+    store = tmp_path / "d.zarr"
+    assert main(["collect", "pusht", "--episodes", "1", "--out", str(store), "--seed-start", "0"]) == 0
+    run = tmp_path / "run"
+    argv = ["train", "pusht", "--data", str(store), "--out", str(run), "--batch-size", "4"]
+    assert main([*argv, "--steps", "2"]) == 0
+    weights = (run / "model.safetensors").read_bytes()
+    capsys.readouterr()
+    assert main([*argv, "--steps", "3"]) == 2  # neither --resume nor --force
+    err = capsys.readouterr().err
+    assert "already holds a checkpoint" in err and "--resume" in err and len(err.strip().splitlines()) == 1
+    assert (run / "model.safetensors").read_bytes() == weights
+    assert main([*argv, "--steps", "3", "--resume", "--force"]) == 2
+    assert main([*argv, "--steps", "3", "--resume"]) == 0
+    assert json.loads((run / "train_summary.json").read_text())["step"] == 3
+    assert main([*argv, "--steps", "2", "--force"]) == 0
+    assert json.loads((run / "train_summary.json").read_text())["step"] == 2
+
+
+def test_interrupted_training_saves_a_resumable_checkpoint(tmp_path, policy_factory):
+    policy = policy_factory(dtype=torch.float32)
+    calls = {"n": 0}
+
+    def batch_fn(generator):
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise KeyboardInterrupt  # Ctrl-C during step 4: three steps are done
+        obs = {"obs": torch.randn(2, policy.n_obs_steps, policy.config.obs_dim, generator=generator)}
+        return obs, torch.randn(2, policy.horizon, policy.action_dim, generator=generator)
+
+    cfg = TrainConfig(steps=10, batch_size=2, save_every=100, log_every=100, warmup_steps=0)
+    with pytest.raises(KeyboardInterrupt):
+        train_policy(policy, batch_fn, tmp_path / "run", cfg, progress=False)
+    state = torch.load(tmp_path / "run" / "trainer_state.pt", weights_only=True)
+    assert state["step"] == 3 and len(state["history"]) == 1
+    assert json.loads((tmp_path / "run" / "train_summary.json").read_text())["step"] == 3
+
+
+def test_ctrl_c_and_user_errors_are_one_line(tmp_path, capsys, monkeypatch):
+    import fpg_gym.tasks.maze2d.protocol as protocol
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(protocol, "run_demo", interrupted)
+    assert main(["demo", "--out", str(tmp_path / "demo")]) == 130
+    assert capsys.readouterr().err.strip() == "fpg-gym demo: interrupted"
+    for argv, needle in ((["eval", "maze2d", "--num-envs", "0"], "--num-envs: expected an integer >= 1"),
+                         (["train", "maze2d", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "r")],
+                          "does not exist"),
+                         (["bench", "latency", "--repeats", "0"], "--repeats"),
+                         (["demo", "--out", "/proc/forbidden/x"], "cannot create")):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        err = capsys.readouterr().err.strip()
+        assert exc.value.code == 2 and needle in err and len(err.splitlines()) == 1, (argv, err)
