@@ -12,13 +12,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import material  # noqa: F401  (the [test] extra installs the docs tools: a broken install fails, never skips)
+import mkdocs  # noqa: F401
+import mkdocstrings_handlers.python  # noqa: F401
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-pytest.importorskip("mkdocs", reason="the docs extra is not installed (pip install -e '.[docs]')")
-pytest.importorskip("material", reason="mkdocs-material is not installed")
-pytest.importorskip("mkdocstrings_handlers.python", reason="mkdocstrings-python is not installed")
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,6 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-
 from fpg_gym.baselines.sb3 import SB3Settings, load_sb3_model, run_sb3_comparison, train_sb3  # noqa: E402
 
 

@@ -240,7 +240,8 @@ def test_bilinear_exact_at_centres_and_linear_between():
 
 
 def test_bilinear_matches_torch_grid_sample():
-    torch = pytest.importorskip("torch")
+    import torch
+
     rng = np.random.default_rng(2)
     grid = tsdf(generate_map(5, G))
     pts = rng.uniform(-1.1, 1.1, size=(500, 2))

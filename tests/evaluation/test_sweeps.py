@@ -10,14 +10,13 @@ import functools
 
 import gymnasium as gym
 import pytest
+import ray  # noqa: E402  (the [test] extra installs it)
 from test_evaluation import tiny_maze_policy
 
 from fpg_gym.evaluation.agents import RandomAgent
 from fpg_gym.evaluation.runner import evaluate
 from fpg_gym.evaluation.sweeps import SweepJob, connect_ray, run_sweep
 from fpg_gym.tasks.maze2d.expert import Maze2DExpertAgent
-
-ray = pytest.importorskip("ray")
 
 MAZE = "fpg/Maze2D-v0"
 SHORT = {"max_episode_steps": 30}

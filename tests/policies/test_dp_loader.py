@@ -183,13 +183,7 @@ def test_chunk_against_dp_on_its_pinned_diffusers(policy, kind, seed, atol):
 def test_load_policy_dispatches_ckpt(policy):
     from fpg_gym.policies import load_policy
 
-    try:
-        loaded = load_policy(CKPT)
-    except ValueError as err:
-        if "cannot load" in str(err):
-            pytest.skip("load_policy does not dispatch .ckpt files yet")
-        raise
-    assert isinstance(loaded, DPLowdimPolicy)
+    assert isinstance(load_policy(CKPT), DPLowdimPolicy)
 
 
 # ---------------------------------------------------------------- safety

@@ -317,14 +317,13 @@ def test_regression_baseline_trains_saves_and_predicts(tmp_path):
         FPGPolicyWrapper(model)
     with pytest.raises(ValueError, match="ImageNavRegressionPolicy"):
         ImageNavRegressionAgent(tiny_policy())
-    assert isinstance(ImageNavRegressionConfig(), ImageNavRegressionConfig)
+    with pytest.raises(ValueError):
+        ImageNavRegressionConfig(encoder="resnet")  # the regression config validates like the diffusion one
 
 
 # ---------------------------------------------------------------------------------------------------------- real env
 @pytest.mark.parametrize("method", ["none", "fpg-ops"])
 def test_wrapper_and_localiser_drive_the_real_env(method):
-    pytest.importorskip("pybullet")
-    pytest.importorskip("fpg_gym.tasks.imagenav.env")
     import gymnasium as gym
 
     from fpg_gym.tasks.imagenav.topomap import TopoNavAgent

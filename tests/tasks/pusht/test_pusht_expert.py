@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-pytest.importorskip("zarr")
-
 import zarr  # noqa: E402
 
 from fpg_gym.tasks.pusht import geometry as G  # noqa: E402
