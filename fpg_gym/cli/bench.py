@@ -12,7 +12,9 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks: sampler latency, env speed")
-    bench.add_argument("what", choices=["latency", "env", "eval"])
+    bench.add_argument("what", choices=["latency", "env", "eval", "cli"],
+                       help="latency: per decision; env: step throughput; eval: evaluation throughput; "
+                            "cli: fpg-gym --help start-up time")
     bench.add_argument("--json", type=output_file, default=None, help="write results to this JSON file")
     bench.add_argument("--repeats", type=positive_int, default=20)
     bench.add_argument("--steps", type=positive_int, default=20000, help="env steps (bench env)")
@@ -38,6 +40,10 @@ def run(args: argparse.Namespace) -> int:
         from fpg_gym.bench.latency import bench_latency
 
         result = bench_latency(repeats=args.repeats, quick=args.quick, progress=not args.no_progress)
+    elif args.what == "cli":
+        from fpg_gym.bench.cli import bench_cli
+
+        result = bench_cli(repeats=args.repeats)
     elif args.what == "eval":
         from fpg_gym.bench.eval import bench_eval
 
