@@ -15,13 +15,20 @@ data ('limits'); epsilon-prediction DDPM with 100 train steps and the ``squaredc
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 
 from fpg_gym.policies.native import DEFAULT_SCHEDULER, AffineNormalizer, LowdimDiffusionPolicy, LowdimPolicyConfig
 from fpg_gym.policies.training import BatchFn, TrainConfig, resumable_policy, train_policy
+
+if TYPE_CHECKING:
+    from fpg_gym.policies.adapter import DiffusionPolicyAdapter
+    from fpg_gym.tasks.pusht.data import PushTWindows
+    from fpg_gym.wrappers import FPGConfig
 
 __all__ = [
     "PUSHT_OBS_KEY",
@@ -56,7 +63,7 @@ class PushTTrainSettings:
     max_episodes: int | None = None  # use only the first episodes of the buffer
 
 
-def pusht_batch_fn(windows, batch_size: int, n_obs_steps: int, obs_key: str = PUSHT_OBS_KEY) -> BatchFn:
+def pusht_batch_fn(windows: PushTWindows, batch_size: int, n_obs_steps: int, obs_key: str = PUSHT_OBS_KEY) -> BatchFn:
     """Batches ``({obs_key: (B, n_obs_steps, 20)}, actions (B, horizon, 2))`` of uniformly drawn windows.
 
     Args:
@@ -120,7 +127,8 @@ def train_pusht(data: str | Path, out: str | Path, cfg: TrainConfig | None = Non
     return summary
 
 
-def quick_eval_pusht(policy, seeds, max_steps: int = 300, sampler_config=None, n_action_steps: int | None = None,
+def quick_eval_pusht(policy: DiffusionPolicyAdapter, seeds: Sequence[int], max_steps: int = 300,
+                     sampler_config: FPGConfig | None = None, n_action_steps: int | None = None,
                      progress: bool = False) -> dict:
     """Roll a PushT policy out unguided on ``fpg/PushT-v0`` (``obs_type="keypoints"``) from each seed.
 
