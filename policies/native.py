@@ -23,6 +23,7 @@ import torch
 from safetensors.torch import load_file, save_file
 from torch import nn
 
+from fpg_gym.core.jsonio import write_json_file
 from fpg_gym.policies.adapter import DiffusionPolicyAdapter, ObsHistory
 from fpg_gym.policies.unet1d import ConditionalUnet1D, UNet1DConfig
 
@@ -111,9 +112,21 @@ class NativePolicy(DiffusionPolicyAdapter, nn.Module):
             "kind": self.kind,
             "policy": asdict(self.config),
         }
-        (path / "config.json").write_text(json.dumps(meta, indent=2) + "\n")
+        write_json_file(meta, path / "config.json")
         tensors = {k: v.detach().contiguous().cpu() for k, v in self.state_dict().items()}
-        save_file(tensors, str(path / "model.safetensors"), metadata={"format": FORMAT_NAME})
+        target = path / "model.safetensors"
+        save_file(tensors, str(target), metadata={"format": FORMAT_NAME})
+        # safetensors writes through a private temporary file (mode 0600) that it renames into place: give the
+        # checkpoint the mode of any other new file, 0666 minus the umask, so it is as readable as config.json.
+        import os
+
+        try:
+            with open("/proc/self/status") as status:  # Linux: reads the umask without changing it
+                umask = int(next(line.split()[1] for line in status if line.startswith("Umask:")), 8)
+        except (OSError, StopIteration, ValueError, IndexError):
+            umask = os.umask(0o022)
+            os.umask(umask)
+        os.chmod(target, 0o666 & ~umask)
         return path
 
     @classmethod

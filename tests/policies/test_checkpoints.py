@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import stat
 
 import pytest
 import torch
@@ -51,3 +53,24 @@ def test_bad_checkpoints(tmp_path, policy_factory):
     (path / "model.safetensors").write_bytes(b"\x00" * 16)
     with pytest.raises(ValueError, match="safetensors"):
         load_policy(path)
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX file modes")
+@pytest.mark.parametrize("umask", [None, 0o002, 0o027])
+def test_saved_files_are_as_readable_as_any_new_file(tmp_path, policy_factory, umask):
+    """model.safetensors gets the mode of a plain file written next to it (0666 minus the umask), not 0600."""
+    old = os.umask(umask) if umask is not None else None
+    try:
+        path = policy_factory(dtype=torch.float32).save(tmp_path / "ck")
+        (path / "plain.txt").write_text("x")
+    finally:
+        if old is not None:
+            os.umask(old)
+
+    def mode(name: str) -> int:
+        return stat.S_IMODE(os.stat(path / name).st_mode)
+
+    assert mode("model.safetensors") == mode("plain.txt"), oct(mode("model.safetensors"))
+    assert mode("config.json") == mode("plain.txt")
+    assert sorted(p.name for p in path.iterdir()) == ["config.json", "model.safetensors", "plain.txt"]  # no temp left
+    load_policy(path)

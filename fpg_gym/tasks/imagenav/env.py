@@ -420,7 +420,11 @@ class ImageNavEnv(gym.Env):
         return img
 
     def close(self) -> None:
-        """Disconnect the pybullet client (idempotent)."""
+        """Disconnect the pybullet client and release the texture folder (idempotent).
+
+        The renderers of a process share one ``fpg_imagenav_tex_*`` folder; the last one closed removes it, so
+        closing every env (e.g. ``AsyncVectorEnv.close()``, which closes the env in each worker) leaves none.
+        """
         self._renderer.close()
         self._map_base = None
         self._map_key = None

@@ -1,17 +1,24 @@
 """Rendering ``fpg/ImageNav-v0`` scenes with pybullet's TinyRenderer: textures on disk, meshes, the renderer.
 
 The geometry is merged into pybullet bodies subdivided into quads of at most 0.25 m, because TinyRenderer
-does not clip triangles at the camera's near plane. Textures are written once per process to a temporary
-folder. :func:`bench_render` measures frames per second.
+does not clip triangles at the camera's near plane. Textures are written to a temporary folder
+(``fpg_imagenav_tex_*``) shared by the renderers of one process and reference-counted: the last
+:meth:`SceneRenderer.close` in that process removes it, so forked vector-env workers, where ``atexit`` never
+runs, leave nothing behind. :func:`bench_render` measures frames per second.
 """
 
 from __future__ import annotations
 
 import atexit
+import importlib
 import math
+import multiprocessing.util
 import os
+import re
 import shutil
+import sys
 import tempfile
+import threading
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -24,24 +31,161 @@ from fpg_gym.tasks.imagenav.scenes import _ATLAS_TILES, _TILE, Scene, get_scene
 __all__ = ["SceneRenderer", "bench_render"]
 
 _SEG = 0.25  # max quad size of the render meshes (m)
+
+# The texture folder of this process: shared by all its renderers and reference-counted by them (a renderer
+# acquires a reference when it connects, its close() releases it; the last release removes the folder). The pid
+# tells a forked child that the state it inherited belongs to its parent: the child starts its own folder and
+# count and never removes the parent's folder.
+_TEX_LOCK = threading.Lock()
 _TEX_DIR: str | None = None
+_TEX_PID: int | None = None
+_TEX_REFS = 0
+_TEX_HOOKS_PID: int | None = None  # the process whose exit hooks are registered
+
+
+def _after_fork_in_child() -> None:
+    global _TEX_LOCK
+    _TEX_LOCK = threading.Lock()  # another thread may have held it at the fork
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
+def _own_texture_state() -> None:
+    """Forget texture state inherited over ``fork`` (the caller holds ``_TEX_LOCK``)."""
+    global _TEX_DIR, _TEX_PID, _TEX_REFS
+    if _TEX_PID != os.getpid():
+        _TEX_DIR, _TEX_PID, _TEX_REFS = None, os.getpid(), 0
+
+
+def _remove_texture_dir_at_exit() -> None:
+    """Exit fallback for renderers never closed; only the folder this process created."""
+    if _TEX_DIR is not None and _TEX_PID == os.getpid():
+        shutil.rmtree(_TEX_DIR, ignore_errors=True)
 
 
 def _texture_dir() -> str:
-    global _TEX_DIR
-    if _TEX_DIR is None or not os.path.isdir(_TEX_DIR):
-        _TEX_DIR = tempfile.mkdtemp(prefix="fpg_imagenav_tex_")
-        atexit.register(shutil.rmtree, _TEX_DIR, True)
-    return _TEX_DIR
+    global _TEX_DIR, _TEX_HOOKS_PID
+    with _TEX_LOCK:
+        _own_texture_state()
+        if _TEX_DIR is None or not os.path.isdir(_TEX_DIR):
+            _TEX_DIR = tempfile.mkdtemp(prefix="fpg_imagenav_tex_")
+        if _TEX_HOOKS_PID != os.getpid():
+            # atexit runs in a main process; multiprocessing children exit with os._exit (no atexit) after
+            # running multiprocessing's own finalizers.
+            atexit.register(_remove_texture_dir_at_exit)
+            multiprocessing.util.Finalize(None, _remove_texture_dir_at_exit, exitpriority=0)
+            _TEX_HOOKS_PID = os.getpid()
+        return _TEX_DIR
 
 
-def _write_png(arr: np.ndarray, name: str) -> str:
-    import cv2
+def _acquire_textures() -> int:
+    """Add a reference to this process's texture folder; returns the pid that holds it."""
+    global _TEX_REFS
+    with _TEX_LOCK:
+        _own_texture_state()
+        _TEX_REFS += 1
+        return os.getpid()
 
+
+def _release_textures(pid: int) -> None:
+    """Drop a reference taken by :func:`_acquire_textures` in process ``pid``; the last removes the folder."""
+    global _TEX_DIR, _TEX_REFS
+    with _TEX_LOCK:
+        if pid != os.getpid() or _TEX_PID != pid:  # taken by the parent before a fork: not ours to release
+            return
+        _TEX_REFS = max(0, _TEX_REFS - 1)
+        if _TEX_REFS == 0 and _TEX_DIR is not None:
+            shutil.rmtree(_TEX_DIR, ignore_errors=True)
+            _TEX_DIR = None
+
+
+_PYBULLET_BANNER = re.compile(rb"^pybullet build time: [^\n]*(?:\n|$)", re.MULTILINE)
+
+
+def _flush_stdio(c_fflush: Any) -> None:
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+        except (OSError, ValueError):  # pragma: no cover - closed stream
+            pass
+    if c_fflush is not None:
+        c_fflush(None)
+
+
+def _import_quietly(name: str, banner: re.Pattern[bytes]) -> Any:
+    """``importlib.import_module(name)`` with the lines matching ``banner`` removed from the process's stdout/stderr.
+
+    A C extension writes such lines with C stdio while it is initialised, out of reach of ``sys.stdout``: file
+    descriptors 1 and 2 are pointed at temporary files for the import only, Python's and C's buffers are flushed
+    before the switch and again before the restore, and whatever was written meanwhile (anything but the banner)
+    is then written to the real descriptor, so nothing else is lost, only delayed until the import returned.
+    """
+    if name in sys.modules:
+        return sys.modules[name]
+    try:
+        import ctypes
+
+        c_fflush = ctypes.CDLL(None).fflush
+        c_fflush.argtypes = [ctypes.c_void_p]
+    except (OSError, AttributeError, TypeError):  # pragma: no cover - no C library handle (Windows)
+        c_fflush = None
+    _flush_stdio(c_fflush)
+    saved: dict[int, tuple[int, Any]] = {}
+    try:
+        for fd in (1, 2):
+            try:
+                saved[fd] = (os.dup(fd), tempfile.TemporaryFile())
+            except OSError:  # pragma: no cover - descriptor closed: nothing to protect
+                continue
+        for fd, (_, capture) in saved.items():
+            os.dup2(capture.fileno(), fd)
+        try:
+            return importlib.import_module(name)
+        finally:
+            _flush_stdio(c_fflush)
+            for fd, (original, _) in saved.items():
+                os.dup2(original, fd)
+    finally:
+        for fd, (original, capture) in saved.items():
+            try:
+                capture.seek(0)
+                data = memoryview(banner.sub(b"", capture.read()))
+                while data:
+                    data = data[os.write(fd, data):]
+            finally:
+                capture.close()
+                os.close(original)
+
+
+def _import_pybullet() -> Any:
+    """``import pybullet`` without its ``pybullet build time: ...`` line (stdout or stderr, by version)."""
+    return _import_quietly("pybullet", _PYBULLET_BANNER)
+
+
+def _write_png(arr: np.ndarray, name: str, cache: dict | None = None) -> str:
+    """Write RGB ``arr`` as ``name`` into the texture folder (once per folder); returns its path.
+
+    The encoded PNG is kept in ``cache`` (a scene's ``_cache``) so that a folder created again after the last
+    renderer closed is refilled without encoding again.
+    """
     path = os.path.join(_texture_dir(), name)
     if not os.path.exists(path):
-        tmp = f"{path}.{os.getpid()}.tmp.png"
-        cv2.imwrite(tmp, np.ascontiguousarray(arr[..., ::-1]))
+        data = None if cache is None else cache.get(f"png:{name}")
+        if data is None:
+            import cv2
+
+            ok, buf = cv2.imencode(".png", np.ascontiguousarray(arr[..., ::-1]))
+            if not ok:  # pragma: no cover - cv2 failure
+                raise RuntimeError(f"could not encode texture {name}")
+            data = buf.tobytes()
+            if cache is not None:
+                cache[f"png:{name}"] = data
+        tmp = f"{path}.{os.getpid()}.{threading.get_ident()}.tmp"
+        with open(tmp, "wb") as fh:
+            fh.write(data)
         os.replace(tmp, path)
     return path
 
@@ -115,13 +259,15 @@ class SceneRenderer:
 
     ``load(scene)`` builds the scene's two bodies (floor, obstacles), ``render(pose)`` returns
     ``(rgb uint8 (H, W, 3), depth float32 (H, W))`` for a robot pose ``(x, y, yaw)``, ``close()`` disconnects
-    (idempotent). The client connects lazily on the first ``load``.
+    (idempotent) and releases this renderer's reference to the process's texture folder (the last renderer to
+    close removes it). The client connects lazily on the first ``load``.
     """
 
     def __init__(self, camera: Camera | None = None) -> None:
         self.camera = camera or Camera()
         self._p: Any = None
         self._client: int = -1
+        self._textures_pid: int | None = None  # the process in which this renderer holds a texture reference
         self._scene_key: str | None = None
         cam = self.camera
         self._proj: Any = None
@@ -129,15 +275,22 @@ class SceneRenderer:
                         lightSpecularCoeff=0.0)
         self._shape = (cam.height, cam.width)
 
+    @property
+    def client(self) -> int:
+        """The pybullet client id, ``-1`` while not connected."""
+        return self._client
+
     def _connect(self) -> None:
         if self._client >= 0:
             return
-        import pybullet
+        pybullet = _import_pybullet()
 
         self._p = pybullet
         self._client = pybullet.connect(pybullet.DIRECT)
         if self._client < 0:  # pragma: no cover - pybullet ran out of clients
             raise RuntimeError("pybullet.connect(DIRECT) failed")
+        if self._textures_pid != os.getpid():
+            self._textures_pid = _acquire_textures()
         cam = self.camera
         self._proj = pybullet.computeProjectionMatrixFOV(cam.fov_deg, cam.width / cam.height, cam.near, cam.far)
 
@@ -149,8 +302,9 @@ class SceneRenderer:
             return
         p, c = self._p, self._client
         p.resetSimulation(physicsClientId=c)
-        atlas_tex = p.loadTexture(_write_png(scene.atlas, f"{key}-atlas.png"), physicsClientId=c)
-        floor_tex = p.loadTexture(_write_png(scene.floor_image, f"{key}-floor.png"), physicsClientId=c)
+        atlas_tex = p.loadTexture(_write_png(scene.atlas, f"{key}-atlas.png", scene._cache), physicsClientId=c)
+        floor_tex = p.loadTexture(_write_png(scene.floor_image, f"{key}-floor.png", scene._cache),
+                                  physicsClientId=c)
         meshes = scene._cache.get("meshes")
         if meshes is None:
             meshes = scene._cache["meshes"] = (_floor_mesh(scene), _obstacle_mesh(scene))
@@ -194,6 +348,12 @@ class SceneRenderer:
                 pass
         self._client = -1
         self._scene_key = None
+        pid, self._textures_pid = self._textures_pid, None
+        if pid is not None:
+            try:
+                _release_textures(pid)
+            except Exception:  # pragma: no cover - interpreter shutdown
+                pass
 
     def __del__(self) -> None:  # pragma: no cover - best effort
         self.close()

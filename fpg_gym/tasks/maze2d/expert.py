@@ -4,10 +4,15 @@ The expert plans with A* (:func:`fpg_gym.core.geometry.astar`, 8-connected, no c
 the occupancy grid inflated by ``inflation`` world units (border included), shortcuts the cell
 path with line-of-sight checks on the same inflated grid, and, for :func:`expert_plan`,
 resamples it by arc length to a fixed horizon with the exact start and goal as endpoints.
+
+:class:`Maze2DExpertAgent` never raises on an unreachable goal: it heads for the goal in a straight line
+(through walls, where the env stops it) and reports that fallback with ``logging.warning``, in
+``agent.fallback_plans`` and in ``agent.info["fallback"]``.
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from typing import Any
 
@@ -28,6 +33,8 @@ from fpg_gym.core.geometry import (
 from fpg_gym.tasks.maze2d.maps import DEFAULT_INFLATION
 
 __all__ = ["Maze2DExpertAgent", "expert_plan", "plan_path"]
+
+logger = logging.getLogger(__name__)
 
 
 def _plan(
@@ -181,11 +188,12 @@ def expert_plan(
 
 
 class _Plan:
-    __slots__ = ("cum", "key", "points", "progress")
+    __slots__ = ("cum", "fallback", "key", "points", "progress")
 
-    def __init__(self, key: Any, points: np.ndarray) -> None:
+    def __init__(self, key: Any, points: np.ndarray, fallback: bool = False) -> None:
         self.key = key
         self.points = points
+        self.fallback = fallback  # A* found no path: a straight line from the position to the goal
         seg = np.hypot(*np.diff(points, axis=0).T)
         self.cum = np.concatenate([[0.0], np.cumsum(seg)])
         self.progress = 0.0
@@ -199,6 +207,12 @@ class Maze2DExpertAgent:
     the current position. Each call then projects the position onto the path (never moving
     backwards along it), aims at the point ``lookahead`` further along, and returns the
     action that moves there, scaled so its largest component is at most 1 (the action box).
+
+    If the goal is unreachable (:func:`plan_path` raises), the plan is a straight line to the goal,
+    through walls: each such fallback is logged with ``logging.warning`` and counted in
+    ``fallback_plans`` (out of ``plans``, both since construction; :meth:`reset` keeps them).
+    After each :meth:`predict`, ``info`` is ``{"fallback": bool array (B,), "fallback_plans": int,
+    "plans": int}`` where ``fallback[i]`` says whether batch element ``i`` follows such a line.
 
     Args:
         max_step: the env's ``max_step`` (world units per unit action).
@@ -224,6 +238,9 @@ class Maze2DExpertAgent:
             float(replan_distance) if replan_distance is not None else 3.0 * self.max_step
         )
         self._plans: dict[int, _Plan] = {}
+        self.plans = 0
+        self.fallback_plans = 0
+        self.info: dict[str, Any] = {"fallback": np.zeros(0, dtype=bool), "fallback_plans": 0, "plans": 0}
 
     @classmethod
     def from_env(cls, env: Any, **kwargs: Any) -> Maze2DExpertAgent:
@@ -270,6 +287,8 @@ class Maze2DExpertAgent:
         actions = np.zeros((len(pos), 2), dtype=np.float32)
         for i in range(len(pos)):
             actions[i] = self._act(i, pos[i, :2], goal[i, :2], maps[i], bool(starts[i]))
+        fallback = np.array([self._plans[i].fallback for i in range(len(pos))], dtype=bool)
+        self.info = {"fallback": fallback, "fallback_plans": self.fallback_plans, "plans": self.plans}
         return (actions if batched else actions[0]), state
 
     def _act(self, idx: int, pos: np.ndarray, goal: np.ndarray, grid: np.ndarray, new: bool):
@@ -297,11 +316,17 @@ class Maze2DExpertAgent:
 
     def _replan(self, idx: int, key: Any, pos: np.ndarray, goal: np.ndarray, grid: np.ndarray):
         occ = np.asarray(grid).astype(bool)
+        self.plans += 1
+        fallback = False
         try:
             points = plan_path(occ, pos, goal, inflation=self.inflation)
-        except ValueError:
+        except ValueError as exc:
             points = np.stack([pos, goal])  # unreachable: head straight for the goal
-        plan = _Plan(key, points)
+            fallback = True
+            self.fallback_plans += 1
+            logger.warning("Maze2D expert: %s; following a straight line to the goal through walls "
+                           "(fallback %d of %d plans)", exc, self.fallback_plans, self.plans)
+        plan = _Plan(key, points, fallback)
         self._plans[idx] = plan
         return plan
 

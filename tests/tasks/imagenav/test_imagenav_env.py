@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import glob
 import math
+import os
+import subprocess
+import sys
+import tempfile
+import textwrap
 import warnings
 
 import gymnasium as gym
@@ -11,6 +17,7 @@ import pybullet as p
 import pytest
 
 import fpg_gym  # noqa: F401  (registers the envs)
+from fpg_gym.tasks.imagenav import render as render_module
 from fpg_gym.tasks.imagenav.env import ImageNavEnv
 from fpg_gym.tasks.imagenav.render import bench_render
 from fpg_gym.tasks.imagenav.robot import DT, V_MAX, W_MAX, track_waypoint, waypoint_velocity
@@ -147,6 +154,118 @@ def test_no_leaked_pybullet_clients():
         assert fresh < len(before) + 2
     finally:
         p.disconnect(fresh)
+
+
+@pytest.fixture
+def private_tmp(tmp_path, monkeypatch):
+    """A temporary-files root of this test's own (inherited by forked and spawned workers), so that texture
+    folders of other processes on the machine cannot make the counts below flaky."""
+    root = tmp_path / "tmp"
+    root.mkdir()
+    monkeypatch.setenv("TMPDIR", str(root))
+    monkeypatch.setattr(tempfile, "tempdir", str(root))
+    return root
+
+
+def _texture_dirs(root) -> set[str]:
+    return set(glob.glob(os.path.join(str(root), "fpg_imagenav_tex_*")))
+
+
+def test_texture_dir_shared_while_in_use_and_removed_on_close(private_tmp):
+    """Two envs of one process share one texture folder; it outlives the first close and goes with the last.
+
+    Runs in a fresh interpreter so that a renderer left open by any other test cannot hold the folder.
+    """
+    code = textwrap.dedent("""
+        import glob, os
+        import gymnasium as gym
+        import numpy as np
+        import fpg_gym
+
+        def dirs():
+            return set(glob.glob(os.path.join(os.environ["TMPDIR"], "fpg_imagenav_tex_*")))
+
+        a, b = gym.make("fpg/ImageNav-v0"), gym.make("fpg/ImageNav-v0")
+        a.reset(seed=0, options={"route": "indoor-1-0"})
+        first = dirs()
+        assert len(first) == 1, first
+        b.reset(seed=0, options={"route": "open-0-0"})  # another scene: its textures go to the same folder
+        assert dirs() == first and len(os.listdir(next(iter(first)))) == 4, os.listdir(next(iter(first)))
+        a.close()
+        assert dirs() == first, "removed while b still uses it"
+        b.reset(seed=1, options={"route": "indoor-0-0"})  # b can still load new scenes
+        b.step(np.zeros(2, np.float32))
+        b.close()
+        assert dirs() == set(), dirs()
+        b.close()  # idempotent
+        a.reset(seed=0, options={"route": "indoor-1-0"})  # a closed env can be used again: a new folder
+        assert len(dirs()) == 1
+        a.close()
+        assert dirs() == set(), dirs()
+        print("ok")
+    """)
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "TMPDIR": str(private_tmp)})
+    assert res.returncode == 0 and res.stdout == "ok\n", res.stderr
+    assert _texture_dirs(private_tmp) == set()
+
+
+def test_async_vector_env_workers_remove_their_texture_dirs(private_tmp):
+    envs = gym.vector.AsyncVectorEnv([lambda: gym.make("fpg/ImageNav-v0")] * 2)
+    try:
+        envs.reset(seed=0)
+        envs.step(np.zeros((2, 2), np.float32))
+        assert len(_texture_dirs(private_tmp)) == 2  # one per worker process
+    finally:
+        envs.close()
+    assert _texture_dirs(private_tmp) == set()
+
+
+def test_no_pybullet_banner_and_no_lost_output(tmp_path):
+    """Making and using fpg/ImageNav-v0 in a fresh process prints nothing; output before and after is kept."""
+    code = textwrap.dedent("""
+        import os, sys
+        print("out-before")
+        print("err-before", file=sys.stderr)
+        os.write(1, b"raw-before\\n")
+        import gymnasium as gym
+        import fpg_gym
+        env = gym.make("fpg/ImageNav-v0")
+        env.reset(seed=0)
+        env.close()
+        assert "pybullet" in sys.modules
+        print("out-after")
+        print("err-after", file=sys.stderr)
+    """)
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    env.pop("PYTHONUNBUFFERED", None)  # block-buffered pipes, as in a real run piped to a file
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
+    assert res.returncode == 0, res.stderr
+    # (os.write bypasses Python's buffer, so it may come first: compare the lines, not their order)
+    assert sorted(res.stdout.splitlines(keepends=True)) == ["out-after\n", "out-before\n", "raw-before\n"]
+    assert "pybullet build time" not in res.stderr, res.stderr
+    assert res.stderr.startswith("err-before\n") and res.stderr.endswith("err-after\n"), res.stderr
+    quiet = subprocess.run([sys.executable, "-c", "import gymnasium as gym, fpg_gym; "
+                            "gym.make('fpg/ImageNav-v0').reset(seed=0)"],
+                           capture_output=True, text=True, timeout=300, env=env)
+    assert quiet.returncode == 0, quiet.stderr
+    assert quiet.stdout == ""
+
+
+def test_quiet_import_keeps_other_output(tmp_path, monkeypatch, capfd):
+    """Only the banner is dropped from what an import writes to descriptors 1 and 2."""
+    (tmp_path / "fpg_fake_banner_mod.py").write_text(
+        "import os\n"
+        "os.write(1, b'keep-out\\npybullet build time: Jan  1 2000 00:00:00\\n')\n"
+        "os.write(2, b'pybullet build time: Jan  1 2000 00:00:00\\nkeep-err\\n')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "fpg_fake_banner_mod", raising=False)
+    mod = render_module._import_quietly("fpg_fake_banner_mod", render_module._PYBULLET_BANNER)
+    assert mod is sys.modules["fpg_fake_banner_mod"]
+    out, err = capfd.readouterr()
+    assert out == "keep-out\n" and err == "keep-err\n"
+    os.write(1, b"after\n")  # descriptors restored
+    assert capfd.readouterr().out == "after\n"
 
 
 def test_bench_render_runs():

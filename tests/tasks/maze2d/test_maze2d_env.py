@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import logging
+import re
 import tracemalloc
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -101,6 +104,21 @@ def test_sb3_check_env():
 
 
 # --------------------------------------------------------------------------- determinism
+def test_sb3_check_env_documented_call():
+    """The call documented in docs/envs/maze2d.md ("Checking the env with Stable-Baselines3") runs as written."""
+    pytest.importorskip("stable_baselines3")
+    page = (Path(__file__).resolve().parents[3] / "docs" / "envs" / "maze2d.md").read_text()
+    section = page.split("### Checking the env with Stable-Baselines3", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.DOTALL).group(1)
+    assert 'env = gym.make("fpg/Maze2D-v0")' in code and "check_env(env.unwrapped)" in code
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # anything but the documented map-shape advice fails the test
+        warnings.filterwarnings("ignore", message=".*unconventional shape.*")
+        namespace: dict = {}
+        exec(compile(code, "docs/envs/maze2d.md", "exec"), namespace)
+    namespace["env"].close()
+
+
 def test_seeded_reset_and_transitions_are_deterministic():
     actions = np.random.default_rng(0).uniform(-1.5, 1.5, size=(60, 2)).astype(np.float32)
     env_a, env_b = Maze2DEnv(), Maze2DEnv()
@@ -406,3 +424,47 @@ def test_expert_agent_batched_predict():
     assert np.all(np.abs(actions) <= 1.0)
     single, _ = Maze2DExpertAgent().predict(obs[1])
     np.testing.assert_allclose(single, actions[1])
+
+
+def _split_map() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A map cut in two by a full-height wall, a start on the left and a goal on the right of it."""
+    occ = np.zeros((G, G), dtype=bool)
+    occ[:, G // 2 - 2: G // 2 + 2] = True
+    start = cell_to_world(np.array([G // 2, 8]), G)
+    goal = cell_to_world(np.array([G // 2, G - 9]), G)
+    return occ, start, goal
+
+
+def test_expert_agent_reports_fallback_on_unreachable_goal(caplog):
+    occ, start, goal = _split_map()
+    with pytest.raises(ValueError, match="not reachable"):
+        expert_plan(occ, start, goal)
+    obs = {"observation": start.astype(np.float32), "desired_goal": goal.astype(np.float32),
+           "map": occ.astype(np.uint8)}
+    agent = Maze2DExpertAgent()
+    with caplog.at_level(logging.WARNING, logger="fpg_gym.tasks.maze2d.expert"):
+        action, _ = agent.predict(obs)
+    warned = [r for r in caplog.records if r.levelno == logging.WARNING and r.name == "fpg_gym.tasks.maze2d.expert"]
+    assert len(warned) == 1 and "straight line" in warned[0].getMessage()
+    assert agent.fallback_plans == 1 and agent.plans == 1
+    assert agent.info["fallback"].tolist() == [True] and agent.info["fallback_plans"] == 1
+    np.testing.assert_allclose(action, [1.0, 0.0], atol=1e-6)  # the straight line: +x, into the wall
+    # Batched, with a reachable goal in element 0: only element 1 falls back; the counter accumulates.
+    reachable = cell_to_world(np.array([G // 2 + 10, 8]), G).astype(np.float32)
+    batch = {"observation": np.stack([obs["observation"]] * 2), "map": np.stack([obs["map"]] * 2),
+             "desired_goal": np.stack([reachable, obs["desired_goal"]])}
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="fpg_gym.tasks.maze2d.expert"):
+        agent.predict(batch, episode_start=np.ones(2, bool))
+    assert agent.info["fallback"].tolist() == [False, True]
+    assert agent.fallback_plans == 2 and agent.plans == 3 and len(caplog.records) == 1
+
+
+def test_expert_agent_no_fallback_on_env_episodes():
+    env = Maze2DEnv()
+    agent = Maze2DExpertAgent.from_env(env)
+    for seed in range(5):
+        obs, _ = env.reset(seed=seed)
+        agent.predict(obs, episode_start=np.ones(1, bool))
+        assert agent.info["fallback"].tolist() == [False]
+    assert agent.fallback_plans == 0 and agent.plans == 5

@@ -10,16 +10,11 @@ pytest.importorskip("mujoco")
 
 from fpg_gym import evaluate  # noqa: E402
 from fpg_gym.core.geometry import cell_to_world, world_to_cell  # noqa: E402
-from fpg_gym.tasks.pointmaze.protocol import (  # noqa: E402
-    DEFAULT_ENV_ID,
-    PointMazeExpertAgent,
-    PointMazeFPGAgent,
-    PointMazeFrame,
-    PointMazePlanner,
-    collect_pointmaze,
-    make_pointmaze,
-    polyline_setpoints,
-)
+from fpg_gym.tasks.pointmaze.control import polyline_setpoints  # noqa: E402
+from fpg_gym.tasks.pointmaze.data import collect_pointmaze  # noqa: E402
+from fpg_gym.tasks.pointmaze.env import DEFAULT_ENV_ID, PointMazeFrame, make_pointmaze  # noqa: E402
+from fpg_gym.tasks.pointmaze.expert import PointMazeExpertAgent  # noqa: E402
+from fpg_gym.tasks.pointmaze.policy import PointMazeFPGAgent, PointMazePlanner  # noqa: E402
 
 ENV_KWARGS = {"continuing_task": False}
 
@@ -121,7 +116,7 @@ def test_finetune_pointmaze_writes_a_loadable_checkpoint(tmp_path):
     import json
 
     from fpg_gym.policies import load_policy
-    from fpg_gym.tasks.pointmaze.protocol import finetune_pointmaze
+    from fpg_gym.tasks.pointmaze.train import finetune_pointmaze
 
     summary = finetune_pointmaze(tmp_path / "ckpt", episodes=4, steps=2, batch_size=4, warmup_steps=1)
     assert summary["steps"] == 2 and np.isfinite(summary["final_loss"])
