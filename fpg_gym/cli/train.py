@@ -9,7 +9,9 @@ from fpg_gym.cli.output import write_json
 
 __all__ = ["TRAIN_DEFAULTS", "add_parser", "run"]
 
-#: the shipped checkpoints' training runs (their model cards in policies/builtin/*/README.md), by env (and kind)
+#: defaults of ``fpg-gym train``, by env (and kind): the shipped checkpoints' training settings (their model cards in
+#: policies/builtin/*/README.md). One exception: builtin:maze2d trained 13,000 steps (9,000, then ``--resume --steps
+#: 13000``; docs/maze2d_results.md), while a maze2d run without ``--steps`` stops at 8,000.
 TRAIN_DEFAULTS: dict[str, dict[str, float | int]] = {
     "maze2d": {"steps": 8000, "batch_size": 64, "lr": 1e-3, "warmup_steps": 200},
     "pusht": {"steps": 7000, "batch_size": 256, "lr": 1e-3, "warmup_steps": 300, "save_every": 500},
@@ -25,7 +27,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        help="collected data (pusht also takes DP's pusht_cchi_v7_replay.zarr)")
     train.add_argument("--out", type=output_dir, required=True)
     train.add_argument("--steps", type=positive_int, default=None,
-                       help="default: the shipped run's (maze2d 8000, pusht 7000)")
+                       help="default: maze2d 8000 (builtin:maze2d was trained 9000, then resumed to 13000), "
+                            "pusht 7000 and imagenav 6000 / regression 3000 (the shipped runs')")
     train.add_argument("--batch-size", type=positive_int, default=None, help="default: maze2d 64, pusht 256")
     train.add_argument("--lr", type=positive_float, default=None,
                        help="default: the shipped run's (maze2d, pusht 1e-3; imagenav 5e-4)")

@@ -1,0 +1,823 @@
+"""Every measured figure in the results pages matches the JSON it was copied from (``docs/results/*.json``).
+
+The numbers in ``README.md`` and ``docs/*.md`` are copied by hand from the JSON that the commands beside
+them write. This file re-derives them from the JSON:
+
+* **Tables.** For each markdown table of a results page, a renderer below prints the table from its JSON
+  with the page's column formats; the page must contain the printed block, line for line. (The project's
+  own formatters, ``format_table`` & co., print plain-text console tables, not the pages' markdown, so
+  the markdown renderers live here.)
+* **Prose.** :data:`NUMBERS` is the table of (page, number as written, JSON file, path into the JSON,
+  format): the JSON value, formatted, must equal the number as written, and the page must contain it in
+  its context (``{}`` marks the number).
+
+A re-run that changes a JSON value therefore fails here until the pages follow. The last tests perturb
+loaded JSON values in memory and check that the checks catch it. No model runs: the test reads text files.
+
+Numbers with no JSON behind them (training records, one-off speed measurements) are not checked here; the
+last test only ties ``builtin:maze2d``'s model card to the shipped file (sha256, size).
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import hashlib
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results"
+
+Results = dict[str, Any]
+Block = list[str]
+
+
+# --------------------------------------------------------------------------------------------------------
+# loading and paths
+
+
+@functools.cache
+def _load_results() -> Results:
+    return {p.name: json.loads(p.read_text(encoding="utf-8")) for p in sorted(RESULTS.glob("*.json"))}
+
+
+def load_results(*mutable: str) -> Results:
+    """Every results JSON, by file name; the ``mutable`` ones are fresh copies that the caller may change."""
+    results = dict(_load_results())
+    for name in mutable:
+        results[name] = copy.deepcopy(results[name])
+    return results
+
+
+@functools.cache
+def page_text(page: str) -> str:
+    return (ROOT / page).read_text(encoding="utf-8")
+
+
+def _steps(path: str) -> list[str | int]:
+    return [int(s) if s.isdigit() else s for s in path.split("/")] if path else []
+
+
+def get(doc: Any, path: str) -> Any:
+    """``path`` is ``/``-separated keys; integer steps index lists (``"0/methods/none/collision_rate"``)."""
+    for step in _steps(path):
+        doc = doc[str(step)] if isinstance(doc, dict) else doc[step]
+    return doc
+
+
+def put(doc: Any, path: str, value: Any) -> None:
+    *head, last = _steps(path)
+    parent = get(doc, "/".join(map(str, head)))
+    parent[str(last) if isinstance(parent, dict) else last] = value
+
+
+# --------------------------------------------------------------------------------------------------------
+# formats: value -> the string the page writes
+
+
+def fx(spec: str) -> Callable[[Any], str]:
+    """``format(value, spec)``: ``fx(".3f")`` writes 0.445."""
+    return lambda v: format(v, spec)
+
+
+def pct(digits: int = 1, sign: str = "%") -> Callable[[float], str]:
+    """A rate as a percentage: ``pct(1)`` writes 0.0351 as ``3.5%``."""
+    return lambda v: f"{100 * v:.{digits}f}{sign}"
+
+
+def minus(spec: str) -> Callable[[float], str]:
+    """``format(value, spec)`` with a typographic minus (``−0.013``)."""
+    return lambda v: format(v, spec).replace("-", "\u2212")
+
+
+def word(v: int) -> str:
+    return {2: "two", 3: "three", 4: "four", 5: "five", 6: "six", 7: "seven", 8: "eight"}.get(v, str(v))
+
+
+def span(spec: str, sep: str = "-") -> Callable[[Sequence[float]], str]:
+    """A range of values, both ends formatted with ``spec``; a single value when both ends print the same."""
+
+    def f(values: Sequence[float]) -> str:
+        lo, hi = format(min(values), spec), format(max(values), spec)
+        return lo if lo == hi else f"{lo}{sep}{hi}"
+
+    return f
+
+
+def same(fmt: Callable[[Any], str]) -> Callable[[Sequence[Any]], str]:
+    """One figure that stands for several values: they must all print the same."""
+
+    def f(values: Sequence[Any]) -> str:
+        printed = {fmt(v) for v in values}
+        return printed.pop() if len(printed) == 1 else f"<differ: {sorted(printed)}>"
+
+    return f
+
+
+# --------------------------------------------------------------------------------------------------------
+# prose numbers
+
+
+@dataclass(frozen=True)
+class Num:
+    """One number in a page's prose.
+
+    ``written`` is the number as the page writes it, ``json`` / ``path`` where it comes from, ``fmt`` how the
+    value prints; ``context`` is the page text around it (``{}`` marks the number). A derived number (a
+    ratio, a count, a range) names more inputs in ``more`` (``"file.json:path"``) and combines the values
+    with ``derive(value, *more_values)`` before formatting.
+    """
+
+    page: str
+    written: str
+    json: str
+    path: str
+    fmt: Callable[[Any], str]
+    context: str = "{}"
+    derive: Callable[..., Any] | None = None
+    more: tuple[str, ...] = field(default=())
+
+    def inputs(self) -> list[tuple[str, str]]:
+        return [(self.json, self.path)] + [tuple(ref.split(":", 1)) for ref in self.more]
+
+    def value(self, results: Results) -> Any:
+        values = [get(results[j], p) for j, p in self.inputs()]
+        return self.derive(*values) if self.derive else values[0]
+
+    def problems(self, results: Results) -> list[str]:
+        out = []
+        printed = self.fmt(self.value(results))
+        if printed != self.written:
+            out.append(f"{self.json}:{self.path} prints {printed!r}, the page writes {self.written!r}")
+        if self.context.format(self.written) not in page_text(self.page):
+            out.append(f"{self.page} does not contain {self.context.format(self.written)!r}")
+        return out
+
+
+def rel(a: float, b: float) -> float:
+    """``a / b - 1``."""
+    return a / b - 1
+
+
+def short(a: float, b: float) -> float:
+    """How much shorter ``a`` is than ``b`` (``1 - a / b``)."""
+    return 1 - a / b
+
+
+def count(rate: dict) -> int:
+    """Successes behind a ``{'mean', 'n'}`` rate."""
+    return round(rate["mean"] * rate["n"])
+
+
+def n_of(rate: dict) -> str:
+    """The count of successes, as the prose writes it."""
+    return str(count(rate))
+
+
+def lat(rows: list[dict], row: str, steps: int) -> float:
+    """``total_ms`` of one row of ``bench_latency_imagenav.json``."""
+    (hit,) = [r["total_ms"] for r in rows if r["row"] == row and r["steps"] == steps]
+    return hit
+
+
+def bench(rows: list[dict], model: str, method: str, steps: int, key: str = "total_ms") -> float:
+    """``key`` of one row of ``bench_latency*.json``."""
+    (hit,) = [r[key] for r in rows if (r["model"], r["method"], r["steps"]) == (model, method, steps)]
+    return hit
+
+
+MAZE = "maze2d_eval.json"  # [open_loop, closed_loop (50 maps)]
+CL200 = "maze2d_closed_loop_200.json"
+SB3 = "sb3_comparison_maze2d.json"
+PUSHT = "pusht_eval.json"
+PM = "pointmaze_eval.json"
+NAV = "imagenav_eval.json"
+UNC = "imagenav_uncertainty.json"
+LAT = "bench_latency.json"
+LATC = "bench_latency_contended.json"
+NAVLAT = "bench_latency_imagenav.json"
+RENDER = "bench_render_imagenav.json"
+EVAL = "bench_eval.json"
+ENV = "bench_env_maze2d.json"
+
+README = "README.md"
+M2 = "docs/maze2d_results.md"
+PT = "docs/pusht_results.md"
+IN = "docs/imagenav_results.md"
+PMD = "docs/pointmaze.md"
+BM = "docs/benchmarks.md"
+
+OL = "0/methods"  # maze2d_eval.json open loop
+C50 = "1/methods"  # maze2d_eval.json closed loop, 50 maps
+PM16 = "conditions/replan_every=16/rows"
+PM32 = "conditions/replan_every=32/rows"
+f0, f1, f2, f3 = fx(".0f"), fx(".1f"), fx(".2f"), fx(".3f")
+d = fx("d")
+
+
+def _nav(m: str, key: str) -> str:
+    return f"methods/{m}/overall/{key}/mean"
+
+
+NUMBERS: list[Num] = [
+    # ---- README.md, "Measured so far"
+    Num(README, "200", MAZE, "0/n_maps", d, "Maze2D, {} held-out maps"),
+    Num(README, "0.445", MAZE, f"{OL}/none/collision_rate", f3, "open loop: {} → 0.310;"),
+    Num(README, "0.310", MAZE, f"{OL}/tg/collision_rate", f3, "open loop: 0.445 → {};"),
+    Num(README, "0.475", CL200, "methods/none/collision_rate", f3, "closed loop: {} → 0.330."),
+    Num(README, "0.330", CL200, "methods/tg/collision_rate", f3, "closed loop: 0.475 → {}."),
+    Num(README, "0.305", MAZE, f"{OL}/fpg-ops+tg/collision_rate", f3, "same collision rates ({} / 0.325)"),
+    Num(README, "0.325", CL200, "methods/fpg-ops+tg/collision_rate", f3, "(0.305 / {})"),
+    Num(README, "3–9", MAZE, f"{OL}/fpg-ops+tg/path_length", span(".0f", "–"), "with {}% shorter paths",
+        derive=lambda a, b, c, e: [100 * short(a, b), 100 * short(c, e)],
+        more=(f"{MAZE}:{OL}/tg/path_length", f"{CL200}:methods/fpg-ops+tg/path_length",
+              f"{CL200}:methods/tg/path_length")),
+    Num(README, "50", PUSHT, "n_episodes", d, "PushT, {} held-out episodes"),
+    Num(README, "0.968", PUSHT, "methods/none/mean_score", f3, "The baseline scores {}, FPG-OPS"),
+    Num(README, "0.955", PUSHT, "methods/fpg-ops/mean_score", f3, "FPG-OPS {} and FPG"),
+    Num(README, "0.946", PUSHT, "methods/fpg/mean_score", f3, "and FPG\n  {}. The paired"),
+    Num(README, "50/50", PM, f"{PM16}/finetuned none/metrics/success", same(lambda r: f"{count(r)}/{r['n']}"),
+        "reaches the goal in\n  {} episodes with and without FPG",
+        derive=lambda *rates: rates,
+        more=(f"{PM}:{PM16}/finetuned fpg-ops+tg/metrics/success", f"{PM}:{PM32}/finetuned none/metrics/success",
+              f"{PM}:{PM32}/finetuned fpg-ops+tg/metrics/success")),
+    Num(README, "19", NAV, "routes", d, "ImageNav (pybullet), {} routes x 3 repeats", derive=len),
+    Num(README, "3", NAV, "repeats", d, "19 routes x {} repeats"),
+    Num(README, "3.5%", NAV, _nav("nomad", "success"), pct(1), "NoMaD-style baseline: {} / 4.72;"),
+    Num(README, "4.72", NAV, _nav("nomad", "collisions"), f2, "NoMaD-style baseline: 3.5% / {};"),
+    Num(README, "14.0%", NAV, _nav("nomad+fpg", "success"), pct(1), "+ FPG-OPS guidance: {} / 2.39;"),
+    Num(README, "2.39", NAV, _nav("nomad+fpg", "collisions"), f2, "+ FPG-OPS guidance: 14.0% / {};"),
+    Num(README, "1.8%", NAV, _nav("nomad+blend", "success"), pct(1), "+ TFDS blending: {} / 1.33;"),
+    Num(README, "1.33", NAV, _nav("nomad+blend", "collisions"), f2, "+ TFDS blending: 1.8% / {};"),
+    Num(README, "15.8%", NAV, _nav("full", "success"), pct(1), "full method: {} / 1.44."),
+    Num(README, "1.44", NAV, _nav("full", "collisions"), f2, "full method: 15.8% / {}."),
+    Num(README, "36.8%", NAV, _nav("vint", "success"), pct(1), "reaches\n  {} / 0.53."),
+    Num(README, "0.53", NAV, _nav("vint", "collisions"), f2, "36.8% / {}. The full"),
+    Num(README, "84", NAVLAT, "rows", f0, "The full method takes {} ms per decision",
+        derive=lambda rows: lat(rows, "full", 4)),
+    Num(README, "1.9", EVAL, "ratio_to_num_envs_1/2-processes", f1, "({}x on\n2 cores for two envs"),
+    # ---- docs/maze2d_results.md
+    Num(M2, "1.65", MAZE, "0/expert_path_length", f2, "mean on these maps: {}, JSON field"),
+    Num(M2, "0.475", CL200, "methods/none/collision_rate", f3, "cuts collisions from {} to 0.33"),
+    Num(M2, "0.33", CL200, "methods/tg/collision_rate", f2, "from 0.475 to {} and raises"),
+    Num(M2, "0.72", CL200, "methods/none/success_rate", f2, "raises success from {} to 0.895"),
+    Num(M2, "0.895", CL200, "methods/tg/success_rate", f3, "from 0.72 to {}."),
+    Num(M2, "9%", CL200, "methods/fpg-ops+tg/path_length", pct(0), "with {} shorter paths (2.34 vs 2.57)",
+        derive=short, more=(f"{CL200}:methods/tg/path_length",)),
+    Num(M2, "2.34", CL200, "methods/fpg-ops+tg/path_length", f2, "shorter paths ({} vs 2.57)"),
+    Num(M2, "2.57", CL200, "methods/tg/path_length", f2, "shorter paths (2.34 vs {})"),
+    Num(M2, "0.445", MAZE, f"{OL}/none/collision_rate", f3, "| Baseline collision | 0.243 | {} | — |"),
+    Num(M2, "0.470", MAZE, f"{OL}/fpg/collision_rate", f3, "| fpg {}, fpg-ops 0.420 |"),
+    Num(M2, "0.420", MAZE, f"{OL}/fpg-ops/collision_rate", f3, "| fpg 0.470, fpg-ops {} |"),
+    Num(M2, "+0.025", MAZE, f"{OL}/fpg/collision_rate", fx("+.3f"), "for `fpg` ({})",
+        derive=lambda a, b: a - b, more=(f"{MAZE}:{OL}/none/collision_rate",)),
+    Num(M2, "-0.025", MAZE, f"{OL}/fpg-ops/collision_rate", fx("+.3f"), "CI for `fpg-ops` ({})",
+        derive=lambda a, b: a - b, more=(f"{MAZE}:{OL}/none/collision_rate",)),
+    Num(M2, "0.310", MAZE, f"{OL}/tg/collision_rate", f3, "| Baseline + TG collision | 0.071 | {} | — |"),
+    Num(M2, "0.305", MAZE, f"{OL}/fpg-ops+tg/collision_rate", f3, "| fpg-ops+tg {}, fpg+tg 0.330 |"),
+    Num(M2, "0.330", MAZE, f"{OL}/fpg+tg/collision_rate", f3, "fpg-ops+tg 0.305, fpg+tg {} |"),
+    Num(M2, "0.155", MAZE, f"{OL}/tg/collision_rate", f3, "at most half of Baseline+TG ({})",
+        derive=lambda v: v / 2),
+    Num(M2, "1.57", MAZE, f"{OL}/fpg-ops+tg/path_length", f2, "| 2.43 vs 2.48 | {} vs 1.62 |"),
+    Num(M2, "1.62", MAZE, f"{OL}/tg/path_length", f2, "| 2.43 vs 2.48 | 1.57 vs {} |"),
+    Num(M2, "-3%", MAZE, f"{OL}/fpg-ops+tg/path_length", pct(0), "within 10%: met ({})",
+        derive=rel, more=(f"{MAZE}:{OL}/tg/path_length",)),
+    Num(M2, "0.475", CL200, "methods/none/collision_rate", f3, "Closed loop, 200 maps: collision none {},"),
+    Num(M2, "0.490", CL200, "methods/fpg-ops/collision_rate", f3, "collision none 0.475, fpg-ops {},"),
+    Num(M2, "0.330", CL200, "methods/tg/collision_rate", f3, "fpg-ops 0.490, tg {}, fpg-ops+tg"),
+    Num(M2, "0.325", CL200, "methods/fpg-ops+tg/collision_rate", f3, "tg 0.330, fpg-ops+tg {}."),
+    Num(M2, "0.325", CL200, "methods/fpg-ops+tg/collision_rate", f3, "**not met** ({} vs 0.330)"),
+    Num(M2, "0.330", CL200, "methods/tg/collision_rate", f3, "**not met** (0.325 vs {})"),
+    Num(M2, "0.490", CL200, "methods/fpg-ops/collision_rate", f3, "**not met** ({} vs 0.475)"),
+    Num(M2, "0.475", CL200, "methods/none/collision_rate", f3, "**not met** (0.490 vs {})"),
+    Num(M2, "2.34", CL200, "methods/fpg-ops+tg/path_length", f2, "met ({} vs 2.57, −9%)"),
+    Num(M2, "2.57", CL200, "methods/tg/path_length", f2, "met (2.34 vs {}, −9%)"),
+    Num(M2, "−9%", CL200, "methods/fpg-ops+tg/path_length", lambda v: pct(0)(v).replace("-", "\u2212"),
+        "met (2.34 vs 2.57, {})", derive=rel, more=(f"{CL200}:methods/tg/path_length",)),
+    Num(M2, "six", MAZE, C50, word, "The 50-map closed-loop run ({} methods", derive=len),
+    Num(M2, "0.22", MAZE, f"{C50}/fpg-ops+tg/collision_rate", f2, "({} vs 0.28). The 200-map"),
+    Num(M2, "0.28", MAZE, f"{C50}/tg/collision_rate", f2, "(0.22 vs {}). The 200-map"),
+    Num(M2, "0.445", MAZE, f"{OL}/none/collision_rate", f3, "reduces collisions ({} -> 0.31)"),
+    Num(M2, "0.31", MAZE, f"{OL}/tg/collision_rate", f2, "reduces collisions (0.445 -> {})"),
+    Num(M2, "3%", MAZE, f"{OL}/fpg-ops+tg/path_length", pct(0), "with {} shorter paths and a lower",
+        derive=short, more=(f"{MAZE}:{OL}/tg/path_length",)),
+    Num(M2, "0.263", MAZE, f"{OL}/fpg-ops+tg/candidate_collision_rate", f3, "collision rate ({} vs 0.294)"),
+    Num(M2, "0.294", MAZE, f"{OL}/tg/candidate_collision_rate", f3, "collision rate (0.263 vs {})"),
+    Num(M2, "16", MAZE, "0/fisher/drift_maps", d, "## Fisher diagnostics (from the same run, {} maps)"),
+    Num(M2, "0.49", MAZE, "0/fisher/fisher_drift_relative/fpg", f2, "  fpg {}, fpg-ops 0.22, tg 0.31,"),
+    Num(M2, "0.22", MAZE, "0/fisher/fisher_drift_relative/fpg-ops", f2, "fpg 0.49, fpg-ops {}, tg 0.31,"),
+    Num(M2, "0.31", MAZE, "0/fisher/fisher_drift_relative/tg", f2, "fpg-ops 0.22, tg {}, fpg-ops+tg 0.22,"),
+    Num(M2, "0.22", MAZE, "0/fisher/fisher_drift_relative/fpg-ops+tg", f2, "tg 0.31, fpg-ops+tg {}, fpg+tg"),
+    Num(M2, "0.29", MAZE, "0/fisher/fisher_drift_relative/fpg+tg", f2, "fpg+tg {}. With one"),
+    Num(M2, "0.29", MAZE, "0/fisher/fisher_drift_relative/fpg+tg", f2, "than for tg, {} vs\n  0.31,"),
+    Num(M2, "0.31", MAZE, "0/fisher/fisher_drift_relative/tg", f2, "than for tg, 0.29 vs\n  {}, but higher"),
+    Num(M2, "0.103", MAZE, "0/fisher/ops_cosine_to_exact", f3, "grad_a I_t)| = **{}** over the reverse"),
+    Num(M2, "4", MAZE, "0/fisher/cosine_maps", d, "steps on {} maps: on this trained planner"),
+    Num(M2, "496", SB3, "training/train_time_s", f0, "{} s of training on one shared core"),
+    Num(M2, "30", SB3, "n_episodes", d, "on the same {} held-out maps"),
+    Num(M2, "1000000", SB3, "seeds/0", d, "(reset seeds {}-1000029, 256 steps)"),
+    Num(M2, "1000029", SB3, "seeds/1", d, "(reset seeds 1000000-{}, 256 steps)"),
+    Num(M2, "256", SB3, "env_kwargs/max_episode_steps", d, "(reset seeds 1000000-1000029, {} steps)"),
+    Num(M2, "0.59", SB3, "agents/sb3-ppo/path_length", f2, "(path {}, every episode collides)"),
+    # ---- docs/pusht_results.md
+    Num(PT, "100000", PUSHT, "seeds/0", d, "held-out reset seeds {}–100049"),
+    Num(PT, "100049", PUSHT, "seeds/1", d, "held-out reset seeds 100000–{}"),
+    Num(PT, "300", PUSHT, "protocol/max_episode_steps", d, "at most {} steps;"),
+    Num(PT, "10", PUSHT, "protocol/num_inference_steps", d, "the same sampler: {} DDPM steps"),
+    Num(PT, "4", PUSHT, "protocol/num_candidates", d, "10 DDPM steps, K = {}, a TFDS tail"),
+    Num(PT, "4", PUSHT, "protocol/tail_steps", d, "a TFDS tail of {} steps"),
+    Num(PT, "8", PUSHT, "protocol/n_action_steps", d, "and {} executed actions per plan"),
+    Num(PT, "0.968", PUSHT, "methods/none/mean_score", f3, "| Baseline score | 0.91 | {} | — |"),
+    Num(PT, "0.955", PUSHT, "methods/fpg-ops/mean_score", f3, "| fpg-ops {}, fpg 0.946 |"),
+    Num(PT, "0.946", PUSHT, "methods/fpg/mean_score", f3, "| fpg-ops 0.955, fpg {} |"),
+    Num(PT, "0.968", PUSHT, "methods/none/mean_score", f3, "already near the ceiling: {}, with"),
+    Num(PT, "49", PUSHT, "methods/none/scores", d, "with {} of 50 episodes above 0.5",
+        derive=lambda s: sum(x > 0.5 for x in s)),
+    Num(PT, "50", PUSHT, "methods/none/n", d, "with 49 of {} episodes above 0.5"),
+    Num(PT, "−0.013", PUSHT, "paired_difference_vs_none/fpg-ops/mean", minus(".3f"),
+        "the paired differences are {}\n  and −0.021"),
+    Num(PT, "−0.021", PUSHT, "paired_difference_vs_none/fpg/mean", minus(".3f"),
+        "the paired differences are −0.013\n  and {}, and both"),
+    Num(PT, "172", PUSHT, "methods/fpg-ops/wall_time_s", f0, "baseline ({} s vs 165 s)"),
+    Num(PT, "165", PUSHT, "methods/none/wall_time_s", f0, "baseline (172 s vs {} s)"),
+    Num(PT, "5.8", PUSHT, "methods/fpg/wall_time_s", f1, "Exact FPG costs {}× as",
+        derive=lambda a, b: a / b, more=(f"{PUSHT}:methods/none/wall_time_s",)),
+    Num(PT, "952", PUSHT, "methods/fpg/wall_time_s", f0, "much ({} s)."),
+    Num("docs/envs/pusht_data.md", "0.968", PUSHT, "methods/none/mean_score", f3, "mean score {} over seeds"),
+    # ---- docs/imagenav_results.md
+    Num(IN, "19", NAV, "routes", d, "the fixed suite `v0`, {} routes:", derive=len),
+    Num(IN, "3", NAV, "repeats", d, "* **Repeats:** {} per route"),
+    Num(IN, "57", NAV, _nav("nomad", "success").replace("/mean", "/n"), d, "so {} episodes per row"),
+    Num(IN, "300", NAV, "settings/max_episode_steps", d, "10 collisions, or {} steps"),
+    Num(IN, "4", NAV, "settings/num_candidates", d, "* **Sampler:** K = {} candidates"),
+    Num(IN, "4", NAV, "settings/num_inference_steps", d, "DDIM with {} steps"),
+    Num(IN, "0.35", NAV, "settings/clearance_margin", fx("g"), "DepthClearanceGuidance(camera, margin={})"),
+    Num(IN, "0.5", NAV, "settings/detour_weight", fx("g"), "plus `{} * DetourLoss()`"),
+    Num(IN, "0.5", NAV, "settings/gamma", fx("g"), "The step size is γ = {}, and"),
+    Num(IN, "57", NAV, "methods/nomad/overall/n", d, "## The table (overall, {} episodes per row)"),
+    Num(IN, "27", NAV, "methods/nomad/by_group/open/n", d, "By route group (open: {} episodes; indoor: 30)"),
+    Num(IN, "30", NAV, "methods/nomad/by_group/indoor/n", d, "By route group (open: 27 episodes; indoor: {})"),
+    Num(IN, "2", NAV, "methods/nomad/overall/success", n_of, "it reaches {} of 57 goals"),
+    Num(IN, "57", NAV, "methods/nomad/overall/n", d, "it reaches 2 of {} goals"),
+    Num(IN, "3.5%", NAV, _nav("nomad", "success"), pct(1), "goals\n  ({}), with 4.7"),
+    Num(IN, "4.7", NAV, _nav("nomad", "collisions"), f1, "with {} collisions per episode. The ViNT"),
+    Num(IN, "37%", NAV, _nav("vint", "success"), pct(0), "data, reaches {} with 0.5 collisions"),
+    Num(IN, "0.5", NAV, _nav("vint", "collisions"), f1, "reaches 37% with {} collisions"),
+    Num(IN, "3.5%", NAV, _nav("nomad", "success"), pct(1), "raises success from {} to 14.0%"),
+    Num(IN, "14.0%", NAV, _nav("nomad+fpg", "success"), pct(1), "from 3.5% to {} and halves"),
+    Num(IN, "4.72", NAV, _nav("nomad", "collisions"), f2, "collisions ({} to 2.39)"),
+    Num(IN, "2.39", NAV, _nav("nomad+fpg", "collisions"), f2, "collisions (4.72 to {})"),
+    Num(IN, "1.33", NAV, _nav("nomad+blend", "collisions"), f2, "cuts collisions to {} (averaged"),
+    Num(IN, "1.8%", NAV, _nav("nomad+blend", "success"), pct(1), "not raise\n    success ({})"),
+    Num(IN, "15.8%", NAV, _nav("full", "success"), pct(1), "reaches **{}** success"),
+    Num(IN, "1.44", NAV, _nav("full", "collisions"), f2, "with **{}** collisions per episode"),
+    Num(IN, "0.103", NAV, _nav("full", "spl"), f3, "(SPL {} against 0.031)"),
+    Num(IN, "0.031", NAV, _nav("nomad", "spl"), f3, "(SPL 0.103 against {})"),
+    Num(IN, "+12.3", NAV, _nav("full", "success"), fx("+.1f"), "We measured {} points",
+        derive=lambda a, b: 100 * (a - b), more=(f"{NAV}:{_nav('nomad', 'success')}",)),
+    Num(IN, "3.5%", NAV, _nav("nomad", "success"), pct(1), "points ({} to 15.8%)"),
+    Num(IN, "15.8%", NAV, _nav("full", "success"), pct(1), "points (3.5% to {})"),
+    Num(IN, "4.72", NAV, _nav("nomad", "collisions"), f2, "collisions falling from {} to 1.44"),
+    Num(IN, "1.44", NAV, _nav("full", "collisions"), f2, "collisions falling from 4.72 to {}"),
+    Num(IN, "7.0%", NAV, _nav("nomad+randblend", "success"), pct(1), "random weights {} success with 1.70"),
+    Num(IN, "1.70", NAV, _nav("nomad+randblend", "collisions"), f2, "success with {} collisions, against"),
+    Num(IN, "1.8%", NAV, _nav("nomad+blend", "success"), pct(1), "against {} and 1.33 for TFDS"),
+    Num(IN, "1.33", NAV, _nav("nomad+blend", "collisions"), f2, "against 1.8% and {} for TFDS"),
+    Num(IN, "15.8%", NAV, _nav("full", "success"), same(pct(1)), "with FPG: {} for both",
+        derive=lambda *v: v, more=(f"{NAV}:{_nav('nomad+fpg+randblend', 'success')}",)),
+    Num(IN, "1.91", NAV, _nav("nomad+fpg+randblend", "collisions"), f2, "{} collisions for random weights"),
+    Num(IN, "1.44", NAV, _nav("full", "collisions"), f2, "random weights against {} for TFDS"),
+    Num(IN, "4.72", NAV, _nav("nomad", "collisions"), f2, "at all ({} with a random pick"),
+    Num(IN, "1.70", NAV, _nav("nomad+randblend", "collisions"), f2, "a random pick, {}\n  with random weights"),
+    Num(IN, "1.33", NAV, _nav("nomad+blend", "collisions"), f2, "a little further (to {} and 1.44)"),
+    Num(IN, "1.44", NAV, _nav("full", "collisions"), f2, "a little further (to 1.33 and {})"),
+    Num(IN, "16–20", NAV, "methods/nomad+fpg/overall/path_length_successful/mean", span(".0f", "–"),
+        "for the guided rows ({} m, against", derive=lambda *v: v,
+        more=(f"{NAV}:methods/full/overall/path_length_successful/mean",
+              f"{NAV}:methods/nomad+fpg+randblend/overall/path_length_successful/mean")),
+    Num(IN, "12.5", NAV, "methods/expert/overall/path_length_successful/mean", f1, "against {} m for the\n  expert"),
+    Num(IN, "5", UNC, "settings/routes", d, "The study covers {} routes", derive=len),
+    Num(IN, "open-0-0, open-1-1, indoor-0-0, indoor-2-1, indoor-4-0", UNC, "settings/routes", str, "routes ({})",
+        derive=", ".join),
+    Num(IN, "120", UNC, "settings/max_steps", d, "Episodes last {} steps"),
+    Num(IN, "8", UNC, "settings/num_candidates", d, "unguided policy, K = {}, DDIM 4"),
+    Num(IN, "4", UNC, "settings/num_inference_steps", d, "K = 8, DDIM {} and TFDS"),
+    Num(IN, "15", UNC, "settings/window/0", d, "steps {}–35:"),
+    Num(IN, "35", UNC, "settings/window/1", d, "steps 15–{}:"),
+    Num(IN, "105", UNC, "n_perturbed_decisions/noise", same(d), "perturbation windows ({} per perturbation)",
+        derive=lambda *v: v,
+        more=(f"{UNC}:n_perturbed_decisions/occlusion", f"{UNC}:n_perturbed_decisions/wrong_goal")),
+    Num(IN, "600", UNC, "n_nominal_decisions", d, "from all {} decisions of the nominal"),
+    Num(IN, "15", NAVLAT, "repeats", d, "the median of {} rounds"),
+    Num(IN, "3.4", NAVLAT, "encode_ms", f1, "Encoding\ntakes {} ms;"),
+    Num(IN, "90.8", NAVLAT, "rows", f1, "FPG-OPS at 4 steps ({} ms)", derive=lambda r: lat(r, "fpg-ops", 4)),
+    Num(IN, "107.9", NAVLAT, "rows", f1, "NoMaD at 10 steps\n  ({} ms)", derive=lambda r: lat(r, "nomad", 10)),
+    Num(IN, "2.02", NAVLAT, "rows", f2, "FPG-OPS costs {}x (10 steps)",
+        derive=lambda r: lat(r, "fpg-ops", 10) / lat(r, "nomad", 10)),
+    Num(IN, "1.84", NAVLAT, "rows", f2, "  {}x (4 steps) of unguided",
+        derive=lambda r: lat(r, "fpg-ops", 4) / lat(r, "nomad", 4)),
+    Num(IN, "1.17", NAVLAT, "rows", f2, "  {}x / 1.11x\n",
+        derive=lambda r: lat(r, "fpg-ops-no-tfds", 10) / lat(r, "nomad", 10)),
+    Num(IN, "1.11", NAVLAT, "rows", f2, "  1.17x / {}x\n",
+        derive=lambda r: lat(r, "fpg-ops-no-tfds", 4) / lat(r, "nomad", 4)),
+    Num(IN, "581", NAVLAT, "rows", f0, "costs {} ms at 10 steps", derive=lambda r: lat(r, "vjp-fisher", 10)),
+    Num(IN, "2.7", NAVLAT, "rows", f1, "  {}x FPG-OPS.",
+        derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
+    Num(IN, "84.0", NAVLAT, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
+    Num(IN, "284", RENDER, "render/0/fps", f0, "single process: **{}** frames/s\n(indoor-0)"),
+    Num(IN, "260", RENDER, "render/1/fps", f0, "and **{}** frames/s (open-0)"),
+    Num(IN, "indoor-0", RENDER, "render/0/scene_id", str, "frames/s\n({}) and"),
+    Num(IN, "open-0", RENDER, "render/1/scene_id", str, "frames/s ({}). The target"),
+    Num(IN, "73", NAV, "methods", f0, "The eight rows took {} minutes",
+        derive=lambda m: sum(r["wall_time_s"] for r in m.values()) / 60),
+    # ---- docs/envs/imagenav.md
+    Num("docs/envs/imagenav.md", "284", RENDER, "render/0/fps", f0, "**{} frames/s** (indoor-0)"),
+    Num("docs/envs/imagenav.md", "260", RENDER, "render/1/fps", f0, "**{} frames/s** (open-0)"),
+    # ---- docs/pointmaze.md
+    Num(PMD, "50", PM, "conditions/replan_every=16/settings/episodes", d, "{} episodes per row, reset seeds"),
+    Num(PMD, "1,000,000", PM, "conditions/replan_every=16/settings/seeds/0", fx(","),
+        "reset seeds {}-1,000,049 (the same"),
+    Num(PMD, "1,000,049", PM, "conditions/replan_every=16/settings/seeds/1", fx(","),
+        "reset seeds 1,000,000-{} (the same"),
+    Num(PMD, "600", PM, "conditions/replan_every=16/settings/max_episode_steps", d, "the goal), {} steps at most"),
+    Num(PMD, "1", PM, "conditions/replan_every=16/settings/num_envs", d, "`num_envs={}`, K = 4"),
+    Num(PMD, "4", PM, "conditions/replan_every=16/settings/candidates", d, "`num_envs=1`, K = {} candidates"),
+    Num(PMD, "0.05", PM, "conditions/replan_every=16/settings/tsdf_margin", fx("g"), "guidance (margin {}, gamma"),
+    Num(PMD, "0.05", PM, "conditions/replan_every=16/settings/gamma", fx("g"), "margin 0.05, gamma {})."),
+    Num(PMD, "80-84", PM, f"{PM16}/builtin none/metrics/success/mean", span(".0f"), "reaches the goal in {} % of",
+        derive=lambda *v: [100 * x for x in v],
+        more=tuple(f"{PM}:{c}/builtin {m}/metrics/success/mean" for c, m in
+                   [(PM16, "fpg-ops+tg"), (PM32, "none"), (PM32, "fpg-ops+tg")])),
+    Num(PMD, "67.9", PM, f"{PM16}/builtin none/plans_through_walls_rate", pct(1, ""), "({} % -> 49.5 % and"),
+    Num(PMD, "49.5", PM, f"{PM16}/builtin fpg-ops+tg/plans_through_walls_rate", pct(1, ""), "-> {} % and 68.0"),
+    Num(PMD, "68.0", PM, f"{PM32}/builtin none/plans_through_walls_rate", pct(1, ""), "and {} % -> 52.6 %)"),
+    Num(PMD, "52.6", PM, f"{PM32}/builtin fpg-ops+tg/plans_through_walls_rate", pct(1, ""), "68.0 % -> {} %)"),
+    Num(PMD, "41", PM, f"{PM16}/builtin fpg-ops+tg/metrics/success", n_of, "n = 50 ({} vs 40 and"),
+    Num(PMD, "40", PM, f"{PM16}/builtin none/metrics/success", n_of, "n = 50 (41 vs {} and"),
+    Num(PMD, "42", PM, f"{PM32}/builtin fpg-ops+tg/metrics/success", n_of, "and {} vs 41 successes"),
+    Num(PMD, "41", PM, f"{PM32}/builtin none/metrics/success", n_of, "and 42 vs {} successes"),
+    Num(PMD, "126", PM, f"{PM16}/finetuned none/metrics/length/mean", f0, "(mean length {} vs 126 steps)"),
+    Num(PMD, "126", PM, f"{PM16}/expert (A* on maze_map)/metrics/length/mean", f0, "(mean length 126 vs {} steps)"),
+    Num(PMD, "5-6", PM, f"{PM16}/finetuned none/plans_through_walls_rate", span(".0f"), "with {} % wall-crossing",
+        derive=lambda *v: [100 * x for x in v], more=(f"{PM}:{PM32}/finetuned none/plans_through_walls_rate",)),
+    Num(PMD, "3", PM, f"{PM16}/finetuned fpg-ops+tg/plans_through_walls_rate", span(".0f"),
+        "lowers that to about {} %", derive=lambda *v: [100 * x for x in v],
+        more=(f"{PM}:{PM32}/finetuned fpg-ops+tg/plans_through_walls_rate",)),
+    Num(PMD, "13-14", PM, f"{PM16}/finetuned fpg-ops+tg/metrics/length/mean", span(".0f"),
+        "episodes about {} % longer", derive=lambda a, b, c, e: [100 * rel(a, b), 100 * rel(c, e)],
+        more=(f"{PM}:{PM16}/finetuned none/metrics/length/mean",
+              f"{PM}:{PM32}/finetuned fpg-ops+tg/metrics/length/mean",
+              f"{PM}:{PM32}/finetuned none/metrics/length/mean")),
+    Num(PMD, "143", PM, f"{PM16}/finetuned fpg-ops+tg/metrics/length/mean", f0, "longer ({} vs 126 and"),
+    Num(PMD, "126", PM, f"{PM16}/finetuned none/metrics/length/mean", f0, "longer (143 vs {} and"),
+    Num(PMD, "155", PM, f"{PM32}/finetuned fpg-ops+tg/metrics/length/mean", f0, "and {} vs 137\nsteps)"),
+    Num(PMD, "137", PM, f"{PM32}/finetuned none/metrics/length/mean", f0, "and 155 vs {}\nsteps)"),
+    # ---- docs/benchmarks.md
+    Num(BM, "cpu (x86_64), 2 threads, torch 2.14.1+cu130", LAT, "device", str, "Device: `{}`, 10 rounds"),
+    Num(BM, "10", LAT, "repeats", d, "torch 2.14.1+cu130`, {} rounds"),
+    Num(BM, "1.02x-1.15", LAT, "rows", span(".2f", "x-"), "`fpg-ops` costs {}x `none`",
+        derive=lambda rows: [r["ratio_vs_none"] for r in rows if r["method"] == "fpg-ops"]),
+    Num(BM, "2.6x-4.9", LAT, "rows", span(".1f", "x-"), "is {}x slower than `fpg-ops`",
+        derive=lambda rows: [bench(rows, m, "fpg", s) / bench(rows, m, "fpg-ops", s)
+                             for m in ("nomad", "diffusion_policy") for s in (10, 4)]),
+    Num(BM, "0.91x-1.36", LATC, "rows", span(".2f", "x-"), "measured {}x for fpg-ops / none",
+        derive=lambda rows: [r["ratio_vs_none"] for r in rows if r["method"] == "fpg-ops"]),
+    Num(BM, "0.74", LATC, "rows", f2, "with `tg`\n  at {}x `none` in one row",
+        derive=lambda rows: min(r["ratio_vs_none"] for r in rows if r["method"] == "tg")),
+    Num(BM, "0.227", LAT, "rows", f3, "  averaged {} (NoMaD-sized)",
+        derive=lambda rows: bench(rows, "nomad", "fpg-ops", 10, "ops_cosine_to_exact")),
+    Num(BM, "0.132", LAT, "rows", f3, "  {} (DP-sized) over the reverse",
+        derive=lambda rows: bench(rows, "diffusion_policy", "fpg-ops", 10, "ops_cosine_to_exact")),
+    Num(BM, "0.103", MAZE, "0/fisher/ops_cosine_to_exact", f3, "steps, and {} on the trained Maze2D planner"),
+    Num(BM, "121,642", ENV, "steps_per_second", fx(",.0f"), "  {} steps/s (target: 20,000)."),
+    Num(BM, "121,642", ENV, "steps_per_second", fx(",.0f"), "the env's steps take well under 1% of it ({} raw"),
+    Num(BM, "8", EVAL, "episodes", d, "`fpg-ops+tg` ({} held-out maps"),
+    Num(BM, "64", EVAL, "max_episode_steps", d, "episodes capped at {} steps"),
+    Num(BM, "416", EVAL, "env_steps_per_setting", d, "{} env steps per\nsetting"),
+    Num(BM, "2", EVAL, "torch_threads_in_process", d, "one env in this process ({} torch threads)"),
+    Num(BM, "1", EVAL, "torch_threads_per_worker", d, "of the agent ({} torch thread each)"),
+    Num(BM, "1.3", EVAL, "pool_start_s", f1, "Starting the pool took {} s."),
+    Num(BM, "1.84", EVAL, "load_average_at_end/0", f2, "(load average {} at the end of the run)"),
+    Num(BM, "42.7", EVAL, "steps_per_second/0/1", f1, "The first round's `1` ({}) and"),
+    Num(BM, "34.8", EVAL, "steps_per_second/1/1", f1, "and the second's ({}) show"),
+    # ---- docs/evaluation.md
+    Num("docs/evaluation.md", "1.3", EVAL, "pool_start_s", f1, "({} s for two workers here, measured"),
+    Num("docs/evaluation.md", "1.91", EVAL, "ratio_to_num_envs_1/2-processes", f2, "give **{}x** the throughput"),
+    Num("docs/evaluation.md", "1.12", EVAL, "ratio_to_num_envs_1/2-local", f2, "one process give {}x ("),
+]
+
+
+# --------------------------------------------------------------------------------------------------------
+# tables: JSON -> the page's markdown
+
+
+def _ci(ci: Sequence[float], spec: str) -> str:
+    return f"[{ci[0]:{spec}}, {ci[1]:{spec}}]"
+
+
+def _maze2d_heading(t: dict, suffix: str = "") -> Block:
+    return [f"### {t['protocol']} — {t['n_maps']} maps, seeds {t['map_seeds'][0]}..{t['map_seeds'][1]}{suffix}"]
+
+
+def _maze2d(t: dict, extra: Sequence[tuple[str, str, str]]) -> Block:
+    """A Maze2D protocol table; ``extra`` adds (header, key, format spec) columns."""
+    head = "| method | collision rate [95% CI] | path length [95% CI] | success rate [95% CI] | n |"
+    lines = [head + "".join(f" {h} |" for h, _, _ in extra), "|---" * (5 + len(extra)) + "|"]
+    for m, r in t["methods"].items():
+        lines.append(f"| `{m}` | {r['collision_rate']:.3f} {_ci(r['collision_rate_ci'], '.3f')} "
+                     f"| {r['path_length']:.2f} {_ci(r['path_length_ci'], '.2f')} "
+                     f"| {r['success_rate']:.3f} {_ci(r['success_rate_ci'], '.3f')} | {r['n']} |"
+                     + "".join(f" {r[k]:{spec}} |" for _, k, spec in extra))
+    return lines
+
+
+OPEN_EXTRA = [("candidate collision rate", "candidate_collision_rate", ".3f")]
+CLOSED_EXTRA = [("collision steps / episode", "mean_collision_steps", ".1f")]
+
+
+def maze2d_open(r: Results) -> list[Block]:
+    t = r[MAZE][0]
+    return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
+
+
+def maze2d_closed_50(r: Results) -> list[Block]:
+    t = r[MAZE][1]
+    return [_maze2d_heading(t) + [""] + _maze2d(t, CLOSED_EXTRA)]
+
+
+def maze2d_closed_200(r: Results) -> list[Block]:
+    t = r[CL200]
+    return [_maze2d_heading(t, " (the full set)"),
+            _maze2d(t, CLOSED_EXTRA + [("mean steps", "mean_episode_steps", ".0f")])]
+
+
+def maze2d_algorithm1(r: Results) -> list[Block]:
+    t = r["maze2d_eval_algorithm1.json"]
+    return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
+
+
+def sb3_agents(r: Results) -> list[Block]:
+    t = r[SB3]
+    lines = ["| agent | success [95% CI] | collision [95% CI] | path | mean steps | wall |", "|---" * 6 + "|"]
+    for name, a in t["agents"].items():
+        lines.append(f"| `{name}` | {a['success_rate']:.3f} {_ci(a['success_rate_ci'], '.3f')} "
+                     f"| {a['collision_rate']:.3f} {_ci(a['collision_rate_ci'], '.3f')} | {a['path_length']:.2f} "
+                     f"| {a['mean_episode_steps']:.0f} | {a['wall_time_s']:.0f} s |")
+    return [lines]
+
+
+def pusht(r: Results) -> list[Block]:
+    t = r[PUSHT]
+    lines = ["| method | mean score [95% CI] | success rate [95% CI] | n | mean steps | wall time |", "|---" * 6 + "|"]
+    for m, row in t["methods"].items():
+        lines.append(f"| `{m}` | {row['mean_score']:.3f} {_ci(row['mean_score_ci'], '.3f')} "
+                     f"| {row['success_rate']:.3f} {_ci(row['success_rate_ci'], '.3f')} | {row['n']} "
+                     f"| {row['mean_episode_steps']:.0f} | {row['wall_time_s']:.0f} s |")
+    paired = ["| | score difference |", "|---|---|"]
+    sign = minus("+.3f")
+    for m, diff in t["paired_difference_vs_none"].items():
+        paired.append(f"| `{m}` − `none` | {sign(diff['mean'])} [{sign(diff['ci'][0])}, {sign(diff['ci'][1])}] |")
+    return [lines, paired]
+
+
+def imagenav_overall(r: Results) -> list[Block]:
+    t = r[NAV]
+    lines = ["| row | SR [95% CI] | collisions / episode [95% CI] | SPL [95% CI] | path length on successes (m) "
+             "| wall s |", "|---" * 6 + "|"]
+    for m, row in t["methods"].items():
+        o = row["overall"]
+        pl = o["path_length_successful"]
+        lines.append(f"| {m} | {o['success']['mean']:.2f} {_ci(o['success']['ci'], '.2f')} "
+                     f"| {o['collisions']['mean']:.2f} {_ci(o['collisions']['ci'], '.2f')} "
+                     f"| {o['spl']['mean']:.3f} {_ci(o['spl']['ci'], '.3f')} "
+                     f"| {pl['mean']:.2f} ± {pl['std']:.2f} (n={pl['n']}) | {row['wall_time_s']:.0f} |")
+    return [lines]
+
+
+def imagenav_groups(r: Results) -> list[Block]:
+    t = r[NAV]
+    groups = ["open", "indoor"]
+    lines = ["| row |" + "".join(f" SR {g} | coll. {g} | SPL {g} |" for g in groups), "|---" * 7 + "|"]
+    for m, row in t["methods"].items():
+        cells = "".join(f" {row['by_group'][g]['success']['mean']:.3f} | {row['by_group'][g]['collisions']['mean']:.2f}"
+                        f" | {row['by_group'][g]['spl']['mean']:.3f} |" for g in groups)
+        lines.append(f"| {m} |" + cells)
+    return [lines]
+
+
+def imagenav_scenes(r: Results) -> list[Block]:
+    t = r[NAV]
+    scenes = sorted({s for row in t["methods"].values() for s in row["by_scene"]})
+    lines = ["| row |" + "".join(f" {s} |" for s in scenes), "|---" * (1 + len(scenes)) + "|"]
+    for m, row in t["methods"].items():
+        lines.append(f"| {m} |" + "".join(f" {row['by_scene'][s]['success']['mean']:.2f} / "
+                                          f"{row['by_scene'][s]['collisions']['mean']:.1f} |" for s in scenes))
+    return [lines]
+
+
+def imagenav_uncertainty(r: Results) -> list[Block]:
+    t = r[UNC]
+    lines = ["| perturbation | mean log TFDS in the window | AUROC |", "|---|---|---|",
+             f"| none (all nominal decisions) | {t['mean_log_tfds']['none']:.2f} | – |"]
+    for p in t["settings"]["perturbations"]:
+        lines.append(f"| {p} | {t['mean_log_tfds'][p]:.2f} | {t['auroc'][p]:.3f} |")
+    lines.append(f"| pooled | | {t['auroc']['pooled']:.3f} |")
+    return [lines]
+
+
+def imagenav_latency(r: Results) -> list[Block]:
+    t = r[NAVLAT]
+    lines = ["| row | method | K | steps | TFDS | denoise ms | total ms |", "|---" * 7 + "|"]
+    for row in t["rows"]:
+        lines.append(f"| {row['row']} | {row['method']} | {row['candidates']} | {row['steps']} "
+                     f"| {'yes' if row['tfds'] else 'no'} | {row['denoise_ms']:.1f} | {row['total_ms']:.1f} |")
+    return [lines]
+
+
+def pointmaze(r: Results) -> list[Block]:
+    t = r[PM]
+    lines = ["| replan every | row | success (95 % CI) | mean length (steps) | plans through walls | wall time |",
+             "|---" * 6 + "|"]
+    for cond in t["conditions"].values():
+        every = cond["settings"]["replan_every"]
+        for name, row in cond["rows"].items():
+            s, length = row["metrics"]["success"], row["metrics"]["length"]
+            walls = (f"{row['plans_through_walls']}/{row['plans']} ({100 * row['plans_through_walls_rate']:.1f} %)"
+                     if "plans" in row else "—")
+            lines.append(f"| {every} | {name} | {count(s)}/{s['n']} = {s['mean']:.2f} {_ci(s['ci'], '.2f')} "
+                         f"| {length['mean']:.1f} | {walls} | {row['wall_s']:.0f} s |")
+    return [lines]
+
+
+def latency(r: Results) -> list[Block]:
+    t = r[LAT]
+    lines = ["| model | method | steps | K | denoise ms | total ms | x none | OPS cos |", "|---" * 8 + "|"]
+    for row in t["rows"]:
+        cos = "" if row["ops_cosine_to_exact"] is None else f"{row['ops_cosine_to_exact']:.3f}"
+        lines.append(f"| {row['model']} | {row['method']} | {row['steps']} | {row['candidates']} "
+                     f"| {row['denoise_ms']:.1f} | {row['total_ms']:.1f} | {row['ratio_vs_none']:.2f} | {cos} |")
+    return [lines]
+
+
+def latency_targets(r: Results) -> list[Block]:
+    rows = r[LAT]["rows"]
+    lines = ["| model | steps | fpg-ops / none (target <= 1.3) | fpg / fpg-ops (target >= 2) | fpg-fd / fpg-ops "
+             "| OPS cosine to exact normal |", "|---" * 6 + "|"]
+    for model in dict.fromkeys(row["model"] for row in rows):
+        for steps in dict.fromkeys(row["steps"] for row in rows if row["model"] == model):
+            ops = bench(rows, model, "fpg-ops", steps)
+            lines.append(f"| {model} | {steps} | {bench(rows, model, 'fpg-ops', steps, 'ratio_vs_none'):.2f} "
+                         f"| {bench(rows, model, 'fpg', steps) / ops:.2f} "
+                         f"| {bench(rows, model, 'fpg-fd', steps) / ops:.2f} "
+                         f"| {bench(rows, model, 'fpg-ops', steps, 'ops_cosine_to_exact'):.3f} |")
+    return [lines]
+
+
+def eval_throughput(r: Results) -> list[Block]:
+    t = r[EVAL]
+    lines = [f"| setting | steps/s per round | ratio to `1` (target ≥ {t['target']['min_ratio']:g} for two envs) |",
+             "|---|---|---|"]
+    for setting, ratio in t["ratio_to_num_envs_1"].items():
+        per_round = ", ".join(f"{rnd[setting]:.1f}" for rnd in t["steps_per_second"])
+        cell = f"**{ratio:.2f}**" if setting == t["target"]["setting"] else f"{ratio:.2f}"
+        lines.append(f"| `{setting}` | {per_round} | {cell} |")
+    return [lines]
+
+
+@dataclass(frozen=True)
+class Table:
+    page: str
+    render: Callable[[Results], list[Block]]
+    json: str
+    cell: str  # one value the table prints (the perturbation test changes it)
+
+
+TABLES: list[Table] = [
+    Table(M2, maze2d_open, MAZE, f"{OL}/fpg/path_length"),
+    Table(M2, maze2d_closed_50, MAZE, f"{C50}/tg/mean_collision_steps"),
+    Table(M2, maze2d_closed_200, CL200, "methods/none/mean_episode_steps"),
+    Table(M2, maze2d_algorithm1, "maze2d_eval_algorithm1.json", "methods/tg/candidate_collision_rate"),
+    Table(M2, sb3_agents, SB3, "agents/random/wall_time_s"),
+    Table(PT, pusht, PUSHT, "paired_difference_vs_none/fpg/ci/1"),
+    Table(IN, imagenav_overall, NAV, "methods/vint/overall/path_length_successful/std"),
+    Table(IN, imagenav_groups, NAV, "methods/full/by_group/indoor/spl/mean"),
+    Table(IN, imagenav_scenes, NAV, "methods/nomad/by_scene/indoor-4/collisions/mean"),
+    Table(IN, imagenav_uncertainty, UNC, "auroc/pooled"),
+    Table(IN, imagenav_latency, NAVLAT, "rows/3/denoise_ms"),
+    Table(PMD, pointmaze, PM, f"{PM32}/finetuned none/plans_through_walls"),
+    Table(BM, latency, LAT, "rows/12/total_ms"),
+    Table(BM, latency_targets, LAT, "rows/8/ops_cosine_to_exact"),
+    Table(BM, eval_throughput, EVAL, "steps_per_second/2/2-local"),
+]
+
+
+def table_problems(table: Table, results: Results) -> list[str]:
+    text = page_text(table.page)
+    out = []
+    for block in table.render(results):
+        if "\n".join(block) not in text:
+            lines = text.splitlines()
+            wrong = [line for line in block if line not in lines]
+            out.append(f"{table.page} lacks the block {table.render.__name__} prints from {table.json}; "
+                       f"lines not on the page: {wrong or '(all present, but not in this order)'}")
+    return out
+
+
+# --------------------------------------------------------------------------------------------------------
+# the checks
+
+
+def _num_id(n: Num) -> str:
+    return f"{Path(n.page).name}:{n.written}:{n.path}"[:90]
+
+
+@pytest.mark.parametrize("table", TABLES, ids=lambda t: f"{Path(t.page).name}:{t.render.__name__}")
+def test_table_matches_json(table: Table) -> None:
+    assert not table_problems(table, load_results())
+
+
+@pytest.mark.parametrize("num", NUMBERS, ids=_num_id)
+def test_number_matches_json(num: Num) -> None:
+    assert not num.problems(load_results())
+
+
+def test_every_results_json_is_checked() -> None:
+    used = {t.json for t in TABLES} | {j for n in NUMBERS for j, _ in n.inputs()}
+    assert sorted(set(_load_results()) - used) == []
+
+
+def _perturbed(value: Any) -> Any:
+    """A clearly different value of the same kind."""
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, int):
+        return value + 7
+    if isinstance(value, float):
+        return value * 1.37 + 7.0
+    if isinstance(value, str):
+        return value + "-changed"
+    return value  # None
+
+
+def _perturb_all(doc: Any, path: str) -> None:
+    """Change the value at ``path``; in a container, every float inside it (keys, names, counts stay)."""
+
+    def walk(v: Any) -> Any:
+        if isinstance(v, dict):
+            return {k: walk(x) for k, x in v.items()}
+        if isinstance(v, list):
+            return [walk(x) for x in v]
+        return _perturbed(v) if isinstance(v, float) else v
+
+    value = get(doc, path)
+    put(doc, path, walk(value) if isinstance(value, (dict, list)) else _perturbed(value))
+
+
+def test_perturbed_json_value_fails_a_table_check() -> None:
+    results = load_results(MAZE)
+    table = TABLES[0]
+    assert not table_problems(table, results)
+    results[MAZE][0]["methods"]["none"]["collision_rate"] = 0.455  # a re-run that moves one number by 0.01
+    problems = table_problems(table, results)
+    assert problems and "0.455" in problems[0]
+
+
+@pytest.mark.parametrize("table", TABLES, ids=lambda t: f"{Path(t.page).name}:{t.render.__name__}")
+def test_each_table_catches_a_changed_cell(table: Table) -> None:
+    results = load_results(table.json)
+    put(results[table.json], table.cell, _perturbed(get(results[table.json], table.cell)))
+    assert table_problems(table, results), f"changing {table.json}:{table.cell} went unnoticed"
+
+
+@pytest.mark.parametrize("num", NUMBERS, ids=_num_id)
+def test_each_number_catches_a_changed_value(num: Num) -> None:
+    """Changing the JSON value behind a prose number (the first input of a derived one) fails its check."""
+    json_name, path = num.inputs()[0]
+    results = load_results(json_name)
+    value = get(results[json_name], path)
+    if num.derive in (len, ", ".join) and isinstance(value, list):
+        value.append("one-more")  # a count or a list of names
+    elif num.derive is len and isinstance(value, dict):
+        value["one-more"] = {}
+    else:
+        _perturb_all(results[json_name], path)
+    assert num.problems(results), f"changing {json_name}:{path} went unnoticed by {num.page}'s {num.written!r}"
+
+
+def test_numbers_table_has_no_duplicates() -> None:
+    keys = [(n.page, n.context, n.written) for n in NUMBERS]
+    assert len(keys) == len(set(keys)), [k for k in keys if keys.count(k) > 1]
+
+
+def test_maze2d_model_card_names_the_shipped_file() -> None:
+    """The model card's sha256 and size are those of the shipped weights (a retrained file needs a new card)."""
+    weights = ROOT / "policies" / "builtin" / "maze2d" / "model.safetensors"
+    card = (weights.parent / "README.md").read_text(encoding="utf-8")
+    assert hashlib.sha256(weights.read_bytes()).hexdigest() in card
+    assert f"{weights.stat().st_size:,} bytes" in card
