@@ -23,7 +23,7 @@ import gymnasium as gym
 from fpg_gym.core.jsonio import write_json_file
 from fpg_gym.tasks.maze2d.settings import EVAL_SEED_START
 
-__all__ = ["SB3Settings", "make_sb3_model", "train_sb3", "run_sb3_comparison"]
+__all__ = ["SB3Settings", "make_sb3_model", "plot_sb3_bars", "train_sb3", "run_sb3_comparison"]
 
 logger = logging.getLogger(__name__)
 
@@ -133,13 +133,17 @@ def load_sb3_model(settings: SB3Settings, path: str | Path):
 
 def run_sb3_comparison(settings: SB3Settings, out_dir: str | Path, model=None, progress: bool = True,
                        video_dir: str | Path | None = None) -> dict[str, Any]:
-    """Evaluate the SB3 model, a random agent, the A* expert and the diffusion rows in one table."""
+    """Evaluate the SB3 model, a random agent, the A* expert and the diffusion rows in one table.
+
+    Writes ``<out_dir>/sb3_comparison.json`` and its bar chart ``sb3_comparison_bars.png``. Intervals
+    (``ci_method`` per row): Wilson for the rates, Student-t clipped to ``>= 0`` for the mean path length.
+    """
+    from fpg_gym.core.stats import t_interval
     from fpg_gym.evaluation.agents import RandomAgent
-    from fpg_gym.evaluation.plots import plot_table_bars
     from fpg_gym.evaluation.runner import evaluate
     from fpg_gym.policies import load_policy
     from fpg_gym.tasks.maze2d.expert import Maze2DExpertAgent
-    from fpg_gym.tasks.maze2d.protocol import EvalSettings, maze2d_agent
+    from fpg_gym.tasks.maze2d.protocol import MAZE2D_CI_METHOD, EvalSettings, maze2d_agent
 
     out_dir = Path(out_dir)
     seeds = list(range(settings.eval_seed_start, settings.eval_seed_start + settings.eval_episodes))
@@ -168,18 +172,28 @@ def run_sb3_comparison(settings: SB3Settings, out_dir: str | Path, model=None, p
         rows[name] = {
             "success_rate": m["success"]["mean"], "success_rate_ci": m["success"]["ci"],
             "collision_rate": m["collision"]["mean"], "collision_rate_ci": m["collision"]["ci"],
-            "path_length": m["path_length"]["mean"], "path_length_ci": m["path_length"]["ci"],
+            "path_length": m["path_length"]["mean"],
+            "path_length_ci": t_interval([e.metrics["path_length"] for e in result.episodes], lower=0.0),
             "mean_episode_steps": m["length"]["mean"], "n": m["success"]["n"], "wall_time_s": result.wall_time_s,
+            "ci_method": dict(MAZE2D_CI_METHOD),
         }
     table = {"env_id": "fpg/Maze2D-v0", "n_episodes": len(seeds), "seeds": [seeds[0], seeds[-1]],
              "env_kwargs": env_kwargs, "agents": rows}
-    table["figure"] = str(plot_table_bars(
-        rows, [("success_rate", "success_rate_ci", "success rate"),
-               ("collision_rate", "collision_rate_ci", "collision rate"),
-               ("path_length", "path_length_ci", "path length")],
-        out_dir / "sb3_comparison.png", title=f"Maze2D, {len(seeds)} held-out maps"))
-    write_json_file(table, out_dir / "sb3_comparison.json")
+    json_path = out_dir / "sb3_comparison.json"
+    table["figure"] = str(plot_sb3_bars(table, json_path.with_name(json_path.stem + "_bars.png")))
+    write_json_file(table, json_path)
     return table
+
+
+def plot_sb3_bars(table: dict[str, Any], path: str | Path) -> Path:
+    """Bar chart of a ``train-sb3 maze2d`` table: success rate, collision rate and path length (normalised map
+    units, map width = 2) per agent, with 95 % intervals."""
+    from fpg_gym.evaluation.plots import plot_table_bars
+    from fpg_gym.tasks.maze2d.protocol import maze2d_bar_metrics
+
+    metrics = {m.key: m for m in maze2d_bar_metrics()}
+    return plot_table_bars(table["agents"], [metrics[k] for k in ("success_rate", "collision_rate", "path_length")],
+                           path, title=f"{table['env_id']}, {table['n_episodes']} held-out maps", xlabel="agent")
 
 
 def format_agents_table(table: dict[str, Any]) -> str:

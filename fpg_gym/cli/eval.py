@@ -33,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     evm = ev_sub.add_parser("maze2d", help="Maze2D: open-loop plans and closed-loop driving on held-out maps")
     evm.add_argument("--checkpoint", default="builtin:maze2d")
     evm.add_argument("--json", type=output_file, default=None,
-                     help="write the table(s) here; a bar chart goes next to it")
+                     help="write the table(s) here; their bar chart <json stem>_bars.png goes next to it")
     evm.add_argument("--figure", type=output_file, default=None, help="PNG of representative trajectories")
     evm.add_argument("--video", type=output_dir, default=None,
                      help="folder for a GIF of the first closed-loop episode per method")
@@ -63,7 +63,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     evp = ev_sub.add_parser("pusht", help="PushT: Diffusion Policy's closed-loop protocol, baseline vs FPG")
     evp.add_argument("--policy", default="builtin:pusht", help="builtin:NAME, a native/LeRobot folder or a DP .ckpt")
-    evp.add_argument("--json", type=output_file, default=None, help="write the table here; a bar chart goes next to it")
+    evp.add_argument("--json", type=output_file, default=None,
+                     help="write the table here; its bar chart <json stem>_bars.png goes next to it")
     evp.add_argument("--video", type=output_dir, default=None, help="folder for a GIF of the first episode per method")
     evp.add_argument("--episodes", type=positive_int, default=PushTEvalSettings.episodes)
     evp.add_argument("--seed-start", type=non_negative_int, default=PUSHT_TEST_SEED_START)
@@ -99,15 +100,17 @@ def _eval_maze2d(args: argparse.Namespace) -> int:
 
 
 def _eval_pusht(args: argparse.Namespace) -> int:
-    from fpg_gym.tasks.pusht.protocol import PushTEvalSettings, format_pusht_table, run_pusht_eval
+    from fpg_gym.tasks.pusht.protocol import PushTEvalSettings, format_pusht_table, plot_pusht_bars, run_pusht_eval
 
     settings = PushTEvalSettings(
         checkpoint=args.policy, episodes=args.episodes, seed_start=args.seed_start, methods=tuple(args.methods),
         num_candidates=args.num_candidates, num_inference_steps=args.steps, num_envs=args.num_envs,
         sampler_seed=args.seed, backend=args.backend, ray_address=args.ray_address, workers=args.workers,
     )
-    out_dir = str(Path(args.json).parent) if args.json else None
-    table = run_pusht_eval(settings, out_dir=out_dir, video=args.video, progress=True)
+    table = run_pusht_eval(settings, video=args.video, progress=True)
+    bars = plot_path(args.json, "bars")
+    if bars is not None:
+        table["figure"] = str(plot_pusht_bars(table, bars))
     save_json(table, args.json)
     print(format_pusht_table(table))
     return 0
@@ -121,7 +124,8 @@ def _add_imagenav(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentParser
     evi = ev_sub.add_parser("imagenav", help="ImageNav: the visual-navigation table and ablation on the route suite")
     evi.add_argument("--policy", default=d.checkpoint, help="NoMaD-style diffusion checkpoint")
     evi.add_argument("--regression-policy", default=d.regression_checkpoint, help="ViNT-style baseline checkpoint")
-    evi.add_argument("--json", type=output_file, default=None, help="write the table here; bar charts go next to it")
+    evi.add_argument("--json", type=output_file, default=None,
+                     help="write the table here; its bar chart <json stem>_bars.png goes next to it")
     evi.add_argument("--video", type=output_dir, default=None,
                      help="folder for a GIF per method (first route, local backend)")
     evi.add_argument("--figure", type=output_file, default=None,
@@ -156,7 +160,12 @@ def _num_envs(args: argparse.Namespace) -> int:
 
 
 def _eval_imagenav(args: argparse.Namespace) -> int:
-    from fpg_gym.tasks.imagenav.protocol import ImageNavEvalSettings, format_imagenav_table, run_imagenav_eval
+    from fpg_gym.tasks.imagenav.protocol import (
+        ImageNavEvalSettings,
+        format_imagenav_table,
+        plot_imagenav_bars,
+        run_imagenav_eval,
+    )
 
     settings = ImageNavEvalSettings(
         checkpoint=args.policy, regression_checkpoint=args.regression_policy,
@@ -165,8 +174,10 @@ def _eval_imagenav(args: argparse.Namespace) -> int:
         gamma=args.gamma, localization=args.localization, max_episode_steps=args.max_episode_steps,
         seed_start=args.seed_start, num_envs=_num_envs(args), backend=args.backend, workers=args.workers,
     )
-    out_dir = str(Path(args.json).parent) if args.json else None
-    table = run_imagenav_eval(settings, out_dir=out_dir, video=args.video, progress=True)
+    table = run_imagenav_eval(settings, video=args.video, progress=True)
+    bars = plot_path(args.json, "bars")
+    if bars is not None:
+        table["bars"] = str(plot_imagenav_bars(table, bars))
     if args.figure:
         from fpg_gym.tasks.imagenav.study import figure_for_settings
 

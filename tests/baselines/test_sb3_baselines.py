@@ -33,7 +33,10 @@ def test_sac_her_and_ppo_train_save_load_and_share_one_table(tmp_path):
         assert row["n"] == 3 and 0 <= row["success_rate"] <= 1
     assert table["agents"]["expert"]["success_rate"] > table["agents"]["random"]["success_rate"]
     assert json.loads((tmp_path / "sb3_comparison.json").read_text())["n_episodes"] == 3
-    assert (tmp_path / "sb3_comparison.png").is_file()
+    assert (tmp_path / "sb3_comparison_bars.png").is_file()  # <json stem>_bars.png
+    assert table["figure"] == str(tmp_path / "sb3_comparison_bars.png")
+    for row in table["agents"].values():
+        assert row["ci_method"]["path_length"] == "t" and row["path_length_ci"][0] >= 0.0
 
     ppo = SB3Settings(algo="ppo", timesteps=200, net_arch=(32, 32))
     record = train_sb3(ppo, tmp_path, progress=False)
@@ -43,3 +46,34 @@ def test_sac_her_and_ppo_train_save_load_and_share_one_table(tmp_path):
 def test_bad_settings():
     with pytest.raises(ValueError, match="unknown algo"):
         SB3Settings(algo="dqn")
+
+
+def test_sb3_bar_chart_units_intervals_and_range(tmp_path, monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.container import BarContainer
+
+    from fpg_gym.baselines.sb3 import plot_sb3_bars
+
+    figures, real_close = [], plt.close
+    monkeypatch.setattr(plt, "close", lambda fig=None: figures.append(fig))  # keep the figures to inspect them
+    row = {"success_rate": 0.0, "success_rate_ci": [0.0, 0.11], "collision_rate": 1.0,
+           "collision_rate_ci": [0.89, 1.0], "path_length": 0.1, "path_length_ci": [-0.3, 0.5],
+           "n": 30}  # an old normal interval below 0
+    new = {**row, "path_length_ci": [0.0, 0.5], "ci_method": {"success_rate": "wilson", "collision_rate": "wilson",
+                                                             "path_length": "t"}}
+    table = {"env_id": "fpg/Maze2D-v0", "n_episodes": 30, "agents": {"old": row}}
+    path = plot_sb3_bars(table, tmp_path / "sb3_comparison_bars.png")
+    assert path.is_file()
+    success, collision, length = figures[-1].axes
+    assert "map units" in length.get_ylabel() and "map width = 2" in length.get_ylabel()
+    assert "95% Wilson" in success.get_title() and "95% Wilson" in collision.get_title()
+    assert "95% normal, clipped to >= 0" in length.get_title() and success.get_xlabel() == "agent"
+    bars = next(c for c in length.containers if isinstance(c, BarContainer))
+    assert min(seg[:, 1].min() for seg in bars.errorbar.lines[2][0].get_segments()) >= 0.0
+    plot_sb3_bars({**table, "agents": {"new": new}}, tmp_path / "b.png")
+    assert "95% t, clipped to >= 0" in figures[-1].axes[2].get_title()
+    for fig in figures:
+        real_close(fig)

@@ -23,7 +23,7 @@ def test_collect_train_pusht_cli(tmp_path, capsys):
                  "--methods", "none", "--json", str(tmp_path / "t.json")]) == 0
     table = json.loads((tmp_path / "t.json").read_text())
     assert table["n_episodes"] == 2 and set(table["methods"]) == {"none"}
-    assert (tmp_path / "pusht_scores.png").is_file()
+    assert (tmp_path / "t_bars.png").is_file() and table["figure"] == str(tmp_path / "t_bars.png")
 
 
 def test_cli_reports_bad_input(capsys):

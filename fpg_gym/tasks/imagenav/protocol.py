@@ -24,8 +24,9 @@ the policy's predicted temporal distances, with hysteresis, and picks the subgoa
 episode is looked up by its goal image (:class:`TopomapLibraryAgent`). ``"oracle"`` uses the env's privileged
 subgoal image instead (isolates the waypoint policy from localisation errors).
 
-Metrics per episode: success, collisions (contact events), SPL, path length; aggregated per scene and overall,
-with 95 % intervals (Wilson for rates, normal for means).
+Metrics per episode: success, collisions (contact events), SPL, path length (m); aggregated per scene and overall,
+with 95 % intervals: Wilson for the success rate, Student-t clipped to the metric's range for the means
+(collisions and path length ``>= 0``, SPL in ``[0, 1]``); each metric names its interval under ``ci_method``.
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ __all__ = [
     "TopomapLibraryAgent",
     "format_imagenav_table",
     "imagenav_agent",
+    "plot_imagenav_bars",
     "route_topomaps",
     "run_imagenav_eval",
 ]
@@ -191,9 +193,22 @@ def imagenav_agent(settings: ImageNavEvalSettings, method: str, policies: Mappin
     return TopomapLibraryAgent(agent, policy.predict_distance, topomaps)
 
 
+#: the valid range of each mean metric of a row (its interval is a Student-t interval clipped to it)
+MEAN_BOUNDS = {"collisions": (0.0, None), "spl": (0.0, 1.0), "path_length": (0.0, None)}
+
+
 def _row(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
+    from fpg_gym.core.stats import t_interval
+
     metrics = aggregate(records)
-    out = {name: metrics[name] for name in ("success", "collisions", "spl", "path_length") if name in metrics}
+    out = {name: dict(metrics[name]) for name in ("success", "collisions", "spl", "path_length") if name in metrics}
+    for name, metric in out.items():
+        if metric["kind"] == "rate":
+            metric["ci_method"] = "wilson"
+        else:
+            lower, upper = MEAN_BOUNDS.get(name, (None, None))
+            metric["ci"] = t_interval([float(r.metrics[name]) for r in records], lower=lower, upper=upper)
+            metric["ci_method"] = "t"
     successes = [r.metrics["path_length"] for r in records if r.metrics.get("success")]
     if successes:
         arr = np.asarray(successes, dtype=np.float64)
@@ -219,7 +234,8 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
                       progress: bool = True) -> dict[str, Any]:
     """Evaluate every row of ``settings.methods``; returns the ``eval imagenav`` JSON object.
 
-    ``out_dir`` gets the bar charts; ``video`` one GIF per row (first route, first repeat, local backend).
+    ``out_dir`` gets the bar chart ``imagenav_eval_bars.png`` (the CLI writes ``<json stem>_bars.png``);
+    ``video`` one GIF per row (first route, first repeat, local backend).
     """
     from fpg_gym.evaluation.runner import evaluate
     from fpg_gym.evaluation.workers import worker_pool
@@ -274,24 +290,33 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
         "methods": rows,
     }
     if out_dir is not None:
-        plot_imagenav_bars(table, Path(out_dir) / "imagenav_bars.png")
+        table["bars"] = str(plot_imagenav_bars(table, Path(out_dir) / "imagenav_eval_bars.png"))
     return table
 
 
 def plot_imagenav_bars(table: Mapping[str, Any], path: str | Path) -> Path:
-    """Bar charts with 95 % intervals: success, collisions and SPL per row (overall)."""
-    from fpg_gym.evaluation.plots import plot_table_bars
+    """Bar charts with 95 % intervals per row (overall): success rate, collisions per episode, SPL, path length (m).
 
+    Each metric's interval is named by its ``ci_method`` (a table without one: Wilson / normal, as they were).
+    """
+    from fpg_gym.evaluation.plots import BarMetric, plot_table_bars
+
+    metrics = [BarMetric("success", "success_ci", "success rate", kind="rate"),
+               BarMetric("collisions", "collisions_ci", "collisions per episode", unit="count", bounds=(0.0, None)),
+               BarMetric("spl", "spl_ci", "SPL", bounds=(0.0, 1.0)),
+               BarMetric("path_length", "path_length_ci", "path length", unit="m", bounds=(0.0, None))]
     rows = {}
     for method, row in table["methods"].items():
-        flat = {}
-        for name in ("success", "collisions", "spl"):
-            flat[name], flat[name + "_ci"] = row["overall"][name]["mean"], row["overall"][name]["ci"]
+        flat: dict[str, Any] = {"ci_method": {}}
+        for m in metrics:
+            if m.key in row["overall"]:
+                stat = row["overall"][m.key]
+                flat[m.key], flat[m.ci_key] = stat["mean"], stat["ci"]
+                flat["ci_method"][m.key] = stat.get("ci_method", "wilson" if stat.get("kind") == "rate" else "normal")
         rows[method] = flat
-    metrics = [("success", "success_ci", "success rate"), ("collisions", "collisions_ci", "collisions / episode"),
-               ("spl", "spl_ci", "SPL")]
+    metrics = [m for m in metrics if any(m.key in r for r in rows.values())]
     return plot_table_bars(rows, metrics, path, title=f"fpg/ImageNav-v0: {len(table['routes'])} routes x "
-                                                      f"{table['repeats']} repeats")
+                                                      f"{table['repeats']} repeats, all episodes", ncols=2)
 
 
 def format_imagenav_table(table: Mapping[str, Any]) -> str:

@@ -281,14 +281,18 @@ def plot_uncertainty(traces: Sequence[EpisodeTrace], path: str | Path, route: st
 
 
 def trajectory_figure(traces: Mapping[str, EpisodeTrace], path: str | Path, every: int = 6) -> Path:
-    """One panel per method: the scene map, sampled candidates (blue) every ``every`` decisions, executed path (red).
+    """One panel per method: the scene map, sampled candidates (purple) every ``every`` decisions, executed path (red).
 
-    ``traces`` maps a method name to a trace of the same route.
+    ``traces`` maps a method name to a trace of the same route. The map is the env's top-down render at reset
+    (expert path orange, topological nodes blue with the first subgoal yellow, goal disk green, obstacles dark);
+    a legend below the panels names every line and marker.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     import fpg_gym  # noqa: F401
 
@@ -304,24 +308,39 @@ def trajectory_figure(traces: Mapping[str, EpisodeTrace], path: str | Path, ever
     path.parent.mkdir(parents=True, exist_ok=True)
     cols = min(4, len(traces))
     rows = -(-len(traces) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.6 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.7 * rows + 0.9), squeeze=False, layout="constrained")
     for ax in axes.flat[len(traces):]:
         ax.axis("off")
+    candidate_colour, path_colour = "#9b30d9", "#d62728"
     for ax, (name, trace) in zip(axes.flat, traces.items(), strict=False):
         ax.imshow(background, extent=(-half, half, -half, half))
         ax.set_xlim(-half, half)
         ax.set_ylim(-half, half)
         for k in range(0, len(trace.candidates), every):
             for cand in trace.candidates[k]:
-                ax.plot(cand[:, 0], cand[:, 1], color="#1f5fd6", lw=0.6, alpha=0.5)
-        ax.plot(trace.poses[:, 0], trace.poses[:, 1], color="#d62728", lw=1.8)
-        ax.plot(*trace.poses[0, :2], "o", color="#2ca02c", ms=5)
+                ax.plot(cand[:, 0], cand[:, 1], color=candidate_colour, lw=0.6, alpha=0.6)
+        ax.plot(trace.poses[:, 0], trace.poses[:, 1], color=path_colour, lw=1.8)
+        ax.plot(*trace.poses[0, :2], "o", color="white", mec="black", ms=6)
         outcome = "success" if trace.success else "failure"
-        ax.set_title(f"{name}: {outcome}, {trace.collisions} coll.", fontsize=9)
+        ax.set_title(f"{name}\n{outcome}, {trace.collisions} collision{'s' if trace.collisions != 1 else ''}",
+                     fontsize=9)
         ax.set_xticks([])
         ax.set_yticks([])
-    fig.suptitle(f"{first.route}: candidates (blue), executed path (red)", fontsize=10)
-    fig.tight_layout()
+    rgb = np.array([[255, 150, 30], [40, 90, 230], [250, 230, 40], [40, 180, 70], [60, 60, 70]]) / 255
+    handles = [
+        Line2D([], [], color=path_colour, lw=1.8, label="executed path"),
+        Line2D([], [], color=candidate_colour, lw=0.8, alpha=0.8,
+               label="sampled candidates (" + (f"every {every} decisions)" if every > 1 else "every decision)")),
+        Line2D([], [], ls="none", marker="o", color="white", mec="black", ms=6, label="start"),
+        Line2D([], [], color=rgb[0], lw=2, label="expert (A*) path"),
+        Line2D([], [], ls="none", marker="o", color=rgb[1], ms=4, label="topological-map nodes"),
+        Line2D([], [], ls="none", marker="o", color=rgb[2], ms=4, label="first subgoal node"),
+        Line2D([], [], ls="none", marker="o", color=rgb[3], ms=9, label="goal (success radius)"),
+        Patch(facecolor=rgb[4], label="obstacle"),
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=8, frameon=False)
+    fig.suptitle(f"fpg/ImageNav-v0 route {first.route}, one episode per method "
+                 f"(map {2 * half:g} m x {2 * half:g} m, north up)", fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

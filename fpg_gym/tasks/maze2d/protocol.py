@@ -21,11 +21,15 @@ default: TFDS + DBSCAN-typicality weighted mean).
   (start/goal inpainted). A plan *collides* when the TSDF clearance along the
   polyline (sampled every quarter cell) falls to ``collision_clearance`` or below;
   it *succeeds* when it is collision-free and ends within ``goal_tolerance`` of the
-  goal. ``path_length`` is the polyline length (normalised units). The fraction of
-  colliding individual candidates is reported too (``candidate_collision_rate``).
+  goal. ``path_length`` is the polyline length in normalised workspace units (the map spans
+  ``[-1, 1]^2``: 2 units = the map's width). The fraction of colliding individual candidates is
+  reported too (``candidate_collision_rate``).
 * **Closed loop**: ``fpg/Maze2D-v0`` driven by :class:`FPGPolicyWrapper`
   (receding horizon: replan every ``n_action_steps`` env steps) on the same map
   seeds; collision rate = fraction of episodes with at least one collision step.
+
+Intervals (95 %): Wilson for the rates, Student-t clipped to ``>= 0`` for the mean path length; every row
+records them under ``ci_method`` (:data:`MAZE2D_CI_METHOD`).
 
 Held-out maps use seeds from :data:`fpg_gym.tasks.maze2d.data.EVAL_SEED_START` (training data
 uses seeds from 0).
@@ -45,7 +49,7 @@ from tqdm.auto import tqdm
 from fpg_gym.core.geometry import bilinear_lookup, path_length
 from fpg_gym.core.geometry import tsdf as compute_tsdf
 from fpg_gym.core.jsonio import write_json_file
-from fpg_gym.core.stats import mean_interval, wilson_interval
+from fpg_gym.core.stats import t_interval, wilson_interval
 from fpg_gym.policies import load_policy
 from fpg_gym.tasks.maze2d.data import sample_episode
 from fpg_gym.tasks.maze2d.settings import METHOD_SPECS, EvalSettings
@@ -130,7 +134,7 @@ def evaluate_open_loop(settings: EvalSettings, policy=None, progress: bool = Tru
     }
     if settings.drift_maps > 0 or settings.cosine_maps > 0:
         table["fisher"] = fisher_diagnostics(settings, policy, episodes, tsdfs, progress)
-    return table, {"episodes": episodes, "tsdfs": tsdfs, "plans": plans}
+    return table, {"episodes": episodes, "tsdfs": tsdfs, "plans": plans, "map_seeds": seeds}
 
 
 def _batch_inputs(policy, episodes: list[dict], tsdfs: list[np.ndarray], chunk: range):
@@ -189,6 +193,10 @@ def fisher_diagnostics(settings: EvalSettings, policy, episodes: list[dict], tsd
     return out
 
 
+#: the intervals of a Maze2D row (``ci_method`` of every row; :data:`fpg_gym.core.stats.CI_METHODS` names)
+MAZE2D_CI_METHOD = {"collision_rate": "wilson", "success_rate": "wilson", "path_length": "t"}
+
+
 def _aggregate(records: list[dict]) -> dict[str, Any]:
     n = len(records)
     hits = sum(r["collided"] for r in records)
@@ -196,8 +204,9 @@ def _aggregate(records: list[dict]) -> dict[str, Any]:
     lengths = np.array([r["path_length"] for r in records])
     out = {
         "collision_rate": hits / n, "collision_rate_ci": wilson_interval(hits, n),
-        "path_length": float(lengths.mean()), "path_length_ci": mean_interval(lengths),
+        "path_length": float(lengths.mean()), "path_length_ci": t_interval(lengths, lower=0.0),
         "success_rate": wins / n, "success_rate_ci": wilson_interval(wins, n), "n": n,
+        "ci_method": dict(MAZE2D_CI_METHOD),
     }
     if "candidate_collisions" in records[0]:
         out["candidate_collision_rate"] = float(np.mean([r["candidate_collisions"] for r in records]))
@@ -254,24 +263,34 @@ def evaluate_closed_loop(settings: EvalSettings, policy=None, progress: bool = T
 
 
 def _closed_loop_row(result) -> dict[str, Any]:
-    """A runner result in the ``eval maze2d`` JSON row shape."""
+    """A runner result in the ``eval maze2d`` JSON row shape (path length: clipped t interval, not the runner's)."""
     m = result.metrics
+    lengths = [e.metrics["path_length"] for e in result.episodes]
     return {
         "collision_rate": m["collision"]["mean"], "collision_rate_ci": m["collision"]["ci"],
-        "path_length": m["path_length"]["mean"], "path_length_ci": m["path_length"]["ci"],
+        "path_length": m["path_length"]["mean"], "path_length_ci": t_interval(lengths, lower=0.0),
         "success_rate": m["success"]["mean"], "success_rate_ci": m["success"]["ci"], "n": m["success"]["n"],
         "mean_collision_steps": m["collision_steps"]["mean"], "mean_episode_steps": m["length"]["mean"],
+        "ci_method": dict(MAZE2D_CI_METHOD),
     }
 
 
 def plot_trajectories(figure_path: str | Path, artefacts: dict, methods: tuple[str, ...], n_maps: int = 3) -> Path:
-    """Map + TSDF + sampled candidates (thin) and the executed plan (thick), one row per map."""
+    """Map + TSDF + sampled candidates (thin) and the executed plan (thick), one row per map.
+
+    The TSDF (clearance in map units, truncated at 0.2) has a colour bar; candidates, executed plans (black,
+    red where they collide), start, goal and obstacles are in the legend. Rows are the first maps where the
+    first and the last method disagree on collision, then the first maps.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     episodes, tsdfs, plans = artefacts["episodes"], artefacts["tsdfs"], artefacts["plans"]
+    map_seeds = artefacts.get("map_seeds")
     # representative maps: the first ones where the baseline and a guided method disagree, then the first ones
     order = list(range(len(episodes)))
     first = methods[0]
@@ -279,12 +298,13 @@ def plot_trajectories(figure_path: str | Path, artefacts: dict, methods: tuple[s
     disagree = [i for i in order if _collides(plans[first][i]["plan"], tsdfs[i])
                 != _collides(plans[last][i]["plan"], tsdfs[i])]
     chosen = (disagree + [i for i in order if i not in disagree])[:n_maps]
-    fig, axes = plt.subplots(len(chosen), len(methods), figsize=(2.6 * len(methods), 2.6 * len(chosen)),
-                             squeeze=False)
+    fig, axes = plt.subplots(len(chosen), len(methods), figsize=(2.3 * len(methods) + 1.2, 2.3 * len(chosen) + 1.1),
+                             squeeze=False, layout="constrained")
+    image = None
     for r, i in enumerate(chosen):
         for c, method in enumerate(methods):
             ax = axes[r][c]
-            ax.imshow(tsdfs[i], origin="lower", extent=(-1, 1, -1, 1), cmap="RdYlGn", vmin=-0.2, vmax=0.2)
+            image = ax.imshow(tsdfs[i], origin="lower", extent=(-1, 1, -1, 1), cmap="YlGn", vmin=0.0, vmax=0.2)
             ax.imshow(np.ma.masked_where(episodes[i]["map"] == 0, episodes[i]["map"]), origin="lower",
                       extent=(-1, 1, -1, 1), cmap="Greys", vmin=0, vmax=1)
             for cand in plans[method][i]["candidates"]:
@@ -299,9 +319,21 @@ def plot_trajectories(figure_path: str | Path, artefacts: dict, methods: tuple[s
             ax.set_xticks([])
             ax.set_yticks([])
             if r == 0:
-                ax.set_title(method)
-    fig.suptitle("Maze2D open-loop plans (thin blue: candidates; thick: executed, red = collision)", fontsize=9)
-    fig.tight_layout()
+                ax.set_title(method, fontsize=10)
+            if c == 0 and map_seeds is not None:
+                ax.set_ylabel(f"map {map_seeds[i]}", fontsize=9)
+    bar = fig.colorbar(image, ax=axes, shrink=0.8, pad=0.02)
+    bar.set_label("TSDF: clearance to the nearest obstacle (map units, truncated at 0.2)", fontsize=9)
+    handles = [
+        Line2D([], [], color="tab:blue", lw=0.7, alpha=0.6, label="sampled candidates"),
+        Line2D([], [], color="black", lw=2, label="executed plan, collision-free"),
+        Line2D([], [], color="red", lw=2, label="executed plan, collides"),
+        Line2D([], [], ls="none", marker="o", color="white", mec="black", ms=6, label="start"),
+        Line2D([], [], ls="none", marker="*", color="gold", mec="black", ms=10, label="goal"),
+        Patch(facecolor="black", label="obstacle"),
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle("Maze2D open-loop plans, one held-out map per row (map width = 2 units)", fontsize=10)
     figure_path = Path(figure_path)
     figure_path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(figure_path, dpi=110)
@@ -328,22 +360,34 @@ def run_maze2d_eval(settings: EvalSettings, figure: str | Path | None = None, pr
     return tables[0] if len(tables) == 1 else tables
 
 
+def maze2d_bar_metrics() -> list:
+    """The panels of the Maze2D bar charts (``eval maze2d``, ``train-sb3 maze2d``): collision rate, success rate
+    and path length (normalised workspace units: the map spans ``[-1, 1]^2``, so its width is 2)."""
+    from fpg_gym.evaluation.plots import BarMetric
+
+    return [BarMetric("collision_rate", "collision_rate_ci", "collision rate", kind="rate"),
+            BarMetric("success_rate", "success_rate_ci", "success rate", kind="rate"),
+            BarMetric("path_length", "path_length_ci", "path length", unit="map units; map width = 2",
+                      bounds=(0.0, None))]
+
+
 def plot_tables(tables: dict | list[dict], path: str | Path) -> Path:
-    """Bar charts (collision, success, path length with 95 % intervals), one row per protocol."""
-    from fpg_gym.evaluation.plots import plot_table_bars
+    """Bar charts of collision rate, success rate and path length with 95 % intervals, one figure row per protocol.
+
+    One PNG at ``path`` whatever the number of protocols; every table gets ``"bars": str(path)``.
+    """
+    from fpg_gym.evaluation.plots import plot_bar_grid
 
     tables = tables if isinstance(tables, list) else [tables]
-    metrics = [("collision_rate", "collision_rate_ci", "collision rate"),
-               ("success_rate", "success_rate_ci", "success rate"),
-               ("path_length", "path_length_ci", "path length")]
     path = Path(path)
-    written = []
+    groups = [(f"{t['protocol'].replace('_', ' ')} ({t['n_maps']} maps)" if len(tables) > 1 else "", t["methods"])
+              for t in tables]
+    title = (f"Maze2D {tables[0]['protocol'].replace('_', ' ')}, {tables[0]['n_maps']} held-out maps"
+             if len(tables) == 1 else "Maze2D, held-out maps")
+    plot_bar_grid(groups, maze2d_bar_metrics(), path, title=title)
     for t in tables:
-        target = path if len(tables) == 1 else path.with_name(f"{path.stem}_{t['protocol']}{path.suffix}")
-        written.append(plot_table_bars(t["methods"], metrics, target,
-                                       title=f"Maze2D {t['protocol']} ({t['n_maps']} maps)"))
-        t["bars"] = str(target)
-    return written[0]
+        t["bars"] = str(path)
+    return path
 
 
 def format_table(tables: dict | list[dict]) -> str:
@@ -373,7 +417,7 @@ def run_demo(out_dir: Path, n_maps: int = 40, closed_loop_maps: int = 8, progres
                             cosine_maps=cosine_maps)
     figure = out_dir / "maze2d_trajectories.png"
     tables = run_maze2d_eval(settings, figure=figure, progress=progress)
-    plot_tables(tables, out_dir / "maze2d_bars.png")
     json_path = out_dir / "maze2d_demo.json"
+    plot_tables(tables, json_path.with_name(json_path.stem + "_bars.png"))  # the CLI's <json stem>_bars.png
     write_json_file(tables, json_path)
     return {"table": format_table(tables), "json": str(json_path), "figure": str(figure), "tables": tables}

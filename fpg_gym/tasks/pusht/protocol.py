@@ -10,6 +10,10 @@ and number of steps through :func:`fpg_gym.evaluate`:
 * ``none+blend``: unguided, TFDS blending of the K candidates (ablation).
 * ``fpg-ops`` / ``fpg``: the Fisher-normal part of the sampler's injected noise is removed
   at every step (FPG without a task loss, as in the paper's PushT row), then TFDS blending.
+
+Intervals (95 %, named per row under ``ci_method``): Wilson for the success rate, Student-t clipped to
+``[0, 1]`` for the mean score (an episode's score is its max reward ``min(coverage / 0.95, 1)``, in ``[0, 1]``);
+normal for the paired differences (unbounded).
 """
 
 from __future__ import annotations
@@ -22,7 +26,11 @@ from fpg_gym.policies import load_policy
 from fpg_gym.tasks.pusht.settings import PUSHT_METHODS, PushTEvalSettings
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper
 
-__all__ = ["PUSHT_METHODS", "PushTEvalSettings", "pusht_agent", "run_pusht_eval", "format_pusht_table"]
+__all__ = ["PUSHT_METHODS", "PushTEvalSettings", "pusht_agent", "run_pusht_eval", "format_pusht_table",
+           "plot_pusht_bars"]
+
+#: the intervals of a PushT row (:data:`fpg_gym.core.stats.CI_METHODS` names)
+PUSHT_CI_METHOD = {"mean_score": "t", "success_rate": "wilson"}
 
 def _sampler_settings(settings: PushTEvalSettings, policy) -> dict[str, Any]:
     defaults = policy.sampler_defaults() if hasattr(policy, "sampler_defaults") else {}
@@ -44,8 +52,9 @@ def run_pusht_eval(settings: PushTEvalSettings, policy=None, out_dir: str | Path
     """Evaluate every row of ``settings.methods``; returns the ``eval pusht`` JSON object.
 
     ``video`` writes a GIF of each row's first episode there; ``out_dir`` (if given) gets the
-    bar chart ``pusht_scores.png``.
+    bar chart ``pusht_eval_bars.png`` (:func:`plot_pusht_bars`; the CLI writes ``<json stem>_bars.png``).
     """
+    from fpg_gym.core.stats import t_interval
     from fpg_gym.evaluation.runner import evaluate
 
     policy = policy or load_policy(settings.checkpoint)
@@ -65,11 +74,12 @@ def run_pusht_eval(settings: PushTEvalSettings, policy=None, out_dir: str | Path
                    for method in settings.methods}
     for method, result in results.items():
         m = result.metrics
+        scores = [e.metrics["score"] for e in result.episodes]
         rows[method] = {
-            "mean_score": m["score"]["mean"], "mean_score_ci": m["score"]["ci"],
+            "mean_score": m["score"]["mean"], "mean_score_ci": t_interval(scores, lower=0.0, upper=1.0),
             "success_rate": m["success"]["mean"], "success_rate_ci": m["success"]["ci"], "n": m["score"]["n"],
             "mean_episode_steps": m["length"]["mean"], "wall_time_s": result.wall_time_s,
-            "scores": [e.metrics["score"] for e in result.episodes],
+            "scores": scores, "ci_method": dict(PUSHT_CI_METHOD),
         }
     table: dict[str, Any] = {
         "checkpoint": settings.checkpoint, "n_episodes": len(seeds), "seeds": [seeds[0], seeds[-1]],
@@ -83,13 +93,19 @@ def run_pusht_eval(settings: PushTEvalSettings, policy=None, out_dir: str | Path
             m: _paired_difference(rows["none"]["scores"], r["scores"]) for m, r in rows.items() if m != "none"
         }
     if out_dir is not None:
-        from fpg_gym.evaluation.plots import plot_table_bars
-
-        table["figure"] = str(plot_table_bars(
-            rows, [("mean_score", "mean_score_ci", "mean score (max reward)"),
-                   ("success_rate", "success_rate_ci", "success rate")],
-            Path(out_dir) / "pusht_scores.png", title=f"PushT, {len(seeds)} episodes"))
+        table["figure"] = str(plot_pusht_bars(table, Path(out_dir) / "pusht_eval_bars.png"))
     return table
+
+
+def plot_pusht_bars(table: dict[str, Any], path: str | Path) -> Path:
+    """Bar chart of an ``eval pusht`` table: mean score (max reward ``min(coverage / 0.95, 1)``, in ``[0, 1]``)
+    and success rate (coverage > 0.95), with their 95 % intervals."""
+    from fpg_gym.evaluation.plots import BarMetric, plot_table_bars
+
+    metrics = [BarMetric("mean_score", "mean_score_ci", "mean score", unit="coverage / 0.95, capped at 1",
+                         bounds=(0.0, 1.0)),
+               BarMetric("success_rate", "success_rate_ci", "success rate", kind="rate")]
+    return plot_table_bars(table["methods"], metrics, path, title=f"PushT, {table['n_episodes']} episodes")
 
 
 def _paired_difference(base: list[float], other: list[float]) -> dict[str, Any]:

@@ -62,7 +62,13 @@ def test_table_rows_scenes_and_seeds(checkpoints, tmp_path):
         assert set(row["by_scene"]) == {"open-0", "indoor-1"}
         assert set(row["by_route"]) == set(ROUTES) and len(row["by_route"]["open-0-0"]["success"]) == 2
         assert {"success", "collisions", "spl", "path_length"} <= set(row["overall"])
-    assert (tmp_path / "imagenav_bars.png").is_file()
+    assert table["bars"] == str(tmp_path / "imagenav_eval_bars.png") and (tmp_path / "imagenav_eval_bars.png").is_file()
+    for row in table["methods"].values():
+        overall = row["overall"]
+        assert overall["success"]["ci_method"] == "wilson"
+        assert {overall[k]["ci_method"] for k in ("collisions", "spl", "path_length")} == {"t"}
+        assert overall["collisions"]["ci"][0] >= 0.0 and overall["path_length"]["ci"][0] >= 0.0
+        assert 0.0 <= overall["spl"]["ci"][0] and overall["spl"]["ci"][1] <= 1.0
     text = format_imagenav_table(table)
     assert text.count("\n") == len(methods) + 1 and "| full |" in text
     json.dumps(table)
@@ -158,7 +164,8 @@ def test_cli_eval_and_latency(checkpoints, tmp_path, capsys):
                  "--routes", "open-0-0", "--repeats", "1", "--max-episode-steps", "3", "--methods", "vint", "full",
                  "--num-candidates", "2", "--steps", "2", "--json", str(out)]) == 0
     assert set(json.loads(out.read_text())["methods"]) == {"vint", "full"}
-    assert (tmp_path / "imagenav_bars.png").is_file()
+    assert (tmp_path / "t_bars.png").is_file()  # <json stem>_bars.png
+    assert json.loads(out.read_text())["bars"] == str(tmp_path / "t_bars.png")
     lat = tmp_path / "lat.json"
     assert main(["bench", "latency", "--policy", checkpoints[0], "--quick", "--repeats", "1", "--no-progress",
                  "--json", str(lat)]) == 0
@@ -195,3 +202,64 @@ def test_trajectory_figure_for_every_row_and_uncertainty_cli(checkpoints, tmp_pa
     assert set(summary["auroc"]) == {"noise", "pooled"} and (tmp_path / "u.png").is_file()
     assert main(["bench", "env", "--env", "imagenav", "--steps", "20", "--json", str(tmp_path / "r.json")]) == 0
     assert all(r["fps"] > 0 for r in json.loads((tmp_path / "r.json").read_text())["render"])
+
+
+@pytest.fixture
+def figures(monkeypatch):
+    """The figures the plot functions close, kept open for inspection."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    captured, real_close = [], plt.close
+    monkeypatch.setattr(plt, "close", lambda fig=None: captured.append(fig))
+    yield captured
+    for fig in captured:
+        real_close(fig)
+
+
+def test_bar_chart_units_intervals_and_range(tmp_path, figures):
+    from matplotlib.container import BarContainer
+
+    from fpg_gym.tasks.imagenav.protocol import plot_imagenav_bars
+
+    stat = {"n": 4, "kind": "mean"}
+    overall = {"success": {"mean": 0.25, "ci": [0.05, 0.7], "n": 4, "kind": "rate"},
+               "collisions": {**stat, "mean": 0.25, "ci": [-0.55, 1.05]},  # normal intervals below 0 / above 1
+               "spl": {**stat, "mean": 0.2, "ci": [-0.4, 0.8]}, "path_length": {**stat, "mean": 3.0, "ci": [1.0, 5.0]}}
+    new = {k: {**v, "ci_method": "wilson" if k == "success" else "t"} for k, v in overall.items()}
+    table = {"routes": ["open-0-0"], "repeats": 4, "methods": {"old": {"overall": overall}, "new": {"overall": new}}}
+    assert plot_imagenav_bars(table, tmp_path / "imagenav_eval_bars.png").is_file()
+    axes = figures[-1].axes
+    assert [ax.get_ylabel() for ax in axes] == ["success rate", "collisions per episode (count)", "SPL",
+                                                "path length (m)"]
+    assert "95% Wilson" in axes[0].get_title()
+    assert "95% normal / 95% t, clipped to >= 0" in axes[1].get_title()
+    assert "clipped to [0, 1]" in axes[2].get_title() and "clipped to >= 0" in axes[3].get_title()
+    for ax, top in zip(axes, (1.0, None, 1.0, None), strict=True):
+        bars = next(c for c in ax.containers if isinstance(c, BarContainer))
+        ends = np.array([[s[:, 1].min(), s[:, 1].max()] for s in bars.errorbar.lines[2][0].get_segments()])
+        assert ends.min() >= 0.0 and (top is None or ends.max() <= top)
+
+
+def test_trajectory_figure_titles_apart_and_a_legend_entry_per_style(tmp_path, figures):
+    from fpg_gym.tasks.imagenav.study import EpisodeTrace, trajectory_figure
+
+    poses = np.stack([np.linspace(-2, 2, 10), np.zeros(10), np.zeros(10)], axis=1)
+    cands = [np.stack([poses[i:i + 4, :2] + 0.1 * k for k in range(3)]) for i in range(6)]
+    traces = {name: EpisodeTrace("open-0-1", "none", poses, np.zeros(9, bool), np.zeros(9), cands, [], False, 2)
+              for name in ("nomad+fpg+randblend", "nomad+randblend", "expert", "vint", "full")}
+    assert trajectory_figure(traces, tmp_path / "t.png", every=2).is_file()
+    fig = figures[-1]
+    renderer = fig.canvas.get_renderer()
+    panels = [ax for ax in fig.axes if ax.axison]
+    assert len(panels) == 5
+    for ax in panels:  # no panel title runs into another panel
+        title = ax.title.get_window_extent(renderer)
+        assert not any(title.overlaps(other.get_window_extent(renderer)) for other in panels if other is not ax)
+    assert "2 collisions" in panels[0].get_title()
+    legend = {t.get_text() for t in fig.legends[0].get_texts()}
+    assert {"executed path", "start", "expert (A*) path", "topological-map nodes", "first subgoal node",
+            "goal (success radius)", "obstacle"} <= legend
+    assert "sampled candidates (every 2 decisions)" in legend

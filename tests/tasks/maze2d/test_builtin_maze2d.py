@@ -42,4 +42,6 @@ def test_demo_writes_json_and_figure(tmp_path):
     tables = json.loads((tmp_path / "maze2d_demo.json").read_text())
     assert [t["protocol"] for t in tables] == ["open_loop", "closed_loop"]
     assert (tmp_path / "maze2d_trajectories.png").stat().st_size > 10_000
+    assert (tmp_path / "maze2d_demo_bars.png").is_file()  # <json stem>_bars.png, both protocols in one figure
+    assert {t["bars"] for t in tables} == {str(tmp_path / "maze2d_demo_bars.png")}
     assert "open_loop" in result["table"]

@@ -40,7 +40,10 @@ def test_pusht_table_shape_video_and_plot(tmp_path):
         assert row["mean_score"] == pytest.approx(sum(row["scores"]) / 3)
     assert sorted(p.name for p in (tmp_path / "vid").glob("*.gif")) == [
         "fpg_PushT-v0_fpg-ops_ep0.gif", "fpg_PushT-v0_none_ep0.gif"]
-    assert (tmp_path / "pusht_scores.png").is_file()
+    assert table["figure"] == str(tmp_path / "pusht_eval_bars.png") and (tmp_path / "pusht_eval_bars.png").is_file()
+    for row in table["methods"].values():  # a clipped t interval of the score, a Wilson interval of the rate
+        assert row["ci_method"] == {"mean_score": "t", "success_rate": "wilson"}
+        assert 0.0 <= row["mean_score_ci"][0] <= row["mean_score"] <= row["mean_score_ci"][1] <= 1.0
     assert "fpg-ops - none (paired)" in format_pusht_table(table)
 
 
