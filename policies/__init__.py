@@ -8,7 +8,7 @@ from importlib import import_module
 from typing import Any
 
 from fpg_gym.policies.adapter import DiffusionPolicyAdapter, Inpainting, make_scheduler
-from fpg_gym.policies.loading import load_policy
+from fpg_gym.policies.loading import checkpoint_sha256, load_policy
 from fpg_gym.policies.native import (
     AffineNormalizer,
     LowdimDiffusionPolicy,
@@ -30,6 +30,7 @@ __all__ = [
     "Maze2DPolicyConfig",
     "NativePolicy",
     "UNet1DConfig",
+    "checkpoint_sha256",
     "load_native",
     "load_policy",
     "make_scheduler",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from importlib import resources
 from pathlib import Path
 
@@ -48,3 +49,21 @@ def load_policy(source: str | Path) -> DiffusionPolicyAdapter:
         f"(format {FORMAT_NAME!r}, or a LeRobot DiffusionPolicy folder) and model.safetensors, or a Diffusion "
         f"Policy workspace checkpoint (.ckpt)"
     )
+
+
+def checkpoint_sha256(source: str | Path) -> str | None:
+    """sha256 of the weights that :func:`load_policy` reads for ``source`` (recorded in every results JSON).
+
+    ``model.safetensors`` of a native or LeRobot folder (``builtin:NAME`` included), or the ``.ckpt`` file
+    itself; None when ``source`` names no such file (a policy built in memory).
+    """
+    text = str(source)
+    path = builtin_path(text[len(BUILTIN_PREFIX):]) if text.startswith(BUILTIN_PREFIX) else Path(text)
+    weights = path / "model.safetensors" if path.is_dir() else path
+    if not weights.is_file():
+        return None
+    digest = hashlib.sha256()
+    with weights.open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

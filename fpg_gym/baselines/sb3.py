@@ -141,7 +141,7 @@ def run_sb3_comparison(settings: SB3Settings, out_dir: str | Path, model=None, p
     from fpg_gym.core.stats import t_interval
     from fpg_gym.evaluation.agents import RandomAgent
     from fpg_gym.evaluation.runner import evaluate
-    from fpg_gym.policies import load_policy
+    from fpg_gym.policies import checkpoint_sha256, load_policy
     from fpg_gym.tasks.maze2d.expert import Maze2DExpertAgent
     from fpg_gym.tasks.maze2d.protocol import MAZE2D_CI_METHOD, EvalSettings, maze2d_agent
 
@@ -177,7 +177,9 @@ def run_sb3_comparison(settings: SB3Settings, out_dir: str | Path, model=None, p
             "mean_episode_steps": m["length"]["mean"], "n": m["success"]["n"], "wall_time_s": result.wall_time_s,
             "ci_method": dict(MAZE2D_CI_METHOD),
         }
-    table = {"env_id": "fpg/Maze2D-v0", "n_episodes": len(seeds), "seeds": [seeds[0], seeds[-1]],
+    table = {"env_id": "fpg/Maze2D-v0", "checkpoint": settings.checkpoint,
+             "checkpoint_sha256": checkpoint_sha256(settings.checkpoint) if settings.diffusion_methods else None,
+             "n_episodes": len(seeds), "seeds": [seeds[0], seeds[-1]],
              "env_kwargs": env_kwargs, "agents": rows}
     json_path = out_dir / "sb3_comparison.json"
     table["figure"] = str(plot_sb3_bars(table, json_path.with_name(json_path.stem + "_bars.png")))

@@ -74,3 +74,17 @@ def test_saved_files_are_as_readable_as_any_new_file(tmp_path, policy_factory, u
     assert mode("config.json") == mode("plain.txt")
     assert sorted(p.name for p in path.iterdir()) == ["config.json", "model.safetensors", "plain.txt"]  # no temp left
     load_policy(path)
+
+
+def test_checkpoint_sha256_names_the_weights_load_policy_reads(tmp_path):
+    import hashlib
+
+    from fpg_gym.policies import checkpoint_sha256
+    from fpg_gym.policies.loading import builtin_path
+
+    weights = builtin_path("maze2d") / "model.safetensors"
+    assert checkpoint_sha256("builtin:maze2d") == hashlib.sha256(weights.read_bytes()).hexdigest()
+    ckpt = tmp_path / "x.ckpt"
+    ckpt.write_bytes(b"abc")
+    assert checkpoint_sha256(ckpt) == hashlib.sha256(b"abc").hexdigest()
+    assert checkpoint_sha256(tmp_path / "nothing") is None and checkpoint_sha256("tiny") is None

@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from fpg_gym.evaluation.records import EpisodeRecord, aggregate
+from fpg_gym.policies.loading import checkpoint_sha256
 from fpg_gym.tasks.imagenav.settings import ABLATION_METHODS, IMAGENAV_METHODS, TABLE_METHODS, ImageNavEvalSettings
 
 __all__ = [
@@ -286,6 +287,8 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
                          video_dir=video)
     table: dict[str, Any] = {
         "env_id": ENV_ID, "route_suite": "v0", "routes": routes, "repeats": settings.repeats,
+        "checkpoint_sha256": {"diffusion": checkpoint_sha256(settings.checkpoint),
+                              "regression": checkpoint_sha256(settings.regression_checkpoint)},
         "seeds": [seeds[0], seeds[-1]], "settings": {k: v for k, v in asdict(settings).items() if k != "methods"},
         "methods": rows,
     }

@@ -50,7 +50,7 @@ from fpg_gym.core.geometry import bilinear_lookup, path_length
 from fpg_gym.core.geometry import tsdf as compute_tsdf
 from fpg_gym.core.jsonio import write_json_file
 from fpg_gym.core.stats import t_interval, wilson_interval
-from fpg_gym.policies import load_policy
+from fpg_gym.policies import checkpoint_sha256, load_policy
 from fpg_gym.tasks.maze2d.data import sample_episode
 from fpg_gym.tasks.maze2d.settings import METHOD_SPECS, EvalSettings
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, GuidanceContext, GuidedSampler, TSDFGuidance, blend
@@ -123,7 +123,8 @@ def evaluate_open_loop(settings: EvalSettings, policy=None, progress: bool = Tru
                 bar.update(1)
     bar.close()
     table = {
-        "protocol": "open_loop", "checkpoint": settings.checkpoint, "n_maps": len(seeds),
+        "protocol": "open_loop", "checkpoint": settings.checkpoint,
+        "checkpoint_sha256": checkpoint_sha256(settings.checkpoint), "n_maps": len(seeds),
         "map_seeds": [seeds[0], seeds[-1]], "map_style": settings.map_style,
         "sampler": {k: v for k, v in _sampler_config(settings, "none").to_dict().items() if k != "method"},
         "tsdf_guidance": {"margin": settings.margin, "temperature": settings.temperature,
@@ -256,7 +257,8 @@ def evaluate_closed_loop(settings: EvalSettings, policy=None, progress: bool = T
                               ray_address=settings.ray_address, pool=pool)
             methods[method] = _closed_loop_row(result)
     return {
-        "protocol": "closed_loop", "checkpoint": settings.checkpoint, "n_maps": len(seeds),
+        "protocol": "closed_loop", "checkpoint": settings.checkpoint,
+        "checkpoint_sha256": checkpoint_sha256(settings.checkpoint), "n_maps": len(seeds),
         "map_seeds": [seeds[0], seeds[-1]] if seeds else [], "map_style": settings.map_style,
         "methods": methods,
     }

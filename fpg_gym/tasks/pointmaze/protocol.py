@@ -38,7 +38,7 @@ def evaluate_pointmaze(checkpoints: Mapping[str, str], episodes: int = 50, seed_
     import time
 
     from fpg_gym.evaluation.runner import evaluate
-    from fpg_gym.policies import load_policy
+    from fpg_gym.policies import checkpoint_sha256, load_policy
     from fpg_gym.wrappers import FPGConfig, TSDFGuidance
 
     env = make_pointmaze(env_id)
@@ -67,6 +67,7 @@ def evaluate_pointmaze(checkpoints: Mapping[str, str], episodes: int = 50, seed_
                         method, result.metrics["success"]["mean"], agent.plans_through_walls, agent.plans)
     env.close()
     return {"env_id": env_id, "rows": rows,
+            "checkpoint_sha256": {prefix: checkpoint_sha256(c) for prefix, c in checkpoints.items()},
             "settings": {"episodes": episodes, "seeds": [seeds[0], seeds[-1]], "replan_every": replan_every,
                          "num_envs": num_envs, "checkpoints": dict(checkpoints), "candidates": 4,
                          "gamma": 0.05, "tsdf_margin": 0.05, "speed": PointMazePlanner.speed,

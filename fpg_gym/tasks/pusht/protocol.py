@@ -22,7 +22,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from fpg_gym.policies import load_policy
+from fpg_gym.policies import checkpoint_sha256, load_policy
 from fpg_gym.tasks.pusht.settings import PUSHT_METHODS, PushTEvalSettings
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper
 
@@ -82,7 +82,8 @@ def run_pusht_eval(settings: PushTEvalSettings, policy=None, out_dir: str | Path
             "scores": scores, "ci_method": dict(PUSHT_CI_METHOD),
         }
     table: dict[str, Any] = {
-        "checkpoint": settings.checkpoint, "n_episodes": len(seeds), "seeds": [seeds[0], seeds[-1]],
+        "checkpoint": settings.checkpoint, "checkpoint_sha256": checkpoint_sha256(settings.checkpoint),
+        "n_episodes": len(seeds), "seeds": [seeds[0], seeds[-1]],
         "protocol": {"obs_type": "keypoints", "max_episode_steps": settings.max_episode_steps,
                      "num_candidates": settings.num_candidates, **_sampler_settings(settings, policy),
                      "n_action_steps": policy.n_action_steps, "score": "max reward over the episode"},

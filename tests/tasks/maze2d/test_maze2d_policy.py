@@ -106,8 +106,12 @@ def test_eval_json_shape_and_figure(tiny_checkpoint, tmp_path):
                             cosine_maps=1)
     tables = run_maze2d_eval(settings, figure=tmp_path / "fig.png", progress=False)
     assert [t["protocol"] for t in tables] == ["open_loop", "closed_loop"]
+    import hashlib
+
+    weights_sha = hashlib.sha256((tiny_checkpoint / "model.safetensors").read_bytes()).hexdigest()
     for table in tables:
         assert set(table) >= {"protocol", "checkpoint", "n_maps", "map_seeds", "methods"}
+        assert table["checkpoint_sha256"] == weights_sha
         for row in table["methods"].values():
             assert set(row) >= {"collision_rate", "collision_rate_ci", "path_length", "success_rate", "n"}
             lo, hi = row["collision_rate_ci"]
