@@ -26,8 +26,8 @@ import torch.nn.functional as F
 import fpg_gym  # noqa: F401  (registers the fpg/* envs)
 from fpg_gym.core.geometry import bilinear_lookup
 from fpg_gym.policies import load_policy
-from fpg_gym.tasks.maze2d.data import EVAL_SEED_START
 from fpg_gym.tasks.maze2d.protocol import dense_polyline
+from fpg_gym.tasks.maze2d.settings import EVAL_SEED_START
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, GuidanceContext, GuidanceLoss, TSDFGuidance
 
 OUT = Path(os.environ.get("FPG_TUTORIAL_OUT") or tempfile.mkdtemp(prefix="fpg-tutorial-"))

@@ -28,7 +28,7 @@ import numpy as np
 
 import fpg_gym  # noqa: F401  (registers the fpg/* envs)
 from fpg_gym.policies import load_policy
-from fpg_gym.tasks.maze2d.data import EVAL_SEED_START
+from fpg_gym.tasks.maze2d.settings import EVAL_SEED_START
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, TSDFGuidance
 
 OUT = Path(os.environ.get("FPG_TUTORIAL_OUT") or tempfile.mkdtemp(prefix="fpg-tutorial-"))
