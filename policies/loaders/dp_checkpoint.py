@@ -40,6 +40,7 @@ import logging
 import operator
 import pickle
 import re
+import struct
 import types
 import zipfile
 from collections import OrderedDict
@@ -480,6 +481,51 @@ class ConfigView:
 # ---------------------------------------------------------------------------------------------
 
 
+_LOCAL_HEADER = struct.Struct("<4sHHHHHIIIHH")  # a zip local file header (30 bytes)
+
+
+def check_zip_entries(path: Path, infos: list[zipfile.ZipInfo]) -> None:
+    """Refuse a zip whose entries ``torch.load`` would inflate or over-allocate, before reading any entry.
+
+    ``torch.save`` writes every entry *stored* (uncompressed), so an entry's size can never exceed
+    the file's. A compressed entry (deflate, ...) is refused: a small file could inflate to gigabytes
+    (a zip bomb) and torch would allocate the inflated size before any check of the pickle runs.
+    Checked from the central directory and each entry's local header (a 30-byte read each): the
+    compression method is ``ZIP_STORED`` in both, the sizes agree, each entry lies inside the file,
+    and all entries together are no larger than the file (overlapping entries cannot multiply it).
+    """
+    source = str(path)
+    total = path.stat().st_size
+    summed = 0
+    with path.open("rb") as handle:
+        for info in infos:
+            if info.compress_type != zipfile.ZIP_STORED:
+                raise ValueError(f"{source}: zip entry {info.filename!r} is compressed (method "
+                                 f"{info.compress_type}); torch.save writes stored entries only, refusing a "
+                                 f"compressed checkpoint before inflating it")
+            if info.file_size != info.compress_size or info.file_size > total:
+                raise ValueError(f"{source}: zip entry {info.filename!r} claims {info.file_size} bytes "
+                                 f"({info.compress_size} stored) in a {total}-byte file; refusing")
+            handle.seek(info.header_offset)
+            header = handle.read(_LOCAL_HEADER.size)
+            if len(header) != _LOCAL_HEADER.size or header[:4] != b"PK\x03\x04":
+                raise ValueError(f"{source}: zip entry {info.filename!r} has no local header at offset "
+                                 f"{info.header_offset}")
+            fields = _LOCAL_HEADER.unpack(header)
+            method, name_len, extra_len = fields[3], fields[9], fields[10]
+            if method != zipfile.ZIP_STORED:
+                raise ValueError(f"{source}: zip entry {info.filename!r} is compressed in its local header "
+                                 f"(method {method}); refusing")
+            end = info.header_offset + _LOCAL_HEADER.size + name_len + extra_len + info.file_size
+            if end > total:
+                raise ValueError(f"{source}: zip entry {info.filename!r} ends at byte {end}, past the end of "
+                                 f"the {total}-byte file")
+            summed += info.file_size
+    if summed > total:
+        raise ValueError(f"{source}: zip entries add up to {summed} bytes in a {total}-byte file (overlapping "
+                         f"entries); refusing")
+
+
 def read_dp_checkpoint(path: str | Path) -> dict[str, Any]:
     """Read a DP workspace checkpoint safely.
 
@@ -497,14 +543,16 @@ def read_dp_checkpoint(path: str | Path) -> dict[str, Any]:
                          f"with the zip format every Diffusion Policy checkpoint uses)")
     try:
         with zipfile.ZipFile(path) as archive:
-            names = archive.namelist()
+            infos = archive.infolist()
     except (zipfile.BadZipFile, OSError) as err:
         raise ValueError(f"{source}: unreadable zip archive: {err}") from err
+    names = [info.filename for info in infos]
     if any(n.endswith("constants.pkl") or "/code/" in n for n in names):
         raise ValueError(f"{source}: a TorchScript archive, not a Diffusion Policy workspace checkpoint "
                          f"(refusing: loading TorchScript runs its code)")
     if sum(n.endswith("/data.pkl") or n == "data.pkl" for n in names) != 1:
         raise ValueError(f"{source}: not a torch checkpoint (expected one data.pkl in the archive)")
+    check_zip_entries(path, infos)  # before torch reads (and would inflate) any entry
     try:
         payload = torch.load(path, map_location="cpu", pickle_module=restricted_pickle_module(source),
                              weights_only=False, mmap=False)
@@ -819,6 +867,7 @@ __all__ = [
     "RestrictedUnpickler",
     "UnsafeCheckpointError",
     "build_dp_lowdim_policy",
+    "check_zip_entries",
     "is_dp_checkpoint_path",
     "load_dp_checkpoint",
     "read_dp_checkpoint",

@@ -12,6 +12,8 @@ import copy
 import json
 import os
 import pickle
+import tracemalloc
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -287,6 +289,87 @@ def test_damaged_record_inside_zip(tmp_path):
     path.write_bytes(bytes(data))
     with pytest.raises(ValueError, match=str(path).replace(".", r"\.")):
         load_dp_checkpoint(path)
+
+
+def _deflated_bomb(path: Path, inflated: int = 64 << 20) -> None:
+    """A zip laid out like a torch checkpoint whose ``archive/data.pkl`` is deflated zeros (``inflated`` bytes)."""
+    info = zipfile.ZipInfo("archive/data.pkl")
+    info.compress_type = zipfile.ZIP_DEFLATED
+    with zipfile.ZipFile(path, "w") as archive:
+        with archive.open(info, "w") as entry:
+            block = bytes(1 << 20)
+            for _ in range(inflated >> 20):
+                entry.write(block)
+        archive.writestr("archive/version", "3\n")
+
+
+def test_compressed_entries_refused_before_reading(tmp_path, monkeypatch):
+    path = tmp_path / "bomb.ckpt"
+    _deflated_bomb(path)
+    assert path.stat().st_size < 200_000  # 64 MB of zeros deflate to ~65 KB
+    opened: list[str] = []
+    real_open = zipfile.ZipFile.open
+
+    def spy_open(self, name, *args, **kwargs):
+        opened.append(getattr(name, "filename", name))
+        return real_open(self, name, *args, **kwargs)
+
+    def no_torch_load(*args, **kwargs):
+        raise AssertionError("torch.load was reached")
+
+    monkeypatch.setattr(zipfile.ZipFile, "open", spy_open)
+    monkeypatch.setattr(torch, "load", no_torch_load)
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError, match=r"'archive/data\.pkl' is compressed .*torch\.save writes stored"):
+            load_dp_checkpoint(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 4 << 20, peak  # Python-side allocations during the refusal: far below the 64 MB inflated size
+    assert opened == []  # refused from the central directory: no entry was read, nothing inflated
+
+
+def test_compression_in_local_header_refused(tmp_path):
+    data = bytearray(CKPT.read_bytes())
+    offset = zipfile.ZipFile(CKPT).getinfo("archive/data.pkl").header_offset
+    data[offset + 8:offset + 10] = (8).to_bytes(2, "little")  # local header says deflate, central says stored
+    path = tmp_path / "local.ckpt"
+    path.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="compressed in its local header"):
+        load_dp_checkpoint(path)
+
+
+def test_entry_sizes_capped_by_file_size(tmp_path):
+    path = tmp_path / "big.ckpt"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("archive/data.pkl", b"\x80\x02}q\x00.")
+    data = bytearray(path.read_bytes())
+    central = data.rfind(b"PK\x01\x02")
+    for at in (central + 20, central + 24):  # central directory: compressed and uncompressed size
+        data[at:at + 4] = (200 << 20).to_bytes(4, "little")
+    path.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"claims 209715200 bytes .* in a \d+-byte file"):
+        read_dp_checkpoint(path)
+
+
+def test_overlapping_entries_refused(tmp_path):
+    path = tmp_path / "overlap.ckpt"
+    payload = b"x" * 4000
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("archive/data.pkl", payload)
+    data = bytearray(path.read_bytes())
+    start = data.rfind(b"PK\x01\x02")
+    end = data.rfind(b"PK\x05\x06")
+    record = bytes(data[start:end])
+    copies = 3
+    eocd = bytearray(data[end:])
+    eocd[8:10] = eocd[10:12] = copies.to_bytes(2, "little")  # entries on this disk / in total
+    eocd[12:16] = (len(record) * copies).to_bytes(4, "little")  # central directory size
+    records = [record] + [record.replace(b"archive/data.pkl", f"archive/data/{i:03d}".encode()) for i in (1, 2)]
+    path.write_bytes(bytes(data[:start]) + b"".join(records) + bytes(eocd))  # three entries, one stored payload
+    with pytest.raises(ValueError, match="overlapping entries"):
+        read_dp_checkpoint(path)
 
 
 @pytest.mark.filterwarnings("ignore::FutureWarning")
