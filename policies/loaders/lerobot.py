@@ -1,7 +1,7 @@
 """Load LeRobot ``DiffusionPolicy`` folders without the lerobot package and without running code from them.
 
-A LeRobot (0.4.x) policy folder, as ``DiffusionPolicy.save_pretrained`` and the processors'
-``save_pretrained`` write it, holds:
+A LeRobot (0.4.x, 0.5.x, 0.6.x: the layout is the same) policy folder, as
+``DiffusionPolicy.save_pretrained`` and the processors' ``save_pretrained`` write it, holds:
 
 * ``config.json``: the ``DiffusionConfig`` fields, with ``"type": "diffusion"``;
 * ``model.safetensors``: the weights, keys ``diffusion.rgb_encoder.*`` (image variant) and
@@ -20,8 +20,10 @@ The network is rebuilt from fpg-gym's own modules, with parameter names that map
 
 * the image encoder: a ResNet-18 trunk with torchvision's module names (written out here, no
   torchvision needed), every BatchNorm replaced by ``GroupNorm(C // 16, C)`` as LeRobot's
-  ``use_group_norm`` does, a centre crop (LeRobot's eval-time crop, torchvision's rounding), spatial
-  softmax keypoints and a linear + ReLU layer;
+  ``use_group_norm`` does, or kept as ``BatchNorm2d`` with its running statistics (``use_group_norm:
+  false``, eval mode), a centre crop (LeRobot's eval-time crop, torchvision's rounding; none with
+  ``crop_shape: null``), spatial softmax keypoints and a linear + ReLU layer; one encoder shared by all
+  cameras, or one per camera (``use_separate_rgb_encoder_per_camera``, weights ``diffusion.rgb_encoder.<i>.*``);
 * the global condition: per observation step ``[state, camera features..., environment state]``
   concatenated, then the ``n_obs_steps`` steps flattened (LeRobot's ``_prepare_global_conditioning``);
 * the noise predictor: :class:`~fpg_gym.policies.unet1d.ConditionalUnet1D`, which is the same
@@ -58,8 +60,9 @@ WEIGHTS_FILE = "model.safetensors"
 PREPROCESSOR_FILE = "policy_preprocessor.json"
 POSTPROCESSOR_FILE = "policy_postprocessor.json"
 SUPPORTED_TYPE = "diffusion"
-#: LeRobot version the loader was verified against (tests/data/lerobot_*_reference.json).
-TESTED_LEROBOT_VERSION = "0.4.4"
+#: LeRobot versions the loader was verified against (tests/data/lerobot*_reference.json).
+TESTED_LEROBOT_VERSIONS = ("0.4.4", "0.5.1", "0.6.1")
+TESTED_LEROBOT_VERSION = TESTED_LEROBOT_VERSIONS[0]  # the first fixtures' version (kept for older callers)
 
 OBS_STATE = "observation.state"
 OBS_ENV_STATE = "observation.environment_state"
@@ -80,13 +83,24 @@ _MODEL_KEYS = (
     "use_film_scale_modulation", "noise_scheduler_type", "num_train_timesteps", "beta_schedule", "beta_start",
     "beta_end", "prediction_type", "clip_sample", "clip_sample_range", "num_inference_steps",
 )
-#: config.json keys that only matter for training, the hub or the device (read and ignored)
-_IGNORED_KEYS = (
-    "type", "device", "use_amp", "use_peft", "push_to_hub", "repo_id", "private", "tags", "license",
-    "pretrained_path", "drop_n_last_frames", "crop_is_random", "pretrained_backbone_weights", "compile_model",
-    "compile_mode", "do_mask_loss_for_padding", "optimizer_lr", "optimizer_betas", "optimizer_eps",
-    "optimizer_weight_decay", "scheduler_name", "scheduler_warmup_steps",
-)
+#: config.json keys known to be inert at inference, by the LeRobot version that introduced them (read and
+#: ignored). Training flags: ``crop_is_random`` (train-time crop; eval always centre-crops),
+#: ``drop_n_last_frames``, ``do_mask_loss_for_padding``, the optimiser / LR-scheduler settings, ``use_amp``,
+#: ``use_peft``, ``compile_model`` / ``compile_mode`` (torch.compile of the same U-Net),
+#: ``gradient_checkpointing`` (0.6: recomputes U-Net blocks in the backward pass, only when training);
+#: hub and device fields: ``device``, ``push_to_hub``, ``repo_id``, ``private``, ``tags``, ``license``,
+#: ``pretrained_path``, ``pretrained_revision`` (0.6: the hub revision to download);
+#: ``pretrained_backbone_weights``: only how LeRobot *initialises* the ResNet before training; the trained
+#: backbone is in ``model.safetensors``, which is what is loaded.
+INERT_KEYS_BY_VERSION: dict[str, tuple[str, ...]] = {
+    "0.4": ("type", "device", "use_amp", "use_peft", "push_to_hub", "repo_id", "private", "tags", "license",
+            "pretrained_path", "drop_n_last_frames", "crop_is_random", "pretrained_backbone_weights",
+            "compile_model", "compile_mode", "do_mask_loss_for_padding", "optimizer_lr", "optimizer_betas",
+            "optimizer_eps", "optimizer_weight_decay", "scheduler_name", "scheduler_warmup_steps"),
+    "0.5": (),  # 0.5.1 writes exactly 0.4.4's keys
+    "0.6": ("gradient_checkpointing", "pretrained_revision"),
+}
+_IGNORED_KEYS = tuple(k for keys in INERT_KEYS_BY_VERSION.values() for k in keys)
 #: keys that are only inert at their default value
 _DEFAULT_ONLY = {"resize_shape": None, "crop_ratio": 1.0}
 #: other LeRobot policy types (for a clearer error)
@@ -160,20 +174,25 @@ def _group_norm(channels: int) -> nn.GroupNorm:
     return nn.GroupNorm(channels // 16, channels)
 
 
-class BasicBlock(nn.Module):
-    """torchvision's ResNet ``BasicBlock`` (same attribute names), GroupNorm instead of BatchNorm."""
+def _norm(channels: int, group_norm: bool) -> nn.Module:
+    """GroupNorm (``use_group_norm: true``) or torchvision's ``BatchNorm2d`` (eval: running statistics)."""
+    return _group_norm(channels) if group_norm else nn.BatchNorm2d(channels)
 
-    def __init__(self, in_channels: int, channels: int, stride: int = 1):
+
+class BasicBlock(nn.Module):
+    """torchvision's ResNet ``BasicBlock`` (same attribute names), GroupNorm or BatchNorm."""
+
+    def __init__(self, in_channels: int, channels: int, stride: int = 1, group_norm: bool = True):
         super().__init__()
         self.conv1 = nn.Conv2d(in_channels, channels, 3, stride=stride, padding=1, bias=False)
-        self.bn1 = _group_norm(channels)
+        self.bn1 = _norm(channels, group_norm)
         self.relu = nn.ReLU(inplace=False)
         self.conv2 = nn.Conv2d(channels, channels, 3, stride=1, padding=1, bias=False)
-        self.bn2 = _group_norm(channels)
+        self.bn2 = _norm(channels, group_norm)
         self.downsample: nn.Module | None = None
         if stride != 1 or in_channels != channels:
             self.downsample = nn.Sequential(nn.Conv2d(in_channels, channels, 1, stride=stride, bias=False),
-                                            _group_norm(channels))
+                                            _norm(channels, group_norm))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         out = self.relu(self.bn1(self.conv1(x)))
@@ -182,17 +201,20 @@ class BasicBlock(nn.Module):
         return self.relu(out + identity)
 
 
-def resnet18_trunk() -> nn.Sequential:
+def resnet18_trunk(group_norm: bool = True) -> nn.Sequential:
     """ResNet-18 without ``avgpool`` and ``fc``: ``Sequential(conv1, bn1, relu, maxpool, layer1..4)``.
 
     The indices ``0..7`` are what LeRobot's ``nn.Sequential(*children[:-2])`` gives torchvision's
     modules, so the state-dict keys match (``backbone.4.0.conv1.weight`` = ``layer1[0].conv1``).
+    ``group_norm=False`` keeps torchvision's ``BatchNorm2d`` layers (their running statistics are
+    buffers, loaded from the checkpoint; in eval mode they normalise with them).
     """
-    layers: list[nn.Module] = [nn.Conv2d(3, 64, 7, stride=2, padding=3, bias=False), _group_norm(64),
+    layers: list[nn.Module] = [nn.Conv2d(3, 64, 7, stride=2, padding=3, bias=False), _norm(64, group_norm),
                                nn.ReLU(inplace=False), nn.MaxPool2d(3, stride=2, padding=1)]
     in_channels = 64
     for channels, stride in ((64, 1), (128, 2), (256, 2), (512, 2)):
-        layers.append(nn.Sequential(BasicBlock(in_channels, channels, stride), BasicBlock(channels, channels)))
+        layers.append(nn.Sequential(BasicBlock(in_channels, channels, stride, group_norm),
+                                    BasicBlock(channels, channels, group_norm=group_norm)))
         in_channels = channels
     return nn.Sequential(*layers)
 
@@ -242,12 +264,13 @@ def center_crop_box(height: int, width: int, crop: tuple[int, int]) -> tuple[int
 class RgbEncoder(nn.Module):
     """LeRobot's ``DiffusionRgbEncoder`` at eval time: centre crop, ResNet-18 trunk, keypoints, linear + ReLU."""
 
-    def __init__(self, image_shape: tuple[int, int, int], crop_shape: tuple[int, int] | None, num_kp: int):
+    def __init__(self, image_shape: tuple[int, int, int], crop_shape: tuple[int, int] | None, num_kp: int,
+                 group_norm: bool = True):
         super().__init__()
         self.image_shape = tuple(image_shape)
         self.crop_shape = tuple(crop_shape) if crop_shape is not None else None
         height, width = self.crop_shape or self.image_shape[1:]
-        self.backbone = resnet18_trunk()
+        self.backbone = resnet18_trunk(group_norm)
         self.pool = SpatialSoftmax(resnet18_feature_shape(height, width), num_kp)
         self.feature_dim = 2 * num_kp
         self.out = nn.Linear(2 * num_kp, self.feature_dim)
@@ -284,6 +307,7 @@ class LeRobotDiffusionPolicy(DiffusionPolicyAdapter, nn.Module):
     def __init__(self, *, action_dim: int, horizon: int, n_obs_steps: int, n_action_steps: int,
                  state_dim: int, image_keys: tuple[str, ...] = (), image_shape: tuple[int, int, int] | None = None,
                  crop_shape: tuple[int, int] | None = None, num_keypoints: int = 32, env_state_dim: int = 0,
+                 group_norm: bool = True, separate_encoders: bool = False,
                  unet: Mapping[str, Any] | None = None, scheduler_config: Mapping[str, Any] | None = None,
                  lerobot_scheduler: str = "ddpm", num_inference_steps: int = 100,
                  rename_map: Mapping[str, str] | None = None, source: str = "",
@@ -303,13 +327,19 @@ class LeRobotDiffusionPolicy(DiffusionPolicyAdapter, nn.Module):
         self.lerobot_scheduler = lerobot_scheduler
         self.num_inference_steps = int(num_inference_steps)
         self.scheduler_config = dict(scheduler_config or {})
-        self.rgb_encoder: RgbEncoder | None = None
+        self.rgb_encoder: RgbEncoder | nn.ModuleList | None = None
+        self.separate_encoders = bool(separate_encoders)
         per_step = self.state_dim + self.env_state_dim
         if self.image_keys:
             if self.image_shape is None:
                 raise ValueError("image_shape is required with image keys")
-            self.rgb_encoder = RgbEncoder(self.image_shape, crop_shape, num_keypoints)
-            per_step += self.rgb_encoder.feature_dim * len(self.image_keys)
+            if self.separate_encoders:  # LeRobot: nn.ModuleList, one encoder per camera in input_features order
+                self.rgb_encoder = nn.ModuleList([RgbEncoder(self.image_shape, crop_shape, num_keypoints, group_norm)
+                                                  for _ in self.image_keys])
+                per_step += self.rgb_encoder[0].feature_dim * len(self.image_keys)
+            else:
+                self.rgb_encoder = RgbEncoder(self.image_shape, crop_shape, num_keypoints, group_norm)
+                per_step += self.rgb_encoder.feature_dim * len(self.image_keys)
         self.cond_dim = per_step * self.n_obs_steps
         unet_cfg = UNet1DConfig.from_dict({**dict(unet or {}), "input_dim": self.action_dim,
                                            "global_cond_dim": self.cond_dim})
@@ -392,7 +422,14 @@ class LeRobotDiffusionPolicy(DiffusionPolicyAdapter, nn.Module):
                                  f"{', '.join(map(str, shapes[env_key]))}), got {tuple(value.shape)}")
             normalized[policy_key] = self._normalizer(policy_key).normalize(value.to(self.dtype))
         feats.append(normalized[self.state_key])
-        if self.image_keys:
+        if self.image_keys and isinstance(self.rgb_encoder, nn.ModuleList):
+            per_camera = []  # LeRobot: camera n's images through encoder n, then "(n b s) f -> b s (n f)"
+            for key, encoder in zip(self.image_keys, self.rgb_encoder, strict=True):
+                images = normalized[key]
+                features = encoder(images.reshape(-1, *images.shape[2:]))  # (B * T, F)
+                per_camera.append(features.reshape(batch, self.n_obs_steps, -1))
+            feats.append(torch.cat(per_camera, dim=-1))
+        elif self.image_keys:
             assert self.rgb_encoder is not None
             images = torch.stack([normalized[k] for k in self.image_keys], dim=2)  # (B, T, N, C, H, W)
             flat = images.reshape(-1, *images.shape[3:])  # (B * T * N, C, H, W), camera fastest
@@ -474,17 +511,20 @@ def _check_config(config: Any, source: Path) -> dict[str, Any]:
         what = "a LeRobot policy type" if policy_type in _OTHER_TYPES else "an unknown policy type"
         raise ValueError(f"{source}: policy type {policy_type!r} ({what}) is not supported; only LeRobot's "
                          f"{SUPPORTED_TYPE!r} (DiffusionPolicy) is")
+    tested = ", ".join(TESTED_LEROBOT_VERSIONS)
     missing = [k for k in _MODEL_KEYS if k not in config]
     if missing:
         raise ValueError(f"{source}: DiffusionConfig keys {missing} are missing (written by a LeRobot version "
-                         f"other than the tested {TESTED_LEROBOT_VERSION}?)")
+                         f"other than the tested {tested}?)")
     unknown = sorted(set(config) - set(_MODEL_KEYS) - set(_IGNORED_KEYS) - set(_DEFAULT_ONLY))
     if unknown:
-        raise ValueError(f"{source}: unknown DiffusionConfig keys {unknown} (this loader knows LeRobot "
-                         f"{TESTED_LEROBOT_VERSION}'s); refusing to guess what they do")
+        raise ValueError(f"{source}: unknown DiffusionConfig keys {unknown} (this loader knows the keys of LeRobot "
+                         f"{tested}); refusing to guess what they do")
     for key, default in _DEFAULT_ONLY.items():
         if config.get(key, default) != default:
-            raise ValueError(f"{source}: {key} = {config[key]!r} is not supported (only {default!r})")
+            raise ValueError(f"{source}: {key} = {config[key]!r} is not supported (only {key} = {default!r})")
+    if config.get("gradient_checkpointing", False) not in (True, False):
+        raise ValueError(f"{source}: gradient_checkpointing = {config['gradient_checkpointing']!r} should be a bool")
 
     inputs = _features(config, "input_features", source)
     outputs = _features(config, "output_features", source)
@@ -519,13 +559,10 @@ def _check_config(config: Any, source: Path) -> dict[str, Any]:
                              f"{ {k: inputs[k][1] for k in image_keys} }")
         if config["vision_backbone"] != "resnet18":
             raise ValueError(f"{source}: vision_backbone {config['vision_backbone']!r} is not supported (only "
-                             f"'resnet18')")
-        if config["use_group_norm"] is not True:
-            raise ValueError(f"{source}: use_group_norm = {config['use_group_norm']!r} is not supported (only the "
-                             f"GroupNorm backbone)")
-        if config["use_separate_rgb_encoder_per_camera"]:
-            raise ValueError(f"{source}: use_separate_rgb_encoder_per_camera = True is not supported (only one "
-                             f"encoder shared by the cameras)")
+                             f"vision_backbone = 'resnet18')")
+        for key in ("use_group_norm", "use_separate_rgb_encoder_per_camera"):
+            if not isinstance(config[key], bool):
+                raise ValueError(f"{source}: {key} = {config[key]!r} is not supported (only true or false)")
         crop = config["crop_shape"]
         if crop is not None:
             if (not isinstance(crop, list) or len(crop) != 2
@@ -595,7 +632,8 @@ def _check_config(config: Any, source: Path) -> dict[str, Any]:
     return {
         "action_dim": action_dim, "horizon": horizon, "n_obs_steps": n_obs_steps, "n_action_steps": n_action_steps,
         "state_dim": inputs[OBS_STATE][1][0], "image_keys": image_keys, "image_shape": image_shape,
-        "crop_shape": crop_shape, "num_keypoints": num_kp,
+        "crop_shape": crop_shape, "num_keypoints": num_kp, "group_norm": bool(config["use_group_norm"]),
+        "separate_encoders": bool(config["use_separate_rgb_encoder_per_camera"]),
         "env_state_dim": inputs[OBS_ENV_STATE][1][0] if env_keys else 0,
         "unet": unet, "scheduler_config": scheduler, "lerobot_scheduler": lerobot_scheduler,
         "num_inference_steps": steps,
@@ -742,6 +780,11 @@ def _load_weights(policy: LeRobotDiffusionPolicy, weights_file: Path) -> None:
         if tuple(tensor.shape) != tuple(own[ours].shape):
             raise ValueError(f"{weights_file}: tensor {theirs!r} has shape {tuple(tensor.shape)}, config.json "
                              f"implies {tuple(own[ours].shape)}")
+        if ours.endswith(".num_batches_tracked"):  # BatchNorm's step counter (int64; unused in eval)
+            if tensor.is_floating_point() or tensor.numel() != 1:
+                raise ValueError(f"{weights_file}: tensor {theirs!r} should be one integer (BatchNorm's counter)")
+            mapped[ours] = tensor.to(torch.int64)
+            continue
         if not tensor.is_floating_point():
             raise ValueError(f"{weights_file}: tensor {theirs!r} has dtype {tensor.dtype}, expected floating point")
         mapped[ours] = tensor.to(torch.float32)

@@ -100,7 +100,7 @@ def edit_json(path: Path, **changes) -> None:
 def test_fixture_metadata_and_sizes():
     for name in VARIANTS:
         meta = _meta(name)
-        assert meta["versions"]["lerobot"] == lr.TESTED_LEROBOT_VERSION
+        assert meta["versions"]["lerobot"] == lr.TESTED_LEROBOT_VERSIONS[0] == lr.TESTED_LEROBOT_VERSION
         assert "model.safetensors" in meta["files"] and "policy_preprocessor.json" in meta["files"]
     total = sum(p.stat().st_size for name in VARIANTS for p in (DATA / f"lerobot_{name}").iterdir())
     assert total < 4_000_000
@@ -264,10 +264,14 @@ def test_unsupported_policy_type(tmp_path, folders):
 @pytest.mark.parametrize("change, message", [
     ({"prediction_type": "sample"}, "prediction_type 'sample' is not supported"),
     ({"noise_scheduler_type": "DPMSolver"}, "noise_scheduler_type 'DPMSolver'"),
-    ({"use_separate_rgb_encoder_per_camera": True}, "use_separate_rgb_encoder_per_camera"),
-    ({"use_group_norm": False}, "use_group_norm"),
-    ({"vision_backbone": "resnet34"}, "vision_backbone 'resnet34'"),
-    ({"resize_shape": [64, 64]}, "resize_shape"),
+    ({"use_separate_rgb_encoder_per_camera": 1}, r"use_separate_rgb_encoder_per_camera = 1 is not supported "
+                                                 r"\(only true or false\)"),
+    ({"use_group_norm": "no"}, r"use_group_norm = 'no' is not supported \(only true or false\)"),
+    ({"vision_backbone": "resnet34"}, r"vision_backbone 'resnet34' is not supported \(only vision_backbone = "
+                                      r"'resnet18'\)"),
+    ({"resize_shape": [64, 64]}, r"resize_shape = \[64, 64\] is not supported \(only resize_shape = None\)"),
+    ({"crop_ratio": 0.9}, r"crop_ratio = 0\.9 is not supported \(only crop_ratio = 1\.0\)"),
+    ({"gradient_checkpointing": "yes"}, "gradient_checkpointing = 'yes' should be a bool"),
     ({"crop_shape": [200, 60]}, "does not fit the images"),
     ({"down_dims": ...}, r"keys \['down_dims'\] are missing"),
     ({"some_new_option": 3}, r"unknown DiffusionConfig keys \['some_new_option'\]"),
@@ -368,3 +372,153 @@ def test_observation_errors(policies, refs):
     del bad["observation.images.wrist"]
     with pytest.raises(ValueError, match="lacks keys"):
         policy.encode(bad)
+
+
+# ---------------------------------------------------------------- LeRobot 0.5.x / 0.6.x folders
+# Written by LeRobot 0.5.1 / 0.6.1's own save_pretrained (tests/reference/make_lerobot_fixtures.py --prefix
+# lerobot05 / lerobot06; how those versions were installed: tests/reference/README.md).
+NEW = {
+    "lerobot05_state_ddim": "0.5.1",
+    "lerobot05_image_sep_gn": "0.5.1",  # one GroupNorm ResNet per camera, odd-margin centre crop
+    "lerobot06_state_ddim": "0.6.1",
+    "lerobot06_image_sep_bn": "0.6.1",  # one BatchNorm ResNet per camera, crop_shape null, pretrained weights set
+}
+
+
+def _new_meta(stem: str) -> dict:
+    return json.loads((DATA / f"{stem}_reference.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def new_folders(tmp_path_factory) -> dict[str, Path]:
+    out = {}
+    for stem in NEW:
+        dst = tmp_path_factory.mktemp("lerobot_new") / stem
+        shutil.copytree(DATA / stem, dst)
+        packed = dst / "model.safetensors.xz"
+        if packed.exists():
+            (dst / "model.safetensors").write_bytes(lzma.decompress(packed.read_bytes()))
+            packed.unlink()
+        assert hashlib.sha256((dst / "model.safetensors").read_bytes()).hexdigest() == \
+            _new_meta(stem)["model_safetensors_sha256"]
+        out[stem] = dst
+    return out
+
+
+@pytest.fixture(scope="module")
+def new_policies(new_folders) -> dict[str, LeRobotDiffusionPolicy]:
+    return {stem: load_lerobot_policy(folder) for stem, folder in new_folders.items()}
+
+
+@pytest.fixture(scope="module")
+def new_refs() -> dict[str, dict[str, torch.Tensor]]:
+    out = {}
+    for stem in NEW:
+        with np.load(DATA / f"{stem}_reference.npz") as data:
+            out[stem] = {k: torch.from_numpy(data[k]) for k in data.files}
+    return out
+
+
+def test_new_fixture_versions_and_sizes():
+    for stem, version in NEW.items():
+        meta = _new_meta(stem)
+        assert meta["versions"]["lerobot"] == version and version in lr.TESTED_LEROBOT_VERSIONS
+    config = json.loads((DATA / "lerobot06_state_ddim" / "config.json").read_text())
+    assert {"gradient_checkpointing", "pretrained_revision"} <= set(config)  # what 0.6.1 adds
+    total = sum(p.stat().st_size for stem in NEW for p in (DATA / stem).iterdir())
+    total += sum((DATA / f"{stem}_reference.{ext}").stat().st_size for stem in NEW for ext in ("json", "npz"))
+    assert total < 4_200_000
+
+
+def test_new_settings(new_policies):
+    gn, bn = new_policies["lerobot05_image_sep_gn"], new_policies["lerobot06_image_sep_bn"]
+    for policy in (gn, bn):
+        assert isinstance(policy.rgb_encoder, torch.nn.ModuleList) and len(policy.rgb_encoder) == 2
+        assert policy.image_keys == ("observation.images.front", "observation.images.wrist")
+        assert policy.sampler_defaults()["scheduler"] == "ddim"
+    assert gn.rgb_encoder[0].crop_shape == (84, 60)
+    assert bn.rgb_encoder[0].crop_shape is None
+    norms = {type(m).__name__ for m in bn.rgb_encoder.modules()}
+    assert "BatchNorm2d" in norms and "GroupNorm" not in norms
+    assert not any(m.training for m in bn.modules())  # eval: BatchNorm normalises with its running statistics
+    first = bn.rgb_encoder[0].backbone[1]
+    assert float(first.running_var.min()) >= 0.5 and float(first.running_mean.abs().max()) > 0  # loaded, not 0 / 1
+    assert not torch.equal(bn.rgb_encoder[0].out.weight, bn.rgb_encoder[1].out.weight)  # two encoders
+
+
+@pytest.mark.parametrize("stem", NEW)
+def test_new_versions_match_lerobot(new_policies, new_refs, stem):
+    """cond, eps, the head input h and the unguided DDIM chunk (LeRobot's initial noise), all to 1e-5."""
+    policy, ref = new_policies[stem], new_refs[stem]
+    obs = observations(ref)
+    with torch.no_grad():
+        cond = policy.encode(obs)
+        torch.testing.assert_close(cond, ref["cond"], **TOL)
+        for i in range(ref["eps_x"].shape[0]):
+            eps, head_input = policy.eps_and_head_input(ref["eps_x"][i], ref["eps_t"][i], ref["cond"])
+            torch.testing.assert_close(eps, ref["eps"][i], **TOL)
+            torch.testing.assert_close(head_input, ref["head_input"][i], **TOL)
+    assert policy.sampler_defaults()["scheduler"] == "ddim"
+    config = FPGConfig(method="none", num_candidates=1, tail_steps=0, **policy.sampler_defaults())
+    generator = torch.Generator().manual_seed(_new_meta(stem)["sample_seed"])
+    chunk = GuidedSampler(policy, config).sample(cond, initial_noise=ref["initial_noise"],
+                                                 generator=generator).actions[:, 0]
+    torch.testing.assert_close(chunk, ref["chunk"], **TOL)
+    env = policy.unnormalize_action(chunk)
+    scale = float((env.abs().max() + 1).clamp(min=1))
+    start = policy.action_start
+    torch.testing.assert_close(env[:, start:start + policy.n_action_steps], ref["action"],
+                               atol=TOL["atol"] * scale, rtol=0.0)
+
+
+def test_batchnorm_running_statistics_are_what_makes_cond_match(new_policies, new_refs):
+    """The same folder with BatchNorm in training mode (batch statistics) no longer matches LeRobot."""
+    stem = "lerobot06_image_sep_bn"
+    policy, ref = copy.deepcopy(new_policies[stem]), new_refs[stem]
+    for module in policy.modules():
+        if isinstance(module, torch.nn.BatchNorm2d):
+            module.train()
+    with torch.no_grad():
+        cond = policy.encode(observations(ref))
+    assert (cond - ref["cond"]).abs().max() > 1e-3
+
+
+def test_per_camera_encoders_feed_their_own_block(new_policies, new_refs):
+    stem = "lerobot05_image_sep_gn"
+    policy, ref = new_policies[stem], new_refs[stem]
+    obs = observations(ref)
+    swapped = copy.deepcopy(policy)
+    swapped.rgb_encoder = torch.nn.ModuleList([swapped.rgb_encoder[1], swapped.rgb_encoder[0]])
+    with torch.no_grad():
+        assert (swapped.encode(obs) - ref["cond"]).abs().max() > 1e-3  # camera i goes through encoder i
+
+
+@pytest.mark.parametrize("key, value", [("gradient_checkpointing", True), ("pretrained_revision", "v1.0"),
+                                        ("pretrained_backbone_weights", "ResNet18_Weights.IMAGENET1K_V1"),
+                                        ("crop_is_random", False), ("compile_model", True)])
+def test_inert_keys_are_accepted(tmp_path, folders, refs, key, value):
+    """The documented allow-list (lr.INERT_KEYS_BY_VERSION): any of these values, the same policy."""
+    assert key in {k for keys in lr.INERT_KEYS_BY_VERSION.values() for k in keys}
+    folder = variant_copy(tmp_path, folders["state"])
+    edit_json(folder / "config.json", **{key: value})
+    with torch.no_grad():
+        torch.testing.assert_close(load_lerobot_policy(folder).encode(observations(refs["state"])),
+                                   refs["state"]["cond"], **TOL)
+
+
+def test_inert_key_lists_per_version():
+    assert lr.INERT_KEYS_BY_VERSION["0.6"] == ("gradient_checkpointing", "pretrained_revision")
+    for version, stem in (("0.5", "lerobot05_state_ddim"), ("0.6", "lerobot06_state_ddim")):
+        written = set(json.loads((DATA / stem / "config.json").read_text()))
+        known = set(lr._MODEL_KEYS) | set(lr._DEFAULT_ONLY) | {
+            k for v, keys in lr.INERT_KEYS_BY_VERSION.items() if v <= version for k in keys}
+        assert written <= known, sorted(written - known)
+
+
+def test_norm_layer_mismatch_names_the_weights(tmp_path, new_folders):
+    """A GroupNorm folder whose config says BatchNorm: the weights do not fit, and the error says which."""
+    folder = variant_copy(tmp_path, new_folders["lerobot05_image_sep_gn"])
+    edit_json(folder / "config.json", use_group_norm=False)
+    with pytest.raises(ValueError, match=r"model\.safetensors does not match its config\.json: missing "
+                                         r"\['diffusion\.rgb_encoder\.0\.backbone\.1\.num_batches_tracked"):
+        load_lerobot_policy(folder)

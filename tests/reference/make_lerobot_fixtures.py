@@ -23,6 +23,20 @@ Variants:
   feature map; VISUAL mean/std, STATE min/max, ACTION quantiles (q01/q99); ``n_obs_steps`` 2, FiLM
   bias only, DDIM (linear betas, ``clip_sample_range`` 1.5) with 8 inference steps.
 
+* ``state_ddim`` (the 0.5.x / 0.6.x fixtures ``lerobot05_state_ddim``, ``lerobot06_state_ddim``): the
+  state variant with DDIM (linear betas, ``clip_sample_range`` 1.2, 7 steps).
+* ``image_sep_gn`` (``lerobot05_image_sep_gn``): the image variant with
+  ``use_separate_rgb_encoder_per_camera=True`` (weights ``diffusion.rgb_encoder.<i>.*``), GroupNorm.
+* ``image_sep_bn`` (``lerobot06_image_sep_bn``): per-camera encoders with BatchNorm
+  (``use_group_norm=False``; running statistics perturbed), ``crop_shape=None`` (3 keypoints over the
+  3 x 3 map of the full 95 x 73 image), ``pretrained_backbone_weights="ResNet18_Weights.IMAGENET1K_V1"``
+  (see ``_fake_pretrained_resnet18``).
+
+``--prefix`` names the folders (``lerobot`` for 0.4.4's, ``lerobot05``, ``lerobot06``); how the 0.5.1 /
+0.6.1 environments were made (``--no-deps``, a Python 3.11 syntax shim kept outside the repository):
+``tests/reference/README.md``. Every reference also records ``head_input``: the input of the U-Net's
+final 1x1 convolution (``unet.final_conv[1]``) during the eps evaluations.
+
 Weights: LeRobot's own initialisation, then every GroupNorm affine parameter and every U-Net
 tensor is perturbed with seeded noise (the defaults 1 / 0 would hide mapping mistakes). The
 ResNet-18 backbone has 11.2 M parameters (45 MB as float32), too big to commit as is; its
@@ -30,7 +44,9 @@ convolutions from ``layer2`` on are therefore replaced by *dense random ternary*
 ``s * {-1, 0, +1}`` (probabilities 1/4, 1/2, 1/4; ``s`` the tensor's kaiming std), and
 ``model.safetensors`` (the exact bytes LeRobot's ``save_pretrained`` wrote) is committed
 xz-compressed as ``model.safetensors.xz`` with its SHA-256 in the metadata. The stem and ``layer1``
-keep full float32 random weights. Every weight is still used and random; the loader sees the same
+keep full float32 random weights. The per-camera variants (two trunks) use *sparse* ternary weights
+from ``layer1`` on (2% non-zero, rescaled) and are xz-compressed at preset 6, about 1.5 MB each.
+Every weight is still used and random; the loader sees the same
 float32 file LeRobot wrote.
 
 Reference outputs (``lerobot_<variant>_reference.npz``), all from the reloaded LeRobot policy in
@@ -55,6 +71,7 @@ import logging
 import lzma
 import math
 import platform
+import re
 import shutil
 from importlib import metadata
 from pathlib import Path
@@ -149,10 +166,45 @@ def _image_variant() -> tuple[DiffusionConfig, dict]:
     return config, stats
 
 
-VARIANTS = {"state": _state_variant, "image": _image_variant}
+def _ddim_state_variant() -> tuple[DiffusionConfig, dict]:
+    """The state variant with a DDIM scheduler (the 0.5.x / 0.6.x fixtures)."""
+    config, stats = _state_variant()
+    config.noise_scheduler_type = "DDIM"
+    config.beta_schedule = "linear"
+    config.beta_start, config.beta_end = 0.0003, 0.025
+    config.clip_sample_range = 1.2
+    config.num_inference_steps = 7
+    return config, stats
 
 
-def _perturb(policy: DiffusionPolicy, seed: int) -> None:
+def _image_separate_variant(group_norm: bool, crop: tuple[int, int] | None, pretrained: str | None):
+    """Two cameras, one ResNet-18 encoder per camera (``use_separate_rgb_encoder_per_camera``)."""
+    def make() -> tuple[DiffusionConfig, dict]:
+        config, stats = _image_variant()
+        config.use_separate_rgb_encoder_per_camera = True
+        config.use_group_norm = group_norm
+        config.pretrained_backbone_weights = pretrained
+        config.crop_shape = crop
+        if crop is None:  # 95 x 73 -> a 3 x 3 layer4 map
+            config.spatial_softmax_num_keypoints = 3
+        return config, stats
+    return make
+
+
+VARIANTS = {
+    "state": _state_variant,
+    "image": _image_variant,
+    "state_ddim": _ddim_state_variant,
+    # per-camera GroupNorm encoders with the odd-margin centre crop
+    "image_sep_gn": _image_separate_variant(True, (84, 60), None),
+    # per-camera BatchNorm encoders (eval: running statistics), crop_shape null, pretrained_backbone_weights set
+    "image_sep_bn": _image_separate_variant(False, None, "ResNet18_Weights.IMAGENET1K_V1"),
+}
+#: variants whose ResNet-18 convolutions from layer1 on are *sparse* ternary (2% non-zero; see the docstring)
+SPARSE_VARIANTS = ("image_sep_gn", "image_sep_bn")
+
+
+def _perturb(policy: DiffusionPolicy, seed: int, sparse: bool = False) -> None:
     """Seeded non-trivial weights (see the module docstring)."""
     gen = torch.Generator().manual_seed(seed)
     with torch.no_grad():
@@ -160,11 +212,22 @@ def _perturb(policy: DiffusionPolicy, seed: int) -> None:
             if isinstance(module, nn.GroupNorm) and module.affine:
                 module.weight.copy_(1.0 + 0.2 * torch.randn(module.weight.shape, generator=gen))
                 module.bias.copy_(0.2 * torch.randn(module.bias.shape, generator=gen))
+            if isinstance(module, nn.BatchNorm2d):  # eval uses the running statistics: make them non-trivial
+                module.weight.copy_(1.0 + 0.2 * torch.randn(module.weight.shape, generator=gen))
+                module.bias.copy_(0.2 * torch.randn(module.bias.shape, generator=gen))
+                module.running_mean.copy_(0.3 * torch.randn(module.running_mean.shape, generator=gen))
+                module.running_var.copy_(0.5 + torch.rand(module.running_var.shape, generator=gen))
+                module.num_batches_tracked.fill_(1000)
         for name, param in policy.named_parameters():
-            if ".unet." in name or ".rgb_encoder.out." in name or ".rgb_encoder.pool." in name:
+            if ".unet." in name or re.search(r"\.rgb_encoder\.(\d+\.)?(out|pool)\.", name):
                 if param.ndim == 1 and "block.1" in name:
                     continue  # GroupNorm, done above
                 param.add_(0.3 * param.std().nan_to_num(0.1) * torch.randn(param.shape, generator=gen))
+            elif sparse and ".backbone." in name and param.ndim == 4 and ".backbone.0." not in name:
+                fan_in = param.shape[1] * param.shape[2] * param.shape[3]
+                levels = torch.randint(0, 100, param.shape, generator=gen)  # 0 -> -1, 99 -> +1, else 0
+                ternary = (levels == 99).float() - (levels == 0).float()
+                param.copy_(ternary * math.sqrt(2.0 / fan_in) * math.sqrt(50.0))  # E[t^2] = 1/50
             elif ".backbone." in name and param.ndim == 4 and not name.startswith(("diffusion.rgb_encoder.backbone.0.",
                                                                                    "diffusion.rgb_encoder.backbone.4.")):
                 fan_in = param.shape[1] * param.shape[2] * param.shape[3]
@@ -199,13 +262,34 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def make_variant(name: str, out: Path, seed: int) -> None:
+def _fake_pretrained_resnet18() -> None:
+    """Put a seeded random ``resnet18-f37072fd.pth`` in torch hub's cache (this machine has no internet).
+
+    ``pretrained_backbone_weights`` only decides how LeRobot *initialises* the trunk (torchvision loads
+    this file); the weights that count are the ones ``save_pretrained`` writes to ``model.safetensors``.
+    Set ``TORCH_HOME`` to a scratch folder before running, so no real cache is touched.
+    """
+    import os
+
+    import torchvision
+
+    if not os.environ.get("TORCH_HOME") or Path(os.environ["TORCH_HOME"]).resolve() == Path.home() / ".cache/torch":
+        raise SystemExit("set TORCH_HOME to a scratch folder for the pretrained_backbone_weights variant")
+    target = Path(os.environ["TORCH_HOME"]) / "hub" / "checkpoints" / "resnet18-f37072fd.pth"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(7)
+    torch.save(torchvision.models.resnet18().state_dict(), target)
+
+
+def make_variant(name: str, out: Path, seed: int, prefix: str = "lerobot") -> None:
     config, stats = VARIANTS[name]()
+    if config.pretrained_backbone_weights:
+        _fake_pretrained_resnet18()
     torch.manual_seed(seed)
     policy = DiffusionPolicy(config)
-    _perturb(policy, seed + 1)
+    _perturb(policy, seed + 1, sparse=name in SPARSE_VARIANTS)
     preprocessor, postprocessor = make_diffusion_pre_post_processors(config, stats)
-    folder = out / f"lerobot_{name}"
+    folder = out / f"{prefix}_{name}"
     if folder.exists():
         shutil.rmtree(folder)
     policy.save_pretrained(folder)
@@ -232,7 +316,11 @@ def make_variant(name: str, out: Path, seed: int) -> None:
         eps_x = torch.randn((len(EPS_STEPS), BATCH, horizon, adim), generator=gen)
         eps_t = torch.tensor([[t, max(t - 5, 0)] for t in EPS_STEPS], dtype=torch.long)
         eps_t = eps_t.clamp(max=config.num_train_timesteps - 1)
+        head_inputs: list[torch.Tensor] = []
+        hook = model.unet.final_conv[1].register_forward_hook(lambda _m, args, _o: head_inputs.append(args[0]))
         eps = torch.stack([model.unet(eps_x[i], eps_t[i], global_cond=cond) for i in range(len(EPS_STEPS))])
+        hook.remove()
+        head_input = torch.stack(head_inputs)  # (S, B, C, H): the input of the final 1x1 convolution
         initial_noise = torch.randn((BATCH, horizon, adim), generator=gen)
         sample_seed = seed + 4
         chunk = model.conditional_sample(BATCH, global_cond=cond, generator=torch.Generator().manual_seed(sample_seed),
@@ -248,14 +336,18 @@ def make_variant(name: str, out: Path, seed: int) -> None:
 
     arrays = {f"obs/{k}": v for k, v in raw.items()}
     arrays.update(cond=cond.numpy(), eps_x=eps_x.numpy(), eps_t=eps_t.numpy(), eps=eps.numpy(),
+                  head_input=head_input.numpy(),
                   initial_noise=initial_noise.numpy(), chunk=chunk.numpy(), chunk_env=chunk_env.numpy(),
                   action=action_env.numpy())
-    np.savez_compressed(out / f"lerobot_{name}_reference.npz", **arrays)
+    np.savez_compressed(out / f"{prefix}_{name}_reference.npz", **arrays)
 
     weights = folder / "model.safetensors"
     meta = {
         "generator": "tests/reference/make_lerobot_fixtures.py",
         "variant": name,
+        "config": {k: getattr(config, k) for k in ("use_separate_rgb_encoder_per_camera", "use_group_norm",
+                                                   "crop_shape", "pretrained_backbone_weights",
+                                                   "noise_scheduler_type")},
         "versions": _versions(),
         "seed": seed,
         "sample_seed": sample_seed,
@@ -266,11 +358,12 @@ def make_variant(name: str, out: Path, seed: int) -> None:
     }
     if weights.stat().st_size > 2_000_000:
         compressed = folder / "model.safetensors.xz"
-        compressed.write_bytes(lzma.compress(weights.read_bytes(), preset=9 | lzma.PRESET_EXTREME))
+        preset = 6 if name.endswith(SPARSE_VARIANTS) else 9 | lzma.PRESET_EXTREME  # 6: minutes faster, same size
+        compressed.write_bytes(lzma.compress(weights.read_bytes(), preset=preset))
         weights.unlink()
         meta["compressed"] = "model.safetensors.xz"
         meta["compressed_bytes"] = compressed.stat().st_size
-    (out / f"lerobot_{name}_reference.json").write_text(json.dumps(meta, indent=2) + "\n")
+    (out / f"{prefix}_{name}_reference.json").write_text(json.dumps(meta, indent=2) + "\n")
     logger.info("%s: wrote %s (%s)", name, folder, meta)
 
 
@@ -279,11 +372,13 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "data")
     parser.add_argument("--variants", nargs="*", default=list(VARIANTS))
     parser.add_argument("--seed", type=int, default=20240)
+    parser.add_argument("--prefix", default="lerobot",
+                        help="folder prefix: lerobot (0.4.4's fixtures), lerobot05, lerobot06, ...")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(1)
     for index, name in enumerate(args.variants):
-        make_variant(name, args.out, args.seed + 100 * index)
+        make_variant(name, args.out, args.seed + 100 * index, args.prefix)
 
 
 if __name__ == "__main__":
