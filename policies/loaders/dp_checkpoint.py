@@ -49,20 +49,28 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from torch import nn
 
+from fpg_gym.policies.adapter import DiffusionPolicyAdapter, ObsHistory, make_scheduler
+from fpg_gym.policies.loaders.lerobot import center_crop_box, resnet18_trunk
 from fpg_gym.policies.native import LowdimDiffusionPolicy, LowdimPolicyConfig
+from fpg_gym.policies.unet1d import ConditionalUnet1D, UNet1DConfig
 
 logger = logging.getLogger(__name__)
 
 DP_LOWDIM_POLICY = "diffusion_policy.policy.diffusion_unet_lowdim_policy.DiffusionUnetLowdimPolicy"
+DP_IMAGE_POLICY = "diffusion_policy.policy.diffusion_unet_image_policy.DiffusionUnetImagePolicy"
+DP_HYBRID_POLICY = "diffusion_policy.policy.diffusion_unet_hybrid_image_policy.DiffusionUnetHybridImagePolicy"
+DP_OBS_ENCODER = "diffusion_policy.model.vision.multi_image_obs_encoder.MultiImageObsEncoder"
+DP_GET_RESNET = "diffusion_policy.model.vision.model_getter.get_resnet"
+#: the policies this loader builds
+DP_SUPPORTED_POLICIES = (DP_LOWDIM_POLICY, DP_IMAGE_POLICY)
 DP_UNET = "diffusion_policy.model.diffusion.conditional_unet1d.ConditionalUnet1D"
 DDPM_TARGETS = ("diffusers.schedulers.scheduling_ddpm.DDPMScheduler", "diffusers.DDPMScheduler")
 DDIM_TARGETS = ("diffusers.schedulers.scheduling_ddim.DDIMScheduler", "diffusers.DDIMScheduler")
 #: Diffusion Policy policies this loader knows of but does not support (yet).
 DP_UNSUPPORTED_POLICIES = {
-    "diffusion_policy.policy.diffusion_unet_image_policy.DiffusionUnetImagePolicy": "the CNN image policy",
-    "diffusion_policy.policy.diffusion_unet_hybrid_image_policy.DiffusionUnetHybridImagePolicy":
-        "the hybrid (robomimic encoder) image policy",
+    DP_HYBRID_POLICY: "the hybrid (robomimic VisualCore encoder) image policy",
     "diffusion_policy.policy.diffusion_transformer_lowdim_policy.DiffusionTransformerLowdimPolicy":
         "the transformer low-dim policy",
     "diffusion_policy.policy.diffusion_transformer_hybrid_image_policy.DiffusionTransformerHybridImagePolicy":
@@ -683,10 +691,11 @@ def build_dp_lowdim_policy(cfg: ConfigView, pickles: Mapping | None = None) -> D
     source = cfg.source
     target = cfg.get("policy._target_", None)
     if target != DP_LOWDIM_POLICY:
+        supported = ", ".join(DP_SUPPORTED_POLICIES)
         what = DP_UNSUPPORTED_POLICIES.get(target)
         if what:
-            raise ValueError(f"{source}: policy {target!r} ({what}) is not supported; supported: {DP_LOWDIM_POLICY}")
-        raise ValueError(f"{source}: unknown policy _target_ {target!r}; supported: {DP_LOWDIM_POLICY}")
+            raise ValueError(f"{source}: policy {target!r} ({what}) is not supported; supported: {supported}")
+        raise ValueError(f"{source}: unknown policy _target_ {target!r}; supported: {supported}")
     policy_cfg = _mapping(cfg, "policy")
     unknown = set(policy_cfg) - _POLICY_KEYS
     if unknown:
@@ -820,7 +829,366 @@ def _map_state_dict(state: Mapping, policy: DPLowdimPolicy, source: str, which: 
     return mapped
 
 
-def load_dp_checkpoint(path: str | Path, use_ema: bool | None = None) -> DPLowdimPolicy:
+# ---------------------------------------------------------------------------------------------
+# DiffusionUnetImagePolicy (MultiImageObsEncoder, ResNet-18)
+# ---------------------------------------------------------------------------------------------
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+class _DPNormalizer(nn.Module):
+    """One field of DP's ``LinearNormalizer``: ``x * scale + offset`` (``scale`` / ``offset`` broadcast)."""
+
+    def __init__(self, shape: tuple[int, ...]):
+        super().__init__()
+        self.register_buffer("scale", torch.ones(shape))
+        self.register_buffer("offset", torch.zeros(shape))
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        return x * self.scale.to(x.dtype) + self.offset.to(x.dtype)
+
+    def unnormalize(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.offset.to(x.dtype)) / self.scale.to(x.dtype)
+
+
+class _DPResNet(nn.Module):
+    """torchvision's ResNet-18 with ``fc = Identity`` as DP's ``get_resnet`` builds it (GroupNorm): 512 features."""
+
+    def __init__(self):
+        super().__init__()
+        self.trunk = resnet18_trunk(group_norm=True)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.flatten(torch.mean(self.trunk(x), dim=(-2, -1)), start_dim=1)  # avgpool, flatten, fc=Identity
+
+
+_TORCHVISION_STEM = {"conv1": "0", "bn1": "1", "layer1": "4", "layer2": "5", "layer3": "6", "layer4": "7"}
+
+
+def _module_name(key: str) -> str:
+    return key.replace(".", "__")
+
+
+class DPImagePolicy(DiffusionPolicyAdapter, nn.Module):
+    """A Diffusion Policy ``DiffusionUnetImagePolicy`` (``MultiImageObsEncoder``, global cond) as an adapter.
+
+    Observations under DP's ``shape_meta`` keys in env units: images float in ``[0, 1]``
+    ``(B, n_obs_steps, C, H, W)``, low-dim ``(B, n_obs_steps, D)``. :meth:`encode` is DP's
+    ``predict_action`` up to ``global_cond``: the normaliser (``x * scale + offset`` per key; DP's image
+    range normaliser maps ``[0, 1]`` to ``[-1, 1]``), then per image key the eval-time transform
+    (centre crop when ``crop_shape`` is set and ``random_crop`` is true, as ``CropRandomizer`` does in
+    eval; *no* crop when ``random_crop`` is false, which is what DP's ``MultiImageObsEncoder`` does,
+    since it never uses the centre crop it builds; then ImageNet normalisation when
+    ``imagenet_norm``), the ResNet-18 (GroupNorm, global average pool, 512 features), features in
+    sorted rgb-key order, then the sorted low-dim keys, and the steps flattened.
+    """
+
+    def __init__(self, *, horizon: int, action_dim: int, n_obs_steps: int, n_action_steps: int, action_start: int,
+                 rgb_shapes: Mapping[str, tuple[int, int, int]], low_dim_shapes: Mapping[str, tuple[int, ...]],
+                 crop_shape: tuple[int, int] | None, imagenet_norm: bool, share_rgb_model: bool,
+                 unet: Mapping[str, Any], scheduler_config: Mapping[str, Any], dp_scheduler: str,
+                 num_inference_steps: int, source: str = "", dp_config: dict | None = None,
+                 dp_pickles: dict | None = None):
+        nn.Module.__init__(self)
+        self.horizon, self.action_dim = int(horizon), int(action_dim)
+        self.n_obs_steps, self.n_action_steps = int(n_obs_steps), int(n_action_steps)
+        self._action_start = int(action_start)
+        self.rgb_keys = tuple(sorted(rgb_shapes))
+        self.low_dim_keys = tuple(sorted(low_dim_shapes))
+        self._shapes = {**{k: tuple(v) for k, v in rgb_shapes.items()},
+                        **{k: tuple(v) for k, v in low_dim_shapes.items()}}
+        self.crop_shape = tuple(crop_shape) if crop_shape is not None else None
+        self.imagenet_norm = bool(imagenet_norm)
+        self.share_rgb_model = bool(share_rgb_model)
+        names = ["rgb"] if self.share_rgb_model else [_module_name(k) for k in self.rgb_keys]
+        self.rgb_models = nn.ModuleDict({name: _DPResNet() for name in names})
+        self.register_buffer("imagenet_mean", torch.tensor(IMAGENET_MEAN).reshape(3, 1, 1))
+        self.register_buffer("imagenet_std", torch.tensor(IMAGENET_STD).reshape(3, 1, 1))
+        self.obs_feature_dim = 512 * len(self.rgb_keys) + sum(int(v[0]) for v in low_dim_shapes.values())
+        self.cond_dim = self.obs_feature_dim * self.n_obs_steps
+        self.model = ConditionalUnet1D(UNet1DConfig.from_dict({**dict(unet), "input_dim": self.action_dim,
+                                                               "global_cond_dim": self.cond_dim}))
+        self.obs_normalizers = nn.ModuleDict()
+        self.action_normalizer = _DPNormalizer((self.action_dim,))
+        self.scheduler_config = dict(scheduler_config)
+        self.dp_scheduler = dp_scheduler
+        self.num_inference_steps = int(num_inference_steps)
+        self.source = source
+        self.weights = "ema_model"
+        self.dp_config = dp_config or {}
+        self.dp_pickles = dp_pickles or {}
+
+    # ---- adapter interface
+    @property
+    def denoiser(self) -> nn.Module:
+        return self.model
+
+    @property
+    def head(self) -> nn.Conv1d:
+        return self.model.head
+
+    @property
+    def obs_keys(self) -> tuple[str, ...]:
+        return (*self.rgb_keys, *self.low_dim_keys)
+
+    @property
+    def obs_shapes(self) -> dict[str, tuple[int, ...]]:
+        return {k: self._shapes[k] for k in self.obs_keys}
+
+    @property
+    def action_start(self) -> int:
+        return self._action_start
+
+    @property
+    def scheduler(self):
+        return make_scheduler(self.scheduler_config, self.dp_scheduler)
+
+    def sampler_defaults(self) -> dict[str, Any]:
+        """``FPGConfig`` settings that reproduce DP's own sampler: ``num_inference_steps`` and ``scheduler``."""
+        return {"num_inference_steps": self.num_inference_steps, "scheduler": self.dp_scheduler}
+
+    def normalize_action(self, actions: torch.Tensor) -> torch.Tensor:
+        return self.action_normalizer.normalize(actions)
+
+    def unnormalize_action(self, actions: torch.Tensor) -> torch.Tensor:
+        return self.action_normalizer.unnormalize(actions)
+
+    def _transform(self, images: torch.Tensor) -> torch.Tensor:
+        if self.crop_shape is not None:
+            top, left = center_crop_box(images.shape[-2], images.shape[-1], self.crop_shape)
+            images = images[..., top:top + self.crop_shape[0], left:left + self.crop_shape[1]]
+        if self.imagenet_norm:
+            images = (images - self.imagenet_mean.to(images.dtype)) / self.imagenet_std.to(images.dtype)
+        return images
+
+    def encode(self, obs_history: ObsHistory) -> torch.Tensor:
+        batch = self.check_obs_history(obs_history)
+        flat: dict[str, torch.Tensor] = {}
+        for key in self.obs_keys:
+            value = obs_history[key]
+            if not value.is_floating_point():
+                raise ValueError(f"obs_history[{key!r}] has dtype {value.dtype}; DP policies take floating point "
+                                 f"observations (images in [0, 1])")
+            if tuple(value.shape[2:]) != self._shapes[key]:
+                raise ValueError(f"obs_history[{key!r}] must be (B, {self.n_obs_steps}, "
+                                 f"{', '.join(map(str, self._shapes[key]))}), got {tuple(value.shape)}")
+            normalized = self.obs_normalizers[_module_name(key)].normalize(value.to(self.dtype))
+            flat[key] = normalized.reshape(-1, *normalized.shape[2:])  # (B * To, ...), step fastest
+        features = []
+        if self.share_rgb_model and self.rgb_keys:
+            images = torch.cat([self._transform(flat[k]) for k in self.rgb_keys], dim=0)  # (N * B * To, ...)
+            shared = self.rgb_models["rgb"](images).reshape(len(self.rgb_keys), batch * self.n_obs_steps, -1)
+            features.append(torch.moveaxis(shared, 0, 1).reshape(batch * self.n_obs_steps, -1))
+        else:
+            features += [self.rgb_models[_module_name(k)](self._transform(flat[k])) for k in self.rgb_keys]
+        features += [flat[k] for k in self.low_dim_keys]
+        return torch.cat(features, dim=-1).reshape(batch, -1)
+
+    def predict_eps(self, noisy_actions: torch.Tensor, timesteps: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        return self.model(noisy_actions, timesteps, global_cond=cond)
+
+
+_IMAGE_POLICY_KEYS = {"_target_", "shape_meta", "noise_scheduler", "obs_encoder", "horizon", "n_action_steps",
+                      "n_obs_steps", "num_inference_steps", "obs_as_global_cond", "diffusion_step_embed_dim",
+                      "down_dims", "kernel_size", "n_groups", "cond_predict_scale"}
+_OBS_ENCODER_KEYS = {"_target_", "shape_meta", "rgb_model", "resize_shape", "crop_shape", "random_crop",
+                     "use_group_norm", "share_rgb_model", "imagenet_norm"}
+
+
+def build_dp_image_policy(cfg: ConfigView, pickles: Mapping | None = None) -> DPImagePolicy:
+    """Build (untrained) :class:`DPImagePolicy` from a DP ``DiffusionUnetImagePolicy`` config."""
+    source = cfg.source
+    policy_cfg = _mapping(cfg, "policy")
+    unknown = set(policy_cfg) - _IMAGE_POLICY_KEYS
+    if unknown:
+        raise ValueError(f"{source}: unsupported DiffusionUnetImagePolicy settings {sorted(unknown)} (supported: "
+                         f"{sorted(_IMAGE_POLICY_KEYS)}; DP passes extra ones to scheduler.step)")
+    if not cfg.get("policy.obs_as_global_cond", True):
+        raise ValueError(f"{source}: obs_as_global_cond=False (observations by inpainting) is not supported; "
+                         f"only obs_as_global_cond=True")
+    if cfg.get("policy.obs_encoder._target_", None) != DP_OBS_ENCODER:
+        raise ValueError(f"{source}: obs_encoder {cfg.get('policy.obs_encoder._target_', None)!r} is not "
+                         f"supported; only {DP_OBS_ENCODER}")
+    unknown = set(_mapping(cfg, "policy.obs_encoder")) - _OBS_ENCODER_KEYS
+    if unknown:
+        raise ValueError(f"{source}: unsupported MultiImageObsEncoder settings {sorted(unknown)}")
+    rgb_target = cfg.get("policy.obs_encoder.rgb_model._target_", None)
+    rgb_name = cfg.get("policy.obs_encoder.rgb_model.name", None)
+    rgb_weights = cfg.get("policy.obs_encoder.rgb_model.weights", None)
+    if rgb_target != DP_GET_RESNET or rgb_name != "resnet18" or str(rgb_weights).lower() == "r3m":
+        raise ValueError(f"{source}: rgb_model {rgb_target!r} name={rgb_name!r} weights={rgb_weights!r} is not "
+                         f"supported; only {DP_GET_RESNET} with name='resnet18' (weights null or ImageNet; "
+                         f"not r3m)")
+    if cfg.get("policy.obs_encoder.use_group_norm", False) is not True:
+        raise ValueError(f"{source}: obs_encoder.use_group_norm="
+                         f"{cfg.get('policy.obs_encoder.use_group_norm', False)!r} (BatchNorm) is not supported; "
+                         f"only use_group_norm=True")
+    if cfg.get("policy.obs_encoder.resize_shape", None) is not None:
+        raise ValueError(f"{source}: obs_encoder.resize_shape={cfg.get('policy.obs_encoder.resize_shape')!r} is "
+                         f"not supported; only resize_shape=null")
+    crop = cfg.get("policy.obs_encoder.crop_shape", None)
+    if crop is not None and (not isinstance(crop, list) or len(crop) != 2
+                             or not all(isinstance(c, int) and not isinstance(c, bool) and c > 0 for c in crop)):
+        raise ValueError(f"{source}: obs_encoder.crop_shape={crop!r} is not supported; only null or one [h, w] "
+                         f"for all cameras")
+    random_crop = cfg.get("policy.obs_encoder.random_crop", True)
+    # DP's MultiImageObsEncoder: random_crop=True -> CropRandomizer (eval: centre crop); False -> no crop at all
+    crop_shape = tuple(crop) if crop is not None and random_crop else None
+    for key in ("share_rgb_model", "imagenet_norm", "random_crop"):
+        if not isinstance(cfg.get(f"policy.obs_encoder.{key}", False), bool):
+            raise ValueError(f"{source}: obs_encoder.{key} should be true or false")
+    meta = _mapping(cfg, "policy.shape_meta")
+    obs_meta = meta.get("obs")
+    if not isinstance(obs_meta, Mapping) or not obs_meta:
+        raise ValueError(f"{source}: policy.shape_meta.obs must be a non-empty mapping")
+    rgb_shapes: dict[str, tuple[int, int, int]] = {}
+    low_dim_shapes: dict[str, tuple[int, ...]] = {}
+    for key in obs_meta:
+        shape = cfg.get(f"policy.shape_meta.obs.{key}.shape")
+        kind = cfg.get(f"policy.shape_meta.obs.{key}.type", "low_dim")
+        if not isinstance(shape, list) or not all(isinstance(d, int) and d > 0 for d in shape):
+            raise ValueError(f"{source}: shape_meta.obs.{key}.shape={shape!r} should be a list of positive ints")
+        if kind == "rgb":
+            if len(shape) != 3 or shape[0] != 3:
+                raise ValueError(f"{source}: rgb input {key!r} has shape {shape}; expected [3, H, W]")
+            if crop_shape is not None and (crop_shape[0] > shape[1] or crop_shape[1] > shape[2]):
+                raise ValueError(f"{source}: crop_shape {list(crop_shape)} does not fit {key!r} {shape}")
+            rgb_shapes[key] = (shape[0], shape[1], shape[2])
+        elif kind == "low_dim":
+            if len(shape) != 1:
+                raise ValueError(f"{source}: low_dim input {key!r} has shape {shape}; only 1-D is supported")
+            low_dim_shapes[key] = (shape[0],)
+        else:
+            raise ValueError(f"{source}: shape_meta type {kind!r} of {key!r} is not supported (rgb, low_dim)")
+    action_shape = cfg.get("policy.shape_meta.action.shape", None)
+    if not isinstance(action_shape, list) or len(action_shape) != 1:
+        raise ValueError(f"{source}: shape_meta.action.shape={action_shape!r} should be [action_dim]")
+    horizon = _require(cfg, "policy.horizon", int)
+    n_obs_steps = _require(cfg, "policy.n_obs_steps", int)
+    n_action_steps = _require(cfg, "policy.n_action_steps", int)
+    down_dims = cfg.get("policy.down_dims", [256, 512, 1024])
+    if not isinstance(down_dims, list) or not down_dims or not all(isinstance(d, int) for d in down_dims):
+        raise ValueError(f"{source}: policy.down_dims={down_dims!r} should be a list of ints")
+    factor = 2 ** (len(down_dims) - 1)
+    if horizon % factor:
+        raise ValueError(f"{source}: horizon {horizon} is not divisible by {factor} (len(down_dims) = "
+                         f"{len(down_dims)}); DP's U-Net cannot run it either")
+    unet = {"diffusion_step_embed_dim": cfg.get("policy.diffusion_step_embed_dim", 256), "down_dims": down_dims,
+            "kernel_size": cfg.get("policy.kernel_size", 5), "n_groups": cfg.get("policy.n_groups", 8),
+            "cond_predict_scale": bool(cfg.get("policy.cond_predict_scale", True))}  # DP's image-policy defaults
+    scheduler, kind = _scheduler_settings(cfg)
+    steps = cfg.get("policy.num_inference_steps", None)
+    if steps is None:
+        steps = scheduler.get("num_train_timesteps", 1000)
+    latency = cfg.get("n_latency_steps", 0)
+    if not isinstance(latency, int) or not 0 <= latency < n_action_steps:
+        raise ValueError(f"{source}: n_latency_steps={latency!r} should be an int in [0, n_action_steps)")
+    start = n_obs_steps - 1 + latency  # predict_action: start = To - 1; DP's env runner drops the latency steps
+    if start + n_action_steps - latency > horizon:
+        raise ValueError(f"{source}: actions {start}..{start + n_action_steps - latency} do not fit the horizon "
+                         f"{horizon}")
+    try:
+        return DPImagePolicy(horizon=horizon, action_dim=action_shape[0], n_obs_steps=n_obs_steps,
+                             n_action_steps=n_action_steps - latency, action_start=start, rgb_shapes=rgb_shapes,
+                             low_dim_shapes=low_dim_shapes, crop_shape=crop_shape,
+                             imagenet_norm=bool(cfg.get("policy.obs_encoder.imagenet_norm", False)),
+                             share_rgb_model=bool(cfg.get("policy.obs_encoder.share_rgb_model", False)),
+                             unet=unet, scheduler_config=scheduler, dp_scheduler=kind,
+                             num_inference_steps=int(steps), source=source, dp_config=dict(cfg.root),
+                             dp_pickles=dict(pickles or {}))
+    except (ValueError, TypeError) as err:
+        raise ValueError(f"{source}: cannot build the policy from its cfg: {err}") from err
+
+
+def _image_ours(key: str, policy: DPImagePolicy) -> str | None:
+    """Our key for one of DP's image-policy state-dict keys (None: ignored)."""
+    if key.endswith("_dummy_variable") or ".input_stats." in key:
+        return None
+    if key.startswith("model."):
+        return key
+    if key.startswith("normalizer.params_dict."):
+        field, _, stat = key[len("normalizer.params_dict."):].rpartition(".")
+        if field == "action" and stat in ("scale", "offset"):
+            return f"action_normalizer.{stat}"
+        if field in policy.obs_keys and stat in ("scale", "offset"):
+            return f"obs_normalizers.{_module_name(field)}.{stat}"
+        return ""
+    prefix = "obs_encoder.key_model_map."
+    if key.startswith(prefix):
+        name, _, rest = key[len(prefix):].partition(".")
+        head, _, tail = rest.partition(".")
+        if head in _TORCHVISION_STEM:
+            return f"rgb_models.{_module_name(name)}.trunk.{_TORCHVISION_STEM[head]}.{tail}"
+    return ""
+
+
+def _map_image_state_dict(state: Mapping, policy: DPImagePolicy, source: str, which: str) -> dict[str, torch.Tensor]:
+    mapped: dict[str, torch.Tensor] = {}
+    unexpected: list[str] = []
+    for key, value in state.items():
+        ours = _image_ours(key, policy) if isinstance(key, str) else ""
+        if ours is None:
+            continue
+        if not ours:
+            unexpected.append(repr(key) if not isinstance(key, str) else key)
+            continue
+        if not isinstance(value, torch.Tensor) or not value.is_floating_point():
+            raise ValueError(f"{source}: state_dicts[{which!r}][{key!r}] is not a floating-point tensor")
+        mapped[ours] = value
+    own = policy.state_dict()
+    expected = [k for k in own if not k.startswith("imagenet_")]
+    for key in policy.obs_keys:  # DP's normaliser holds one field per obs key
+        for stat in ("scale", "offset"):
+            name = f"obs_normalizers.{_module_name(key)}.{stat}"
+            if name in mapped and name not in own:
+                expected.append(name)
+    missing = [k for k in expected if k not in mapped]
+    extra = unexpected + [k for k in mapped if k not in expected]
+    if missing or extra:
+        raise ValueError(f"{source}: state_dicts[{which!r}] does not match the cfg's DiffusionUnetImagePolicy: "
+                         f"missing {missing[:6]}{'...' if len(missing) > 6 else ''}, unexpected {extra[:6]}"
+                         f"{'...' if len(extra) > 6 else ''}")
+    for key in expected:
+        if key in own and tuple(mapped[key].shape) != tuple(own[key].shape):
+            raise ValueError(f"{source}: tensor for {key!r} in state_dicts[{which!r}] has shape "
+                             f"{tuple(mapped[key].shape)}, the cfg expects {tuple(own[key].shape)}")
+    return mapped
+
+
+def _load_image_policy(policy: DPImagePolicy, state: Mapping, source: str, which: str) -> None:
+    mapped = _map_image_state_dict(state, policy, source, which)
+    normalizers = {}
+    for key in policy.obs_keys:
+        scale = mapped.pop(f"obs_normalizers.{_module_name(key)}.scale", None)
+        offset = mapped.pop(f"obs_normalizers.{_module_name(key)}.offset", None)
+        if scale is None or offset is None:
+            raise ValueError(f"{source}: state_dicts[{which!r}] has no normaliser for obs key {key!r}")
+        shape = policy.obs_shapes[key]
+        for name, tensor in (("scale", scale), ("offset", offset)):
+            try:
+                torch.broadcast_shapes(tuple(tensor.shape), shape)
+            except RuntimeError as err:
+                raise ValueError(f"{source}: normalizer {key}.{name} has shape {tuple(tensor.shape)}, which does "
+                                 f"not broadcast to {shape}") from err
+        if not torch.isfinite(scale).all() or (scale == 0).any():
+            raise ValueError(f"{source}: normalizer scale of {key!r} has zero or non-finite entries")
+        norm = _DPNormalizer(tuple(scale.shape))
+        norm.scale.copy_(scale.to(torch.float32))
+        norm.offset.copy_(offset.to(torch.float32))
+        normalizers[_module_name(key)] = norm
+    policy.obs_normalizers = nn.ModuleDict(normalizers)
+    with torch.no_grad():
+        result = policy.load_state_dict({k: v.to(torch.float32) for k, v in mapped.items()}, strict=False)
+    leftover = [k for k in result.missing_keys if not k.startswith(("imagenet_", "obs_normalizers."))]
+    if leftover or result.unexpected_keys:
+        raise RuntimeError(f"internal key mapping error: {leftover} {result.unexpected_keys}")
+    scale = policy.action_normalizer.scale
+    if not torch.isfinite(scale).all() or (scale == 0).any():
+        raise ValueError(f"{source}: normalizer scale of 'action' has zero or non-finite entries")
+
+
+def load_dp_checkpoint(path: str | Path, use_ema: bool | None = None) -> DPLowdimPolicy | DPImagePolicy:
     """Load a Diffusion Policy workspace checkpoint (``latest.ckpt``) as a :class:`DPLowdimPolicy`.
 
     ``use_ema``: None (default) takes ``state_dicts['ema_model']`` when present, else ``'model'``;
@@ -830,7 +1198,8 @@ def load_dp_checkpoint(path: str | Path, use_ema: bool | None = None) -> DPLowdi
     source = str(path)
     payload = read_dp_checkpoint(path)
     cfg = ConfigView(payload["cfg"], source)
-    policy = build_dp_lowdim_policy(cfg, payload["pickles"])
+    image = cfg.get("policy._target_", None) == DP_IMAGE_POLICY
+    policy = (build_dp_image_policy if image else build_dp_lowdim_policy)(cfg, payload["pickles"])
     state_dicts = payload["state_dicts"]
     has_ema = isinstance(state_dicts.get("ema_model"), Mapping)
     if use_ema is None:
@@ -840,6 +1209,14 @@ def load_dp_checkpoint(path: str | Path, use_ema: bool | None = None) -> DPLowdi
     state = state_dicts.get(which)
     if not isinstance(state, Mapping):
         raise ValueError(f"{source}: state_dicts has no {which!r} (found {sorted(map(str, state_dicts))})")
+    if isinstance(policy, DPImagePolicy):
+        _load_image_policy(policy, state, source, which)
+        policy.weights = which
+        policy.eval()
+        logger.info("loaded %s (%s weights): DiffusionUnetImagePolicy, cameras %s, low-dim %s, horizon %d, "
+                    "n_obs_steps %d, %s x %d", source, which, policy.rgb_keys, policy.low_dim_keys, policy.horizon,
+                    policy.n_obs_steps, policy.dp_scheduler, policy.num_inference_steps)
+        return policy
     mapped = _map_state_dict(state, policy, source, which)
     with torch.no_grad():
         policy.load_state_dict({k: v.to(torch.float32) for k, v in mapped.items()})
@@ -863,9 +1240,11 @@ def is_dp_checkpoint_path(path: str | Path) -> bool:
 __all__ = [
     "ALLOWED_GLOBALS",
     "ConfigView",
+    "DPImagePolicy",
     "DPLowdimPolicy",
     "RestrictedUnpickler",
     "UnsafeCheckpointError",
+    "build_dp_image_policy",
     "build_dp_lowdim_policy",
     "check_zip_entries",
     "is_dp_checkpoint_path",
