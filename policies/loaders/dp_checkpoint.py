@@ -52,7 +52,7 @@ import torch
 from torch import nn
 
 from fpg_gym.policies.adapter import DiffusionPolicyAdapter, ObsHistory, make_scheduler
-from fpg_gym.policies.loaders.lerobot import center_crop_box, resnet18_trunk
+from fpg_gym.policies.loaders.lerobot import center_crop_box, resnet18_feature_shape, resnet18_trunk
 from fpg_gym.policies.native import LowdimDiffusionPolicy, LowdimPolicyConfig
 from fpg_gym.policies.unet1d import ConditionalUnet1D, UNet1DConfig
 
@@ -64,13 +64,12 @@ DP_HYBRID_POLICY = "diffusion_policy.policy.diffusion_unet_hybrid_image_policy.D
 DP_OBS_ENCODER = "diffusion_policy.model.vision.multi_image_obs_encoder.MultiImageObsEncoder"
 DP_GET_RESNET = "diffusion_policy.model.vision.model_getter.get_resnet"
 #: the policies this loader builds
-DP_SUPPORTED_POLICIES = (DP_LOWDIM_POLICY, DP_IMAGE_POLICY)
+DP_SUPPORTED_POLICIES = (DP_LOWDIM_POLICY, DP_IMAGE_POLICY, DP_HYBRID_POLICY)
 DP_UNET = "diffusion_policy.model.diffusion.conditional_unet1d.ConditionalUnet1D"
 DDPM_TARGETS = ("diffusers.schedulers.scheduling_ddpm.DDPMScheduler", "diffusers.DDPMScheduler")
 DDIM_TARGETS = ("diffusers.schedulers.scheduling_ddim.DDIMScheduler", "diffusers.DDIMScheduler")
 #: Diffusion Policy policies this loader knows of but does not support (yet).
 DP_UNSUPPORTED_POLICIES = {
-    DP_HYBRID_POLICY: "the hybrid (robomimic VisualCore encoder) image policy",
     "diffusion_policy.policy.diffusion_transformer_lowdim_policy.DiffusionTransformerLowdimPolicy":
         "the transformer low-dim policy",
     "diffusion_policy.policy.diffusion_transformer_hybrid_image_policy.DiffusionTransformerHybridImagePolicy":
@@ -863,6 +862,35 @@ class _DPResNet(nn.Module):
         return torch.flatten(torch.mean(self.trunk(x), dim=(-2, -1)), start_dim=1)  # avgpool, flatten, fc=Identity
 
 
+class _RobomimicVisualCore(nn.Module):
+    """robomimic 0.2.0's ``VisualCore`` as DP's hybrid policy uses it, then the ``ObservationEncoder``'s ReLU.
+
+    ``ResNet18Conv`` (torchvision's trunk, GroupNorm as DP's ``obs_encoder_group_norm``), robomimic's
+    ``SpatialSoftmax`` (1x1 conv to ``num_kp`` maps, ``softmax(maps / temperature)`` over positions,
+    expected ``(x, y)`` from the ``pos_x`` / ``pos_y`` buffers), flatten, ``Linear``, ReLU.
+    """
+
+    def __init__(self, feature_hw: tuple[int, int], num_kp: int, feature_dim: int):
+        super().__init__()
+        self.trunk = resnet18_trunk(group_norm=True)
+        self.height, self.width = feature_hw
+        self.num_kp = num_kp
+        self.keypoint_conv = nn.Conv2d(512, num_kp, kernel_size=1)
+        self.register_buffer("temperature", torch.ones(1))
+        self.register_buffer("pos_x", torch.zeros(1, self.height * self.width))
+        self.register_buffer("pos_y", torch.zeros(1, self.height * self.width))
+        self.out = nn.Linear(2 * num_kp, feature_dim)
+        self.feature_dim = feature_dim
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        maps = self.keypoint_conv(self.trunk(x)).reshape(-1, self.height * self.width)
+        attention = torch.softmax(maps / self.temperature, dim=-1)
+        expected = torch.cat([torch.sum(self.pos_x * attention, dim=1, keepdim=True),
+                              torch.sum(self.pos_y * attention, dim=1, keepdim=True)], dim=1)
+        keypoints = expected.view(-1, self.num_kp * 2)
+        return torch.relu(self.out(keypoints))
+
+
 _TORCHVISION_STEM = {"conv1": "0", "bn1": "1", "layer1": "4", "layer2": "5", "layer3": "6", "layer4": "7"}
 
 
@@ -889,8 +917,10 @@ class DPImagePolicy(DiffusionPolicyAdapter, nn.Module):
                  crop_shape: tuple[int, int] | None, imagenet_norm: bool, share_rgb_model: bool,
                  unet: Mapping[str, Any], scheduler_config: Mapping[str, Any], dp_scheduler: str,
                  num_inference_steps: int, source: str = "", dp_config: dict | None = None,
-                 dp_pickles: dict | None = None):
+                 dp_pickles: dict | None = None, encoder: str = "resnet", key_order: tuple[str, ...] = (),
+                 robomimic_core: Mapping[str, Any] | None = None):
         nn.Module.__init__(self)
+        self.encoder_kind = encoder  # 'resnet' (MultiImageObsEncoder) or 'robomimic' (hybrid: VisualCore)
         self.horizon, self.action_dim = int(horizon), int(action_dim)
         self.n_obs_steps, self.n_action_steps = int(n_obs_steps), int(n_action_steps)
         self._action_start = int(action_start)
@@ -902,10 +932,18 @@ class DPImagePolicy(DiffusionPolicyAdapter, nn.Module):
         self.imagenet_norm = bool(imagenet_norm)
         self.share_rgb_model = bool(share_rgb_model)
         names = ["rgb"] if self.share_rgb_model else [_module_name(k) for k in self.rgb_keys]
-        self.rgb_models = nn.ModuleDict({name: _DPResNet() for name in names})
+        # robomimic's ObservationEncoder: all keys in shape_meta order; MultiImageObsEncoder: sorted rgb, sorted low-dim
+        self.key_order = tuple(key_order) if encoder == "robomimic" else (*self.rgb_keys, *self.low_dim_keys)
+        if encoder == "robomimic":
+            core = dict(robomimic_core or {})
+            self.rgb_models = nn.ModuleDict({name: _RobomimicVisualCore(**core) for name in names})
+            rgb_dim = int(core["feature_dim"])
+        else:
+            self.rgb_models = nn.ModuleDict({name: _DPResNet() for name in names})
+            rgb_dim = 512
         self.register_buffer("imagenet_mean", torch.tensor(IMAGENET_MEAN).reshape(3, 1, 1))
         self.register_buffer("imagenet_std", torch.tensor(IMAGENET_STD).reshape(3, 1, 1))
-        self.obs_feature_dim = 512 * len(self.rgb_keys) + sum(int(v[0]) for v in low_dim_shapes.values())
+        self.obs_feature_dim = rgb_dim * len(self.rgb_keys) + sum(int(v[0]) for v in low_dim_shapes.values())
         self.cond_dim = self.obs_feature_dim * self.n_obs_steps
         self.model = ConditionalUnet1D(UNet1DConfig.from_dict({**dict(unet), "input_dim": self.action_dim,
                                                                "global_cond_dim": self.cond_dim}))
@@ -976,6 +1014,11 @@ class DPImagePolicy(DiffusionPolicyAdapter, nn.Module):
             normalized = self.obs_normalizers[_module_name(key)].normalize(value.to(self.dtype))
             flat[key] = normalized.reshape(-1, *normalized.shape[2:])  # (B * To, ...), step fastest
         features = []
+        if self.encoder_kind == "robomimic":
+            for key in self.key_order:
+                features.append(self.rgb_models[_module_name(key)](self._transform(flat[key]))
+                                if key in self.rgb_keys else flat[key])
+            return torch.cat(features, dim=-1).reshape(batch, -1)
         if self.share_rgb_model and self.rgb_keys:
             images = torch.cat([self._transform(flat[k]) for k in self.rgb_keys], dim=0)  # (N * B * To, ...)
             shared = self.rgb_models["rgb"](images).reshape(len(self.rgb_keys), batch * self.n_obs_steps, -1)
@@ -1038,6 +1081,66 @@ def build_dp_image_policy(cfg: ConfigView, pickles: Mapping | None = None) -> DP
     for key in ("share_rgb_model", "imagenet_norm", "random_crop"):
         if not isinstance(cfg.get(f"policy.obs_encoder.{key}", False), bool):
             raise ValueError(f"{source}: obs_encoder.{key} should be true or false")
+    common = _image_common(cfg, crop_shape)
+    try:
+        return DPImagePolicy(**common, crop_shape=crop_shape,
+                             imagenet_norm=bool(cfg.get("policy.obs_encoder.imagenet_norm", False)),
+                             share_rgb_model=bool(cfg.get("policy.obs_encoder.share_rgb_model", False)),
+                             dp_pickles=dict(pickles or {}))
+    except (ValueError, TypeError) as err:
+        raise ValueError(f"{source}: cannot build the policy from its cfg: {err}") from err
+
+
+_HYBRID_POLICY_KEYS = {"_target_", "shape_meta", "noise_scheduler", "horizon", "n_action_steps", "n_obs_steps",
+                       "num_inference_steps", "obs_as_global_cond", "crop_shape", "diffusion_step_embed_dim",
+                       "down_dims", "kernel_size", "n_groups", "cond_predict_scale", "obs_encoder_group_norm",
+                       "eval_fixed_crop"}
+#: what DP's hybrid policy gets from robomimic's bc_rnn / image / square / ph config (VisualCore settings)
+ROBOMIMIC_NUM_KP = 32
+ROBOMIMIC_FEATURE_DIM = 64
+
+
+def build_dp_hybrid_policy(cfg: ConfigView, pickles: Mapping | None = None) -> DPImagePolicy:
+    """Build (untrained) :class:`DPImagePolicy` from a DP ``DiffusionUnetHybridImagePolicy`` config."""
+    source = cfg.source
+    unknown = set(_mapping(cfg, "policy")) - _HYBRID_POLICY_KEYS
+    if unknown:
+        raise ValueError(f"{source}: unsupported DiffusionUnetHybridImagePolicy settings {sorted(unknown)} "
+                         f"(supported: {sorted(_HYBRID_POLICY_KEYS)}; DP passes extra ones to scheduler.step)")
+    if not cfg.get("policy.obs_as_global_cond", True):
+        raise ValueError(f"{source}: obs_as_global_cond=False (observations by inpainting) is not supported; "
+                         f"only obs_as_global_cond=True")
+    for key in ("obs_encoder_group_norm", "eval_fixed_crop"):
+        if cfg.get(f"policy.{key}", False) is not True:
+            raise ValueError(f"{source}: {key}={cfg.get(f'policy.{key}', False)!r} is not supported; only "
+                             f"{key}=True (what every DP hybrid config uses: GroupNorm, DP's centre crop in eval)")
+    crop = cfg.get("policy.crop_shape", [76, 76])
+    if crop is not None and (not isinstance(crop, list) or len(crop) != 2
+                             or not all(isinstance(c, int) and not isinstance(c, bool) and c > 0 for c in crop)):
+        raise ValueError(f"{source}: crop_shape={crop!r} is not supported; only null or [h, w]")
+    crop_shape = tuple(crop) if crop is not None else None
+    common = _image_common(cfg, crop_shape)
+    rgb = common["rgb_shapes"]
+    if rgb:
+        height, width = crop_shape or next(iter(rgb.values()))[1:]
+        if len({v for v in rgb.values()}) != 1:
+            raise ValueError(f"{source}: rgb inputs of different shapes {rgb} are not supported")
+        _, fh, fw = resnet18_feature_shape(height, width)
+    else:
+        fh = fw = 1
+    order = tuple(cfg.get("policy.shape_meta.obs"))
+    try:
+        return DPImagePolicy(**common, crop_shape=crop_shape, imagenet_norm=False, share_rgb_model=False,
+                             dp_pickles=dict(pickles or {}), encoder="robomimic", key_order=order,
+                             robomimic_core={"feature_hw": (fh, fw), "num_kp": ROBOMIMIC_NUM_KP,
+                                             "feature_dim": ROBOMIMIC_FEATURE_DIM})
+    except (ValueError, TypeError) as err:
+        raise ValueError(f"{source}: cannot build the policy from its cfg: {err}") from err
+
+
+def _image_common(cfg: ConfigView, crop_shape: tuple[int, int] | None) -> dict[str, Any]:
+    """shape_meta, U-Net, scheduler and action indexing of DP's image policies (constructor arguments)."""
+    source = cfg.source
     meta = _mapping(cfg, "policy.shape_meta")
     obs_meta = meta.get("obs")
     if not isinstance(obs_meta, Mapping) or not obs_meta:
@@ -1088,17 +1191,10 @@ def build_dp_image_policy(cfg: ConfigView, pickles: Mapping | None = None) -> DP
     if start + n_action_steps - latency > horizon:
         raise ValueError(f"{source}: actions {start}..{start + n_action_steps - latency} do not fit the horizon "
                          f"{horizon}")
-    try:
-        return DPImagePolicy(horizon=horizon, action_dim=action_shape[0], n_obs_steps=n_obs_steps,
-                             n_action_steps=n_action_steps - latency, action_start=start, rgb_shapes=rgb_shapes,
-                             low_dim_shapes=low_dim_shapes, crop_shape=crop_shape,
-                             imagenet_norm=bool(cfg.get("policy.obs_encoder.imagenet_norm", False)),
-                             share_rgb_model=bool(cfg.get("policy.obs_encoder.share_rgb_model", False)),
-                             unet=unet, scheduler_config=scheduler, dp_scheduler=kind,
-                             num_inference_steps=int(steps), source=source, dp_config=dict(cfg.root),
-                             dp_pickles=dict(pickles or {}))
-    except (ValueError, TypeError) as err:
-        raise ValueError(f"{source}: cannot build the policy from its cfg: {err}") from err
+    return {"horizon": horizon, "action_dim": action_shape[0], "n_obs_steps": n_obs_steps,
+            "n_action_steps": n_action_steps - latency, "action_start": start, "rgb_shapes": rgb_shapes,
+            "low_dim_shapes": low_dim_shapes, "unet": unet, "scheduler_config": scheduler, "dp_scheduler": kind,
+            "num_inference_steps": int(steps), "source": source, "dp_config": dict(cfg.root)}
 
 
 def _image_ours(key: str, policy: DPImagePolicy) -> str | None:
@@ -1113,6 +1209,20 @@ def _image_ours(key: str, policy: DPImagePolicy) -> str | None:
             return f"action_normalizer.{stat}"
         if field in policy.obs_keys and stat in ("scale", "offset"):
             return f"obs_normalizers.{_module_name(field)}.{stat}"
+        return ""
+    if policy.encoder_kind == "robomimic" and key.startswith("obs_encoder.obs_nets."):
+        name, _, rest = key[len("obs_encoder.obs_nets."):].partition(".")
+        ours = f"rgb_models.{_module_name(name)}."
+        if rest.startswith("backbone.nets."):
+            return ours + "trunk." + rest[len("backbone.nets."):]
+        if rest.startswith(("nets.0.", "nets.1.")):
+            return None  # VisualCore.nets = Sequential(backbone, pool, ...): the same tensors again
+        if rest in ("pool.nets.weight", "pool.nets.bias"):
+            return ours + "keypoint_conv." + rest.rsplit(".", 1)[1]
+        if rest in ("pool.temperature", "pool.pos_x", "pool.pos_y"):
+            return ours + rest[len("pool."):]
+        if rest in ("nets.3.weight", "nets.3.bias"):
+            return ours + "out." + rest.rsplit(".", 1)[1]
         return ""
     prefix = "obs_encoder.key_model_map."
     if key.startswith(prefix):
@@ -1198,8 +1308,8 @@ def load_dp_checkpoint(path: str | Path, use_ema: bool | None = None) -> DPLowdi
     source = str(path)
     payload = read_dp_checkpoint(path)
     cfg = ConfigView(payload["cfg"], source)
-    image = cfg.get("policy._target_", None) == DP_IMAGE_POLICY
-    policy = (build_dp_image_policy if image else build_dp_lowdim_policy)(cfg, payload["pickles"])
+    builders = {DP_IMAGE_POLICY: build_dp_image_policy, DP_HYBRID_POLICY: build_dp_hybrid_policy}
+    policy = builders.get(cfg.get("policy._target_", None), build_dp_lowdim_policy)(cfg, payload["pickles"])
     state_dicts = payload["state_dicts"]
     has_ema = isinstance(state_dicts.get("ema_model"), Mapping)
     if use_ema is None:
@@ -1244,6 +1354,7 @@ __all__ = [
     "DPLowdimPolicy",
     "RestrictedUnpickler",
     "UnsafeCheckpointError",
+    "build_dp_hybrid_policy",
     "build_dp_image_policy",
     "build_dp_lowdim_policy",
     "check_zip_entries",

@@ -182,11 +182,13 @@ def test_unsupported_settings_name_the_setting(tmp_path, raw, path, value, messa
         load_dp_checkpoint(resave(tmp_path, raw, cfg))
 
 
-def test_hybrid_policy_refused_naming_what_is_supported(tmp_path, raw):
+def test_transformer_policy_refused_naming_what_is_supported(tmp_path, raw):
     cfg = json.loads(json.dumps(raw["cfg"]))
-    cfg["policy"]["_target_"] = DP_HYBRID_POLICY
-    with pytest.raises(ValueError, match=r"hybrid \(robomimic VisualCore encoder\) image policy\) is not supported; "
-                                         r"supported: .*DiffusionUnetLowdimPolicy, .*DiffusionUnetImagePolicy"):
+    cfg["policy"]["_target_"] = ("diffusion_policy.policy.diffusion_transformer_hybrid_image_policy."
+                                 "DiffusionTransformerHybridImagePolicy")
+    with pytest.raises(ValueError, match=r"\(the transformer image policy\) is not supported; supported: "
+                                         r".*DiffusionUnetLowdimPolicy, .*DiffusionUnetImagePolicy, "
+                                         r".*DiffusionUnetHybridImagePolicy"):
         load_dp_checkpoint(resave(tmp_path, raw, cfg))
 
 
@@ -208,3 +210,94 @@ def test_guided_sampler_runs(policy, ref):
         config = FPGConfig(method=method, num_candidates=2, tail_steps=2, seed=0, **policy.sampler_defaults())
         result = GuidedSampler(policy, config).sample(cond)
         assert result.actions.shape == (2, 2, 16, 2) and torch.isfinite(result.actions).all()
+
+
+# ---------------------------------------------------------------- DiffusionUnetHybridImagePolicy (robomimic)
+# tests/data/dp_hybrid_tiny.ckpt.xz: tests/reference/make_dp_hybrid_tiny.py, DP's own code + robomimic 0.2.0
+HYBRID_META = json.loads((DATA / "dp_hybrid_tiny_reference.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def hybrid_ckpt(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("dp_hybrid") / "latest.ckpt"
+    path.write_bytes(lzma.decompress((DATA / "dp_hybrid_tiny.ckpt.xz").read_bytes()))
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == HYBRID_META["ckpt_sha256"]
+    return path
+
+
+@pytest.fixture(scope="module")
+def hybrid(hybrid_ckpt) -> DPImagePolicy:
+    return load_dp_checkpoint(hybrid_ckpt)
+
+
+@pytest.fixture(scope="module")
+def hybrid_raw(hybrid_ckpt) -> dict:
+    return read_dp_checkpoint(hybrid_ckpt)
+
+
+@pytest.fixture(scope="module")
+def hybrid_ref() -> dict[str, torch.Tensor]:
+    with np.load(DATA / "dp_hybrid_tiny_reference.npz") as data:
+        return {k: torch.from_numpy(data[k]) for k in data.files}
+
+
+def test_hybrid_fixture_and_settings(hybrid, hybrid_raw):
+    assert HYBRID_META["versions"]["robomimic"] == "0.2.0"
+    assert HYBRID_META["config"] == "train_diffusion_unet_hybrid_workspace"
+    assert (DATA / "dp_hybrid_tiny.ckpt.xz").stat().st_size < 1_000_000
+    assert hybrid_raw["cfg"]["policy"]["_target_"] == DP_HYBRID_POLICY
+    assert hybrid.encoder_kind == "robomimic" and hybrid.weights == "ema_model"
+    assert hybrid.key_order == ("image", "agent_pos") and hybrid.crop_shape == (84, 84)
+    assert hybrid.cond_dim == 2 * (64 + 2) and not hybrid.imagenet_norm
+    core = hybrid.rgb_models["image"]
+    assert (core.height, core.width, core.num_kp) == (3, 3, 32) and core.pos_x.abs().max() == 1
+
+
+def test_hybrid_matches_dp(hybrid, hybrid_ref):
+    ref = hybrid_ref
+    with torch.no_grad():
+        cond = hybrid.encode(observations(ref))
+        torch.testing.assert_close(cond, ref["cond"], **TOL)
+        for i in range(ref["eps_x"].shape[0]):
+            eps, head_input = hybrid.eps_and_head_input(ref["eps_x"][i], ref["eps_t"][i], ref["cond"])
+            torch.testing.assert_close(eps, ref["eps"][i], **TOL)
+            torch.testing.assert_close(head_input, ref["head_input"][i], **TOL)
+    for kind, seed in (("ddpm", 1234), ("ddim", 4321)):
+        generator = torch.Generator().manual_seed(seed)
+        initial = torch.randn((2, hybrid.horizon, hybrid.action_dim), generator=generator)
+        config = FPGConfig(method="none", num_candidates=1, tail_steps=0, scheduler=kind,
+                           num_inference_steps=int(ref[f"{kind}_num_inference_steps"]))
+        result = GuidedSampler(hybrid, config).sample(cond, initial_noise=initial, generator=generator)
+        torch.testing.assert_close(result.actions[:, 0], hybrid.normalize_action(ref[f"{kind}_action_pred"]), **TOL)
+        chunk = hybrid.unnormalize_action(result.actions[:, 0])
+        env_tol = {"atol": TOL["atol"] / float(hybrid.action_normalizer.scale.min()), "rtol": 0.0}
+        start = hybrid.action_start
+        torch.testing.assert_close(chunk[:, start:start + hybrid.n_action_steps], ref[f"{kind}_action"], **env_tol)
+
+
+def test_hybrid_raw_weights_and_key_order(hybrid_ckpt, hybrid, hybrid_ref):
+    raw_policy = load_dp_checkpoint(hybrid_ckpt, use_ema=False)
+    with torch.no_grad():
+        eps = raw_policy.predict_eps(hybrid_ref["eps_x"][0], hybrid_ref["eps_t"][0], hybrid_ref["cond"])
+    assert (eps - hybrid_ref["eps"][0]).abs().max() > 1e-4
+    old = hybrid.key_order
+    hybrid.key_order = tuple(reversed(old))  # robomimic concatenates in shape_meta order
+    try:
+        with torch.no_grad():
+            assert (hybrid.encode(observations(hybrid_ref)) - hybrid_ref["cond"]).abs().max() > 1e-3
+    finally:
+        hybrid.key_order = old
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("eval_fixed_crop", False, r"eval_fixed_crop=False is not supported; only eval_fixed_crop=True"),
+    ("obs_encoder_group_norm", False, r"obs_encoder_group_norm=False is not supported; only "
+                                      r"obs_encoder_group_norm=True"),
+    ("crop_shape", [80], r"crop_shape=\[80\] is not supported; only null or \[h, w\]"),
+    ("extra_option", 1, r"unsupported DiffusionUnetHybridImagePolicy settings \['extra_option'\] \(supported: "),
+])
+def test_hybrid_unsupported_settings(tmp_path, hybrid_raw, key, value, message):
+    cfg = json.loads(json.dumps(hybrid_raw["cfg"]))
+    cfg["policy"][key] = value
+    with pytest.raises(ValueError, match=message):
+        load_dp_checkpoint(resave(tmp_path, hybrid_raw, cfg))

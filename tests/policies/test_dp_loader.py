@@ -443,8 +443,9 @@ def test_ema_choice(tmp_path, raw):
 # ---------------------------------------------------------------- configurations
 @pytest.mark.parametrize("changes, message", [
     ({"policy___target_": "my.module.Policy"}, "unknown policy _target_ 'my.module.Policy'"),
-    ({"policy___target_": "diffusion_policy.policy.diffusion_unet_hybrid_image_policy."
-                          "DiffusionUnetHybridImagePolicy"}, "the hybrid .*not supported; supported: "),
+    ({"policy___target_": "diffusion_policy.policy.diffusion_transformer_lowdim_policy."
+                          "DiffusionTransformerLowdimPolicy"},
+     "the transformer low-dim policy.*not supported; supported: "),
     ({"policy___target_": "diffusion_policy.policy.diffusion_unet_image_policy.DiffusionUnetImagePolicy"},
      r"unsupported DiffusionUnetImagePolicy settings \['action_dim', "),  # a low-dim cfg under the image target
     ({"policy__obs_as_local_cond": True, "policy__obs_as_global_cond": False}, "obs_as_local_cond=True"),
