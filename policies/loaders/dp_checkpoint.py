@@ -25,10 +25,16 @@ evaluated by a small arithmetic / boolean / conditional evaluator over Python's 
 (never ``eval``). Other resolvers (``${now:...}``, ``${oc.env:...}``) are not evaluated; a
 value that needs one is an error.
 
-Supported policy: ``DiffusionUnetLowdimPolicy`` with ``obs_as_global_cond=True`` (the
-PushT-keypoints / low-dim recipe), epsilon prediction, a DDPM or DDIM noise scheduler. It
-becomes a :class:`DPLowdimPolicy`, a :class:`~fpg_gym.policies.native.LowdimDiffusionPolicy`
-with DP's action indexing and DP's final-block GroupNorm.
+Supported policies (epsilon prediction, a DDPM or DDIM noise scheduler, ``obs_as_global_cond=True``):
+
+* ``DiffusionUnetLowdimPolicy`` (the PushT-keypoints / low-dim recipe) becomes a
+  :class:`DPLowdimPolicy`, a :class:`~fpg_gym.policies.native.LowdimDiffusionPolicy` with DP's
+  action indexing and DP's final-block GroupNorm;
+* ``DiffusionUnetImagePolicy`` (``MultiImageObsEncoder``, GroupNorm ResNet-18) and
+  ``DiffusionUnetHybridImagePolicy`` (robomimic's ``VisualCore``) become a :class:`DPImagePolicy`
+  that encodes observations exactly as DP does in eval (see ``docs/checkpoints_dp.md``).
+
+Before torch reads anything, :func:`check_zip_entries` refuses compressed or oversized zip entries.
 """
 
 from __future__ import annotations
