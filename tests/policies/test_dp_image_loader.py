@@ -301,3 +301,43 @@ def test_hybrid_unsupported_settings(tmp_path, hybrid_raw, key, value, message):
     cfg["policy"][key] = value
     with pytest.raises(ValueError, match=message):
         load_dp_checkpoint(resave(tmp_path, hybrid_raw, cfg))
+
+
+# ---------------------------------------------------------------- two cameras (both policy types)
+# dp_{image,hybrid}2_tiny: the same generators with --second-camera: shape_meta obs = image, agent_pos, front_image
+@pytest.mark.parametrize("stem, order", [
+    ("dp_image2_tiny", ("front_image", "image", "agent_pos")),  # MultiImageObsEncoder: sorted rgb, then low-dim
+    ("dp_hybrid2_tiny", ("image", "agent_pos", "front_image")),  # robomimic: shape_meta order
+])
+def test_two_cameras_match_dp(tmp_path, stem, order):
+    meta = json.loads((DATA / f"{stem}_reference.json").read_text())
+    path = tmp_path / "latest.ckpt"
+    path.write_bytes(lzma.decompress((DATA / f"{stem}.ckpt.xz").read_bytes()))
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == meta["ckpt_sha256"]
+    assert (DATA / f"{stem}.ckpt.xz").stat().st_size < 1_500_000
+    policy = load_dp_checkpoint(path)
+    assert policy.key_order == order and len(policy.rgb_models) == 2
+    with np.load(DATA / f"{stem}_reference.npz") as data:
+        ref = {k: torch.from_numpy(data[k]) for k in data.files}
+    obs = {k[4:]: v.float() / 255.0 if v.dtype == torch.uint8 else v for k, v in ref.items() if k.startswith("obs/")}
+    assert set(obs) == {"image", "front_image", "agent_pos"}
+    with torch.no_grad():
+        cond = policy.encode(obs)
+        torch.testing.assert_close(cond, ref["cond"], **TOL)
+        for i in range(ref["eps_x"].shape[0]):
+            eps, head_input = policy.eps_and_head_input(ref["eps_x"][i], ref["eps_t"][i], ref["cond"])
+            torch.testing.assert_close(eps, ref["eps"][i], **TOL)
+            torch.testing.assert_close(head_input, ref["head_input"][i], **TOL)
+        swapped = dict(obs, image=obs["front_image"], front_image=obs["image"])
+        assert (policy.encode(swapped) - ref["cond"]).abs().max() > 1e-3  # each camera has its own trunk
+    for kind, seed in (("ddpm", 1234), ("ddim", 4321)):
+        generator = torch.Generator().manual_seed(seed)
+        initial = torch.randn((2, policy.horizon, policy.action_dim), generator=generator)
+        config = FPGConfig(method="none", num_candidates=1, tail_steps=0, scheduler=kind,
+                           num_inference_steps=int(ref[f"{kind}_num_inference_steps"]))
+        result = GuidedSampler(policy, config).sample(cond, initial_noise=initial, generator=generator)
+        torch.testing.assert_close(result.actions[:, 0], policy.normalize_action(ref[f"{kind}_action_pred"]), **TOL)
+        chunk = policy.unnormalize_action(result.actions[:, 0])
+        env_tol = {"atol": TOL["atol"] / float(policy.action_normalizer.scale.min()), "rtol": 0.0}
+        start = policy.action_start
+        torch.testing.assert_close(chunk[:, start:start + policy.n_action_steps], ref[f"{kind}_action"], **env_tol)

@@ -71,6 +71,9 @@ OVERRIDES = [
     "policy.crop_shape=[84,84]",
     "training.device=cpu",
 ]
+#: a second camera, after agent_pos in shape_meta: sorted (MultiImageObsEncoder) and shape_meta order
+#: (robomimic) then differ, and each trunk must see its own camera
+SECOND_CAMERA = ["+task.shape_meta.obs.front_image.shape=[3,96,96]", "+task.shape_meta.obs.front_image.type=rgb"]
 DDPM_SEED = 1234
 DDIM_SEED = 4321
 OUTPUT_DIR = "data/outputs/2024.01.01/00.00.00_train_diffusion_unet_hybrid_pusht_image"
@@ -109,7 +112,11 @@ def main() -> None:
     parser.add_argument("--dp-src", type=Path, required=True)
     parser.add_argument("--dp-commit", required=True)
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--second-camera", action="store_true",
+                        help="add an rgb input 'front_image' after 'agent_pos' in shape_meta (writes dp_hybrid2_tiny*)")
     args = parser.parse_args()
+    overrides = OVERRIDES + (SECOND_CAMERA if args.second_camera else [])
+    stem = "dp_hybrid2_tiny" if args.second_camera else "dp_hybrid_tiny"
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(1)
     sys.path.insert(0, str(args.dp_src.resolve()))
@@ -125,7 +132,7 @@ def main() -> None:
 
     config_dir = (args.dp_src / "diffusion_policy" / "config").resolve()
     with initialize_config_dir(config_dir=str(config_dir), version_base=None):
-        cfg = compose("train_diffusion_unet_hybrid_workspace", overrides=OVERRIDES)
+        cfg = compose("train_diffusion_unet_hybrid_workspace", overrides=overrides)
         ddim_cfg = compose("train_diffusion_unet_ddim_hybrid_workspace")
     OmegaConf.resolve(cfg)
 
@@ -148,6 +155,8 @@ def main() -> None:
     normalizer = LinearNormalizer()
     normalizer.fit(data={"action": action, "agent_pos": agent_pos}, last_n_dims=1, mode="limits")
     normalizer["image"] = get_image_range_normalizer()
+    if args.second_camera:
+        normalizer["front_image"] = get_image_range_normalizer()
     policy.set_normalizer(normalizer)
     ema_policy.set_normalizer(normalizer)
 
@@ -170,12 +179,14 @@ def main() -> None:
     workspace.global_step = 3
     workspace.epoch = 1
     args.out.mkdir(parents=True, exist_ok=True)
-    ckpt = args.out / "dp_hybrid_tiny.ckpt"
+    ckpt = args.out / f"{stem}.ckpt"
     workspace.save_checkpoint(path=ckpt, use_thread=False)
     raw = ckpt.read_bytes()
     digest = hashlib.sha256(raw).hexdigest()
-    # preset 9: a 64 MB dictionary, so the ema_model copy (45 MB after model's) compresses against it
-    (args.out / "dp_hybrid_tiny.ckpt.xz").write_bytes(lzma.compress(raw, preset=9))
+    # preset 9: a 64 MB dictionary, so the ema_model copy (45 MB after model's) compresses against it; with
+    # two cameras the copy starts 90 MB in: a 128 MB dictionary (decompressing needs about that much memory)
+    filters = [{"id": lzma.FILTER_LZMA2, "preset": 9, "dict_size": 128 << 20}] if args.second_camera else None
+    (args.out / f"{stem}.ckpt.xz").write_bytes(lzma.compress(raw, preset=None if filters else 9, filters=filters))
     ckpt.unlink()
 
     ref_policy = ema_policy.eval()
@@ -191,6 +202,10 @@ def main() -> None:
     image = image.to(torch.uint8)
     obs = {"image": image.float() / 255.0, "agent_pos": agent_pos[:batch, :to] + torch.randn((batch, to, 2),
                                                                                               generator=rgen)}
+    if args.second_camera:  # drawn after the first camera's and agent_pos's draws: the default run is unchanged
+        front = (255 * torch.rand((batch, to, 3, 96, 96), generator=rgen) ** 2).to(torch.uint8)
+        obs["front_image"] = front.float() / 255.0
+        ref["obs/front_image"] = front
     with torch.no_grad():
         nobs = ref_policy.normalizer.normalize(obs)
         this = {k: v[:, :to].reshape(-1, *v.shape[2:]) for k, v in nobs.items()}
@@ -218,13 +233,13 @@ def main() -> None:
         ref_policy.num_inference_steps = 8
         run("ddim", DDIM_SEED)
     arrays = {k: v.detach().cpu().numpy() for k, v in ref.items()}
-    np.savez_compressed(args.out / "dp_hybrid_tiny_reference.npz", **arrays)
+    np.savez_compressed(args.out / f"{stem}_reference.npz", **arrays)
     sidecar = {
         "generator": "tests/reference/make_dp_hybrid_tiny.py",
         "diffusion_policy_repo": "real-stanford/diffusion_policy",
         "diffusion_policy_commit": args.dp_commit,
         "config": "train_diffusion_unet_hybrid_workspace",
-        "overrides": OVERRIDES,
+        "overrides": overrides,
         "ddim_scheduler_from": "train_diffusion_unet_ddim_hybrid_workspace (8 steps)",
         "seeds": {"ddpm": DDPM_SEED, "ddim": DDIM_SEED},
         "ckpt_sha256": digest,
@@ -232,7 +247,7 @@ def main() -> None:
         "versions": _versions(),
         "reference_arrays": {k: list(v.shape) for k, v in arrays.items()},
     }
-    (args.out / "dp_hybrid_tiny_reference.json").write_text(json.dumps(sidecar, indent=2) + "\n")
+    (args.out / f"{stem}_reference.json").write_text(json.dumps(sidecar, indent=2) + "\n")
     logger.info("wrote %s", sidecar)
 
 
