@@ -88,7 +88,7 @@ def test_gymnasium_check_env():
 
 
 def test_sb3_check_env():
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    from stable_baselines3.common import env_checker as sb3_checker
     e = gym.make("fpg/ImageNav-v0", route=ROUTE)
     try:
         with warnings.catch_warnings():

@@ -94,7 +94,7 @@ def test_gymnasium_check_env():
 
 
 def test_sb3_check_env():
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    from stable_baselines3.common import env_checker as sb3_checker
     for reward_type in ("sparse", "dense"):
         with warnings.catch_warnings():
             # SB3 only warns that the (G, G) map is neither an image nor a vector.
@@ -106,7 +106,6 @@ def test_sb3_check_env():
 # --------------------------------------------------------------------------- determinism
 def test_sb3_check_env_documented_call():
     """The call documented in docs/envs/maze2d.md ("Checking the env with Stable-Baselines3") runs as written."""
-    pytest.importorskip("stable_baselines3")
     page = (Path(__file__).resolve().parents[3] / "docs" / "envs" / "maze2d.md").read_text()
     section = page.split("### Checking the env with Stable-Baselines3", 1)[1]
     code = re.search(r"```python\n(.*?)```", section, re.DOTALL).group(1)

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
+import gymnasium_robotics  # noqa: E402, F401  (the [test] extra installs it: a broken install fails, never skips)
+import mujoco  # noqa: E402, F401
 import numpy as np
 import pytest
-
-pytest.importorskip("gymnasium_robotics", reason="the robotics extra is not installed (pip install -e '.[robotics]')")
-pytest.importorskip("mujoco")
 
 from fpg_gym import evaluate  # noqa: E402
 from fpg_gym.core.geometry import cell_to_world, world_to_cell  # noqa: E402

@@ -175,8 +175,9 @@ def test_gym_make_spec_and_time_limit():
 
 @pytest.mark.parametrize("obs_type", OBS_TYPES)
 def test_sb3_check_env(obs_type):
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     import warnings
+
+    from stable_baselines3.common import env_checker as sb3_checker
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # sb3 advises on image spaces / action normalisation; not errors
