@@ -23,7 +23,9 @@ from fpg_gym.wrappers.guidance import (
     bilinear_sample,
 )
 from fpg_gym.wrappers.sampler import (
+    FPG_METHODS,
     METHODS,
+    NORMALS,
     ChainFDSResult,
     FPGConfig,
     GuidedSampler,
@@ -36,7 +38,9 @@ from fpg_gym.wrappers.sampler import (
 
 __all__ = [
     "BLEND_MODES",
+    "FPG_METHODS",
     "METHODS",
+    "NORMALS",
     "BlendResult",
     "ChainFDSResult",
     "Decision",

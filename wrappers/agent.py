@@ -54,10 +54,11 @@ class FPGPolicyWrapper:
     Args:
         policy: the diffusion policy adapter (e.g. from ``load_policy``).
         guidance: guidance loss(es) or None.
-        config: :class:`FPGConfig` (paper defaults if None).
+        config: :class:`FPGConfig`, a dict of its fields, or None (paper defaults).
         obs_adapter: maps a raw env observation (batched, leading dim n_envs) to a dict of
             arrays keyed like ``policy.obs_keys``. Default: dict observations are used
-            as they are; array observations become ``{"obs": array}``.
+            as they are; a bare array is accepted only by a policy with a single observation
+            key (it becomes that key's value); a policy with several keys refuses it.
         n_action_steps: override the policy's number of executed actions per plan.
         plan_batch_size: the most envs planned in one sampler call (None: all that need a
             plan, the fastest). CPU kernels choose their blocking by batch shape and row
@@ -68,12 +69,12 @@ class FPGPolicyWrapper:
 
     def __init__(self, policy: DiffusionPolicyAdapter,
                  guidance: GuidanceLoss | Sequence[GuidanceLoss] | None = None,
-                 config: FPGConfig | None = None, obs_adapter: ObsAdapter | None = None,
+                 config: FPGConfig | Mapping[str, Any] | None = None, obs_adapter: ObsAdapter | None = None,
                  n_action_steps: int | None = None, plan_batch_size: int | None = None):
         if not isinstance(policy, DiffusionPolicyAdapter):
             raise ValueError(f"policy must be a DiffusionPolicyAdapter, got {type(policy).__name__}")
         self.policy = policy
-        self.config = config or FPGConfig()
+        self.config = FPGConfig.from_value(config)
         self.sampler = GuidedSampler(policy, self.config, guidance)
         self.obs_adapter = obs_adapter
         self.n_action_steps = n_action_steps or policy.n_action_steps
@@ -144,8 +145,16 @@ class FPGPolicyWrapper:
             feats = dict(self.obs_adapter(obs))
         elif isinstance(obs, Mapping):
             feats = {k: np.asarray(obs[k]) for k in self.policy.obs_keys if k in obs}
-        else:
+        elif len(self.policy.obs_keys) == 1:
             feats = {self.policy.obs_keys[0]: np.asarray(obs)}
+        else:
+            keys = self.policy.obs_keys
+            shapes = {k: tuple(v) for k, v in self.policy.obs_shapes.items()} if _declares_shapes(self.policy) else {}
+            expected = ", ".join(f"{k!r}: {shapes[k]}" if k in shapes else repr(k) for k in keys)
+            raise ValueError(
+                f"got a bare {type(obs).__name__} observation, but this policy needs a dict with the keys "
+                f"{{{expected}}}; pass a dict (as the fpg/* envs return) or give the wrapper an obs_adapter"
+            )
         missing = [k for k in self.policy.obs_keys if k not in feats]
         if missing:
             got = list(obs.keys()) if isinstance(obs, Mapping) else type(obs).__name__
@@ -299,6 +308,13 @@ class FPGPolicyWrapper:
                 )
             )
         self.decisions_made += 1
+
+
+def _declares_shapes(policy: DiffusionPolicyAdapter) -> bool:
+    try:
+        return policy.obs_shapes is not None
+    except NotImplementedError:
+        return False
 
 
 def _add_batch_dim(obs: Any) -> Any:

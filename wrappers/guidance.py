@@ -109,7 +109,17 @@ def combine_losses(losses: GuidanceLoss | Sequence[GuidanceLoss] | None) -> Guid
         return None
     if isinstance(losses, GuidanceLoss):
         return losses
-    losses = list(losses)
+    hint = " (a loss object such as TSDFGuidance(), not its name)" if isinstance(losses, str) else ""
+    problem = ValueError(f"guidance must be a GuidanceLoss, a list of them or None, "
+                         f"got {type(losses).__name__} {losses!r}{hint}")
+    if isinstance(losses, (str, bytes, Mapping)):
+        raise problem
+    if callable(losses):
+        return losses
+    try:
+        losses = list(losses)
+    except TypeError:
+        raise problem from None
     if not losses:
         return None
     for loss in losses:

@@ -1,33 +1,39 @@
-"""The guided reverse-diffusion sampler: FPG, FPG-OPS, raw task guidance and TFDS.
+"""The guided reverse-diffusion sampler: FPG (exact or estimated Fisher normal), FPG-OPS, raw task guidance, TFDS.
 
 One call of :meth:`GuidedSampler.sample` draws ``K`` candidate chunks per
 observation in one batch (``N = B * K`` rows) and, at every reverse step ``t``:
 
-1. predicts ``eps = eps_theta(C, a_t, t)`` and captures the head input ``h``;
-2. estimates Step-FDS ``I_t = (1 - abar_t)/abar_t ||d eps / d C||_F^2`` (Hutchinson,
-   Rademacher probes, or the exact Jacobian) where it is needed: in the TFDS tail,
-   and at every step for ``method='fpg'``;
+1. predicts ``eps = eps_theta(C, a_t, t)``;
+2. estimates Step-FDS ``I_t = (1 - abar_t)/abar_t ||d eps / d C||_F^2`` where it is needed (the
+   TFDS tail), from the normal computation when that runs at ``a_t``;
 3. takes the task gradient ``u_t = grad_a L`` of the guidance losses (in env units);
-4. projects it according to ``method``:
+4. projects it according to ``method`` against a Fisher normal ``g`` (``FPGConfig.normal``, see
+   :mod:`fpg_gym.wrappers.fisher` and docs/fisher_normal.md):
 
    * ``'none'``: no guidance (baseline);
    * ``'tg'``: ``Delta = u`` (raw task guidance);
-   * ``'fpg'``: ``Delta = u - (u.g / |g|^2) g`` with the Fisher normal
-     ``g = grad_a I_t`` by double back-propagation (the paper's "VJP-Fisher");
-   * ``'fpg-fd'``: as ``'fpg'`` with ``g`` from a central finite difference of the
-     condition-side VJP (:func:`~fpg_gym.wrappers.fisher.fisher_normal_fd`): no double
-     backward;
+   * ``'fpg'``: ``Delta = u - (u.g / |g|^2) g`` with the exact normal ``g = grad_a I_t`` (every
+     output direction of ``d eps / dC``, batched VJPs and one double backward per chunk);
+   * ``'fpg-fd'``: the same exact normal with the second derivative by central finite
+     differences (no double backward);
+   * ``'fpg-paper'``: the paper's literal VJP-Fisher: one Hutchinson probe, double backward;
    * ``'fpg-ops'``: Outer-Product-Span projection, ``p = W W^T u``,
      ``q = W W^T eps``, ``Delta = p - (q.p / q.q) q`` per time step with the head's
      small ``W_c W_c^T`` (``W^T eps = d(0.5||eps||^2)/dh = g_h`` in closed form);
 
+   all projections live in the free (non-inpainted) entries: ``u``, ``g`` (and ``p``, ``q``) are
+   restricted to them, so the applied step stays orthogonal after the inpainting. The normal is
+   taken where the step is applied (``FPGConfig.normal_point``): at ``a_t`` for losses at ``a_t``
+   or at the Tweedie estimate, at the unguided next state (with the next timestep's ``I``) for
+   ``guidance_point='a_prev'``. A zero normal (a Fisher term that does not depend on the actions)
+   leaves the step unprojected and is counted in ``diagnostics['zero_normal_steps']``;
+
 5. steps ``a_{t-1} = scheduler.step(eps, t, a_t) - gamma * Delta``, re-applies the
    inpainting constraints; the scheduler's own ``clip_sample`` clips ``a0_hat``.
 
-Without any guidance loss, ``fpg``/``fpg-ops`` remove the Fisher-normal component
-(``g`` or ``q``) of the noise the DDPM / eta>0 DDIM step injects
-(``project_noise``); with deterministic DDIM that is a no-op, and the diagnostics
-say so (``guidance_active=False``).
+Without any guidance loss, the FPG methods remove the Fisher-normal component of the noise the
+DDPM / eta>0 DDIM step injects (``project_noise``); with deterministic DDIM that is a no-op, and
+the diagnostics say so (``guidance_active=False``).
 
 TFDS accumulates ``U = sum_{t <= M} w_t I_t`` over the last ``M = tail_steps``
 reverse steps; see :func:`tfds_weights` for the weightings.
@@ -38,7 +44,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -47,17 +53,16 @@ import torch
 
 from fpg_gym.policies.adapter import DiffusionPolicyAdapter, Inpainting, make_scheduler
 from fpg_gym.wrappers.fisher import (
-    exact_sq_norm,
     fds_coefficient,
-    fisher_normal,
-    fisher_normal_fd,
-    hutchinson_sq_norm,
+    fisher_estimate,
     ops_lift,
     ops_normal,
     rademacher,
     remove_component,
     row_cosine,
     step_fds,
+    subspace_probes,
+    track_subspace,
 )
 from fpg_gym.wrappers.guidance import GuidanceContext, GuidanceLoss, combine_losses
 
@@ -95,7 +100,13 @@ def _row_generators(generators: Sequence[torch.Generator], k: int) -> tuple[list
         probe_rows += [torch.Generator().manual_seed(s) for s in seeds[k:]]
     return noise_rows, probe_rows
 
-METHODS = ("none", "tg", "fpg", "fpg-ops", "fpg-fd")
+METHODS = ("none", "tg", "fpg", "fpg-ops", "fpg-fd", "fpg-paper")
+#: methods that project the step against a Fisher normal
+FPG_METHODS = ("fpg", "fpg-ops", "fpg-fd", "fpg-paper")
+#: Fisher-normal estimators (``FPGConfig.normal``); see :mod:`fpg_gym.wrappers.fisher`
+NORMALS = ("exact", "exact-fd", "hutchinson", "fd", "subspace", "ops")
+#: the estimator each FPG method uses when ``normal`` is None
+DEFAULT_NORMAL = {"fpg": "exact", "fpg-fd": "exact-fd", "fpg-paper": "hutchinson", "fpg-ops": "ops"}
 TFDS_WEIGHTINGS = ("paper", "propagation", "uniform")
 
 
@@ -104,8 +115,30 @@ class FPGConfig:
     """Sampler settings. Defaults are the paper's hyperparameters where it gives them.
 
     Attributes:
-        method: ``'none'`` | ``'tg'`` | ``'fpg'`` | ``'fpg-ops'`` | ``'fpg-fd'``.
-        fd_step: relative step of ``'fpg-fd'``'s finite difference.
+        method: ``'none'`` | ``'tg'`` | ``'fpg'`` | ``'fpg-ops'`` | ``'fpg-fd'`` | ``'fpg-paper'``.
+            ``'fpg'`` projects against the exact Fisher normal; ``'fpg-paper'`` is the paper's
+            literal VJP-Fisher (one Hutchinson probe, double back-propagation); ``'fpg-fd'`` is the
+            exact normal by finite differences (no double backward); ``'fpg-ops'`` is the paper's
+            Outer-Product-Span projection.
+        normal: the Fisher-normal estimator (None: the method's own, :data:`DEFAULT_NORMAL`):
+            ``'exact'`` (every output direction, batched VJPs + one double backward per chunk),
+            ``'exact-fd'`` (the same directions, the second derivative by a central finite
+            difference), ``'hutchinson'`` (``num_probes`` Rademacher probes, double backward),
+            ``'fd'`` (the same Rademacher estimate by finite differences: the former ``fpg-fd``),
+            ``'subspace'`` (a tracked dominant subspace of ``d eps / dC`` plus orthogonal residual
+            probes, ``num_probes`` in all, finite differences) or ``'ops'`` (``W W^T eps``; only with
+            ``'fpg-ops'``). See docs/fisher_normal.md for accuracy and cost.
+        num_probes: Hutchinson probes (None: 1 for the TFDS and for ``'hutchinson'``/``'fd'``
+            normals, 8 for ``'subspace'``). All probes of one estimate run in one stacked pass.
+        subspace_rank: tracked directions of ``'subspace'`` (None: half of its probes).
+        probe_chunk: probes stacked along the batch in one forward/backward pass (memory bound).
+        normal_point: where the normal (and the drift diagnostic) is evaluated: ``'a_t'`` (the
+            current state, Algorithm 1) or ``'a_prev'`` (the unguided next state at the next
+            timestep, where a step applied after the denoising update lands). None: ``'a_prev'``
+            when ``guidance_point='a_prev'``, else ``'a_t'``.
+        match_step_length: rescale the projected step to the length of the unprojected one (per
+            row, free entries), so that equal ``gamma`` means equal applied step length across methods.
+        fd_step: relative step of the finite-difference normals.
         gamma: guidance step size (paper: 0.05).
         num_inference_steps: reverse steps (paper: 10).
         scheduler: ``'ddpm'`` or ``'ddim'`` (built from the checkpoint's settings).
@@ -115,25 +148,24 @@ class FPGConfig:
         tfds_weighting: ``'paper'`` (main text, ``w_t = prod_{s=t+1}^{T} rho_s^2``),
             ``'propagation'`` (``prod_{s<t} rho_s^2``, the contraction applied by the
             later reverse steps) or ``'uniform'`` (Algorithm 1's plain sum).
-        fds_estimator: ``'hutchinson'`` (Rademacher probes) or ``'exact'`` (full Jacobian).
-        num_probes: Hutchinson probes per FDS estimate (each costs one backward pass).
+        fds_estimator: the TFDS estimate where no normal is computed: ``'hutchinson'`` or ``'exact'``.
+            Where the normal is computed at ``a_t`` its own FDS value is used.
         ops_fds_probe: FPG-OPS' FDS probe: ``'rademacher'`` (unbiased Hutchinson) or
             ``'eps'`` (the paper's ``g_c = J_C^T eps`` from the same backward pass).
         guidance_point: evaluate the losses at ``'a_t'`` (Algorithm 1), at the Tweedie
             estimate ``'tweedie'`` ``(a_t - sqrt(1-abar) eps)/sqrt(abar)`` (eps held fixed), or
             at ``'a_prev'``, the sample after the denoising update (the paper's Maze2D TG
-            injection, "corrections after each denoising update"; the Fisher normal stays
-            the one at ``a_t``).
+            injection, "corrections after each denoising update").
         project_noise: project the injected noise onto the Fisher tangent space. None:
-            only when there is no guidance loss and the method is fpg / fpg-ops.
+            only when there is no guidance loss and the method is an FPG method.
         blending: ``'weighted'`` (paper) | ``'first'`` | ``'random'`` | ``'best'`` | ``'cluster'``.
         blend_temperature: eta of ``exp(-eta U)`` (paper: 5.0).
         dbscan_eps / dbscan_min_samples: DBSCAN settings on normalised chunks (paper eps 0.5).
-        measure_drift: record the FDS change each guidance step causes.
+        measure_drift: record the exact FDS change of the steps taken (see ``GuidedSampler.sample``).
         drift_probes: 0 = measure the drift with the exact FDS; n > 0 = Hutchinson with n
             Rademacher probes shared by the before/after evaluations (cheaper, for big chunks).
-        measure_ops_cosine: record cos(W g_h, exact g_t) at every step (double backward; slow).
-        seed: seed for the sampler's own noise and probe generators (None: random).
+        measure_ops_cosine: record |cos(normal used, exact normal)| at every step (costly).
+        seed: seed (a non-negative int) for the sampler's own noise and probe generators (None: random).
     """
 
     method: str = "fpg-ops"
@@ -145,7 +177,12 @@ class FPGConfig:
     tail_steps: int = 4
     tfds_weighting: str = "paper"
     fds_estimator: str = "hutchinson"
-    num_probes: int = 1
+    num_probes: int | None = None
+    normal: str | None = None
+    subspace_rank: int | None = None
+    probe_chunk: int = 16
+    normal_point: str | None = None
+    match_step_length: bool = False
     ops_fds_probe: str = "rademacher"
     guidance_point: str = "a_t"
     project_noise: bool | None = None
@@ -163,9 +200,29 @@ class FPGConfig:
         self.validate()
 
     def validate(self) -> None:
-        def choice(name: str, options: tuple[str, ...]) -> None:
-            if getattr(self, name) not in options:
-                raise ValueError(f"{name} must be one of {options}, got {getattr(self, name)!r}")
+        def choice(name: str, options: tuple) -> None:
+            value = getattr(self, name)
+            if not isinstance(value, (str, type(None))) or value not in options:
+                raise ValueError(f"{name} must be one of {options}, got {value!r}")
+
+        def integer(name: str, low: int, allow_none: bool = False) -> None:
+            value = getattr(self, name)
+            if allow_none and value is None:
+                return
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                none = " or None" if allow_none else ""
+                raise ValueError(f"{name} must be an integer >= {low}{none}, got {value!r}")
+
+        def flag(name: str, allow_none: bool = False) -> None:
+            value = getattr(self, name)
+            if not (isinstance(value, (bool, np.bool_)) or (allow_none and value is None)):
+                raise ValueError(f"{name} must be True or False{' or None' if allow_none else ''}, got {value!r}")
+
+        def number(name: str, positive: bool = False) -> None:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+                    or not math.isfinite(value) or value < 0 or (positive and value == 0):
+                raise ValueError(f"{name} must be a finite number {'> 0' if positive else '>= 0'}, got {value!r}")
 
         from fpg_gym.wrappers.blending import BLEND_MODES
 
@@ -173,29 +230,77 @@ class FPGConfig:
         choice("scheduler", ("ddpm", "ddim"))
         choice("tfds_weighting", TFDS_WEIGHTINGS)
         choice("fds_estimator", ("hutchinson", "exact"))
+        choice("normal", (None, *NORMALS))
+        choice("normal_point", (None, "a_t", "a_prev"))
         choice("ops_fds_probe", ("rademacher", "eps"))
         choice("guidance_point", ("a_t", "tweedie", "a_prev"))
         choice("blending", BLEND_MODES)
-        positive_ints = ("num_inference_steps", "num_candidates", "num_probes", "dbscan_min_samples")
-        for name in positive_ints:
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-        if not isinstance(self.tail_steps, int) or not 0 <= self.tail_steps <= self.num_inference_steps:
+        for name in ("num_inference_steps", "num_candidates", "dbscan_min_samples", "probe_chunk"):
+            integer(name, 1)
+        integer("num_probes", 1, allow_none=True)
+        integer("subspace_rank", 0, allow_none=True)
+        integer("seed", 0, allow_none=True)
+        integer("drift_probes", 0)
+        if not isinstance(self.tail_steps, int) or isinstance(self.tail_steps, bool) \
+                or not 0 <= self.tail_steps <= self.num_inference_steps:
             raise ValueError(
                 f"tail_steps must be an integer in [0, num_inference_steps={self.num_inference_steps}], "
                 f"got {self.tail_steps!r}"
             )
         for name in ("gamma", "ddim_eta", "blend_temperature"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        if not self.fd_step > 0:
-            raise ValueError(f"fd_step must be > 0, got {self.fd_step!r}")
-        if not isinstance(self.drift_probes, int) or self.drift_probes < 0:
-            raise ValueError(f"drift_probes must be an integer >= 0, got {self.drift_probes!r}")
-        if self.dbscan_eps <= 0:
-            raise ValueError(f"dbscan_eps must be > 0, got {self.dbscan_eps!r}")
+            number(name)
+        number("fd_step", positive=True)
+        number("dbscan_eps", positive=True)
+        flag("match_step_length")
+        flag("measure_drift")
+        flag("measure_ops_cosine")
+        flag("project_noise", allow_none=True)
+        if self.normal is not None and self.method in FPG_METHODS:  # none / tg ignore it
+            if (self.normal == "ops") != (self.method == "fpg-ops"):
+                raise ValueError(f"normal='ops' is the estimator of method='fpg-ops' and only of it; "
+                                 f"got method={self.method!r}, normal={self.normal!r}")
+        rank = self.resolved_subspace_rank()
+        if self.resolved_normal() == "subspace" and rank >= self.resolved_num_probes("normal"):
+            raise ValueError(f"subspace_rank ({rank}) must be smaller than num_probes "
+                             f"({self.resolved_num_probes('normal')}): the rest are residual probes")
+
+    # ---- resolved settings (fields stay as given, so dataclasses.replace keeps working)
+    def resolved_normal(self) -> str | None:
+        """The Fisher-normal estimator this configuration uses (None for ``none`` / ``tg``)."""
+        if self.method not in FPG_METHODS:
+            return None
+        return self.normal or DEFAULT_NORMAL[self.method]
+
+    def resolved_num_probes(self, purpose: str = "tfds") -> int:
+        """Probes for the TFDS estimate (``purpose='tfds'``) or for the normal (``'normal'``)."""
+        if self.num_probes is not None:
+            return int(self.num_probes)
+        return 8 if purpose == "normal" and self.resolved_normal() == "subspace" else 1
+
+    def resolved_subspace_rank(self) -> int:
+        if self.subspace_rank is not None:
+            return int(self.subspace_rank)
+        return self.resolved_num_probes("normal") // 2
+
+    def resolved_normal_point(self) -> str:
+        if self.normal_point is not None:
+            return self.normal_point
+        return "a_prev" if self.guidance_point == "a_prev" else "a_t"
+
+    @classmethod
+    def from_value(cls, value: FPGConfig | Mapping[str, Any] | None) -> FPGConfig:
+        """An :class:`FPGConfig`, a dict of its fields, or None (paper defaults) -> :class:`FPGConfig`."""
+        if value is None:
+            return cls()
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, Mapping):
+            unknown = sorted(set(value) - set(cls.__dataclass_fields__))
+            if unknown:
+                raise ValueError(f"config has unknown FPGConfig fields {unknown}; "
+                                 f"known fields: {sorted(cls.__dataclass_fields__)}")
+            return cls(**value)
+        raise ValueError(f"config must be an FPGConfig, a dict of its fields or None, got {type(value).__name__}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -263,15 +368,21 @@ class GuidedSampler:
 
     Args:
         policy: a :class:`~fpg_gym.policies.DiffusionPolicyAdapter`.
-        config: an :class:`FPGConfig`.
+        config: an :class:`FPGConfig`, a dict of its fields, or None (paper defaults).
         guidance: a guidance loss, a list of them, or None.
     """
 
-    def __init__(self, policy: DiffusionPolicyAdapter, config: FPGConfig | None = None,
+    def __init__(self, policy: DiffusionPolicyAdapter, config: FPGConfig | Mapping[str, Any] | None = None,
                  guidance: GuidanceLoss | list | None = None):
         self.policy = policy
-        self.config = config or FPGConfig()
+        self.config = FPGConfig.from_value(config)
         self.config.validate()
+        train_steps = int(policy.scheduler_config.get("num_train_timesteps", 1000))
+        if self.config.num_inference_steps > train_steps:
+            raise ValueError(
+                f"num_inference_steps={self.config.num_inference_steps} exceeds the checkpoint scheduler's "
+                f"num_train_timesteps={train_steps}: use at most {train_steps} reverse steps"
+            )
         self.loss = combine_losses(guidance)
         seed = self.config.seed
         self.noise_generator = torch.Generator()
@@ -301,19 +412,61 @@ class GuidedSampler:
             self._schedule_cache = (key, scheduler, tfds_weights(scheduler, cfg.tail_steps, cfg.tfds_weighting))
         return self._schedule_cache[1], self._schedule_cache[2]
 
-    def _fds_sq(self, eps, cond, create_graph: bool, probes=None, probe_generator: Generators | None = None
-                ) -> torch.Tensor:
+    def _tfds(self, eps, cond, actions, t_batch, alpha_bar, probe_generator: Generators) -> torch.Tensor:
+        """Step-FDS where no normal gives it: on the forward graph of ``eps`` (``cond`` requires grad).
+
+        With ``fds_estimator='exact'`` it runs its own stacked pass (``eps`` may then be None)."""
         cfg = self.config
-        probe_generator = probe_generator if probe_generator is not None else self.probe_generator
         if cfg.fds_estimator == "exact":
-            self.network_backward_passes += int(np.prod(eps.shape[1:]))
-            return exact_sq_norm(eps, cond, create_graph=create_graph)
-        if probes is None and not isinstance(probe_generator, torch.Generator):
-            probes = torch.stack([_rademacher(eps.shape, probe_generator, eps.dtype) for _ in range(cfg.num_probes)])
-        count = cfg.num_probes if probes is None else len(probes)
-        self.network_backward_passes += count
-        return hutchinson_sq_norm(eps, cond, cfg.num_probes, probe_generator,
-                                  create_graph=create_graph, probes=probes)
+            est = fisher_estimate(self.policy.predict_eps, actions, t_batch, cond, alpha_bar, "exact",
+                                  with_normal=False, chunk=cfg.probe_chunk)
+            self.network_backward_passes += est.network_passes
+            return est.fds
+        if cfg.method == "fpg-ops" and cfg.ops_fds_probe == "eps":
+            probes = eps.detach()[None]
+        else:
+            probes = torch.stack([_rademacher(eps.shape, probe_generator, eps.dtype)
+                                  for _ in range(cfg.resolved_num_probes("tfds"))])
+        if len(probes) > 1:  # stacked: all probes in one pass
+            est = fisher_estimate(self.policy.predict_eps, actions, t_batch, cond, alpha_bar, probes,
+                                  with_normal=False, chunk=cfg.probe_chunk)
+            self.network_backward_passes += est.network_passes
+            return est.fds
+        self.network_backward_passes += 1
+        (vjp,) = torch.autograd.grad(eps, cond, probes[0], allow_unused=True)
+        if vjp is None:
+            return eps.new_zeros(eps.shape[0])
+        return fds_coefficient(alpha_bar).to(eps.dtype) * vjp.flatten(1).pow(2).sum(1)
+
+    def _normal(self, point, t_batch, alpha_bar, cond_rows, probe_generator: Generators, state: dict,
+                eps_point: torch.Tensor | None = None) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor]:
+        """``(I or None, normal, zero-normal rows)`` at ``point`` with the configured estimator."""
+        cfg, policy = self.config, self.policy
+        kind = cfg.resolved_normal()
+        if kind == "ops":
+            if eps_point is None:
+                with torch.no_grad():
+                    eps_point = policy.predict_eps(point, t_batch, cond_rows)
+            normal = ops_normal(eps_point, policy.head_weight.detach())
+            return None, normal, normal.flatten(1).pow(2).sum(1) == 0
+        scheme = "fd" if kind in ("exact-fd", "fd", "subspace") else "autograd"
+        kwargs: dict[str, Any] = {"scheme": scheme, "chunk": cfg.probe_chunk, "fd_step": cfg.fd_step}
+        if kind in ("exact", "exact-fd"):
+            probes: torch.Tensor | str = "exact"
+        elif kind in ("hutchinson", "fd"):
+            probes = torch.stack([_rademacher(point.shape, probe_generator, point.dtype)
+                                  for _ in range(cfg.resolved_num_probes("normal"))])
+        else:  # subspace
+            probes, _used = subspace_probes(point.shape, cfg.resolved_num_probes("normal"),
+                                           cfg.resolved_subspace_rank(), state.get("basis"),
+                                           lambda shape: _randn(shape, probe_generator, point.dtype))
+            if isinstance(probes, torch.Tensor):
+                kwargs.update(reduction="sum", return_jjt=cfg.resolved_subspace_rank() > 0)
+        est = fisher_estimate(policy.predict_eps, point, t_batch, cond_rows, alpha_bar, probes, **kwargs)
+        self.network_backward_passes += est.network_passes
+        if kind == "subspace" and est.jjt is not None:
+            state["basis"] = track_subspace(est.jjt, cfg.resolved_subspace_rank())
+        return est.fds, est.normal, est.zero_normal
 
     def _loss_gradient(self, actions, eps, alpha_bar, context: GuidanceContext) -> torch.Tensor:
         with torch.enable_grad():
@@ -324,11 +477,29 @@ class GuidedSampler:
             value = self.loss(self.policy.unnormalize_action(point), context)
             if not torch.isfinite(value).all():
                 raise ValueError("guidance loss returned NaN or inf")
-            (grad,) = torch.autograd.grad(value.sum(), x)
-        return grad
+            if not value.requires_grad:  # the loss ignores the actions: no guidance
+                return torch.zeros_like(x)
+            (grad,) = torch.autograd.grad(value.sum(), x, allow_unused=True)
+        return torch.zeros_like(x) if grad is None else grad
 
     def _eps_fn(self, t_batch):
         return lambda a, c: self.policy.predict_eps(a, t_batch, c)
+
+    def _fds_of_states(self, states: list[torch.Tensor], t_batch, cond_rows, alpha_bar,
+                       probe_generator: Generators) -> list[torch.Tensor]:
+        """Exact (or shared-probe Hutchinson) Step-FDS of several ``(N, H, A)`` states in one stacked call."""
+        cfg = self.config
+        m, n = len(states), states[0].shape[0]
+        stacked = torch.cat(states)
+        if cfg.drift_probes > 0:
+            probes = torch.stack([_rademacher(states[0].shape, probe_generator, stacked.dtype)
+                                  for _ in range(cfg.drift_probes)])
+            probes = probes.repeat(1, m, *([1] * (probes.ndim - 2)))  # the same probes for every state
+        else:
+            probes = "exact"
+        est = fisher_estimate(self.policy.predict_eps, stacked, t_batch.repeat(m), _stack_rows(cond_rows, m),
+                              alpha_bar, probes, with_normal=False, chunk=max(1, cfg.probe_chunk // m))
+        return list(est.fds.to(torch.float64).reshape(m, n))
 
     # ------------------------------------------------------------------ main loop
     def sample(
@@ -349,6 +520,18 @@ class GuidedSampler:
         drawn from ``generator[b]`` alone, so its result does not depend on which other
         conditions share the batch (the evaluation runner relies on this). ``return_trajectory``
         records every ``a_t`` in ``diagnostics['trajectory']`` ``(B, K, S, H, A)``.
+
+        With ``measure_drift`` the diagnostics hold, per candidate and summed over the steps,
+        the exact change of Step-FDS at the normal's point ``p`` (``a_t`` with ``I_t``, or for
+        ``normal_point='a_prev'`` the unguided next state with ``I_{t-1}``) caused by
+
+        * ``fisher_drift``: the step actually taken from ``p``: the guidance step as applied,
+          plus (at ``p = a_t``) the injected noise as applied (projected where the method projects it);
+        * ``fisher_drift_unprojected``: the same step without any projection (raw ``-gamma u``, raw noise);
+        * ``fisher_drift_guidance`` / ``fisher_drift_guidance_unprojected``: the guidance step alone;
+
+        plus ``fisher_drift_relative`` (the first, relative to ``I(p)``) and the applied and
+        unprojected guidance step lengths ``step_length`` / ``step_length_unprojected``.
         """
         cfg, policy = self.config, self.policy
         if not isinstance(cond, torch.Tensor) or cond.ndim < 2:
@@ -399,117 +582,133 @@ class GuidedSampler:
             rows_inpaint = inpainting.repeat_interleave(k)
             actions = rows_inpaint.apply(actions)
 
+        def free(x: torch.Tensor) -> torch.Tensor:  # zero the inpainted entries: projections live in the free ones
+            return x if rows_inpaint is None else x.masked_fill(rows_inpaint.mask, 0.0)
+
+        projector = cfg.method in FPG_METHODS
+        normal_kind = cfg.resolved_normal()
         has_loss = self.loss is not None and cfg.method != "none"
         project_noise = cfg.project_noise
         if project_noise is None:
-            project_noise = self.loss is None and cfg.method in ("fpg", "fpg-ops", "fpg-fd")
+            project_noise = self.loss is None and projector
         stochastic = cfg.scheduler == "ddpm" or cfg.ddim_eta > 0
-        guidance_active = has_loss or (project_noise and stochastic and cfg.method != "none")
-        if cfg.method in ("fpg", "fpg-ops", "fpg-fd") and not guidance_active:
+        noise_projection = bool(project_noise and stochastic and projector)
+        guidance_active = has_loss or noise_projection
+        if projector and not guidance_active:
             logger.info("method %r has nothing to project (no loss, deterministic sampler): no-op", cfg.method)
+        # where the Fisher function is evaluated: the normal's point (for every method alike)
+        at_prev = cfg.resolved_normal_point() == "a_prev" and self.loss is not None
         step_kwargs: dict[str, Any] = {"generator": generator}
         if cfg.scheduler == "ddim":
             step_kwargs["eta"] = cfg.ddim_eta
 
         tfds = torch.zeros(n, dtype=torch.float64)
         step_fds_all = torch.full((n, steps), float("nan"), dtype=torch.float64)
-        drift = torch.zeros(n, dtype=torch.float64)
-        drift_rel = torch.zeros(n, dtype=torch.float64)
-        cosines: list[float] = []
+        drift_keys = ("fisher_drift", "fisher_drift_unprojected", "fisher_drift_guidance",
+                      "fisher_drift_guidance_unprojected", "fisher_drift_relative")
+        drift = {key: torch.zeros(n, dtype=torch.float64) for key in drift_keys}
+        step_length = torch.zeros(n, dtype=torch.float64)
+        step_length_raw = torch.zeros(n, dtype=torch.float64)
+        zero_normal_steps = torch.zeros(n, dtype=torch.long)
+        cosines = torch.full((n, steps), float("nan"), dtype=torch.float64)
         normal_delta_cos: list[float] = []
         trajectory: list[torch.Tensor] = []
+        subspace_state: dict[str, Any] = {}
         backward_before = self.network_backward_passes
         start_time = time.perf_counter()
         for i, t in enumerate(timesteps):
             if return_trajectory:
                 trajectory.append(actions.detach().clone())
             alpha_bar = scheduler.alphas_cumprod[t].to(torch.float64)
-            coef = fds_coefficient(alpha_bar)
             t_batch = torch.full((n,), int(t), dtype=torch.long)
+            t_next = timesteps[i + 1] if i + 1 < steps else t
+            alpha_next = scheduler.alphas_cumprod[t_next].to(torch.float64)
+            t_next_batch = torch.full((n,), int(t_next), dtype=torch.long)
             in_tail = i >= tail_start
-            exact_normal = cfg.method == "fpg" and guidance_active
-            fd_normal = cfg.method == "fpg-fd" and guidance_active
-            need_fds = in_tail or exact_normal or fd_normal
-            with torch.enable_grad():
-                a_in = actions.detach().requires_grad_(exact_normal)
-                c_in = cond_rows.detach().requires_grad_(need_fds)
-                eps, _h = policy.eps_and_head_input(a_in, t_batch, c_in)
-                fds = normal = None
-                if exact_normal:
-                    fds = coef.to(dtype) * self._fds_sq(eps, c_in, create_graph=True, probe_generator=probe_generator)
-                    (normal,) = torch.autograd.grad(fds.sum(), a_in)
-                    self.network_backward_passes += 1
-                elif need_fds and not fd_normal:
-                    probes = None
-                    if cfg.method == "fpg-ops" and cfg.ops_fds_probe == "eps":
-                        probes = eps.detach()[None]
-                    fds = coef.to(dtype) * self._fds_sq(eps, c_in, create_graph=False, probes=probes,
-                                                        probe_generator=probe_generator)
-            if fd_normal:
-                probes = torch.stack([_rademacher(eps.shape, probe_generator, dtype)
-                                      for _ in range(cfg.num_probes)])
-                fds, normal = fisher_normal_fd(self._eps_fn(t_batch), actions, c_in, alpha_bar, probes,
-                                               cfg.fd_step, eps=eps)
-                self.network_backward_passes += 2 * cfg.num_probes
-                if not in_tail:
-                    fds = None
+            # the normal at a_t: for guidance evaluated there, and for noise projection
+            normal_here = projector and ((has_loss and not at_prev) or noise_projection)
+            fds = normal_t = None
+            if normal_here and normal_kind != "ops":
+                with torch.no_grad():
+                    eps = policy.predict_eps(actions, t_batch, cond_rows)
+                fds, normal_t, zero = self._normal(actions, t_batch, alpha_bar, cond_rows, probe_generator,
+                                                   subspace_state)
+                zero_normal_steps += zero.long()
+                if in_tail and cfg.fds_estimator == "exact" and normal_kind not in ("exact", "exact-fd"):
+                    fds = self._tfds(None, cond_rows, actions, t_batch, alpha_bar, probe_generator)
+            else:
+                with torch.enable_grad():
+                    c_in = cond_rows.detach().requires_grad_(in_tail)
+                    eps, _h = policy.eps_and_head_input(actions.detach(), t_batch, c_in)
+                    if in_tail:
+                        fds = self._tfds(eps, c_in, actions, t_batch, alpha_bar, probe_generator)
+                if normal_here:  # ops
+                    normal_t = ops_normal(eps.detach(), weight_matrix)
             eps = eps.detach()
-            if cfg.method == "fpg-ops" and guidance_active:
-                normal = ops_normal(eps, weight_matrix)  # q = W W^T eps
             if fds is not None:
                 step_fds_all[:, i] = fds.detach().to(torch.float64)
                 tfds += weights[i] * fds.detach().to(torch.float64)
 
-            if cfg.measure_ops_cosine:
-                _, exact_g = fisher_normal(self._eps_fn(t_batch), actions, cond_rows, alpha_bar, "exact")
-                cosines.append(float(row_cosine(ops_normal(eps, weight_matrix), exact_g).abs().mean()))
-
             noise_state = None
-            if project_noise and cfg.method != "none":
+            if noise_projection or (cfg.measure_drift and stochastic):
                 noise_state = ([g.get_state() for g in generator] if isinstance(generator, list)
                                else generator.get_state())
             prev = scheduler.step(eps, t, actions.detach(), **step_kwargs).prev_sample
-            delta = None
-            if has_loss:
-                step_context = replace(context, timestep=int(t), step_index=i)
-                point = prev if cfg.guidance_point == "a_prev" else actions
-                u = self._loss_gradient(point, eps, alpha_bar, step_context)
-                if rows_inpaint is not None:
-                    u = u.masked_fill(rows_inpaint.mask, 0.0)
-                if cfg.method == "tg":
-                    delta = u
-                elif cfg.method in ("fpg", "fpg-fd"):
-                    delta = remove_component(u, normal)
-                else:  # fpg-ops
-                    delta = remove_component(ops_lift(u, weight_matrix), normal)
-                if normal is not None:
-                    normal_delta_cos.append(float(row_cosine(normal, delta).abs().max()))
-
-            perturbation = None
-            if delta is not None:
-                perturbation = -cfg.gamma * delta
-            if noise_state is not None and normal is not None and stochastic:
+            injected = None
+            if noise_state is not None:
                 replay = ([torch.Generator().set_state(st) for st in noise_state] if isinstance(noise_state, list)
                           else torch.Generator().set_state(noise_state))
                 zeros = torch.zeros_like(actions)
-                injected = scheduler.step(zeros, t, zeros, **{**step_kwargs, "generator": replay}).prev_sample
-                if rows_inpaint is not None:
-                    injected = injected.masked_fill(rows_inpaint.mask, 0.0)
-                removed = remove_component(injected, normal) - injected  # minus the normal part of the noise
-                perturbation = removed if perturbation is None else perturbation + removed
-            if perturbation is not None:
-                if cfg.measure_drift:
-                    eps_fn = self._eps_fn(t_batch)
-                    kind, probes = "exact", None
-                    if cfg.drift_probes > 0:
-                        kind = "hutchinson"
-                        probes = torch.stack([_rademacher(actions.shape, probe_generator, dtype)
-                                              for _ in range(cfg.drift_probes)])
-                    before = step_fds(eps_fn, actions, cond_rows, alpha_bar, kind, probes=probes)
-                    after = step_fds(eps_fn, actions + perturbation, cond_rows, alpha_bar, kind, probes=probes)
-                    drift += (after - before).abs().to(torch.float64)
-                    drift_rel += ((after - before).abs() / before.clamp_min(1e-30)).to(torch.float64)
-                prev = prev + perturbation
+                injected = free(scheduler.step(zeros, t, zeros, **{**step_kwargs, "generator": replay}).prev_sample)
+
+            delta = u = normal = None
+            landing = rows_inpaint.apply(prev) if rows_inpaint is not None else prev  # unguided next state
+            if has_loss:
+                step_context = replace(context, timestep=int(t), step_index=i)
+                point = prev if cfg.guidance_point == "a_prev" else actions
+                u = free(self._loss_gradient(point, eps, alpha_bar, step_context))
+                if projector:
+                    if at_prev:
+                        _, normal, zero = self._normal(landing.detach(), t_next_batch, alpha_next, cond_rows,
+                                                       probe_generator, subspace_state)
+                        zero_normal_steps += zero.long()
+                    else:
+                        normal = normal_t
+                    normal = free(normal)
+                    target = free(ops_lift(u, weight_matrix)) if cfg.method == "fpg-ops" else u
+                    delta = remove_component(target, normal)
+                    if cfg.match_step_length:
+                        delta = _rescale_rows(delta, u)
+                    normal_delta_cos.append(float(row_cosine(normal, delta).abs().max()))
+                    if cfg.measure_ops_cosine:
+                        cosines[:, i] = self._cosine_to_exact(normal, landing if at_prev else actions,
+                                                              t_next_batch if at_prev else t_batch,
+                                                              alpha_next if at_prev else alpha_bar, cond_rows, free)
+                else:
+                    delta = u
+                step_length += (cfg.gamma * delta).flatten(1).norm(dim=1).to(torch.float64)
+                step_length_raw += (cfg.gamma * u).flatten(1).norm(dim=1).to(torch.float64)
+
+            removed = None
+            if noise_projection:
+                noise_normal = free(normal_t)
+                removed = remove_component(injected, noise_normal) - injected  # minus the normal part of the noise
+                if not has_loss:
+                    normal_delta_cos.append(float(row_cosine(noise_normal, injected + removed).abs().max()))
+                    if cfg.measure_ops_cosine:
+                        cosines[:, i] = self._cosine_to_exact(noise_normal, actions, t_batch, alpha_bar,
+                                                              cond_rows, free)
+
+            guidance_step = None if delta is None else -cfg.gamma * delta
+            if cfg.measure_drift:
+                self._measure_drift(drift, actions, landing, at_prev, guidance_step,
+                                    None if u is None else -cfg.gamma * u, injected, removed,
+                                    t_next_batch if at_prev else t_batch, alpha_next if at_prev else alpha_bar,
+                                    cond_rows, probe_generator)
+            if guidance_step is not None:
+                prev = prev + guidance_step
+            if removed is not None:
+                prev = prev + removed
             if rows_inpaint is not None:
                 prev = rows_inpaint.apply(prev)
             actions = prev.detach()
@@ -517,28 +716,82 @@ class GuidedSampler:
 
         diagnostics: dict[str, Any] = {
             "method": cfg.method,
+            "normal": normal_kind,
+            "normal_point": "a_prev" if at_prev else "a_t",
             "guidance_active": bool(guidance_active),
-            "noise_projected": bool(project_noise and stochastic and cfg.method in ("fpg", "fpg-ops", "fpg-fd")),
+            "noise_projected": noise_projection,
             "network_backward_passes": self.network_backward_passes - backward_before,
             "denoise_ms": denoise_s * 1000.0,
             "tfds_weights": weights.tolist(),
         }
+        if projector and guidance_active:
+            zero_steps = int(zero_normal_steps.sum())
+            diagnostics["zero_normal_steps"] = zero_steps
+            if zero_steps:
+                logger.info("the Fisher normal was zero in %d (row, step) pairs: no projection there", zero_steps)
         if normal_delta_cos:
             diagnostics["max_abs_cos_normal_delta"] = max(normal_delta_cos)
+        if has_loss:
+            diagnostics["step_length"] = step_length.reshape(batch, k)
+            diagnostics["step_length_unprojected"] = step_length_raw.reshape(batch, k)
         if return_trajectory:
             diagnostics["trajectory"] = torch.stack(trajectory, 1).reshape(batch, k, steps, horizon, adim)
         if cfg.measure_drift:
-            diagnostics["fisher_drift"] = drift.reshape(batch, k)
-            diagnostics["fisher_drift_relative"] = drift_rel.reshape(batch, k)
+            for key in drift_keys:
+                diagnostics[key] = drift[key].reshape(batch, k)
         if cfg.measure_ops_cosine:
-            diagnostics["ops_cosine_per_step"] = cosines
-            diagnostics["ops_cosine_to_exact"] = float(np.mean(cosines)) if cosines else None
+            measured = cosines[:, ~torch.isnan(cosines).all(0)]
+            per_step = measured.mean(0).tolist()
+            diagnostics["normal_cosine"] = cosines.reshape(batch, k, steps)
+            diagnostics["normal_cosine_to_exact"] = float(measured.median()) if measured.numel() else None
+            diagnostics["ops_cosine_per_step"] = per_step  # former names: mean over rows per step, and overall
+            diagnostics["ops_cosine_to_exact"] = float(np.mean(per_step)) if per_step else None
         return SampleResult(
             actions=actions.reshape(batch, k, horizon, adim),
             tfds=tfds.reshape(batch, k),
             step_fds=step_fds_all.reshape(batch, k, steps),
             diagnostics=diagnostics,
         )
+
+    def _cosine_to_exact(self, normal, point, t_batch, alpha_bar, cond_rows, free) -> torch.Tensor:
+        """Per row |cos(normal used, exact normal)| on the free entries (not counted as work)."""
+        before = self.network_backward_passes
+        est = fisher_estimate(self.policy.predict_eps, point.detach(), t_batch, cond_rows, alpha_bar, "exact",
+                              chunk=self.config.probe_chunk)
+        self.network_backward_passes = before
+        return row_cosine(normal, free(est.normal)).abs().to(torch.float64)
+
+    def _measure_drift(self, drift, actions, landing, at_prev, guidance_step, raw_step, injected, removed,
+                       t_batch, alpha_bar, cond_rows, probe_generator) -> None:
+        """Accumulate the Fisher drift of the step taken and of the unprojected step (see :meth:`sample`)."""
+        base = landing.detach() if at_prev else actions.detach()
+        zero = torch.zeros_like(base)
+        guided = zero if guidance_step is None else guidance_step
+        raw = zero if raw_step is None else raw_step
+        noise = zero if (at_prev or injected is None) else injected
+        applied_noise = noise if (removed is None or at_prev) else noise + removed
+        states = [base, base + guided + applied_noise, base + raw + noise, base + guided, base + raw]
+        before = self.network_backward_passes
+        i0, taken, unproj, g_taken, g_raw = self._fds_of_states(states, t_batch, cond_rows, alpha_bar,
+                                                                probe_generator)
+        self.network_backward_passes = before  # diagnostics are not the method's work
+        drift["fisher_drift"] += (taken - i0).abs()
+        drift["fisher_drift_unprojected"] += (unproj - i0).abs()
+        drift["fisher_drift_guidance"] += (g_taken - i0).abs()
+        drift["fisher_drift_guidance_unprojected"] += (g_raw - i0).abs()
+        drift["fisher_drift_relative"] += (taken - i0).abs() / i0.clamp_min(1e-30)
+
+
+def _stack_rows(x: torch.Tensor, copies: int) -> torch.Tensor:
+    return x.repeat(copies, *([1] * (x.ndim - 1)))
+
+
+def _rescale_rows(delta: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
+    """``delta`` rescaled per row to the length of ``reference`` (rows with a zero ``delta`` unchanged)."""
+    dn = delta.flatten(1).norm(dim=1)
+    rn = reference.flatten(1).norm(dim=1)
+    scale = torch.where(dn > 0, rn / dn.clamp_min(1e-30), torch.ones_like(dn))
+    return delta * scale.reshape(-1, *([1] * (delta.ndim - 1)))
 
 
 @dataclass

@@ -89,3 +89,27 @@ def test_bad_observations(policy64):
         FPGPolicyWrapper(object())
     with pytest.raises(ValueError, match="n_action_steps"):
         FPGPolicyWrapper(policy64, n_action_steps=100)
+
+
+def test_config_may_be_a_dict(policy64):
+    agent = FPGPolicyWrapper(policy64, None, {"method": "none", "num_candidates": 2, "seed": 0})
+    assert agent.config == FPGConfig(method="none", num_candidates=2, seed=0)
+    assert agent.act(np.zeros(3, np.float32)).shape == (2,)
+    with pytest.raises(ValueError, match="unknown FPGConfig fields"):
+        FPGPolicyWrapper(policy64, None, {"methd": "none"})
+    with pytest.raises(ValueError, match="config must be an FPGConfig, a dict"):
+        FPGPolicyWrapper(policy64, None, "none")
+    with pytest.raises(ValueError, match="seed"):
+        FPGPolicyWrapper(policy64, None, {"seed": "a"})
+
+
+def test_bare_array_is_refused_by_a_policy_with_several_keys():
+    from fpg_gym.policies import load_policy
+
+    policy = load_policy("builtin:maze2d")
+    agent = FPGPolicyWrapper(policy, None, FPGConfig(method="none", num_candidates=1, seed=0))
+    with pytest.raises(ValueError, match="bare ndarray.*'map': \\(64, 64\\).*'observation'.*'desired_goal'"):
+        agent.act(np.zeros(5, np.float32))  # e.g. a PushT state array
+    with pytest.raises(ValueError, match="bare ndarray"):
+        agent.predict(np.zeros((2, 5), np.float32))
+

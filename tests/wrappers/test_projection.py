@@ -10,7 +10,7 @@ from fpg_gym.wrappers import FPGConfig, GoalReachingLoss, GuidanceContext, Guide
 from fpg_gym.wrappers.fisher import fisher_normal, remove_component, step_fds
 
 
-@pytest.mark.parametrize("method", ["fpg", "fpg-ops"])
+@pytest.mark.parametrize("method", ["fpg", "fpg-ops", "fpg-paper", "fpg-fd"])
 def test_update_is_orthogonal_to_the_normal(policy64, cond64, method):
     sampler = GuidedSampler(policy64, FPGConfig(method=method, seed=0), guidance=GoalReachingLoss(goal=[0.5, -0.5]))
     res = sampler.sample(cond64)
@@ -66,8 +66,11 @@ def test_fpg_ops_one_backward_pass_per_fds_step(policy64, cond64):
     assert len(calls) == 4
     assert res.diagnostics["network_backward_passes"] == 4
     fpg = GuidedSampler(policy64, FPGConfig(method="fpg", seed=0), guidance=GoalReachingLoss(goal=[0.5, 0.5]))
-    # fpg: one VJP with a graph and one more backward for grad_a I at every step
+    # fpg (exact normal, D = 16 output directions in one stacked chunk): one batched VJP with a graph
+    # and one double backward for grad_a I at every step
     assert fpg.sample(cond64).diagnostics["network_backward_passes"] == 20
+    paper = GuidedSampler(policy64, FPGConfig(method="fpg-paper", seed=0), guidance=GoalReachingLoss(goal=[0.5, 0.5]))
+    assert paper.sample(cond64).diagnostics["network_backward_passes"] == 20
 
 
 def test_ops_cosine_is_reported(trained_policy):
@@ -84,7 +87,7 @@ def test_fisher_drift_measured_per_method(trained_policy):
     for method in ("none", "tg", "fpg"):
         cfg = FPGConfig(method=method, seed=0, measure_drift=True, fds_estimator="exact", gamma=0.02)
         res = GuidedSampler(trained_policy, cfg, guidance=GoalReachingLoss(goal=[1.0, 0.0])).sample(cond)
-        drifts[method] = res.diagnostics["fisher_drift"].mean().item()
+        drifts[method] = res.diagnostics["fisher_drift_guidance"].mean().item()
     assert drifts["none"] == 0.0
     assert drifts["fpg"] < drifts["tg"]
 
@@ -103,5 +106,7 @@ def test_finite_difference_normal_matches_double_backprop(policy64, cond64):
     assert torch.allclose(fds_fd, fds_h)
     cos = torch.nn.functional.cosine_similarity(g_fd.flatten(1), g_h.flatten(1))
     assert torch.all(cos > 0.9999), cos
-    sampler = GuidedSampler(policy64, FPGConfig(method="fpg-fd", seed=0), GoalReachingLoss(goal=[0.5, -0.5]))
-    assert sampler.sample(cond64).diagnostics["max_abs_cos_normal_delta"] < 1e-9
+    for normal in (None, "fd"):  # fpg-fd: the exact normal by finite differences; normal='fd': one probe
+        sampler = GuidedSampler(policy64, FPGConfig(method="fpg-fd", normal=normal, seed=0),
+                                GoalReachingLoss(goal=[0.5, -0.5]))
+        assert sampler.sample(cond64).diagnostics["max_abs_cos_normal_delta"] < 1e-9

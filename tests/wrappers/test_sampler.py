@@ -95,11 +95,56 @@ def test_noise_projection_without_loss(policy64, cond64):
         ({"scheduler": "euler"}, "scheduler"),
         ({"blending": "mean"}, "blending"),
         ({"tfds_weighting": "x"}, "tfds_weighting"),
+        ({"seed": "a"}, "seed"),
+        ({"seed": -1}, "seed"),
+        ({"seed": 1.5}, "seed"),
+        ({"seed": True}, "seed"),
+        ({"normal": "exakt", "method": "fpg"}, "normal"),
+        ({"normal": "exact", "method": "fpg-ops"}, "normal"),
+        ({"normal": "ops", "method": "fpg"}, "normal"),
+        ({"num_probes": 0}, "num_probes"),
+        ({"probe_chunk": 0}, "probe_chunk"),
+        ({"method": "fpg", "normal": "subspace", "num_probes": 4, "subspace_rank": 4}, "subspace_rank"),
+        ({"normal_point": "a_0"}, "normal_point"),
+        ({"match_step_length": "yes"}, "match_step_length"),
+        ({"gamma": "0.1"}, "gamma"),
+        ({"fd_step": 0}, "fd_step"),
     ],
 )
 def test_bad_config(kwargs, needle):
     with pytest.raises(ValueError, match=needle):
         FPGConfig(**kwargs)
+
+
+def test_config_names_the_estimator_and_keeps_the_methods():
+    assert [FPGConfig(method=m).resolved_normal() for m in ("none", "tg", "fpg", "fpg-fd", "fpg-paper", "fpg-ops")] \
+        == [None, None, "exact", "exact-fd", "hutchinson", "ops"]
+    assert FPGConfig(method="fpg-paper").resolved_num_probes("normal") == 1
+    assert FPGConfig(method="fpg", normal="subspace").resolved_num_probes("normal") == 8
+    assert FPGConfig(method="tg", normal="exact").resolved_normal() is None  # none / tg ignore it
+    assert FPGConfig(guidance_point="a_prev").resolved_normal_point() == "a_prev"
+    # dataclasses.replace (how the protocols switch methods) keeps working from any base
+    from dataclasses import replace
+
+    assert replace(FPGConfig(method="fpg", normal="hutchinson", num_probes=4), method="tg").method == "tg"
+    assert FPGConfig.from_value({"method": "none", "seed": 3}) == FPGConfig(method="none", seed=3)
+    with pytest.raises(ValueError, match="unknown FPGConfig fields.*'sed'"):
+        FPGConfig.from_value({"sed": 3})
+    with pytest.raises(ValueError, match="config must be"):
+        FPGConfig.from_value(["fpg"])
+
+
+def test_sampler_refuses_more_steps_than_the_checkpoint_trained(policy_factory):
+    policy = policy_factory(scheduler={"num_train_timesteps": 8})
+    with pytest.raises(ValueError, match="num_inference_steps=10 exceeds.*num_train_timesteps=8"):
+        GuidedSampler(policy, FPGConfig(method="none"))
+    GuidedSampler(policy, FPGConfig(method="none", num_inference_steps=8, tail_steps=4))
+
+
+@pytest.mark.parametrize("guidance", ["tsdf", {"tsdf": 1}, 3])
+def test_guidance_must_be_losses(policy64, guidance):
+    with pytest.raises(ValueError, match="guidance must be a GuidanceLoss"):
+        GuidedSampler(policy64, FPGConfig(method="tg"), guidance)
 
 
 def test_bad_shapes(policy64, cond64):
