@@ -52,7 +52,6 @@ from fpg_gym.wrappers.fisher import (
     fisher_normal,
     fisher_normal_fd,
     hutchinson_sq_norm,
-    ops_lift,
     ops_normal,
     rademacher,
     remove_component,
@@ -60,6 +59,14 @@ from fpg_gym.wrappers.fisher import (
     step_fds,
 )
 from fpg_gym.wrappers.guidance import GuidanceContext, GuidanceLoss, combine_losses
+from fpg_gym.wrappers.guidance_step import (
+    GUIDANCE_STEPS,
+    action_units,
+    guidance_perturbation,
+    loss_gradient,
+    project_direction,
+    tweedie_coefficients,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -106,7 +113,14 @@ class FPGConfig:
     Attributes:
         method: ``'none'`` | ``'tg'`` | ``'fpg'`` | ``'fpg-ops'`` | ``'fpg-fd'``.
         fd_step: relative step of ``'fpg-fd'``'s finite difference.
-        gamma: guidance step size (paper: 0.05).
+        gamma: guidance step size (paper: 0.05). With ``guidance_step="stable"`` a length in env
+            units: how far the furthest waypoint of the Tweedie estimate moves per reverse step.
+        guidance_step: the step rule (:mod:`fpg_gym.wrappers.guidance_step`): ``'paper'``
+            (``a_{t-1} -= gamma * Delta``, Algorithm 1 literally) or ``'stable'`` (a trust-region
+            gradient flow of length ``gamma`` on the Tweedie estimate, carried into ``a_{t-1}``
+            with the noise level's coefficient ``c_t``; ``guidance_point`` is then not used).
+        guidance_substep: ``'stable'`` only: the longest inner step (env units); a reverse step
+            takes ``ceil(gamma / guidance_substep)`` loss gradients (no network passes).
         num_inference_steps: reverse steps (paper: 10).
         scheduler: ``'ddpm'`` or ``'ddim'`` (built from the checkpoint's settings).
         ddim_eta: DDIM's eta (0 = deterministic).
@@ -138,6 +152,8 @@ class FPGConfig:
 
     method: str = "fpg-ops"
     gamma: float = 0.05
+    guidance_step: str = "paper"
+    guidance_substep: float = 0.01
     num_inference_steps: int = 10
     scheduler: str = "ddpm"
     ddim_eta: float = 0.0
@@ -175,6 +191,7 @@ class FPGConfig:
         choice("fds_estimator", ("hutchinson", "exact"))
         choice("ops_fds_probe", ("rademacher", "eps"))
         choice("guidance_point", ("a_t", "tweedie", "a_prev"))
+        choice("guidance_step", GUIDANCE_STEPS)
         choice("blending", BLEND_MODES)
         positive_ints = ("num_inference_steps", "num_candidates", "num_probes", "dbscan_min_samples")
         for name in positive_ints:
@@ -190,6 +207,8 @@ class FPGConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not (isinstance(self.guidance_substep, (int, float)) and 0 < self.guidance_substep < math.inf):
+            raise ValueError(f"guidance_substep must be a finite number > 0, got {self.guidance_substep!r}")
         if not self.fd_step > 0:
             raise ValueError(f"fd_step must be > 0, got {self.fd_step!r}")
         if not isinstance(self.drift_probes, int) or self.drift_probes < 0:
@@ -410,6 +429,13 @@ class GuidedSampler:
         step_kwargs: dict[str, Any] = {"generator": generator}
         if cfg.scheduler == "ddim":
             step_kwargs["eta"] = cfg.ddim_eta
+        step_coef, units, free = torch.ones(steps, dtype=torch.float64), None, None
+        if has_loss:  # the step rule's inputs (FPGConfig.guidance_step)
+            units = action_units(policy, horizon, adim, dtype)
+            free = None if rows_inpaint is None else ~rows_inpaint.mask
+            if cfg.guidance_step == "stable":
+                step_coef = tweedie_coefficients(*inference_schedule(scheduler), cfg.scheduler, cfg.ddim_eta)
+        step_lengths: list[torch.Tensor] = []
 
         tfds = torch.zeros(n, dtype=torch.float64)
         step_fds_all = torch.full((n, steps), float("nan"), dtype=torch.float64)
@@ -468,7 +494,8 @@ class GuidedSampler:
             if project_noise and cfg.method != "none":
                 noise_state = ([g.get_state() for g in generator] if isinstance(generator, list)
                                else generator.get_state())
-            prev = scheduler.step(eps, t, actions.detach(), **step_kwargs).prev_sample
+            step_out = scheduler.step(eps, t, actions.detach(), **step_kwargs)
+            prev = step_out.prev_sample
             delta = None
             if has_loss:
                 step_context = replace(context, timestep=int(t), step_index=i)
@@ -476,18 +503,17 @@ class GuidedSampler:
                 u = self._loss_gradient(point, eps, alpha_bar, step_context)
                 if rows_inpaint is not None:
                     u = u.masked_fill(rows_inpaint.mask, 0.0)
-                if cfg.method == "tg":
-                    delta = u
-                elif cfg.method in ("fpg", "fpg-fd"):
-                    delta = remove_component(u, normal)
-                else:  # fpg-ops
-                    delta = remove_component(ops_lift(u, weight_matrix), normal)
+                delta = project_direction(cfg.method, u, normal, weight_matrix)
                 if normal is not None:
                     normal_delta_cos.append(float(row_cosine(normal, delta).abs().max()))
 
             perturbation = None
             if delta is not None:
-                perturbation = -cfg.gamma * delta
+                perturbation = guidance_perturbation(
+                    cfg, delta, tweedie=step_out.pred_original_sample, coefficient=step_coef[i], units=units, free=free,
+                    gradient=lambda x, c=step_context: loss_gradient(self.loss, policy.unnormalize_action, x, c),
+                    project=lambda g, nrm=normal: project_direction(cfg.method, g, nrm, weight_matrix))
+                step_lengths.append((perturbation * units).norm(dim=-1).amax(-1))
             if noise_state is not None and normal is not None and stochastic:
                 replay = ([torch.Generator().set_state(st) for st in noise_state] if isinstance(noise_state, list)
                           else torch.Generator().set_state(noise_state))
@@ -525,6 +551,8 @@ class GuidedSampler:
         }
         if normal_delta_cos:
             diagnostics["max_abs_cos_normal_delta"] = max(normal_delta_cos)
+        if step_lengths:  # env units: how far the furthest waypoint of each candidate moved, per step
+            diagnostics["guidance_step_length"] = torch.stack(step_lengths, 1).double().reshape(batch, k, -1)
         if return_trajectory:
             diagnostics["trajectory"] = torch.stack(trajectory, 1).reshape(batch, k, steps, horizon, adim)
         if cfg.measure_drift:
