@@ -49,6 +49,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     evm.add_argument("--seed", type=non_negative_int, default=0)
     evm.add_argument("--gamma", type=non_negative_float, default=EvalSettings.gamma, help="guidance step size")
     evm.add_argument("--guidance-point", default=EvalSettings.guidance_point, choices=["a_t", "a_prev", "tweedie"])
+    evm.add_argument("--guidance-step", default=EvalSettings.guidance_step, choices=["paper", "stable"],
+                     help="the step rule: paper (Algorithm 1, the published tables) or stable (gamma in "
+                          "workspace units on the Tweedie estimate; see docs/sampler.md)")
     evm.add_argument("--subsamples", type=non_negative_int, default=EvalSettings.subsamples,
                      help="TSDF loss points per segment between waypoints")
     evm.add_argument("--margin", type=non_negative_float, default=EvalSettings.margin, help="TSDF clearance margin mu")
@@ -85,6 +88,7 @@ def _eval_maze2d(args: argparse.Namespace) -> int:
         map_style=args.map_style, protocols=tuple(args.protocol), methods=tuple(args.methods),
         closed_loop_maps=args.closed_loop_maps, seed=args.seed, gamma=args.gamma, margin=args.margin,
         temperature=args.temperature, subsamples=args.subsamples, guidance_point=args.guidance_point,
+        guidance_step=args.guidance_step,
         drift_maps=args.drift_maps, cosine_maps=args.cosine_maps, batch_maps=args.num_envs,
         backend=args.backend, ray_address=args.ray_address, workers=args.workers,
     )

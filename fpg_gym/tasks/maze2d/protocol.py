@@ -74,7 +74,7 @@ def score_plan(plan: np.ndarray, tsdf: np.ndarray, goal: np.ndarray, clearance: 
 def _sampler_config(settings: EvalSettings, method: str) -> FPGConfig:
     base = settings.sampler or FPGConfig()
     return replace(base, method=METHOD_SPECS[method][0], gamma=settings.gamma, seed=settings.seed,
-                   guidance_point=settings.guidance_point)
+                   guidance_point=settings.guidance_point, guidance_step=settings.guidance_step)
 
 
 def _guidance(settings: EvalSettings, method: str):
@@ -101,6 +101,7 @@ def evaluate_open_loop(settings: EvalSettings, policy=None, progress: bool = Tru
             history, cond, context = _batch_inputs(policy, episodes, tsdfs, chunk)
             gen = torch.Generator().manual_seed(settings.seed * 1_000_003 + seeds[start])
             result = sampler.sample(cond, inpainting=policy.inpainting(history), context=context, generator=gen)
+            step_length = result.diagnostics.get("guidance_step_length")  # (B, K, S), env units
             with torch.no_grad():
                 cands = policy.unnormalize_action(result.actions).double().numpy()
             rng = np.random.default_rng(seeds[start])
@@ -113,6 +114,8 @@ def evaluate_open_loop(settings: EvalSettings, policy=None, progress: bool = Tru
                 cand_hits = [score_plan(c, tsdfs[i], ep["goal"], settings.collision_clearance,
                                         settings.goal_tolerance)["collided"] for c in cands[b]]
                 score["candidate_collisions"] = float(np.mean(cand_hits))
+                if step_length is not None:  # summed over the reverse steps, mean over the K candidates
+                    score["guidance_step_length"] = float(step_length[b].sum(-1).mean())
                 score["map_seed"] = seeds[i]
                 records[method].append(score)
                 plans[method].append({"plan": plan, "candidates": cands[b]})
@@ -124,7 +127,7 @@ def evaluate_open_loop(settings: EvalSettings, policy=None, progress: bool = Tru
         "sampler": {k: v for k, v in _sampler_config(settings, "none").to_dict().items() if k != "method"},
         "tsdf_guidance": {"margin": settings.margin, "temperature": settings.temperature,
                           "subsamples": settings.subsamples, "gamma": settings.gamma,
-                          "guidance_point": settings.guidance_point},
+                          "guidance_point": settings.guidance_point, "guidance_step": settings.guidance_step},
         "methods": {m: _aggregate(recs) for m, recs in records.items()},
         "expert_path_length": float(np.mean([path_length(ep["trajectory"]) for ep in episodes])),
     }
@@ -201,6 +204,8 @@ def _aggregate(records: list[dict]) -> dict[str, Any]:
     }
     if "candidate_collisions" in records[0]:
         out["candidate_collision_rate"] = float(np.mean([r["candidate_collisions"] for r in records]))
+    if "guidance_step_length" in records[0]:
+        out["guidance_step_length"] = float(np.mean([r["guidance_step_length"] for r in records]))
     if "collision_steps" in records[0]:
         out["mean_collision_steps"] = float(np.mean([r["collision_steps"] for r in records]))
         out["mean_episode_steps"] = float(np.mean([r["steps"] for r in records]))

@@ -1,7 +1,13 @@
-"""Settings of the Maze2D table (``fpg-gym eval maze2d``): the method rows and :class:`EvalSettings`.
+"""Settings of the Maze2D table (``fpg-gym eval maze2d``) and of the guidance-strength study
+(``fpg-gym study guidance --env maze2d``): the method rows, :class:`EvalSettings` and
+:class:`GuidanceStudySettings`.
 
-Kept apart from :mod:`fpg_gym.tasks.maze2d.protocol` and free of torch, so the command line reads
-its defaults without loading the models.
+Kept apart from :mod:`fpg_gym.tasks.maze2d.protocol` and :mod:`fpg_gym.tasks.maze2d.study` and free
+of torch, so the command line reads its defaults without loading the models.
+
+Map seeds: training data uses seeds from :data:`TRAIN_SEED_START` (the shipped checkpoint: 0-7,999),
+validation (every choice, e.g. gamma) seeds from :data:`VALIDATION_SEED_START` up to (not including)
+:data:`EVAL_SEED_START`, and the reported test tables seeds from :data:`EVAL_SEED_START`.
 """
 
 from __future__ import annotations
@@ -12,11 +18,15 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from fpg_gym.wrappers import FPGConfig
 
-__all__ = ["EVAL_SEED_START", "METHOD_SPECS", "TRAIN_SEED_START", "EvalSettings"]
+__all__ = ["EVAL_SEED_START", "GUIDED_METHODS", "METHOD_SPECS", "TRAIN_SEED_START", "VALIDATION_SEED_START",
+           "EvalSettings", "GuidanceStudySettings"]
 
 #: First map seed of training data.
 TRAIN_SEED_START = 0
-#: First map seed of evaluation maps (by convention disjoint from training seeds).
+#: First map seed of the validation maps, where settings such as gamma are chosen: disjoint from the
+#: training seeds (0-7,999 for the shipped checkpoint) and below the test seeds.
+VALIDATION_SEED_START = 900_000
+#: First map seed of evaluation (test) maps (by convention disjoint from training and validation seeds).
 EVAL_SEED_START = 1_000_000
 
 
@@ -30,6 +40,8 @@ METHOD_SPECS: dict[str, tuple[str, bool]] = {
     "fpg-fd": ("fpg-fd", False),
     "fpg-fd+tg": ("fpg-fd", True),
 }
+#: The rows with a TSDF guidance loss (the ones gamma acts on).
+GUIDED_METHODS = tuple(m for m, (_, guided) in METHOD_SPECS.items() if guided)
 
 
 @dataclass
@@ -49,6 +61,9 @@ class EvalSettings:
     # guidance_point="a_t", subsamples=0
     gamma: float = 0.05
     guidance_point: str = "a_prev"
+    # the step rule (FPGConfig.guidance_step): "paper" keeps the published tables; "stable" is the
+    # trust-region step on the Tweedie estimate (gamma in workspace units), see docs/sampler.md
+    guidance_step: str = "paper"
     margin: float = 0.05
     temperature: float = 0.02
     subsamples: int = 3
@@ -73,3 +88,55 @@ class EvalSettings:
             raise ValueError(f"need n_maps >= 1 and closed_loop_maps >= 0, got {self.n_maps}, {self.closed_loop_maps}")
         if self.map_seed_start is None:
             self.map_seed_start = EVAL_SEED_START
+
+
+@dataclass
+class GuidanceStudySettings:
+    """``fpg-gym study guidance --env maze2d``: gamma swept per method and step rule, on validation maps.
+
+    ``gammas`` are the stable rule's step lengths (workspace units: the map spans ``[-1, 1]^2``);
+    ``paper_gammas`` the paper-literal rule's scales (Algorithm 1's ``gamma``; the issue's sweep).
+    The paper-literal rows use the published table's loss point (``guidance_point``); the stable
+    rule always evaluates the loss on the Tweedie estimate. The map seeds must lie in the validation
+    range ``[VALIDATION_SEED_START, EVAL_SEED_START)``: the study is where gamma gets chosen.
+    """
+
+    checkpoint: str = "builtin:maze2d"
+    n_maps: int = 64
+    map_seed_start: int = VALIDATION_SEED_START
+    map_style: str = "mixed"
+    methods: tuple[str, ...] = ("tg", "fpg-ops+tg", "fpg+tg")
+    steps: tuple[str, ...] = ("stable", "paper")
+    gammas: tuple[float, ...] = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0)
+    paper_gammas: tuple[float, ...] = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
+    baseline: bool = True  # the unguided row ("none"), once
+    closed_loop_maps: int = 0  # > 0: the closed loop too, on the first maps of the same range
+    drift_maps: int = 8  # maps for the measured Fisher drift per row (0: off)
+    seed: int = 0
+    batch_maps: int = 16
+    guidance_point: str = EvalSettings.guidance_point
+    margin: float = EvalSettings.margin
+    temperature: float = EvalSettings.temperature
+    subsamples: int = EvalSettings.subsamples
+
+    def __post_init__(self) -> None:
+        bad = [m for m in self.methods if m not in GUIDED_METHODS]
+        if bad or not self.methods:
+            raise ValueError(f"the study sweeps guided rows only; got {list(self.methods)}, expected some of "
+                             f"{list(GUIDED_METHODS)}")
+        if not self.steps or any(s not in ("stable", "paper") for s in self.steps):
+            raise ValueError(f"steps must be 'stable' and/or 'paper', got {list(self.steps)}")
+        for name in ("gammas", "paper_gammas"):
+            values = getattr(self, name)
+            if any(not (isinstance(g, (int, float)) and 0 < g < float("inf")) for g in values):
+                raise ValueError(f"{name} must be finite numbers > 0, got {list(values)}")
+        if self.n_maps < 1 or self.closed_loop_maps < 0 or self.drift_maps < 0:
+            raise ValueError(f"need n_maps >= 1, closed_loop_maps >= 0 and drift_maps >= 0, got "
+                             f"{self.n_maps}, {self.closed_loop_maps}, {self.drift_maps}")
+        last = self.map_seed_start + max(self.n_maps, self.closed_loop_maps) - 1
+        if self.map_seed_start < VALIDATION_SEED_START or last >= EVAL_SEED_START:
+            raise ValueError(f"the study chooses gamma, so its maps must be validation maps, seeds in "
+                             f"[{VALIDATION_SEED_START}, {EVAL_SEED_START}); got {self.map_seed_start}..{last}")
+
+    def gammas_for(self, step: str) -> tuple[float, ...]:
+        return tuple(self.gammas if step == "stable" else self.paper_gammas)
