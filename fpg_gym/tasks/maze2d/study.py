@@ -134,75 +134,120 @@ def _series(rows: list[dict]):
         yield method, step, pts
 
 
-def _draw(ax, rows: list[dict], x_key: str, x_ci: str | None, log_x: bool = False) -> None:
+def _draw(ax, rows: list[dict], x_key: str, x_ci: str | None, y_key: str = "collision_rate",
+          with_ci: bool = True, annotate: bool = True) -> None:
+    """One line per (method, rule) through the gammas; Wilson intervals on y, ``x_ci`` intervals on x."""
     for method, step, pts in _series(rows):
-        pts = [p for p in pts if p.get(x_key) is not None and math.isfinite(p[x_key])]
+        pts = [p for p in pts if p.get(x_key) is not None and math.isfinite(p[x_key]) and p.get(y_key) is not None]
         if not pts:
             continue
         xs = [p[x_key] for p in pts]
-        ys = [p["collision_rate"] for p in pts]
-        yerr = [[y - p["collision_rate_ci"][0] for y, p in zip(ys, pts, strict=True)],
-                [p["collision_rate_ci"][1] - y for y, p in zip(ys, pts, strict=True)]]
-        xerr = None
-        if x_ci:  # (a normal interval of a few maps can reach below 0: clipped for the log axis)
+        ys = [p[y_key] for p in pts]
+        yerr = xerr = None
+        if with_ci:
+            yerr = [[y - p[f"{y_key}_ci"][0] for y, p in zip(ys, pts, strict=True)],
+                    [p[f"{y_key}_ci"][1] - y for y, p in zip(ys, pts, strict=True)]]
+        if x_ci:  # (a normal interval of a few maps can reach below 0: clipped for a log axis)
             xerr = [[x - max(p[x_ci][0], 1e-3 * x) for x, p in zip(xs, pts, strict=True)],
                     [p[x_ci][1] - x for x, p in zip(xs, pts, strict=True)]]
         colour = _COLOURS.get(method, "tab:gray")
-        style = "-" if step == "stable" else "--"
-        marker = "o" if step == "stable" else "s"
-        ax.errorbar(xs, ys, yerr=yerr, xerr=xerr, color=colour, ls=style, marker=marker, ms=4, lw=1.2,
-                    elinewidth=0.6, capsize=2, alpha=0.9, label=f"{method} ({step} step)")
-        for x, y, p in zip(xs, ys, pts, strict=True):
-            ax.annotate(f"{p['gamma']:g}", (x, y), textcoords="offset points", xytext=(3, 3), fontsize=6,
-                        color=colour)
+        ax.errorbar(xs, ys, yerr=yerr, xerr=xerr, color=colour, ls="-" if step == "stable" else "--",
+                    marker="o" if step == "stable" else "s", ms=4, lw=1.2, elinewidth=0.6, capsize=2, alpha=0.9,
+                    label=f"{method}, {step} step")
+        if annotate:
+            for x, y, p in zip(xs, ys, pts, strict=True):
+                ax.annotate(f"{p['gamma']:g}", (x, y), textcoords="offset points", xytext=(3, 3), fontsize=6,
+                            color=colour, clip_on=True)
     for r in rows:
         if r["method"] == "none" and r.get(x_key) is not None:
-            y, (lo, hi) = r["collision_rate"], r["collision_rate_ci"]
-            ax.errorbar([r[x_key]], [y], yerr=[[y - lo], [hi - y]], color="black", marker="*", ms=10, ls="none",
-                        capsize=2, label="none (unguided)")
-    if log_x:
-        ax.set_xscale("log")
+            y = r[y_key]
+            yerr = None
+            if with_ci:
+                lo, hi = r[f"{y_key}_ci"]
+                yerr = [[y - lo], [hi - y]]
+            ax.errorbar([r[x_key]], [y], yerr=yerr, color="black", marker="*", ms=10, ls="none", capsize=2,
+                        label="none (unguided)")
     ax.set_ylim(0, 1)
     ax.grid(alpha=0.3)
 
 
+_PATH_LABEL = "mean path length [normalised workspace units; the map spans [-1, 1]$^2$] (95% CI)"
+_RATE_LABEL = "collision rate [fraction of plans] (95% Wilson CI)"
+
+
 def plot_pareto(study: dict, path: str | Path) -> Path:
-    """Collision rate against path length (and against measured Fisher drift, when measured)."""
+    """The Pareto figure: collision rate against path length (a zoom on useful path lengths and the full
+    range), the per-candidate collision rate against path length, and collision rate against the measured
+    Fisher drift (when measured); the closed loop too when it was run."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import matplotlib.ticker
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator, ScalarFormatter
 
-    panels = [("open_loop", "path_length")]
     rows = study["open_loop"]
-    has_drift = any(r.get("fisher_drift_relative") is not None for r in rows)
-    if has_drift:
-        panels.append(("open_loop", "fisher_drift_relative"))
+    n = rows[0]["n"]
+    base = next((r["path_length"] for r in rows if r["method"] == "none"), min(r["path_length"] for r in rows))
+    zoom_hi = 1.5 * base  # the zoom: plans up to 50 % longer than the unguided ones
+    panels = ["zoom", "full", "candidates"]
+    if any(r.get("fisher_drift_relative") is not None for r in rows):
+        panels.append("drift")
     if study.get("closed_loop"):
-        panels.append(("closed_loop", "path_length"))
-    fig, axes = plt.subplots(1, len(panels), figsize=(6.2 * len(panels), 5.0), squeeze=False)
-    for ax, (protocol, x_key) in zip(axes[0], panels, strict=True):
-        data = study[protocol]
-        n = data[0]["n"]
-        if x_key == "path_length":
-            _draw(ax, data, "path_length", "path_length_ci", log_x=True)
-            ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
-            ax.set_xlabel("mean path length [normalised workspace units; the map spans [-1, 1]$^2$] (95% CI, log)")
-            if protocol == "open_loop" and study.get("expert_path_length"):
-                ax.axvline(study["expert_path_length"], color="gray", ls=":", lw=1, label="A* expert path length")
-            title = f"{protocol.replace('_', ' ')}: collision vs path length ({n} validation maps)"
-        else:
-            _draw(ax, data, x_key, None, log_x=True)
-            drift_maps = study["settings"]["drift_maps"]
+        panels.append("closed")
+    ncols = 2
+    nrows = math.ceil(len(panels) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(6.4 * ncols, 4.8 * nrows), squeeze=False)
+    flat = [ax for line in axes for ax in line]
+    for ax in flat[len(panels):]:
+        ax.axis("off")
+    expert = study.get("expert_path_length")
+    for ax, panel in zip(flat, panels, strict=False):
+        if panel in ("zoom", "full", "candidates"):
+            candidates = panel == "candidates"
+            _draw(ax, rows, "path_length", "path_length_ci", y_key="candidate_collision_rate" if candidates
+                  else "collision_rate", with_ci=not candidates, annotate=panel != "full")
+            if expert:
+                ax.axvline(expert, color="gray", ls=":", lw=1)
+                ax.annotate("A* expert", (expert, 0.02), fontsize=6, color="gray", rotation=90, ha="right")
+            ax.set_xlabel(_PATH_LABEL)
+            lo = 0.97 * min(r["path_length"] for r in rows)
+            if panel == "full":
+                ax.set_xscale("log")
+                ax.xaxis.set_major_locator(FixedLocator([1, 1.5, 2, 3, 5, 10, 20, 50]))
+                ax.xaxis.set_major_formatter(ScalarFormatter())
+                ax.xaxis.set_minor_locator(NullLocator())
+                ax.xaxis.set_minor_formatter(NullFormatter())
+                ax.set_xlim(lo, 1.1 * max(r["path_length"] for r in rows))
+                ax.set_ylabel(_RATE_LABEL)
+                ax.set_title(f"open loop, full range of gamma (log x; {n} validation maps)", fontsize=9)
+            else:
+                ax.set_xlim(lo, zoom_hi)
+                if candidates:
+                    ax.set_ylabel("collision rate [fraction of candidates] (no CI)")
+                    ax.set_title("open loop, each of the K candidates before blending (not independent: no CI)",
+                                 fontsize=9)
+                else:
+                    ax.set_ylabel(_RATE_LABEL)
+                    ax.set_title(f"open loop: collision vs path length, zoom to paths <= 1.5x unguided "
+                                 f"({n} validation maps)", fontsize=9)
+        elif panel == "drift":
+            _draw(ax, rows, "fisher_drift_relative", None)
+            ax.set_xscale("log")
             ax.set_xlabel("measured Fisher drift, relative [sum over steps of |I(a+d) - I(a)| / I(a)] (log)")
-            title = f"open loop: collision vs Fisher drift (drift on {drift_maps} maps)"
-        ax.set_ylabel("collision rate [fraction of plans] (95% Wilson CI)")
-        ax.set_title(title, fontsize=9)
-        ax.legend(fontsize=6.5, loc="upper right")
+            ax.set_ylabel(_RATE_LABEL)
+            ax.set_title(f"open loop: collision vs Fisher drift (drift on {study['settings']['drift_maps']} maps)",
+                         fontsize=9)
+        else:
+            closed = study["closed_loop"]
+            _draw(ax, closed, "path_length", "path_length_ci")
+            ax.set_xlabel(_PATH_LABEL)
+            ax.set_ylabel("collision rate [fraction of episodes] (95% Wilson CI)")
+            ax.set_title(f"closed loop: collision vs path length ({closed[0]['n']} validation maps)", fontsize=9)
+    handles, labels = flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=7, frameon=False)
     fig.suptitle(f"Maze2D guidance-strength study ({study['checkpoint']}); numbers at the points: gamma "
-                 "(stable: workspace units per step; paper: Algorithm 1's scale)", fontsize=9)
-    fig.tight_layout()
+                 "(stable step: workspace units per reverse step; paper step: Algorithm 1's scale)", fontsize=9)
+    fig.tight_layout(rect=(0, 0.06 if nrows > 1 else 0.1, 1, 0.97))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
