@@ -85,6 +85,7 @@ nav:
       - ImageNav: envs/imagenav.md
   - Results:
       - Maze2D results: maze2d_results.md
+      - Maze2D guidance-strength study: guidance_study.md
       - PushT results: pusht_results.md
       - ImageNav results: imagenav_results.md
       - Benchmarks: benchmarks.md
