@@ -690,6 +690,31 @@ def eval_throughput(r: Results) -> list[Block]:
     return [lines]
 
 
+STUDY = "maze2d_guidance_study_validation.json"
+GS = "docs/guidance_study.md"
+
+
+def guidance_study(r: Results) -> list[Block]:
+    """The two gamma x method tables of docs/guidance_study.md (stable step, paper step)."""
+    t = r[STUDY]
+    rows = [row for row in t["open_loop"] if row["method"] != "none"]
+    methods = list(dict.fromkeys(row["method"] for row in rows))
+    blocks = []
+    for step in ("stable", "paper"):
+        lines = ["| gamma | " + " | ".join(methods) + " |", "|---" * (len(methods) + 1) + "|"]
+        gammas = list(dict.fromkeys(row["gamma"] for row in rows if row["step"] == step))
+        for gamma in gammas:
+            cells = []
+            for method in methods:
+                (row,) = [x for x in rows if x["step"] == step and x["method"] == method and x["gamma"] == gamma]
+                lo, hi = row["collision_rate_ci"]
+                cells.append(f"{row['collision_rate']:.3f} [{lo:.2f}, {hi:.2f}] / {row['candidate_collision_rate']:.3f}"
+                             f" / {row['path_length']:.2f}")
+            lines.append(f"| {gamma:g} | " + " | ".join(cells) + " |")
+        blocks.append(lines)
+    return blocks
+
+
 @dataclass(frozen=True)
 class Table:
     page: str
@@ -699,6 +724,7 @@ class Table:
 
 
 TABLES: list[Table] = [
+    Table(GS, guidance_study, STUDY, "open_loop/1/collision_rate"),
     Table(M2, maze2d_open, MAZE, f"{OL}/fpg/path_length"),
     Table(M2, maze2d_closed_50, MAZE, f"{C50}/tg/mean_collision_steps"),
     Table(M2, maze2d_closed_200, CL200, "methods/none/mean_episode_steps"),
