@@ -65,6 +65,13 @@ from fpg_gym.wrappers.fisher import (
     track_subspace,
 )
 from fpg_gym.wrappers.guidance import GuidanceContext, GuidanceLoss, combine_losses
+from fpg_gym.wrappers.guidance_step import (
+    GUIDANCE_STEPS,
+    action_units,
+    guidance_perturbation,
+    loss_gradient,
+    tweedie_coefficients,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -139,7 +146,14 @@ class FPGConfig:
         match_step_length: rescale the projected step to the length of the unprojected one (per
             row, free entries), so that equal ``gamma`` means equal applied step length across methods.
         fd_step: relative step of the finite-difference normals.
-        gamma: guidance step size (paper: 0.05).
+        gamma: guidance step size (paper: 0.05). With ``guidance_step="stable"`` a length in env
+            units: how far the furthest waypoint of the Tweedie estimate moves per reverse step.
+        guidance_step: the step rule (:mod:`fpg_gym.wrappers.guidance_step`): ``'paper'``
+            (``a_{t-1} -= gamma * Delta``, Algorithm 1 literally) or ``'stable'`` (a trust-region
+            gradient flow of length ``gamma`` on the Tweedie estimate, carried into ``a_{t-1}``
+            with the noise level's coefficient ``c_t``; ``guidance_point`` is then not used).
+        guidance_substep: ``'stable'`` only: the longest inner step (env units); a reverse step
+            takes ``ceil(gamma / guidance_substep)`` loss gradients (no network passes).
         num_inference_steps: reverse steps (paper: 10).
         scheduler: ``'ddpm'`` or ``'ddim'`` (built from the checkpoint's settings).
         ddim_eta: DDIM's eta (0 = deterministic).
@@ -170,6 +184,8 @@ class FPGConfig:
 
     method: str = "fpg-ops"
     gamma: float = 0.05
+    guidance_step: str = "paper"
+    guidance_substep: float = 0.01
     num_inference_steps: int = 10
     scheduler: str = "ddpm"
     ddim_eta: float = 0.0
@@ -234,6 +250,7 @@ class FPGConfig:
         choice("normal_point", (None, "a_t", "a_prev"))
         choice("ops_fds_probe", ("rademacher", "eps"))
         choice("guidance_point", ("a_t", "tweedie", "a_prev"))
+        choice("guidance_step", GUIDANCE_STEPS)
         choice("blending", BLEND_MODES)
         for name in ("num_inference_steps", "num_candidates", "dbscan_min_samples", "probe_chunk"):
             integer(name, 1)
@@ -250,6 +267,7 @@ class FPGConfig:
         for name in ("gamma", "ddim_eta", "blend_temperature"):
             number(name)
         number("fd_step", positive=True)
+        number("guidance_substep", positive=True)
         number("dbscan_eps", positive=True)
         flag("match_step_length")
         flag("measure_drift")
@@ -601,6 +619,13 @@ class GuidedSampler:
         step_kwargs: dict[str, Any] = {"generator": generator}
         if cfg.scheduler == "ddim":
             step_kwargs["eta"] = cfg.ddim_eta
+        step_coef, units, free_mask = torch.ones(steps, dtype=torch.float64), None, None
+        if has_loss:  # the step rule's inputs (FPGConfig.guidance_step)
+            units = action_units(policy, horizon, adim, dtype)
+            free_mask = None if rows_inpaint is None else ~rows_inpaint.mask
+            if cfg.guidance_step == "stable":
+                step_coef = tweedie_coefficients(*inference_schedule(scheduler), cfg.scheduler, cfg.ddim_eta)
+        step_lengths: list[torch.Tensor] = []
 
         tfds = torch.zeros(n, dtype=torch.float64)
         step_fds_all = torch.full((n, steps), float("nan"), dtype=torch.float64)
@@ -653,7 +678,8 @@ class GuidedSampler:
             if noise_projection or (cfg.measure_drift and stochastic):
                 noise_state = ([g.get_state() for g in generator] if isinstance(generator, list)
                                else generator.get_state())
-            prev = scheduler.step(eps, t, actions.detach(), **step_kwargs).prev_sample
+            step_out = scheduler.step(eps, t, actions.detach(), **step_kwargs)
+            prev = step_out.prev_sample
             injected = None
             if noise_state is not None:
                 replay = ([torch.Generator().set_state(st) for st in noise_state] if isinstance(noise_state, list)
@@ -699,7 +725,20 @@ class GuidedSampler:
                         cosines[:, i] = self._cosine_to_exact(noise_normal, actions, t_batch, alpha_bar,
                                                               cond_rows, free)
 
-            guidance_step = None if delta is None else -cfg.gamma * delta
+            guidance_step = None
+            if delta is not None:  # the step rule (FPGConfig.guidance_step, wrappers/guidance_step.py)
+
+                def project(g: torch.Tensor, nrm=normal) -> torch.Tensor:
+                    if nrm is None:
+                        return g
+                    lifted = free(ops_lift(g, weight_matrix)) if cfg.method == "fpg-ops" else free(g)
+                    return remove_component(lifted, nrm)
+
+                guidance_step = guidance_perturbation(
+                    cfg, delta, tweedie=step_out.pred_original_sample, coefficient=step_coef[i], units=units,
+                    free=free_mask, project=project,
+                    gradient=lambda x, c=step_context: loss_gradient(self.loss, policy.unnormalize_action, x, c))
+                step_lengths.append((guidance_step * units).norm(dim=-1).amax(-1))
             if cfg.measure_drift:
                 self._measure_drift(drift, actions, landing, at_prev, guidance_step,
                                     None if u is None else -cfg.gamma * u, injected, removed,
@@ -734,6 +773,8 @@ class GuidedSampler:
         if has_loss:
             diagnostics["step_length"] = step_length.reshape(batch, k)
             diagnostics["step_length_unprojected"] = step_length_raw.reshape(batch, k)
+        if step_lengths:  # env units: how far the furthest waypoint of each candidate moved, per step
+            diagnostics["guidance_step_length"] = torch.stack(step_lengths, 1).double().reshape(batch, k, -1)
         if return_trajectory:
             diagnostics["trajectory"] = torch.stack(trajectory, 1).reshape(batch, k, steps, horizon, adim)
         if cfg.measure_drift:
