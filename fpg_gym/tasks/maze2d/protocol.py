@@ -52,7 +52,7 @@ from fpg_gym.core.jsonio import write_json_file
 from fpg_gym.core.stats import t_interval, wilson_interval
 from fpg_gym.policies import checkpoint_sha256, load_policy
 from fpg_gym.tasks.maze2d.data import sample_episode
-from fpg_gym.tasks.maze2d.settings import METHOD_SPECS, EvalSettings
+from fpg_gym.tasks.maze2d.settings import DEMO_METHODS, METHOD_SPECS, EvalSettings
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, GuidanceContext, GuidedSampler, TSDFGuidance, blend
 
 
@@ -421,7 +421,7 @@ def run_demo(out_dir: Path, n_maps: int = 40, closed_loop_maps: int = 8, progres
 
     out_dir.mkdir(parents=True, exist_ok=True)
     settings = EvalSettings(n_maps=n_maps, closed_loop_maps=closed_loop_maps, drift_maps=drift_maps,
-                            cosine_maps=cosine_maps)
+                            cosine_maps=cosine_maps, methods=DEMO_METHODS)
     figure = out_dir / "maze2d_trajectories.png"
     tables = run_maze2d_eval(settings, figure=figure, progress=progress)
     json_path = out_dir / "maze2d_demo.json"

@@ -18,7 +18,8 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from fpg_gym.wrappers import FPGConfig
 
-__all__ = ["EVAL_SEED_START", "GUIDED_METHODS", "METHOD_SPECS", "TRAIN_SEED_START", "VALIDATION_SEED_START",
+__all__ = ["DEMO_METHODS", "EVAL_SEED_START", "GUIDED_METHODS", "METHOD_SPECS", "TRAIN_SEED_START",
+           "VALIDATION_SEED_START",
            "EvalSettings", "GuidanceStudySettings"]
 
 #: First map seed of training data.
@@ -39,7 +40,12 @@ METHOD_SPECS: dict[str, tuple[str, bool]] = {
     "fpg+tg": ("fpg", True),
     "fpg-fd": ("fpg-fd", False),
     "fpg-fd+tg": ("fpg-fd", True),
+    "fpg-paper": ("fpg-paper", False),  # the paper's literal one-probe VJP-Fisher normal
+    "fpg-paper+tg": ("fpg-paper", True),
 }
+#: The demo's rows: the table's, with the paper's one-probe normal for the noise-projection row (what ``fpg`` was
+#: before the exact normal became its default; the exact one costs ~95 forward passes per step on builtin:maze2d).
+DEMO_METHODS: tuple[str, ...] = ("none", "fpg-paper", "fpg-ops", "tg", "fpg-ops+tg")
 #: The rows with a TSDF guidance loss (the ones gamma acts on).
 GUIDED_METHODS = tuple(m for m, (_, guided) in METHOD_SPECS.items() if guided)
 
