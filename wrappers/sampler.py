@@ -548,8 +548,10 @@ class GuidedSampler:
         * ``fisher_drift_unprojected``: the same step without any projection (raw ``-gamma u``, raw noise);
         * ``fisher_drift_guidance`` / ``fisher_drift_guidance_unprojected``: the guidance step alone;
 
-        plus ``fisher_drift_relative`` (the first, relative to ``I(p)``) and the applied and
-        unprojected guidance step lengths ``step_length`` / ``step_length_unprojected``.
+        plus ``fisher_drift_relative`` (the first, relative to ``I(p)``) and the guidance step lengths
+        ``step_length`` (as applied, whatever the step rule) / ``step_length_unprojected`` (``gamma |u|``),
+        summed over the steps (normalised action units, free entries). The unprojected step of the drift
+        rows is the paper rule's ``-gamma u``.
         """
         cfg, policy = self.config, self.policy
         if not isinstance(cond, torch.Tensor) or cond.ndim < 2:
@@ -712,7 +714,6 @@ class GuidedSampler:
                                                               alpha_next if at_prev else alpha_bar, cond_rows, free)
                 else:
                     delta = u
-                step_length += (cfg.gamma * delta).flatten(1).norm(dim=1).to(torch.float64)
                 step_length_raw += (cfg.gamma * u).flatten(1).norm(dim=1).to(torch.float64)
 
             removed = None
@@ -739,6 +740,7 @@ class GuidedSampler:
                     free=free_mask, project=project,
                     gradient=lambda x, c=step_context: loss_gradient(self.loss, policy.unnormalize_action, x, c))
                 step_lengths.append((guidance_step * units).norm(dim=-1).amax(-1))
+                step_length += guidance_step.flatten(1).norm(dim=1).to(torch.float64)  # as applied
             if cfg.measure_drift:
                 self._measure_drift(drift, actions, landing, at_prev, guidance_step,
                                     None if u is None else -cfg.gamma * u, injected, removed,

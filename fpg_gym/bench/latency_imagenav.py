@@ -33,7 +33,7 @@ __all__ = ["ROWS", "bench_imagenav_latency", "summarize_imagenav_latency"]
 #: row -> (sampler method, blending, K, TFDS)
 ROWS: dict[str, tuple[str, str, int, bool]] = {
     "nomad": ("none", "first", 8, False),
-    "vjp-fisher": ("fpg", "weighted", 8, True),
+    "vjp-fisher": ("fpg-paper", "weighted", 8, True),  # the paper's VJP-Fisher: one probe, double backward
     "fpg-ops": ("fpg-ops", "weighted", 8, True),
     "fpg-ops-no-tfds": ("fpg-ops", "first", 8, False),
     "full": ("fpg-ops", "weighted", 4, True),

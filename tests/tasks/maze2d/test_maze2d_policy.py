@@ -136,10 +136,13 @@ def test_cli_bench_and_errors(tmp_path, capsys):
     assert main(["bench", "latency", "--quick", "--no-progress", "--json", str(out)]) == 0
     result = json.loads(out.read_text())
     assert isinstance(result["device"], str)
+    from fpg_gym.bench.latency import ROWS
+
     methods = {r["method"] for r in result["rows"]}
-    assert methods == {"none", "tg", "fpg", "fpg-ops", "fpg-fd"}
+    assert methods == set(ROWS)  # one row per estimator, side by side
     for row in result["rows"]:
-        assert set(row) == {"model", "method", "steps", "candidates", "denoise_ms", "total_ms", "ratio_vs_none",
+        assert set(row) == {"model", "method", "sampler_method", "normal", "num_probes", "steps", "candidates",
+                            "rounds", "denoise_ms", "total_ms", "ratio_vs_none", "cosine_to_exact",
                             "ops_cosine_to_exact"}
         assert (row["ops_cosine_to_exact"] is None) == (row["method"] != "fpg-ops")
     assert main(["bench", "env", "--steps", "2000", "--json", str(tmp_path / "env.json")]) == 0
