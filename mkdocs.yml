@@ -70,6 +70,7 @@ nav:
       - An SB3 agent in the same loop: tutorials/sb3_same_loop.md
   - Guide:
       - The sampler: sampler.md
+      - "The Fisher normal: estimators, accuracy, cost": fisher_normal.md
       - The agent: agent.md
       - Guidance losses: guidance.md
       - Policies and checkpoints: policies.md
