@@ -724,7 +724,6 @@ class Table:
 
 
 TABLES: list[Table] = [
-    Table(GS, guidance_study, STUDY, "open_loop/1/collision_rate"),
     Table(M2, maze2d_open, MAZE, f"{OL}/fpg/path_length"),
     Table(M2, maze2d_closed_50, MAZE, f"{C50}/tg/mean_collision_steps"),
     Table(M2, maze2d_closed_200, CL200, "methods/none/mean_episode_steps"),
@@ -740,6 +739,7 @@ TABLES: list[Table] = [
     Table(BM, latency, LAT, "rows/12/total_ms"),
     Table(BM, latency_targets, LAT, "rows/8/ops_cosine_to_exact"),
     Table(BM, eval_throughput, EVAL, "steps_per_second/2/2-local"),
+    Table(GS, guidance_study, STUDY, "open_loop/1/collision_rate"),
 ]
 
 
