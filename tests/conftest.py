@@ -66,3 +66,19 @@ def _train_bimodal(steps: int = 300) -> LowdimDiffusionPolicy:
 @pytest.fixture(scope="session")
 def trained_policy() -> LowdimDiffusionPolicy:
     return _train_bimodal()
+
+
+@pytest.fixture
+def figures(monkeypatch):
+    """The matplotlib figures the plot functions close, kept open for the test to inspect."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    captured = []
+    real_close = plt.close
+    monkeypatch.setattr(plt, "close", lambda fig=None: captured.append(fig))
+    yield captured
+    for fig in captured:
+        real_close(fig)

@@ -6,23 +6,11 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.container import BarContainer  # noqa: E402
 
 from fpg_gym.evaluation.plots import BarMetric, bar_data, interval_name, plot_bar_grid, plot_table_bars  # noqa: E402
-
-
-@pytest.fixture
-def figures(monkeypatch):
-    """The figures the plot functions close, kept open for inspection."""
-    captured = []
-    real_close = plt.close
-    monkeypatch.setattr(plt, "close", lambda fig=None: captured.append(fig))
-    yield captured
-    for fig in captured:
-        real_close(fig)
 
 
 def error_bars(ax) -> np.ndarray:

@@ -204,21 +204,6 @@ def test_trajectory_figure_for_every_row_and_uncertainty_cli(checkpoints, tmp_pa
     assert all(r["fps"] > 0 for r in json.loads((tmp_path / "r.json").read_text())["render"])
 
 
-@pytest.fixture
-def figures(monkeypatch):
-    """The figures the plot functions close, kept open for inspection."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    captured, real_close = [], plt.close
-    monkeypatch.setattr(plt, "close", lambda fig=None: captured.append(fig))
-    yield captured
-    for fig in captured:
-        real_close(fig)
-
-
 def test_bar_chart_units_intervals_and_range(tmp_path, figures):
     from matplotlib.container import BarContainer
 

@@ -6,25 +6,12 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-import pytest  # noqa: E402
 from matplotlib.container import BarContainer  # noqa: E402
 
 from fpg_gym.core.geometry import tsdf as compute_tsdf  # noqa: E402
 from fpg_gym.tasks.maze2d.data import sample_episode  # noqa: E402
 from fpg_gym.tasks.maze2d.protocol import _aggregate, plot_tables, plot_trajectories  # noqa: E402
-
-
-@pytest.fixture
-def figures(monkeypatch):
-    """The figures the plot functions close, kept open for inspection."""
-    captured = []
-    real_close = plt.close
-    monkeypatch.setattr(plt, "close", lambda fig=None: captured.append(fig))
-    yield captured
-    for fig in captured:
-        real_close(fig)
 
 
 def error_bars(ax) -> np.ndarray:
