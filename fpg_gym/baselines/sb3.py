@@ -1,11 +1,19 @@
 """Stable-Baselines3 baselines on our envs, evaluated in the same loop as the diffusion agents.
 
-``fpg-gym train-sb3 maze2d --algo sac-her|ppo`` trains an SB3 agent on ``fpg/Maze2D-v0`` as
-it is (dict observations with ``MultiInputPolicy``; SAC with Hindsight Experience Replay on
-the env's GoalEnv interface ``observation`` / ``achieved_goal`` / ``desired_goal`` +
-``compute_reward``), saves it, and evaluates it with :func:`fpg_gym.evaluate` beside a
-random agent, the A* expert and the shipped diffusion planner (baseline and FPG rows), on
-the same held-out map seeds: one table, one command.
+``fpg-gym train-sb3 maze2d`` trains an SB3 agent on ``fpg/Maze2D-v0``, saves it, and evaluates
+it with :func:`fpg_gym.evaluate` beside a random agent, the A* expert and the shipped diffusion
+planner (baseline and FPG rows), on the same held-out map seeds: one table, one command.
+
+Two observation settings:
+
+* ``observation="local"`` (default, with ``algo="ppo"`` and the dense reward ``-distance``): the agent
+  sees the goal relative to itself, its position and the ``9 x 9`` occupancy cells around it
+  (:mod:`fpg_gym.tasks.maze2d.local_view`); PPO over 8 vectorised envs. This learns in minutes
+  on a laptop CPU.
+* ``observation="full"``: the env's ``Dict`` observation as it is (the whole map flattened, with
+  ``MultiInputPolicy``); ``algo="sac-her"`` uses Hindsight Experience Replay on the env's GoalEnv
+  interface ``observation`` / ``achieved_goal`` / ``desired_goal`` + ``compute_reward``. This is
+  slow on a CPU (SAC runs a few steps per second with the 4,096-input map).
 
 Requires the ``[sb3]`` extra (``pip install "fpg-gym[sb3]"``).
 """
@@ -28,18 +36,24 @@ __all__ = ["SB3Settings", "make_sb3_model", "plot_sb3_bars", "train_sb3", "run_s
 logger = logging.getLogger(__name__)
 
 ALGOS = ("sac-her", "ppo", "sac")
+OBSERVATIONS = ("local", "full")
+REWARD_TYPES = ("dense", "sparse")
 
 
 @dataclass
 class SB3Settings:
     """Settings of ``train-sb3 maze2d``."""
 
-    algo: str = "sac-her"
-    timesteps: int = 10_000
+    algo: str = "ppo"
+    timesteps: int = 500_000
+    observation: str = "local"  # "local": goal, position and a patch of cells around the agent; "full": the env's Dict
+    patch_size: int = 9  # cells per side of the local view
+    reward_type: str = "dense"  # training reward (the env's reward_type); evaluation counts success, not reward
+    train_envs: int = 8  # vectorised training envs (PPO)
     net_arch: tuple[int, ...] = (128, 128)  # the flattened 64 x 64 map makes wider nets slow on 2 cores
     seed: int = 0
     max_episode_steps: int = 100  # training episodes; evaluation uses the table's protocol
-    eval_episodes: int = 50
+    eval_episodes: int = 30
     eval_seed_start: int = EVAL_SEED_START
     eval_max_episode_steps: int = 256
     num_envs: int = 10
@@ -49,8 +63,18 @@ class SB3Settings:
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ValueError(f"unknown algo {self.algo!r}; expected one of {list(ALGOS)}")
-        if self.timesteps < 1 or self.eval_episodes < 1:
-            raise ValueError(f"timesteps and eval_episodes must be >= 1, got {self.timesteps}, {self.eval_episodes}")
+        if self.observation not in OBSERVATIONS:
+            raise ValueError(f"unknown observation {self.observation!r}; expected one of {list(OBSERVATIONS)}")
+        if self.reward_type not in REWARD_TYPES:
+            raise ValueError(f"unknown reward_type {self.reward_type!r}; expected one of {list(REWARD_TYPES)}")
+        if self.algo == "sac-her" and self.observation != "full":
+            raise ValueError("algo 'sac-her' relabels the env's goals and needs observation='full' (the GoalEnv Dict)")
+        for name in ("timesteps", "eval_episodes", "train_envs", "patch_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if self.patch_size % 2 == 0:
+            raise ValueError(f"patch_size must be odd (the agent's cell is the centre), got {self.patch_size}")
 
 
 def _require_sb3():
@@ -61,9 +85,31 @@ def _require_sb3():
     return stable_baselines3
 
 
+def make_training_env(settings: SB3Settings):
+    """The training env: ``fpg/Maze2D-v0`` with the settings' reward (in the local view, vectorised for PPO)."""
+    import fpg_gym  # noqa: F401  (registers the envs)
+    from fpg_gym.tasks.maze2d.local_view import LocalViewObservation
+
+    def make() -> gym.Env:
+        env = gym.make("fpg/Maze2D-v0", max_episode_steps=settings.max_episode_steps,
+                       reward_type=settings.reward_type)
+        return LocalViewObservation(env, settings.patch_size) if settings.observation == "local" else env
+
+    if settings.algo != "ppo" or settings.train_envs == 1:
+        return make()
+    from stable_baselines3.common.env_util import make_vec_env
+
+    return make_vec_env(make, n_envs=settings.train_envs, seed=settings.seed)
+
+
 def make_sb3_model(settings: SB3Settings, env: gym.Env):
-    """An untrained SB3 model for ``env`` (``MultiInputPolicy``; HER for ``sac-her``)."""
+    """An untrained SB3 model for ``env`` (``MlpPolicy`` on the local view, ``MultiInputPolicy`` on the Dict;
+    HER for ``sac-her``)."""
     sb3 = _require_sb3()
+    policy = "MlpPolicy" if settings.observation == "local" else "MultiInputPolicy"
+    if settings.algo == "ppo" and settings.observation == "local":
+        return sb3.PPO(policy, env, seed=settings.seed, n_steps=256, batch_size=256, ent_coef=0.0, verbose=0,
+                       device="cpu", policy_kwargs={"net_arch": list(settings.net_arch)})
     if settings.algo == "ppo":
         return sb3.PPO("MultiInputPolicy", env, seed=settings.seed, n_steps=512, batch_size=128, verbose=0,
                        policy_kwargs={"net_arch": list(settings.net_arch)})
@@ -74,7 +120,7 @@ def make_sb3_model(settings: SB3Settings, env: gym.Env):
         kwargs = {"replay_buffer_class": HerReplayBuffer,
                   "replay_buffer_kwargs": {"n_sampled_goal": 4, "goal_selection_strategy": "future"}}
     learning_starts = min(1000, max(100, settings.timesteps // 4))
-    return sb3.SAC("MultiInputPolicy", env, seed=settings.seed, learning_starts=learning_starts, batch_size=256,
+    return sb3.SAC(policy, env, seed=settings.seed, learning_starts=learning_starts, batch_size=256,
                    buffer_size=max(settings.timesteps, 10_000), verbose=0,
                    policy_kwargs={"net_arch": list(settings.net_arch)}, **kwargs)
 
@@ -101,11 +147,9 @@ def _TqdmCallback(total: int, enabled: bool):  # noqa: N802  (a class factory: S
 def train_sb3(settings: SB3Settings, out_dir: str | Path, progress: bool = True) -> dict[str, Any]:
     """Train and save ``<out_dir>/sb3_<algo>.zip``; returns the training record."""
     _require_sb3()
-    import fpg_gym  # noqa: F401  (registers the envs)
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    env = gym.make("fpg/Maze2D-v0", max_episode_steps=settings.max_episode_steps)
+    env = make_training_env(settings)
     model = make_sb3_model(settings, env)
     start = time.perf_counter()
     model.learn(total_timesteps=settings.timesteps, callback=_TqdmCallback(settings.timesteps, progress))
@@ -124,11 +168,28 @@ def load_sb3_model(settings: SB3Settings, path: str | Path):
     models you trained yourself. HER needs the env to rebuild its buffer, so one is made.
     """
     sb3 = _require_sb3()
-    import fpg_gym  # noqa: F401  (registers the envs)
-
     cls = sb3.PPO if settings.algo == "ppo" else sb3.SAC
-    env = gym.make("fpg/Maze2D-v0", max_episode_steps=settings.max_episode_steps)
-    return cls.load(str(path), env=env)
+    if settings.algo == "sac-her":
+        model = cls.load(str(path), env=make_training_env(settings))
+    else:
+        model = cls.load(str(path), device="cpu")
+    return LocalViewAgent(model, settings.patch_size) if settings.observation == "local" else model
+
+
+class LocalViewAgent:
+    """An SB3 model trained on the local view, fed the env's ``Dict`` observations (what the evaluation loop
+    passes): each observation is mapped through :func:`~fpg_gym.tasks.maze2d.local_view.local_view` first."""
+
+    def __init__(self, model: Any, patch_size: int) -> None:
+        self.model = model
+        self.patch_size = patch_size
+
+    def predict(self, observation: dict[str, Any], state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[Any, Any]:
+        from fpg_gym.tasks.maze2d.local_view import local_view
+
+        return self.model.predict(local_view(observation, self.patch_size), state=state,
+                                  episode_start=episode_start, deterministic=deterministic)
 
 
 def run_sb3_comparison(settings: SB3Settings, out_dir: str | Path, model=None, progress: bool = True,

@@ -22,8 +22,8 @@ def test_her_uses_the_goal_env_reward():
 
 
 def test_sac_her_and_ppo_train_save_load_and_share_one_table(tmp_path):
-    settings = SB3Settings(algo="sac-her", timesteps=300, eval_episodes=3, num_envs=3, eval_max_episode_steps=25,
-                           diffusion_methods=("none",), net_arch=(32, 32))
+    settings = SB3Settings(algo="sac-her", observation="full", reward_type="sparse", timesteps=300, eval_episodes=3,
+                           num_envs=3, eval_max_episode_steps=25, diffusion_methods=("none",), net_arch=(32, 32))
     record = train_sb3(settings, tmp_path, progress=False)
     model = load_sb3_model(settings, record["model"])
     assert type(model.replay_buffer).__name__ == "HerReplayBuffer"
@@ -38,14 +38,39 @@ def test_sac_her_and_ppo_train_save_load_and_share_one_table(tmp_path):
     for row in table["agents"].values():
         assert row["ci_method"]["path_length"] == "t" and row["path_length_ci"][0] >= 0.0
 
-    ppo = SB3Settings(algo="ppo", timesteps=200, net_arch=(32, 32))
+    ppo = SB3Settings(algo="ppo", observation="full", timesteps=200, net_arch=(32, 32))
     record = train_sb3(ppo, tmp_path, progress=False)
     assert type(load_sb3_model(ppo, record["model"])).__name__ == "PPO"
+
+
+def test_local_view_ppo_trains_on_vectorised_envs_and_is_evaluated_on_dict_observations(tmp_path):
+    """The default (README) baseline: PPO on the local view over vectorised envs, fed the env's Dict obs at eval."""
+    from fpg_gym.baselines.sb3 import LocalViewAgent, make_training_env
+
+    settings = SB3Settings(timesteps=600, train_envs=2, eval_episodes=2, num_envs=2, eval_max_episode_steps=20,
+                           diffusion_methods=(), net_arch=(16, 16))
+    assert (settings.algo, settings.observation, settings.reward_type) == ("ppo", "local", "dense")
+    env = make_training_env(settings)
+    assert env.num_envs == 2 and env.observation_space.shape == (4 + 9 * 9,)
+    env.close()
+    record = train_sb3(settings, tmp_path, progress=False)
+    agent = load_sb3_model(settings, record["model"])
+    assert isinstance(agent, LocalViewAgent) and type(agent.model).__name__ == "PPO"
+    table = run_sb3_comparison(settings, tmp_path, model=agent, progress=False)
+    assert list(table["agents"]) == ["sb3-ppo", "random", "expert"] and table["agents"]["sb3-ppo"]["n"] == 2
 
 
 def test_bad_settings():
     with pytest.raises(ValueError, match="unknown algo"):
         SB3Settings(algo="dqn")
+    with pytest.raises(ValueError, match="needs observation='full'"):
+        SB3Settings(algo="sac-her")
+    with pytest.raises(ValueError, match="unknown observation"):
+        SB3Settings(observation="map")
+    with pytest.raises(ValueError, match="patch_size must be odd"):
+        SB3Settings(patch_size=8)
+    with pytest.raises(ValueError, match="train_envs must be an integer >= 1"):
+        SB3Settings(train_envs=0)
 
 
 def test_sb3_bar_chart_units_intervals_and_range(tmp_path, monkeypatch):
@@ -77,3 +102,18 @@ def test_sb3_bar_chart_units_intervals_and_range(tmp_path, monkeypatch):
     assert "95% t, clipped to >= 0" in figures[-1].axes[2].get_title()
     for fig in figures:
         real_close(fig)
+
+
+def test_train_sb3_cli_prints_the_table_and_writes_json_with_bars(tmp_path, capsys):
+    from fpg_gym.cli.main import main
+
+    out, json_path = tmp_path / "run", tmp_path / "results" / "sb3_small.json"
+    assert main(["train-sb3", "maze2d", "--timesteps", "300", "--train-envs", "2", "--episodes", "2",
+                 "--num-envs", "2", "--diffusion-methods", "--out", str(out), "--json", str(json_path)]) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith("Maze2D (2 held-out maps") and "sb3-ppo" in printed and "{" not in printed
+    table = json.loads(json_path.read_text())
+    assert table["training"]["settings"]["observation"] == "local" and table["figure"].endswith("sb3_small_bars.png")
+    assert (json_path.parent / "sb3_small_bars.png").is_file() and (out / "sb3_ppo.zip").is_file()
+    # sac-her relabels goals: it needs --observation full
+    assert main(["train-sb3", "maze2d", "--algo", "sac-her", "--out", str(out)]) == 2
