@@ -65,6 +65,7 @@ nav:
   - Tutorials:
       - Quickstart on Maze2D: tutorials/quickstart_maze2d.md
       - Wrapping a LeRobot or Diffusion Policy checkpoint: tutorials/wrap_checkpoint.md
+      - A LeRobot image policy on PushT: tutorials/lerobot_pusht_pixels.md
       - Writing a guidance loss: tutorials/custom_guidance_loss.md
       - TFDS as an uncertainty signal: tutorials/tfds_uncertainty.md
       - An SB3 agent in the same loop: tutorials/sb3_same_loop.md

@@ -64,7 +64,8 @@ def test_api_reference_has_documented_symbols(site):
 
 
 def test_tutorials_and_guides_are_pages(site):
-    for name in ("quickstart_maze2d", "wrap_checkpoint", "custom_guidance_loss", "tfds_uncertainty", "sb3_same_loop"):
+    for name in ("quickstart_maze2d", "wrap_checkpoint", "lerobot_pusht_pixels", "custom_guidance_loss",
+                 "tfds_uncertainty", "sb3_same_loop"):
         page = site / "tutorials" / f"{name}.html"
         assert page.is_file(), name
         assert (site / "tutorials" / f"{name}.py").is_file()  # the script ships as a download

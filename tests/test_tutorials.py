@@ -22,6 +22,7 @@ EXPECTED = {
     "quickstart_maze2d": ["quickstart_table.txt", "quickstart_rates.png", "quickstart_render.png",
                           "quickstart_baseline.json", "quickstart_fpg-ops+tg.json"],
     "wrap_checkpoint": ["wrap_checkpoint.json"],
+    "lerobot_pusht_pixels": ["lerobot_pusht_pixels.txt", "lerobot_pusht_pixels.json"],
     "custom_guidance_loss": ["custom_guidance_table.txt", "custom_guidance_plans.png"],
     "tfds_uncertainty": ["tfds_uncertainty.txt", "tfds_uncertainty.png"],
     "sb3_same_loop": ["sb3_table.txt", "ppo_maze2d.zip", "sb3_random.json", "sb3_ppo.json", "sb3_expert.json",

@@ -23,7 +23,7 @@ def _add_backend(p: argparse.ArgumentParser) -> None:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     from fpg_gym.tasks.maze2d.settings import EvalSettings
-    from fpg_gym.tasks.pusht.settings import PUSHT_TEST_SEED_START, PushTEvalSettings
+    from fpg_gym.tasks.pusht.settings import PUSHT_OBS_TYPE_CHOICES, PUSHT_TEST_SEED_START, PushTEvalSettings
 
     ev = sub.add_parser("eval", help="evaluation tables (the paper's Maze2D, PushT and navigation comparisons)")
     ev_sub = ev.add_subparsers(dest="env", required=True)
@@ -76,7 +76,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     evp.add_argument("--steps", type=positive_int, default=None,
                      help="reverse diffusion steps (default: the checkpoint's)")
     evp.add_argument("--num-envs", type=positive_int, default=PushTEvalSettings.num_envs)
+    evp.add_argument("--max-episode-steps", type=positive_int, default=PushTEvalSettings.max_episode_steps,
+                     help="episode length (the protocol: 300, as gym-pusht)")
     evp.add_argument("--seed", type=non_negative_int, default=0, help="sampler seed")
+    evp.add_argument("--obs-type", choices=list(PUSHT_OBS_TYPE_CHOICES), default=PushTEvalSettings.obs_type,
+                     help="the env's observation (auto: derived from the checkpoint's inputs, as LeRobot / Diffusion "
+                          "Policy feed them: keypoints for DP low-dim and builtin:pusht, pixels_agent_pos for "
+                          "image policies, environment_state_agent_pos for LeRobot state policies)")
     evp.set_defaults(func=_eval_pusht)
     _add_backend(evp)
 
@@ -110,6 +116,7 @@ def _eval_pusht(args: argparse.Namespace) -> int:
         checkpoint=args.policy, episodes=args.episodes, seed_start=args.seed_start, methods=tuple(args.methods),
         num_candidates=args.num_candidates, num_inference_steps=args.steps, num_envs=args.num_envs,
         sampler_seed=args.seed, backend=args.backend, ray_address=args.ray_address, workers=args.workers,
+        obs_type=args.obs_type, max_episode_steps=args.max_episode_steps,
     )
     table = run_pusht_eval(settings, video=args.video, progress=True)
     bars = plot_path(args.json, "bars")

@@ -31,6 +31,38 @@ def test_cli_reports_bad_input(capsys):
     assert "unknown builtin checkpoint" in capsys.readouterr().err
 
 
+def _lerobot_pusht_image(tmp_path):
+    import lzma
+    import shutil
+    from pathlib import Path
+
+    folder = tmp_path / "lerobot06_pusht_image"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "data" / folder.name, folder)
+    packed = folder / "model.safetensors.xz"
+    (folder / "model.safetensors").write_bytes(lzma.decompress(packed.read_bytes()))
+    packed.unlink()
+    return folder
+
+
+def test_eval_pusht_any_checkpoint_cli(tmp_path, capsys):
+    """A LeRobot image folder: the obs type follows from the checkpoint, and is recorded."""
+    folder = _lerobot_pusht_image(tmp_path)
+    argv = ["eval", "pusht", "--policy", str(folder), "--episodes", "1", "--num-envs", "1", "--steps", "2",
+            "--num-candidates", "1", "--methods", "none", "--max-episode-steps", "3"]
+    assert main([*argv, "--json", str(tmp_path / "t.json")]) == 0
+    protocol = json.loads((tmp_path / "t.json").read_text())["protocol"]
+    assert protocol["obs_type"] == "pixels_agent_pos" and protocol["max_episode_steps"] == 3
+    assert protocol["obs_mapping"] == {"observation.state": "agent_pos",
+                                       "observation.image": "pixels (uint8 HWC -> float32 CHW / 255)"}
+    capsys.readouterr()
+    assert main([*argv, "--obs-type", "keypoints"]) == 2  # a fit that is not there: one line, exit status 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("fpg-gym eval: error: obs_type 'keypoints' does not fit")
+    with pytest.raises(SystemExit) as exit_info:  # an unknown obs type: argparse, before anything is loaded
+        main([*argv, "--obs-type", "rgb"])
+    assert exit_info.value.code == 2 and "invalid choice: 'rgb'" in capsys.readouterr().err
+
+
 def test_train_refuses_to_overwrite_a_checkpoint(tmp_path, capsys):
     store = tmp_path / "d.zarr"
     assert main(["collect", "pusht", "--episodes", "1", "--out", str(store), "--seed-start", "0"]) == 0

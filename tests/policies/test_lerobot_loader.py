@@ -522,3 +522,32 @@ def test_norm_layer_mismatch_names_the_weights(tmp_path, new_folders):
     with pytest.raises(ValueError, match=r"model\.safetensors does not match its config\.json: missing "
                                          r"\['diffusion\.rgb_encoder\.0\.backbone\.1\.num_batches_tracked"):
         load_lerobot_policy(folder)
+
+
+# ---------------------------------------------------------------- PushT-shaped LeRobot 0.6.1 folders
+# lerobot06_pusht_state (observation.state 2 + observation.environment_state 16) and lerobot06_pusht_image
+# (observation.image 3 x 96 x 96 + observation.state 2), written by LeRobot 0.6.1 (make_lerobot_fixtures.py --variants
+# pusht_state pusht_image --prefix lerobot06): what fpg/PushT-v0 feeds (tests/tasks/pusht/test_pusht_any_checkpoint.py).
+PUSHT_STEMS = ("lerobot06_pusht_state", "lerobot06_pusht_image")
+
+
+@pytest.mark.parametrize("stem", PUSHT_STEMS)
+def test_pusht_shaped_fixtures_match_lerobot(tmp_path, stem):
+    meta = _new_meta(stem)
+    assert meta["versions"]["lerobot"] == "0.6.1"
+    dst = tmp_path / stem
+    shutil.copytree(DATA / stem, dst)
+    packed = dst / "model.safetensors.xz"
+    if packed.exists():
+        (dst / "model.safetensors").write_bytes(lzma.decompress(packed.read_bytes()))
+        packed.unlink()
+    assert hashlib.sha256((dst / "model.safetensors").read_bytes()).hexdigest() == meta["model_safetensors_sha256"]
+    assert sum(p.stat().st_size for p in (DATA / stem).iterdir()) < 1_100_000
+    policy = load_lerobot_policy(dst)
+    with np.load(DATA / f"{stem}_reference.npz") as data:
+        ref = {k: torch.from_numpy(data[k]) for k in data.files}
+    with torch.no_grad():
+        torch.testing.assert_close(policy.encode(observations(ref)), ref["cond"], **TOL)
+        eps, head_input = policy.eps_and_head_input(ref["eps_x"][0], ref["eps_t"][0], ref["cond"])
+    torch.testing.assert_close(eps, ref["eps"][0], **TOL)
+    torch.testing.assert_close(head_input, ref["head_input"][0], **TOL)

@@ -32,6 +32,11 @@ Variants:
   3 x 3 map of the full 95 x 73 image), ``pretrained_backbone_weights="ResNet18_Weights.IMAGENET1K_V1"``
   (see ``_fake_pretrained_resnet18``).
 
+* ``pusht_state`` / ``pusht_image`` (``lerobot06_pusht_state``, ``lerobot06_pusht_image``): PushT's shapes, so that
+  ``fpg-gym eval pusht`` runs them on ``fpg/PushT-v0``: ``observation.state`` (2) + ``observation.environment_state``
+  (16); ``observation.image`` (3 x 96 x 96, one shared encoder, crop 84 x 84, sparse ternary trunk) +
+  ``observation.state`` (2), action (2), with PushT-range statistics.
+
 ``--prefix`` names the folders (``lerobot`` for 0.4.4's, ``lerobot05``, ``lerobot06``); how the 0.5.1 /
 0.6.1 environments were made (``--no-deps``, a Python 3.11 syntax shim kept outside the repository):
 ``tests/reference/README.md``. Every reference also records ``head_input``: the input of the U-Net's
@@ -191,6 +196,50 @@ def _image_separate_variant(group_norm: bool, crop: tuple[int, int] | None, pret
     return make
 
 
+def _pusht_state_variant() -> tuple[DiffusionConfig, dict]:
+    """PushT-shaped, state only: what ``fpg/PushT-v0`` gives with ``obs_type="environment_state_agent_pos"``."""
+    config, _ = _state_variant()
+    config.input_features = {
+        "observation.state": PolicyFeature(type=FeatureType.STATE, shape=(2,)),
+        "observation.environment_state": PolicyFeature(type=FeatureType.ENV, shape=(16,)),
+    }
+    config.n_obs_steps = 2
+    stats = {
+        "observation.state": {"min": torch.tensor([13.0, 32.0]), "max": torch.tensor([496.0, 510.0]),
+                              "mean": torch.full((2,), 256.0), "std": torch.full((2,), 100.0)},
+        "observation.environment_state": {"min": torch.full((16,), 40.0), "max": torch.full((16,), 470.0),
+                                          "mean": torch.full((16,), 256.0), "std": torch.full((16,), 90.0)},
+        "action": {"min": torch.tensor([12.0, 25.0]), "max": torch.tensor([511.0, 511.0]),
+                   "mean": torch.full((2,), 256.0), "std": torch.full((2,), 100.0)},
+    }
+    return config, stats
+
+
+def _pusht_image_variant() -> tuple[DiffusionConfig, dict]:
+    """PushT-shaped, one camera: ``observation.image`` (3 x 96 x 96) + ``observation.state`` (2), LeRobot's
+    PushT recipe (``lerobot/diffusion_pusht``: crop 84 x 84, VISUAL mean/std, STATE / ACTION min/max), small."""
+    config, _ = _image_variant()
+    config.input_features = {
+        "observation.image": PolicyFeature(type=FeatureType.VISUAL, shape=(3, 96, 96)),
+        "observation.state": PolicyFeature(type=FeatureType.STATE, shape=(2,)),
+    }
+    config.output_features = {"action": PolicyFeature(type=FeatureType.ACTION, shape=(2,))}
+    config.normalization_mapping = {"VISUAL": NormalizationMode.MEAN_STD, "STATE": NormalizationMode.MIN_MAX,
+                                    "ACTION": NormalizationMode.MIN_MAX}
+    config.crop_shape = (84, 84)
+    config.n_action_steps = 8
+    stats = {
+        "observation.image": {"mean": torch.tensor([0.485, 0.456, 0.406]).reshape(3, 1, 1),
+                              "std": torch.tensor([0.229, 0.224, 0.225]).reshape(3, 1, 1),
+                              "min": torch.zeros(3, 1, 1), "max": torch.ones(3, 1, 1)},
+        "observation.state": {"min": torch.tensor([13.0, 32.0]), "max": torch.tensor([496.0, 510.0]),
+                              "mean": torch.full((2,), 256.0), "std": torch.full((2,), 100.0)},
+        "action": {"min": torch.tensor([12.0, 25.0]), "max": torch.tensor([511.0, 511.0]),
+                   "mean": torch.full((2,), 256.0), "std": torch.full((2,), 100.0)},
+    }
+    return config, stats
+
+
 VARIANTS = {
     "state": _state_variant,
     "image": _image_variant,
@@ -199,9 +248,12 @@ VARIANTS = {
     "image_sep_gn": _image_separate_variant(True, (84, 60), None),
     # per-camera BatchNorm encoders (eval: running statistics), crop_shape null, pretrained_backbone_weights set
     "image_sep_bn": _image_separate_variant(False, None, "ResNet18_Weights.IMAGENET1K_V1"),
+    # PushT-shaped (``lerobot06_pusht_*``): run on fpg/PushT-v0 by ``eval pusht`` and the tutorial
+    "pusht_state": _pusht_state_variant,
+    "pusht_image": _pusht_image_variant,
 }
 #: variants whose ResNet-18 convolutions from layer1 on are *sparse* ternary (2% non-zero; see the docstring)
-SPARSE_VARIANTS = ("image_sep_gn", "image_sep_bn")
+SPARSE_VARIANTS = ("image_sep_gn", "image_sep_bn", "pusht_image")
 
 
 def _perturb(policy: DiffusionPolicy, seed: int, sparse: bool = False) -> None:

@@ -54,7 +54,8 @@ with a lighter core, and pymunk's red contact markers), then resized with ``cv2.
 ## Rewards
 
 ``clip(coverage / 0.95, 0, 1)``, where ``coverage`` is the area of the intersection of the block's
-and the goal's polygons (shapely) divided by the goal's area.
+and the goal's polygons (shapely) divided by the goal's area. The reward is a ``numpy.float64`` scalar (a
+subclass of Python's ``float``), the type gym-pusht's ``np.clip`` returns.
 
 ## Starting State
 
@@ -91,7 +92,12 @@ These are gym-pusht's keys.
 
 * ``obs_type``: one of ``"state"`` (default), ``"keypoints"``, ``"environment_state_agent_pos"``,
   ``"pixels"``, ``"pixels_agent_pos"``.
-* ``render_mode``: ``"rgb_array"`` (default, as gym-pusht) or None.
+* ``render_mode``: ``"rgb_array"`` (default, as gym-pusht), ``"human"`` or None. ``"human"`` shows the 512 x 512
+  canvas in a pygame window, as gym-pusht does, at most 100 frames a second (gym-pusht's rate); it is drawn at
+  :meth:`reset` and at every :meth:`step` (gym-pusht draws it at reset and at each :meth:`render` call; a
+  :meth:`render` right after a step draws nothing new here, so loops written for either work), and :meth:`render`
+  returns None. Pixel observations stay available in human mode (gym-pusht returns None for them). Without a
+  display, set ``SDL_VIDEODRIVER=dummy``.
 * ``reset_distribution``: ``"gym-pusht"`` (default) or ``"legacy"``, see Starting State.
 * ``block_cog``: optional centre of gravity (x, y) of the block in body coordinates, overriding ``(0, 45)``.
 * ``damping``: optional pymunk space damping (fraction of velocity kept per second, >= 0), overriding 0.
@@ -104,6 +110,8 @@ Unknown keyword arguments raise ``TypeError``; invalid values raise ``ValueError
 ## Version History
 
 * v0: initial version, matching gym-pusht 0.1.8 (and Diffusion Policy with ``reset_distribution="legacy"``).
+  Later additions that change no trajectory, observation or reward value: ``render_mode="human"``, and rewards
+  returned as ``numpy.float64`` like gym-pusht's (they were Python floats of the same value).
 """
 
 from __future__ import annotations
@@ -122,12 +130,13 @@ import shapely.geometry as sg
 from gymnasium import spaces
 
 from fpg_gym.tasks.pusht import geometry as G
+from fpg_gym.tasks.pusht.settings import PUSHT_OBS_TYPES
 
 __all__ = ["OBS_TYPES", "RESET_DISTRIBUTIONS", "VERIFIED_PYMUNK", "PushTEnv", "pymunk_version"]
 
 logger = logging.getLogger(__name__)
 
-OBS_TYPES: tuple[str, ...] = ("state", "keypoints", "environment_state_agent_pos", "pixels", "pixels_agent_pos")
+OBS_TYPES: tuple[str, ...] = PUSHT_OBS_TYPES
 RESET_DISTRIBUTIONS: tuple[str, ...] = ("gym-pusht", "legacy")
 
 _PYMUNK_HAS_ON_COLLISION = hasattr(pymunk.Space, "on_collision")  # pymunk >= 7
@@ -175,7 +184,7 @@ def _import_render_backend() -> tuple[Any, Any]:
     try:
         import pygame
     except ImportError as exc:  # pragma: no cover - depends on the installation
-        raise ImportError("PushT pixel observations and render() need pygame: pip install 'pygame>=2.5'") from exc
+        raise ImportError("PushT pixel observations and render() need pygame: pip install 'pygame>=2.6,<2.7'") from exc
     try:
         import cv2
     except ImportError as exc:  # pragma: no cover - depends on the installation
@@ -314,7 +323,7 @@ def _check_size(name: str, value: Any) -> int:
 class PushTEnv(gym.Env):
     """PushT with gym-pusht's physics, reset distributions, reward and rendering (see the module docstring)."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": G.CONTROL_HZ}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": G.CONTROL_HZ}
 
     def __init__(
         self,
@@ -374,6 +383,9 @@ class PushTEnv(gym.Env):
         self._block_shapes: list[pymunk.Poly] = []
         self._last_action: np.ndarray | None = None
         self._n_contact_points = 0
+        self._window: Any = None  # render_mode="human": the pygame window and its clock, made on first use
+        self._clock: Any = None
+        self._window_current = False  # whether the window shows the current state
 
     # ------------------------------------------------------------------ spaces
     def _make_observation_space(self) -> spaces.Space:
@@ -490,9 +502,13 @@ class PushTEnv(gym.Env):
         self._last_action = None
         self._set_state(state)
         self._canvas_current = False
+        self._window_current = False
         info = self._get_info()
         info["is_success"] = False
-        return self._get_obs(), info
+        obs = self._get_obs()
+        if self.render_mode == "human":
+            self._show()
+        return obs, info
 
     def _sample_state(self, seed: int | None) -> np.ndarray:
         if self.reset_distribution == "gym-pusht":
@@ -541,14 +557,18 @@ class PushTEnv(gym.Env):
             agent.velocity = (vx + ax * dt, vy + ay * dt)
             self.space.step(dt)
         self._canvas_current = False
+        self._window_current = False
 
         coverage = self._coverage()
-        reward = float(np.clip(coverage / self.success_threshold, 0.0, 1.0))
+        reward = np.float64(np.clip(coverage / self.success_threshold, 0.0, 1.0))  # gym-pusht's np.clip: np.float64
         terminated = bool(coverage > self.success_threshold)
         info = self._get_info()
         info["is_success"] = terminated
         info["coverage"] = coverage
-        return self._get_obs(), reward, terminated, False, info
+        obs = self._get_obs()
+        if self.render_mode == "human":
+            self._show()
+        return obs, reward, terminated, False, info
 
     def _get_info(self) -> dict[str, Any]:
         # gym-pusht divides by 1 / dt * control_hz = 1000 (Diffusion Policy by the 10 substeps).
@@ -599,14 +619,48 @@ class PushTEnv(gym.Env):
         return img
 
     def render(self) -> np.ndarray | None:
-        """A ``visualization_height x visualization_width`` RGB frame with the last action as a red cross."""
+        """``rgb_array``: a ``visualization_height x visualization_width`` RGB frame with the last action as a red
+        cross. ``human``: shows the 512 x 512 canvas in a pygame window (as gym-pusht does) and returns None; reset()
+        and step() already do, so a render() right after them draws nothing new."""
         if self.render_mode is None:
             gym.logger.warn("PushTEnv.render() called with render_mode=None; pass render_mode='rgb_array'.")
             return None
         if self.space is None:
             raise RuntimeError("PushTEnv.render() called before reset()")
+        if self.render_mode == "human":
+            if not self._window_current:
+                self._show()
+            return None
         return self._image(self.visualization_width, self.visualization_height, draw_action=True)
 
+    def _show(self) -> None:
+        """Draw the current state into the human-mode window, at most ``render_fps * 10`` frames a second (gym-pusht's
+        rate: one frame per physics step's worth of time, 100 Hz)."""
+        if self._canvas is None:
+            self._canvas = _Canvas()
+        pg = self._canvas.pg
+        if self._window is None:
+            pg.init()
+            try:
+                self._window = pg.display.set_mode((G.WORLD_SIZE, G.WORLD_SIZE))
+            except pg.error as err:
+                raise RuntimeError(f"PushT render_mode='human' needs a display ({err}); without one, set "
+                                   f"SDL_VIDEODRIVER=dummy or use render_mode='rgb_array'") from err
+            pg.display.set_caption("fpg/PushT-v0")
+            self._clock = pg.time.Clock()
+        if not self._canvas_current:
+            self._canvas.draw(self.space)
+            self._canvas_current = True
+        self._window.blit(self._canvas.surface, (0, 0))
+        pg.event.pump()
+        self._clock.tick(self.metadata["render_fps"] * G.N_SUBSTEPS)
+        pg.display.update()
+        self._window_current = True
+
     def close(self) -> None:
+        if self._window is not None and self._canvas is not None:
+            self._canvas.pg.display.quit()  # the window only: other envs' pygame surfaces stay usable
+        self._window = self._clock = None
+        self._window_current = False
         self._canvas = None
         self._canvas_current = False

@@ -1,10 +1,14 @@
 """``fpg-gym eval pusht``: Diffusion Policy's PushT protocol for baseline and FPG rows.
 
 Protocol (Diffusion Policy's ``PushTKeypointsRunner``): closed-loop receding horizon on
-``fpg/PushT-v0`` with keypoint observations, at most 300 steps, score = the episode's max
-reward, fixed evaluation seeds (Diffusion Policy's test seeds start at 100000; training
-data uses seeds below that). Every row runs the same checkpoint with the same K, sampler
-and number of steps through :func:`fpg_gym.evaluate`:
+``fpg/PushT-v0``, at most 300 steps, score = the episode's max reward, fixed evaluation seeds
+(Diffusion Policy's test seeds start at 100000; training data uses seeds below that). The env's
+``obs_type`` and the observation handed to the policy follow from the checkpoint's inputs
+(:mod:`fpg_gym.tasks.pusht.obs_mapping`: keypoints for ``builtin:pusht`` and DP low-dim policies,
+``pixels_agent_pos`` for LeRobot and DP image policies, ``environment_state_agent_pos`` for LeRobot
+state policies), or from ``PushTEvalSettings.obs_type``; both are recorded in the JSON's
+``protocol``. Every row runs the same checkpoint with the same K, sampler and number of steps
+through :func:`fpg_gym.evaluate`:
 
 * ``none``: unguided DDPM, first candidate executed (Diffusion Policy draws one sample).
 * ``none+blend``: unguided, TFDS blending of the K candidates (ablation).
@@ -23,11 +27,12 @@ from pathlib import Path
 from typing import Any
 
 from fpg_gym.policies import checkpoint_sha256, load_policy
+from fpg_gym.tasks.pusht.obs_mapping import PushTObsMapping, pusht_obs_mapping
 from fpg_gym.tasks.pusht.settings import PUSHT_METHODS, PushTEvalSettings
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper
 
-__all__ = ["PUSHT_METHODS", "PushTEvalSettings", "pusht_agent", "run_pusht_eval", "format_pusht_table",
-           "plot_pusht_bars"]
+__all__ = ["PUSHT_METHODS", "PushTEvalSettings", "policy_obs_mapping", "pusht_agent", "run_pusht_eval",
+           "format_pusht_table", "plot_pusht_bars"]
 
 #: the intervals of a PushT row (:data:`fpg_gym.core.stats.CI_METHODS` names)
 PUSHT_CI_METHOD = {"mean_score": "t", "success_rate": "wilson"}
@@ -39,12 +44,25 @@ def _sampler_settings(settings: PushTEvalSettings, policy) -> dict[str, Any]:
             "tail_steps": min(FPGConfig().tail_steps, steps)}
 
 
-def pusht_agent(settings: PushTEvalSettings, method: str, policy) -> FPGPolicyWrapper:
-    """The agent of one table row."""
+def policy_obs_mapping(policy, obs_type: str = "auto") -> PushTObsMapping:
+    """The ``fpg/PushT-v0`` obs_type and observation mapping for ``policy`` (its ``obs_keys`` and ``obs_shapes``)."""
+    try:
+        shapes = policy.obs_shapes
+    except NotImplementedError as err:
+        raise ValueError(f"{type(policy).__name__} declares no obs_shapes, so no PushT observation can be matched to "
+                         f"it") from err
+    return pusht_obs_mapping(policy.obs_keys, shapes, obs_type)
+
+
+def pusht_agent(settings: PushTEvalSettings, method: str, policy,
+                mapping: PushTObsMapping | None = None) -> FPGPolicyWrapper:
+    """The agent of one table row; ``mapping`` (default: :func:`policy_obs_mapping` of ``settings.obs_type``)
+    feeds it."""
     sampler_method, blending = PUSHT_METHODS[method]
     cfg = replace(FPGConfig(), method=sampler_method, blending=blending, num_candidates=settings.num_candidates,
                   **_sampler_settings(settings, policy))
-    return FPGPolicyWrapper(policy, None, cfg)
+    mapping = mapping or policy_obs_mapping(policy, settings.obs_type)
+    return FPGPolicyWrapper(policy, None, cfg, obs_adapter=mapping)
 
 
 def run_pusht_eval(settings: PushTEvalSettings, policy=None, out_dir: str | Path | None = None,
@@ -58,15 +76,16 @@ def run_pusht_eval(settings: PushTEvalSettings, policy=None, out_dir: str | Path
     from fpg_gym.evaluation.runner import evaluate
 
     policy = policy or load_policy(settings.checkpoint)
+    mapping = policy_obs_mapping(policy, settings.obs_type)  # before any env is made: a misfit fails here
     seeds = list(range(settings.seed_start, settings.seed_start + settings.episodes))
-    env_kwargs = {"obs_type": "keypoints", "max_episode_steps": settings.max_episode_steps}
+    env_kwargs = {**mapping.env_kwargs, "max_episode_steps": settings.max_episode_steps}
     if video is not None:
         env_kwargs.update(visualization_width=settings.video_size, visualization_height=settings.video_size)
     from fpg_gym.evaluation.workers import worker_pool
 
     rows: dict[str, Any] = {}
     with worker_pool(settings.backend, settings.workers, settings.num_envs) as pool:
-        results = {method: evaluate(pusht_agent(settings, method, policy), "fpg/PushT-v0", seeds=seeds,
+        results = {method: evaluate(pusht_agent(settings, method, policy, mapping), "fpg/PushT-v0", seeds=seeds,
                                     num_envs=settings.num_envs, env_kwargs=env_kwargs,
                                     sampler_seed=settings.sampler_seed, progress=progress, video_dir=video,
                                     agent_name=method, backend=settings.backend, ray_address=settings.ray_address,
@@ -84,7 +103,7 @@ def run_pusht_eval(settings: PushTEvalSettings, policy=None, out_dir: str | Path
     table: dict[str, Any] = {
         "checkpoint": settings.checkpoint, "checkpoint_sha256": checkpoint_sha256(settings.checkpoint),
         "n_episodes": len(seeds), "seeds": [seeds[0], seeds[-1]],
-        "protocol": {"obs_type": "keypoints", "max_episode_steps": settings.max_episode_steps,
+        "protocol": {**mapping.describe(), "max_episode_steps": settings.max_episode_steps,
                      "num_candidates": settings.num_candidates, **_sampler_settings(settings, policy),
                      "n_action_steps": policy.n_action_steps, "score": "max reward over the episode"},
         "methods": rows,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["PUSHT_METHODS", "PUSHT_TEST_SEED_START", "PushTEvalSettings"]
+__all__ = ["PUSHT_METHODS", "PUSHT_OBS_TYPES", "PUSHT_OBS_TYPE_CHOICES", "PUSHT_TEST_SEED_START", "PushTEvalSettings"]
 
 
 #: row name -> (sampler method, blending)
@@ -17,6 +17,12 @@ PUSHT_METHODS: dict[str, tuple[str, str]] = {
 }
 
 PUSHT_TEST_SEED_START = 100_000
+
+#: the ``obs_type`` values of ``fpg/PushT-v0`` (``fpg_gym.tasks.pusht.env.OBS_TYPES`` is this tuple)
+PUSHT_OBS_TYPES: tuple[str, ...] = ("state", "keypoints", "environment_state_agent_pos", "pixels", "pixels_agent_pos")
+#: what ``eval pusht --obs-type`` accepts: ``auto`` (derived from the checkpoint, see
+#: :func:`fpg_gym.tasks.pusht.obs_mapping.pusht_obs_mapping`) or one of the env's obs types
+PUSHT_OBS_TYPE_CHOICES: tuple[str, ...] = ("auto", *PUSHT_OBS_TYPES)
 
 
 @dataclass
@@ -37,10 +43,13 @@ class PushTEvalSettings:
     backend: str = "local"  # "processes" (local workers) or "ray": split the episodes across processes
     ray_address: str | None = None
     workers: int | None = None  # backend "processes": worker processes (default min(num_envs, cores))
+    obs_type: str = "auto"  # the env's obs_type, or "auto": derived from the checkpoint's inputs
 
     def __post_init__(self) -> None:
         unknown = [m for m in self.methods if m not in PUSHT_METHODS]
         if unknown:
             raise ValueError(f"unknown methods {unknown}; expected some of {sorted(PUSHT_METHODS)}")
+        if self.obs_type not in PUSHT_OBS_TYPE_CHOICES:
+            raise ValueError(f"obs_type must be one of {list(PUSHT_OBS_TYPE_CHOICES)}, got {self.obs_type!r}")
         if self.episodes < 1 or self.num_envs < 1:
             raise ValueError(f"episodes and num_envs must be >= 1, got {self.episodes}, {self.num_envs}")

@@ -280,7 +280,7 @@ def test_step_before_reset_raises():
     "kwargs",
     [
         {"obs_type": "rgb"},
-        {"render_mode": "human"},
+        {"render_mode": "ansi"},
         {"reset_distribution": "dp"},
         {"block_cog": (1.0,)},
         {"block_cog": (np.nan, 0.0)},
@@ -327,3 +327,65 @@ def test_bench_pusht_smoke():
         bench_pusht(steps=0)
     with pytest.raises(ValueError):
         bench_pusht(steps=5, obs_types=("rgb",))
+
+
+def test_reward_is_numpy_float64_like_gym_pusht():
+    """gym-pusht 0.1.8 returns ``np.clip(coverage / 0.95, 0, 1)``: a numpy.float64 (a float subclass)."""
+    env = PushTEnv(obs_type="state")
+    env.reset(seed=0)
+    _, reward, *_ = env.step(np.array([256.0, 256.0]))
+    assert type(reward) is np.float64 and isinstance(reward, float)
+    import gymnasium as gym
+
+    env = gym.make("fpg/PushT-v0")
+    env.reset(seed=0)
+    _, reward, *_ = env.step(np.array([256.0, 256.0]))
+    assert type(reward) is np.float64
+    assert PushTEnv.metadata["render_modes"] == ["rgb_array", "human"]
+
+
+def test_human_render_mode_steps_and_renders(monkeypatch):
+    """A pygame window (SDL's dummy video driver here, so no display is needed), as gym-pusht's human mode."""
+    pytest.importorskip("pygame", reason="render_mode='human' needs pygame")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    import gymnasium as gym
+
+    env = gym.make("fpg/PushT-v0", obs_type="pixels_agent_pos", render_mode="human")
+    obs, _ = env.reset(seed=3)
+    assert obs["pixels"].shape == (96, 96, 3) and obs["pixels"].dtype == np.uint8  # pixels still observed
+    window = env.unwrapped._window
+    assert window is not None and window.get_size() == (512, 512)
+    for _ in range(3):
+        obs, reward, *_ = env.step(np.array([200.0, 300.0]))
+        assert env.render() is None
+    frame = np.transpose(np.array(__import__("pygame").surfarray.pixels3d(window)), (1, 0, 2))
+    env.unwrapped.render_mode = "rgb_array"  # the same state, drawn into an array, is what the window shows
+    canvas = env.unwrapped._image(512, 512, draw_action=False)
+    np.testing.assert_array_equal(frame, canvas)
+    env.close()
+    assert env.unwrapped._window is None
+
+
+def test_lerobot_plugin_registers_the_id_lerobot_eval_makes():
+    """What ``lerobot-eval --env.type=pusht --env.task=FPG-PushT-v0 --env.discover_packages_path=PLUGIN`` does
+    with our side, without LeRobot: import the package and walk its submodules (``lerobot.configs.parser.load_plugin``),
+    then ``gym.make("gym_pusht/FPG-PushT-v0", disable_env_checker=True, **PushtEnv().gym_kwargs)`` with LeRobot 0.6.1's
+    defaults."""
+    import importlib
+    import pkgutil
+
+    plugin = importlib.import_module("fpg_gym.envs.lerobot_plugin")
+    assert [m.name for m in pkgutil.iter_modules(plugin.__path__)] == []  # a package: LeRobot needs __path__
+    assert plugin.GYM_PUSHT_ALIAS == "gym_pusht/FPG-PushT-v0" and "gym_pusht/PushT-v0" not in gym.registry
+    lerobot_gym_kwargs = {"obs_type": "pixels_agent_pos", "render_mode": "rgb_array", "visualization_width": 384,
+                          "visualization_height": 384, "max_episode_steps": 300}
+    env = gym.make(plugin.GYM_PUSHT_ALIAS, disable_env_checker=True, **lerobot_gym_kwargs)
+    ours = gym.make("fpg/PushT-v0", **lerobot_gym_kwargs)
+    assert env.spec.max_episode_steps == 300 and env.observation_space == ours.observation_space
+    assert env.observation_space["pixels"].shape == (96, 96, 3) and env.action_space == ours.action_space
+    (obs, _), (obs2, _) = env.reset(seed=7), ours.reset(seed=7)
+    np.testing.assert_array_equal(obs["pixels"], obs2["pixels"])
+    assert env.render().shape == (384, 384, 3)
+    from fpg_gym.evaluation.metrics import episode_metrics_for
+
+    assert episode_metrics_for(plugin.GYM_PUSHT_ALIAS) is episode_metrics_for("fpg/PushT-v0")
