@@ -205,6 +205,8 @@ NAVLAT = "bench_latency_imagenav.json"
 RENDER = "bench_render_imagenav.json"
 EVAL = "bench_eval.json"
 ENV = "bench_env_maze2d.json"
+PENV = "bench_env_pusht.json"  # our PushT env alone (main venv, pymunk 7)
+PVS = "bench_env_pusht_vs_gym_pusht.json"  # beside gym-pusht 0.1.8 (scratch venv, pymunk 6)
 
 README = "README.md"
 M2 = "docs/maze2d_results.md"
@@ -212,6 +214,8 @@ PT = "docs/pusht_results.md"
 IN = "docs/imagenav_results.md"
 PMD = "docs/pointmaze.md"
 BM = "docs/benchmarks.md"
+PTE = "docs/envs/pusht.md"
+PI = "docs/policies_imagenav.md"
 
 OL = "0/methods"  # maze2d_eval.json open loop
 C50 = "1/methods"  # maze2d_eval.json closed loop, 50 maps
@@ -510,6 +514,50 @@ NUMBERS: list[Num] = [
     Num("docs/evaluation.md", "1.3", EVAL, "pool_start_s", f1, "({} s for two workers here, measured"),
     Num("docs/evaluation.md", "1.91", EVAL, "ratio_to_num_envs_1/2-processes", f2, "give **{}x** the throughput"),
     Num("docs/evaluation.md", "1.12", EVAL, "ratio_to_num_envs_1/2-local", f2, "one process give {}x ("),
+    # ---- docs/benchmarks.md, PushT env speed
+    Num(BM, "2000", PENV, "steps", d, "unwrapped env, {} uniform random actions per run"),
+    Num(BM, "3", PENV, "rounds", d, "excluded), median of {} rounds, pymunk"),
+    Num(BM, "7.3.1", PENV, "versions/pymunk", str, "median of 3 rounds, pymunk {}: 2,549"),
+    Num(BM, "2,549", PENV, "steps_per_second/state", fx(",.0f"), "pymunk 7.3.1: {} (`state`)"),
+    Num(BM, "3,236", PENV, "steps_per_second/keypoints", fx(",.0f"), "{} (`keypoints`),"),
+    Num(BM, "2,655", PENV, "steps_per_second/environment_state_agent_pos", fx(",.0f"),
+        "{} (`environment_state_agent_pos`), 647"),
+    Num(BM, "647", PENV, "steps_per_second/pixels", fx(",.0f"), "{} (`pixels`), 570"),
+    Num(BM, "570", PENV, "steps_per_second/pixels_agent_pos", fx(",.0f"), "{} (`pixels_agent_pos`) steps/s. This run"),
+    Num(BM, "5.23", PENV, "load_average_at_start/0", f2, "(load average {} at the start, 4.95"),
+    Num(BM, "4.95", PENV, "load_average_at_end/0", f2, "at the start, {} at the end), so these absolute"),
+    # ---- docs/envs/pusht.md, "Speed" (both runs share the protocol)
+    Num(PTE, "2000", PVS, "steps", same(d), "Every run steps the same {} actions", derive=lambda *v: v,
+        more=(f"{PENV}:steps",)),
+    Num(PTE, "300", PVS, "episode_steps", same(d), "on termination and every\n{} steps) are not timed",
+        derive=lambda *v: v, more=(f"{PENV}:episode_steps",)),
+    Num(PTE, "50", PVS, "warmup_steps", same(d), "each env first takes {} untimed steps", derive=lambda *v: v,
+        more=(f"{PENV}:warmup_steps",)),
+    Num(PTE, "3", PVS, "rounds", same(d), "The figures are medians over {}\nrounds.", derive=lambda *v: v,
+        more=(f"{PENV}:rounds",)),
+    Num(PTE, "6.11.1", PVS, "versions/pymunk", str, "so pip installed pymunk {} in the venv"),
+    Num(PTE, "0.1.8", PVS, "gym_pusht/version", str, "pip install gym-pusht=={}"),
+    Num(PTE, "0.1.8", PVS, "gym_pusht/version", str, "Both envs ran in one process, on gym-pusht {}, pymunk"),
+    Num(PTE, "6.11.1", PVS, "versions/pymunk", str, "on gym-pusht 0.1.8, pymunk {}, pygame"),
+    Num(PTE, "2.6.1", PVS, "versions/pygame", str, "pymunk 6.11.1, pygame {} and OpenCV"),
+    Num(PTE, "4.14.0", PVS, "versions/opencv", str, "pygame 2.6.1 and OpenCV {}, on 2"),
+    Num(PTE, "4.34", PVS, "load_average_at_start/0", f2, "(load average {} at the start, 5.16"),
+    Num(PTE, "5.16", PVS, "load_average_at_end/0", f2, "at the start, {} at the end), so the absolute"),
+    Num(PTE, "7.3.1", PENV, "versions/pymunk", str, "With pymunk {} (the main venv"),
+    Num(PTE, "5.23", PENV, "load_average_at_start/0", f2, "load average {} at the start), ours ran"),
+    Num(PTE, "2,549", PENV, "steps_per_second/state", fx(",.0f"), "ours ran at {} (`state`)"),
+    Num(PTE, "3,236", PENV, "steps_per_second/keypoints", fx(",.0f"), "\n{} (`keypoints`), 2,655"),
+    Num(PTE, "2,655", PENV, "steps_per_second/environment_state_agent_pos", fx(",.0f"),
+        "{} (`environment_state_agent_pos`), 647"),
+    Num(PTE, "647", PENV, "steps_per_second/pixels", fx(",.0f"), "{} (`pixels`) and 570"),
+    Num(PTE, "570", PENV, "steps_per_second/pixels_agent_pos", fx(",.0f"), "570\n(`pixels_agent_pos`) steps/s"),
+    # ---- docs/envs/maze2d.md
+    Num("docs/envs/maze2d.md", "121,642", ENV, "steps_per_second", fx(",.0f"), "excluding resets: {} steps/s with"),
+    # ---- docs/policies_imagenav.md, "Measured speed"
+    Num(PI, "cpu (x86_64)", NAVLAT, "device", str, "the evaluation's guidance on the guided rows: {},"),
+    Num(PI, "2", NAVLAT, "torch_threads", d, "{} torch threads, median of 15 rounds"),
+    Num(PI, "15", NAVLAT, "repeats", d, "median of {} rounds with the rows interleaved"),
+    Num(PI, "3.4", NAVLAT, "encode_ms", f1, "plus the transformer) takes {} ms and is included"),
 ]
 
 
@@ -715,6 +763,35 @@ def guidance_study(r: Results) -> list[Block]:
     return blocks
 
 
+def pusht_speed(r: Results) -> list[Block]:
+    """docs/envs/pusht.md: ours beside gym-pusht, interleaved in one run (ratios: medians of per-round ratios)."""
+    t = r[PVS]
+    g = t["gym_pusht"]
+    lines = ["| obs type | gym-pusht steps/s | ours steps/s | ours / gym-pusht, per round | ours / gym-pusht, median |",
+             "|---" * 5 + "|"]
+    for obs, ours in t["steps_per_second"].items():
+        if obs in g["obs_types"]:
+            per_round = ", ".join(f"{rnd[obs]:.2f}" for rnd in g["ratio_per_round"])
+            lines.append(f"| `{obs}` | {g['steps_per_second'][obs]:.0f} | {ours:.0f} | {per_round} "
+                         f"| **{g['ratio_ours_to_gym_pusht'][obs]:.1f}x** |")
+        else:
+            lines.append(f"| `{obs}` | — (no such obs type) | {ours:.0f} | — | — |")
+    return [lines]
+
+
+def imagenav_policy_speed(r: Results) -> list[Block]:
+    """docs/policies_imagenav.md: total ms per decision, one column per number of DDIM steps."""
+    rows = r[NAVLAT]["rows"]
+    steps = sorted({row["steps"] for row in rows}, reverse=True)
+    lines = ["| row | method | K | blending | TFDS tail |" + "".join(f" total ms, DDIM {s} steps |" for s in steps),
+             "|---" * (5 + len(steps)) + "|"]
+    for name in dict.fromkeys(row["row"] for row in rows):
+        first = next(row for row in rows if row["row"] == name)
+        lines.append(f"| {name} | `{first['method']}` | {first['candidates']} | {first['blending']} "
+                     f"| {'yes' if first['tfds'] else 'no'} |" + "".join(f" {lat(rows, name, s):.1f} |" for s in steps))
+    return [lines]
+
+
 @dataclass(frozen=True)
 class Table:
     page: str
@@ -740,6 +817,8 @@ TABLES: list[Table] = [
     Table(BM, latency_targets, LAT, "rows/8/ops_cosine_to_exact"),
     Table(BM, eval_throughput, EVAL, "steps_per_second/2/2-local"),
     Table(GS, guidance_study, STUDY, "open_loop/1/collision_rate"),
+    Table(PTE, pusht_speed, PVS, "gym_pusht/ratio_per_round/2/pixels"),
+    Table(PI, imagenav_policy_speed, NAVLAT, "rows/7/total_ms"),
 ]
 
 

@@ -17,11 +17,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                             "cli: fpg-gym --help start-up time")
     bench.add_argument("--json", type=output_file, default=None, help="write results to this JSON file")
     bench.add_argument("--repeats", type=positive_int, default=20)
-    bench.add_argument("--steps", type=positive_int, default=20000, help="env steps (bench env)")
+    bench.add_argument("--steps", type=positive_int, default=None,
+                       help="env steps per timed run (bench env; default: maze2d 20000, pusht 2000, imagenav 2000 "
+                            "frames per scene)")
     bench.add_argument("--env", choices=["maze2d", "pusht", "imagenav"], default="maze2d",
                        help="env for bench env (imagenav: egocentric 96x96 rendering, frames/s)")
     bench.add_argument("--episodes", type=positive_int, default=8, help="episodes per setting (bench eval)")
-    bench.add_argument("--rounds", type=positive_int, default=3, help="interleaved rounds (bench eval)")
+    bench.add_argument("--rounds", type=positive_int, default=3,
+                       help="interleaved rounds (bench eval; bench env --env pusht: ours and gym-pusht's env, "
+                            "when gym_pusht is importable)")
     bench.add_argument("--max-episode-steps", type=positive_int, default=64, help="episode cap (bench eval)")
     bench.add_argument("--policy", default=None,
                        help="latency of a navigation checkpoint (e.g. builtin:imagenav) instead of stand-in models")
@@ -51,15 +55,16 @@ def run(args: argparse.Namespace) -> int:
     elif args.env == "imagenav":
         from fpg_gym.tasks.imagenav.render import bench_render
 
-        result = {"env": "fpg/ImageNav-v0", "render": [bench_render(frames=min(args.steps, 2000), scene_id=scene)
+        frames = min(args.steps or 2000, 2000)
+        result = {"env": "fpg/ImageNav-v0", "render": [bench_render(frames=frames, scene_id=scene)
                                                        for scene in ("indoor-0", "open-0")]}
     elif args.env == "pusht":
-        from fpg_gym.bench.env import bench_pusht
+        from fpg_gym.bench.env import bench_pusht_report
 
-        result = {"env": "fpg/PushT-v0", "steps_per_second": bench_pusht(steps=args.steps)}
+        result = bench_pusht_report(steps=args.steps or 2000, rounds=args.rounds)
     else:
         from fpg_gym.bench.env import bench_env
 
-        result = bench_env(steps=args.steps)
+        result = bench_env(steps=args.steps or 20000)
     write_json(result, args.json)
     return 0
