@@ -104,13 +104,6 @@ class Conv1dBlock(nn.Module):
         return self.block(x)
 
 
-class _Unsqueeze(nn.Module):
-    """``(B, C) -> (B, C, 1)`` (Diffusion Policy uses einops' Rearrange here; no params)."""
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return x.unsqueeze(-1)
-
-
 class ConditionalResidualBlock1D(nn.Module):
     """Two conv blocks with FiLM conditioning (per-channel scale and bias) in between."""
 
@@ -133,21 +126,24 @@ class ConditionalResidualBlock1D(nn.Module):
         cond_channels = out_channels * 2 if cond_predict_scale else out_channels
         self.cond_predict_scale = cond_predict_scale
         self.out_channels = out_channels
-        self.cond_encoder = nn.Sequential(nn.Mish(), nn.Linear(cond_dim, cond_channels), _Unsqueeze())
+        # Diffusion Policy's third entry, einops' Rearrange (B, C) -> (B, C, 1), has no parameters: forward
+        # unsqueezes instead (one module call less per block; the state-dict keys are the same)
+        self.cond_encoder = nn.Sequential(nn.Mish(), nn.Linear(cond_dim, cond_channels))
         self.residual_conv = (
             nn.Conv1d(in_channels, out_channels, 1) if in_channels != out_channels else nn.Identity()
         )
 
     def forward(self, x: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         # x: (B, in_channels, H), cond: (B, cond_dim)
-        out = self.blocks[0](x)
-        embed = self.cond_encoder(cond)  # (B, cond_channels, 1)
+        first, second = self.blocks
+        out = first(x)
+        embed = self.cond_encoder(cond).unsqueeze(-1)  # (B, cond_channels, 1)
         if self.cond_predict_scale:
             scale, bias = embed[:, : self.out_channels], embed[:, self.out_channels :]
             out = scale * out + bias
         else:
             out = out + embed
-        out = self.blocks[1](out)
+        out = second(out)
         return out + self.residual_conv(x)
 
 

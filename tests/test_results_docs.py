@@ -205,6 +205,7 @@ NAVLAT = "bench_latency_imagenav.json"
 RENDER = "bench_render_imagenav.json"
 EVAL = "bench_eval.json"
 ENV = "bench_env_maze2d.json"
+LOADERS = "bench_loaders.json"
 
 README = "README.md"
 M2 = "docs/maze2d_results.md"
@@ -506,6 +507,38 @@ NUMBERS: list[Num] = [
     Num(BM, "1.84", EVAL, "load_average_at_end/0", f2, "(load average {} at the end of the run)"),
     Num(BM, "42.7", EVAL, "steps_per_second/0/1", f1, "The first round's `1` ({}) and"),
     Num(BM, "34.8", EVAL, "steps_per_second/1/1", f1, "and the second's ({}) show"),
+    # ---- docs/benchmarks.md, bench loaders (rows: lerobot06 state, image; lerobot05 state, image; dp lowdim,
+    # image, hybrid)
+    Num(BM, "cpu (x86_64), 1 threads, torch 2.14.1+cu130", LOADERS, "device", str, "Device: `{}`, 30 rounds"),
+    Num(BM, "30", LOADERS, "repeats", d, "torch 2.14.1+cu130`, {} rounds after"),
+    Num(BM, "2", LOADERS, "warmup", d, "rounds after {} warm-up"),
+    Num(BM, "7", LOADERS, "load_repeats", d, "{} timed loads per side"),
+    Num(BM, "3", LOADERS, "rows", d, "**Met in {} of the 7 rows.**",
+        derive=lambda rows: sum(all(v <= 1.0 for v in r["ratio_ours_over_theirs"].values()) for r in rows)),
+    Num(BM, "7", LOADERS, "rows", d, "Met in 3 of the {} rows", derive=len),
+    Num(BM, "1.01-1.07", LOADERS, "rows", span(".2f"), "one chunk ratio is {}: at parity",
+        derive=lambda rows: [max(r["ratio_ours_over_theirs"]["chunk_b1"], r["ratio_ours_over_theirs"]["chunk_b4"])
+                             for r in rows if max(r["ratio_ours_over_theirs"].values()) > 1.0]),
+    Num(BM, "2.1x-20", LOADERS, "rows", lambda v: f"{min(v):.1f}x-{max(v):.0f}", "Ours is {}x faster",
+        derive=lambda rows: [1 / r["ratio_ours_over_theirs"]["load"] for r in rows if r["family"] != "dp-lowdim"]),
+    Num(BM, "0.99", LOADERS, "rows/4/ratio_ours_over_theirs/load", f2, "is at parity ({})."),
+    Num(BM, "0.26-0.57", LOADERS, "rows/2/theirs/load_ms", span(".2f"), "is the slowest ({} s)",
+        derive=lambda a, b: [a / 1000, b / 1000], more=(f"{LOADERS}:rows/3/theirs/load_ms",)),
+    Num(BM, "0.63-0.77", LOADERS, "rows", span(".2f"), "for the image policies ({})",
+        derive=lambda rows: [r["ratio_ours_over_theirs"]["chunk_b4"] for r in rows if "image" in r["family"]
+                             or r["family"] == "dp-hybrid"]),
+    Num(BM, "1.00-1.01", LOADERS, "rows", span(".2f"), "low-dim ones\n  ({})",
+        derive=lambda rows: [r["ratio_ours_over_theirs"]["chunk_b4"] for r in rows
+                             if r["family"] in ("lerobot-state", "dp-lowdim")]),
+    Num(BM, "0.93-1.07", LOADERS, "rows", span(".2f"), "Chunk at batch 1: {}, above",
+        derive=lambda rows: [r["ratio_ours_over_theirs"]["chunk_b1"] for r in rows]),
+    Num(BM, "three", LOADERS, "rows", str, "above 1.0 in {} rows",
+        derive=lambda rows: word(sum(r["ratio_ours_over_theirs"]["chunk_b1"] > 1.0 for r in rows))),
+    Num(BM, "1.07", LOADERS, "rows/2/ratio_ours_over_theirs/chunk_b1", f2, "`lerobot05_state_ddim` ({}),"),
+    Num(BM, "1.04", LOADERS, "rows/3/ratio_ours_over_theirs/chunk_b1", f2, "`lerobot05_image_sep_gn` ({})"),
+    Num(BM, "1.01", LOADERS, "rows/5/ratio_ours_over_theirs/chunk_b1", f2, "`dp_image_tiny` ({})."),
+    Num(BM, "0.00034", LOADERS, "rows", fx(".5f"), "differ by at most {} in env units",
+        derive=lambda rows: max(max(r["max_abs_action_diff"].values()) for r in rows)),
     # ---- docs/evaluation.md
     Num("docs/evaluation.md", "1.3", EVAL, "pool_start_s", f1, "({} s for two workers here, measured"),
     Num("docs/evaluation.md", "1.91", EVAL, "ratio_to_num_envs_1/2-processes", f2, "give **{}x** the throughput"),
@@ -690,6 +723,20 @@ def eval_throughput(r: Results) -> list[Block]:
     return [lines]
 
 
+def loaders(r: Results) -> list[Block]:
+    """docs/benchmarks.md's table of ``fpg-gym bench loaders``: ours vs the source library, per checkpoint."""
+    lines = ["| checkpoint | source library | scheduler, steps | load ms ours / theirs | chunk ms B=1 ours / theirs "
+             "| chunk ms K=4 ours / theirs | ours / theirs: load, B=1, K=4 | target |", "|---" * 8 + "|"]
+    for row in r[LOADERS]["rows"]:
+        o, t, q = row["ours"], row["theirs"], row["ratio_ours_over_theirs"]
+        lines.append(f"| `{row['checkpoint']}` | {row['theirs_library']} | {row['scheduler']}, "
+                     f"{row['num_inference_steps']} | {o['load_ms']:.1f} / {t['load_ms']:.1f} "
+                     f"| {o['chunk_ms_b1']:.1f} / {t['chunk_ms_b1']:.1f} | {o['chunk_ms_b4']:.1f} / "
+                     f"{t['chunk_ms_b4']:.1f} | {q['load']:.2f}, {q['chunk_b1']:.2f}, {q['chunk_b4']:.2f} "
+                     f"| {'met' if row['target_met'] else '**not met**'} |")
+    return [lines]
+
+
 STUDY = "maze2d_guidance_study_validation.json"
 GS = "docs/guidance_study.md"
 
@@ -739,6 +786,7 @@ TABLES: list[Table] = [
     Table(BM, latency, LAT, "rows/12/total_ms"),
     Table(BM, latency_targets, LAT, "rows/8/ops_cosine_to_exact"),
     Table(BM, eval_throughput, EVAL, "steps_per_second/2/2-local"),
+    Table(BM, loaders, LOADERS, "rows/0/ours/chunk_ms_b1"),
     Table(GS, guidance_study, STUDY, "open_loop/1/collision_rate"),
 ]
 

@@ -664,11 +664,14 @@ class GuidedSampler:
                 if in_tail and cfg.fds_estimator == "exact" and normal_kind not in ("exact", "exact-fd"):
                     fds = self._tfds(None, cond_rows, actions, t_batch, alpha_bar, probe_generator)
             else:
-                with torch.enable_grad():
-                    c_in = cond_rows.detach().requires_grad_(in_tail)
-                    eps, _h = policy.eps_and_head_input(actions.detach(), t_batch, c_in)
-                    if in_tail:
+                if in_tail:  # TFDS differentiates eps with respect to cond
+                    with torch.enable_grad():
+                        c_in = cond_rows.detach().requires_grad_(True)
+                        eps, _h = policy.eps_and_head_input(actions.detach(), t_batch, c_in)
                         fds = self._tfds(eps, c_in, actions, t_batch, alpha_bar, probe_generator)
+                else:  # nothing differentiates eps here: no autograd graph (it costs as much as the forward)
+                    with torch.no_grad():
+                        eps = policy.predict_eps(actions.detach(), t_batch, cond_rows)
                 if normal_here:  # ops
                     normal_t = ops_normal(eps.detach(), weight_matrix)
             eps = eps.detach()

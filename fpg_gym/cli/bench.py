@@ -1,10 +1,11 @@
-"""``fpg-gym bench latency|env|eval``: sampler latency, env step throughput, evaluation throughput."""
+"""``fpg-gym bench latency|env|eval|cli|loaders``: sampler latency, env step throughput, evaluation throughput,
+start-up time, and our checkpoint loaders beside the source libraries."""
 
 from __future__ import annotations
 
 import argparse
 
-from fpg_gym.cli.args import output_file, positive_int
+from fpg_gym.cli.args import existing_path, non_negative_int, output_file, positive_int
 from fpg_gym.cli.output import write_json
 
 __all__ = ["add_parser", "run"]
@@ -12,9 +13,10 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks: sampler latency, env speed")
-    bench.add_argument("what", choices=["latency", "env", "eval", "cli"],
+    bench.add_argument("what", choices=["latency", "env", "eval", "cli", "loaders"],
                        help="latency: per decision; env: step throughput; eval: evaluation throughput; "
-                            "cli: fpg-gym --help start-up time")
+                            "cli: fpg-gym --help start-up time; loaders: load time and unguided chunk latency "
+                            "of our loaders vs the source libraries (LeRobot, Diffusion Policy)")
     bench.add_argument("--json", type=output_file, default=None, help="write results to this JSON file")
     bench.add_argument("--repeats", type=positive_int, default=20)
     bench.add_argument("--steps", type=positive_int, default=20000, help="env steps (bench env)")
@@ -25,6 +27,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     bench.add_argument("--max-episode-steps", type=positive_int, default=64, help="episode cap (bench eval)")
     bench.add_argument("--policy", default=None,
                        help="latency of a navigation checkpoint (e.g. builtin:imagenav) instead of stand-in models")
+    bench.add_argument("--reference-python", action="append", default=None, metavar="PYTHON",
+                       help="bench loaders: an interpreter with a source library (LeRobot, Diffusion Policy) "
+                            "that times the library's side; repeatable (default: this interpreter)")
+    bench.add_argument("--dp-src", type=existing_path, default=None,
+                       help="bench loaders: the Diffusion Policy sources (put on the reference python's sys.path)")
+    bench.add_argument("--checkpoint", action="append", default=None, metavar="NAME",
+                       help="bench loaders: only these fixtures (repeatable; default: all)")
+    bench.add_argument("--load-repeats", type=positive_int, default=7, help="timed loads per side (bench loaders)")
+    bench.add_argument("--warmup", type=non_negative_int, default=2, help="untimed chunks per side (bench loaders)")
+    bench.add_argument("--threads", type=positive_int, default=1, help="torch threads of both sides (bench loaders)")
     bench.add_argument("--quick", action="store_true", help="tiny settings (for tests)")
     bench.add_argument("--no-progress", action="store_true")
     bench.set_defaults(func=run)
@@ -40,6 +52,16 @@ def run(args: argparse.Namespace) -> int:
         from fpg_gym.bench.latency import bench_latency
 
         result = bench_latency(repeats=args.repeats, quick=args.quick, progress=not args.no_progress)
+    elif args.what == "loaders":
+        from fpg_gym.bench.loaders import FIXTURES, bench_loaders
+
+        known = [f.name for f in FIXTURES]
+        unknown = [name for name in args.checkpoint or () if name not in known]
+        if unknown:
+            raise ValueError(f"--checkpoint {unknown[0]!r} is not a fixture of bench loaders; choose from {known}")
+        result = bench_loaders(repeats=args.repeats, load_repeats=args.load_repeats, warmup=args.warmup,
+                               threads=args.threads, reference_pythons=args.reference_python, dp_src=args.dp_src,
+                               checkpoints=args.checkpoint, progress=not args.no_progress)
     elif args.what == "cli":
         from fpg_gym.bench.cli import bench_cli
 
