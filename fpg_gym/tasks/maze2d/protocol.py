@@ -52,7 +52,7 @@ from fpg_gym.core.jsonio import write_json_file
 from fpg_gym.core.stats import t_interval, wilson_interval
 from fpg_gym.policies import checkpoint_sha256, load_policy
 from fpg_gym.tasks.maze2d.data import sample_episode
-from fpg_gym.tasks.maze2d.settings import DEMO_METHODS, METHOD_SPECS, EvalSettings
+from fpg_gym.tasks.maze2d.settings import DEMO_CLOSED_LOOP_METHODS, DEMO_METHODS, METHOD_SPECS, EvalSettings
 from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, GuidanceContext, GuidedSampler, TSDFGuidance, blend
 
 
@@ -353,9 +353,12 @@ def _collides(plan: np.ndarray, tsdf: np.ndarray) -> bool:
 
 
 def run_maze2d_eval(settings: EvalSettings, figure: str | Path | None = None, progress: bool = True,
-                    video_dir: str | Path | None = None):
-    """Run the requested protocols. One protocol -> one table dict; both -> a list of them."""
-    policy = load_policy(settings.checkpoint)
+                    video_dir: str | Path | None = None, policy=None):
+    """Run the requested protocols. One protocol -> one table dict; both -> a list of them.
+
+    ``policy``: the loaded ``settings.checkpoint`` (loaded here when None).
+    """
+    policy = policy or load_policy(settings.checkpoint)
     tables = []
     if "open_loop" in settings.protocols:
         table, artefacts = evaluate_open_loop(settings, policy, progress)
@@ -415,15 +418,22 @@ def run_demo(out_dir: Path, n_maps: int = 40, closed_loop_maps: int = 8, progres
              drift_maps: int = 0, cosine_maps: int = 0) -> dict:
     """``fpg-gym demo``: a small version of the table with the shipped checkpoint.
 
-    The Fisher diagnostics (drift per method, OPS-vs-exact normal cosine) are off here: they cost
-    more than the table itself; ``fpg-gym eval maze2d`` computes them (``--drift-maps``, ``--cosine-maps``).
+    Open loop on ``n_maps`` maps with :data:`DEMO_METHODS`, closed loop on ``closed_loop_maps`` maps with
+    :data:`DEMO_CLOSED_LOOP_METHODS` (the one-probe ``fpg-paper`` row is open-loop only here: in closed loop its
+    double back-propagation at every replan costs more than the other rows together). The Fisher diagnostics
+    (drift per method, OPS-vs-exact normal cosine) are off: they cost more than the table itself;
+    ``fpg-gym eval maze2d`` computes them (``--drift-maps``, ``--cosine-maps``).
     """
 
     out_dir.mkdir(parents=True, exist_ok=True)
     settings = EvalSettings(n_maps=n_maps, closed_loop_maps=closed_loop_maps, drift_maps=drift_maps,
-                            cosine_maps=cosine_maps, methods=DEMO_METHODS)
+                            cosine_maps=cosine_maps, methods=DEMO_METHODS, protocols=("open_loop",))
     figure = out_dir / "maze2d_trajectories.png"
-    tables = run_maze2d_eval(settings, figure=figure, progress=progress)
+    policy = load_policy(settings.checkpoint)
+    tables = [run_maze2d_eval(settings, figure=figure, progress=progress, policy=policy)]
+    if closed_loop_maps > 0:
+        closed = replace(settings, methods=DEMO_CLOSED_LOOP_METHODS, protocols=("closed_loop",))
+        tables.append(run_maze2d_eval(closed, progress=progress, policy=policy))
     json_path = out_dir / "maze2d_demo.json"
     plot_tables(tables, json_path.with_name(json_path.stem + "_bars.png"))  # the CLI's <json stem>_bars.png
     write_json_file(tables, json_path)

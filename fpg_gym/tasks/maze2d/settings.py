@@ -18,8 +18,8 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from fpg_gym.wrappers import FPGConfig
 
-__all__ = ["DEMO_METHODS", "EVAL_SEED_START", "GUIDED_METHODS", "METHOD_SPECS", "TRAIN_SEED_START",
-           "VALIDATION_SEED_START",
+__all__ = ["DEMO_CLOSED_LOOP_METHODS", "DEMO_METHODS", "EVAL_SEED_START", "GUIDED_METHODS", "METHOD_SPECS",
+           "TRAIN_SEED_START", "VALIDATION_SEED_START",
            "EvalSettings", "GuidanceStudySettings"]
 
 #: First map seed of training data.
@@ -46,6 +46,9 @@ METHOD_SPECS: dict[str, tuple[str, bool]] = {
 #: The demo's rows: the table's, with the paper's one-probe normal for the noise-projection row (what ``fpg`` was
 #: before the exact normal became its default; the exact one costs ~95 forward passes per step on builtin:maze2d).
 DEMO_METHODS: tuple[str, ...] = ("none", "fpg-paper", "fpg-ops", "tg", "fpg-ops+tg")
+#: The demo's closed-loop rows: without ``fpg-paper``, whose double back-propagation at every step of every replan
+#: cost more than the other four closed-loop rows together (``eval maze2d`` runs it in closed loop too).
+DEMO_CLOSED_LOOP_METHODS: tuple[str, ...] = ("none", "fpg-ops", "tg", "fpg-ops+tg")
 #: The rows with a TSDF guidance loss (the ones gamma acts on).
 GUIDED_METHODS = tuple(m for m, (_, guided) in METHOD_SPECS.items() if guided)
 

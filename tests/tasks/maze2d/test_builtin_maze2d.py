@@ -9,6 +9,7 @@ import pytest
 
 from fpg_gym.policies import Maze2DPlanner, load_policy
 from fpg_gym.tasks.maze2d.protocol import EvalSettings, evaluate_open_loop, run_demo, score_plan
+from fpg_gym.tasks.maze2d.settings import DEMO_CLOSED_LOOP_METHODS, DEMO_METHODS
 
 
 @pytest.fixture(scope="module")
@@ -41,6 +42,8 @@ def test_demo_writes_json_and_figure(tmp_path):
     result = run_demo(tmp_path, n_maps=4, closed_loop_maps=2, progress=False)
     tables = json.loads((tmp_path / "maze2d_demo.json").read_text())
     assert [t["protocol"] for t in tables] == ["open_loop", "closed_loop"]
+    assert list(tables[0]["methods"]) == list(DEMO_METHODS) and "fpg-paper" in DEMO_METHODS
+    assert list(tables[1]["methods"]) == list(DEMO_CLOSED_LOOP_METHODS) and "fpg-paper" not in DEMO_CLOSED_LOOP_METHODS
     assert (tmp_path / "maze2d_trajectories.png").stat().st_size > 10_000
     assert (tmp_path / "maze2d_demo_bars.png").is_file()  # <json stem>_bars.png, both protocols in one figure
     assert {t["bars"] for t in tables} == {str(tmp_path / "maze2d_demo_bars.png")}
