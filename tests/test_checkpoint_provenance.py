@@ -1,0 +1,106 @@
+"""Every results JSON records the sha256 of the checkpoint it names, and that is the checkpoint shipped now.
+
+Results commands write ``checkpoint_sha256`` themselves; results from before that were stamped from git
+history by ``tools/stamp_checkpoint_sha256.py`` (tested here on a scratch repository). A retrained checkpoint
+therefore fails this test until its results are re-run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import json
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results"
+KEYS = ("checkpoint", "regression_checkpoint", "policy")
+
+
+def _stamp_module():
+    path = ROOT / "tools" / "stamp_checkpoint_sha256.py"
+    spec = importlib.util.spec_from_file_location("stamp_checkpoint_sha256", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _named_checkpoints(node: Any, found: list[tuple[str, Any, Any]]) -> list[tuple[str, Any, Any]]:
+    """(source, recorded sha256 or a missing marker, its dict) for every checkpoint a JSON names."""
+    if isinstance(node, list):
+        for item in node:
+            _named_checkpoints(item, found)
+    elif isinstance(node, dict):
+        for key, value in node.items():
+            if key in KEYS and isinstance(value, str):
+                recorded = node.get(f"{key}_sha256", node.get("checkpoint_sha256") if key == "checkpoint" else None)
+                if isinstance(recorded, dict):  # {"diffusion": ..., "regression": ...}
+                    recorded = recorded.get("diffusion" if key == "checkpoint" else "regression")
+                found.append((value, recorded, node))
+            elif key == "checkpoints" and isinstance(value, dict):
+                shas = node.get("checkpoints_sha256") or node.get("checkpoint_sha256") or {}
+                found.extend((src, shas.get(name), node) for name, src in value.items())
+            else:
+                _named_checkpoints(value, found)
+    return found
+
+
+def _shipped_sha256(source: str) -> str | None:
+    if not source.startswith("builtin:"):
+        return None
+    weights = ROOT / "policies" / "builtin" / source[len("builtin:"):] / "model.safetensors"
+    return hashlib.sha256(weights.read_bytes()).hexdigest() if weights.is_file() else None
+
+
+@pytest.mark.parametrize("path", sorted(RESULTS.glob("*.json")), ids=lambda p: p.name)
+def test_results_record_the_shipped_checkpoint_sha256(path):
+    for source, recorded, _ in _named_checkpoints(json.loads(path.read_text()), []):
+        assert recorded, f"{path.name}: no sha256 recorded for checkpoint {source!r}"
+        shipped = _shipped_sha256(source)
+        if shipped is not None:
+            assert recorded == shipped, f"{path.name}: {source} is not the checkpoint shipped now: re-run its command"
+        else:  # a run folder: documented as byte-identical to a shipped one
+            shipped_now = {_shipped_sha256(f"builtin:{p.name}") for p in (ROOT / "policies" / "builtin").iterdir()}
+            assert recorded in shipped_now, f"{path.name}: {source!r}'s sha256 matches no shipped checkpoint"
+
+
+def _git(repo: Path, *args: str) -> None:
+    subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=repo, check=True,
+                   capture_output=True)
+
+
+def test_stamp_tool_proves_from_git_history_or_refuses(tmp_path):
+    stamp = _stamp_module()
+    repo = tmp_path / "repo"
+    weights = repo / "policies" / "builtin" / "tiny" / "model.safetensors"
+    weights.parent.mkdir(parents=True)
+    weights.write_bytes(b"weights v1")
+    results = repo / "docs" / "results"
+    results.mkdir(parents=True)
+    table = results / "eval.json"
+    table.write_text(json.dumps({"checkpoint": "builtin:tiny", "rows": [{"policy": "builtin:tiny"}],
+                                 "checkpoints": {"a": "runs/tiny", "b": "builtin:tiny"}}))
+    old = results / "old.json"
+    old.write_text(json.dumps({"checkpoint": "builtin:tiny"}))
+    _git(repo, "init", "-q")
+    _git(repo, "add", "-A")
+    _git(repo, "commit", "-qm", "results")
+
+    assert stamp.stamp_file(table, {}, root=repo)[0].startswith("'runs/tiny': not a shipped checkpoint")
+    assert stamp.stamp_file(table, {"runs/tiny": "builtin:tiny"}, root=repo) == []
+    stamped = json.loads(table.read_text())
+    sha = hashlib.sha256(b"weights v1").hexdigest()
+    assert stamped["checkpoint_sha256"] == sha and stamped["rows"][0]["policy_sha256"] == sha
+    assert stamped["checkpoints_sha256"] == {"a": sha, "b": sha}
+    assert "byte-identical" in stamped["checkpoint_sha256_provenance"]
+
+    weights.write_bytes(b"weights v2")  # retrained after old.json was written: nothing can be proven for it
+    _git(repo, "add", str(weights))
+    _git(repo, "commit", "-qm", "new weights, old results")
+    failures = stamp.stamp_file(old, {}, root=repo)
+    assert failures and "re-run the command" in failures[0]
+    assert "checkpoint_sha256" not in json.loads(old.read_text())  # left alone
