@@ -107,6 +107,128 @@ def _row_generators(generators: Sequence[torch.Generator], k: int) -> tuple[list
         probe_rows += [torch.Generator().manual_seed(s) for s in seeds[k:]]
     return noise_rows, probe_rows
 
+
+class StepPlan:
+    """``scheduler.step(eps, t, x, generator=g[, eta=eta]).prev_sample`` with the per-step coefficients precomputed.
+
+    Each reverse step of a diffusers ``DDPMScheduler`` / ``DDIMScheduler`` recomputes a dozen scalar
+    coefficients from ``alphas_cumprod`` (and, for DDPM, finds the previous timestep by a search over
+    ``timesteps``) before its handful of tensor operations: on a tiny network that is about a tenth of a
+    step. A plan computes those coefficients once, with the library's own formulas on the library's own
+    0-dim tensors, and each :meth:`step` then runs the same tensor operations in the same order, so the
+    result is bitwise the same. :func:`step_plan` builds a plan only for the settings it reproduces
+    (``prediction_type='epsilon'``, no thresholding; DDPM with the ``fixed_small`` / ``fixed_small_log``
+    variance; DDIM without ``use_clipped_model_output``) and only after checking it against
+    ``scheduler.step`` at every timestep (values and generator draws), else it returns None and the
+    sampler calls ``scheduler.step``. Only the unguided steps use a plan (the guided ones need
+    ``pred_original_sample`` and call the scheduler).
+    """
+
+    def __init__(self, coefficients: list[tuple], clip_range: float | None) -> None:
+        self.coefficients = coefficients  # per step: (sqrt(1-abar_t), sqrt(abar_t), c_x0, c_second, noise coef or None)
+        self.clip_range = clip_range
+        self.ddim = False
+
+    def step(self, i: int, eps: torch.Tensor, sample: torch.Tensor, generator: Generators) -> torch.Tensor:
+        c_eps, c_div, c_x0, c_second, c_noise = self.coefficients[i]
+        x0 = (sample - c_eps * eps) / c_div
+        if self.clip_range is not None:
+            x0 = x0.clamp(-self.clip_range, self.clip_range)
+        # DDPM: c_x0 x0 + c_x x_t; DDIM: sqrt(abar_prev) x0 + sqrt(1 - abar_prev - std^2) eps
+        prev = c_x0 * x0 + c_second * (eps if self.ddim else sample)
+        if c_noise is not None:
+            noise = _randn(tuple(eps.shape), generator, eps.dtype)
+            prev = prev + c_noise * noise.to(eps.device)
+        elif not self.ddim:
+            prev = prev + 0  # DDPM adds its zero variance at t = 0 as well (turns -0.0 into 0.0, as it does)
+        return prev
+
+
+_STEP_PLANS: dict[tuple, StepPlan | None] = {}
+
+
+def step_plan(scheduler, kind: str, eta: float, dtype: torch.dtype) -> StepPlan | None:
+    """A verified :class:`StepPlan` of ``scheduler`` (after ``set_timesteps``), or None (cached per setting)."""
+    config = dict(scheduler.config)
+    key = (type(scheduler).__name__, kind, float(eta), dtype, tuple(scheduler.timesteps.tolist()),
+           repr(sorted(config.items(), key=lambda item: item[0])))
+    if key not in _STEP_PLANS:
+        plan = _build_step_plan(scheduler, kind, eta, config)
+        if plan is not None and not _plan_matches(plan, scheduler, kind, eta, dtype):
+            logger.debug("the precomputed scheduler step does not reproduce %s.step here: using the scheduler",
+                         type(scheduler).__name__)
+            plan = None
+        _STEP_PLANS[key] = plan
+    return _STEP_PLANS[key]
+
+
+def _build_step_plan(scheduler, kind: str, eta: float, config: dict) -> StepPlan | None:
+    """The coefficients of diffusers' DDPM / DDIM ``step``, written as the library computes them."""
+    if config.get("prediction_type", "epsilon") != "epsilon" or config.get("thresholding", False) \
+            or not hasattr(scheduler, "alphas_cumprod") or scheduler.num_inference_steps is None:
+        return None
+    alphas_cumprod = scheduler.alphas_cumprod
+    coefficients = []
+    with torch.no_grad():
+        if kind == "ddpm":
+            if scheduler.variance_type not in ("fixed_small", "fixed_small_log") \
+                    or not hasattr(scheduler, "previous_timestep"):
+                return None
+            for t in scheduler.timesteps:
+                prev_t = scheduler.previous_timestep(t)
+                alpha_prod_t = alphas_cumprod[t]
+                alpha_prod_t_prev = alphas_cumprod[prev_t] if prev_t >= 0 else scheduler.one
+                beta_prod_t = 1 - alpha_prod_t
+                beta_prod_t_prev = 1 - alpha_prod_t_prev
+                current_alpha_t = alpha_prod_t / alpha_prod_t_prev
+                current_beta_t = 1 - current_alpha_t
+                c_x0 = (alpha_prod_t_prev ** (0.5) * current_beta_t) / beta_prod_t
+                c_x = current_alpha_t ** (0.5) * beta_prod_t_prev / beta_prod_t
+                c_noise = None
+                if t > 0:
+                    variance = scheduler._get_variance(t)
+                    c_noise = variance if scheduler.variance_type == "fixed_small_log" else variance ** 0.5
+                coefficients.append((beta_prod_t ** (0.5), alpha_prod_t ** (0.5), c_x0, c_x, c_noise))
+        elif kind == "ddim":
+            final = scheduler.final_alpha_cumprod
+            for t in scheduler.timesteps:
+                prev_timestep = t - config["num_train_timesteps"] // scheduler.num_inference_steps
+                alpha_prod_t = alphas_cumprod[t]
+                alpha_prod_t_prev = alphas_cumprod[prev_timestep] if prev_timestep >= 0 else final
+                beta_prod_t = 1 - alpha_prod_t
+                variance = scheduler._get_variance(t, prev_timestep)
+                std_dev_t = eta * variance ** (0.5)
+                c_dir = (1 - alpha_prod_t_prev - std_dev_t**2) ** (0.5)
+                coefficients.append((beta_prod_t ** (0.5), alpha_prod_t ** (0.5), alpha_prod_t_prev ** (0.5), c_dir,
+                                     std_dev_t if eta > 0 else None))
+        else:
+            return None
+    plan = StepPlan(coefficients, float(config["clip_sample_range"]) if config.get("clip_sample") else None)
+    plan.ddim = kind == "ddim"
+    return plan
+
+
+def _plan_matches(plan: StepPlan, scheduler, kind: str, eta: float, dtype: torch.dtype) -> bool:
+    """Bitwise the scheduler's ``prev_sample`` and generator draws at every step, on random inputs."""
+    probe = torch.Generator().manual_seed(20240611)
+    kwargs: dict[str, Any] = {"eta": eta} if kind == "ddim" else {}
+    with torch.no_grad():
+        for i, t in enumerate(scheduler.timesteps):
+            sample = 3.0 * torch.randn((3, 8, 2), generator=probe, dtype=dtype)  # beyond the clip range too
+            eps = torch.randn((3, 8, 2), generator=probe, dtype=dtype)
+            for generators in ([0], [1, 2, 3]):  # one generator, and one per row
+                ours = [torch.Generator().manual_seed(s) for s in generators]
+                theirs = [torch.Generator().manual_seed(s) for s in generators]
+                mine = plan.step(i, eps, sample, ours[0] if len(ours) == 1 else ours)
+                ref = scheduler.step(eps, t, sample, generator=theirs[0] if len(theirs) == 1 else theirs,
+                                     **kwargs).prev_sample
+                same_draws = all(torch.equal(a.get_state(), b.get_state()) for a, b in zip(ours, theirs, strict=True))
+                if mine.dtype != ref.dtype or not torch.equal(mine, ref) \
+                        or not torch.equal(mine.signbit(), ref.signbit()) or not same_draws:
+                    return False
+    return True
+
+
 METHODS = ("none", "tg", "fpg", "fpg-ops", "fpg-fd", "fpg-paper")
 #: methods that project the step against a Fisher normal
 FPG_METHODS = ("fpg", "fpg-ops", "fpg-fd", "fpg-paper")
@@ -413,6 +535,7 @@ class GuidedSampler:
             self.probe_generator.manual_seed(seed + 7919)
         self.network_backward_passes = 0
         self._schedule_cache: tuple | None = None
+        self._plan_cache: tuple | None = None
 
     # ------------------------------------------------------------------ helpers
     def make_scheduler(self):
@@ -642,8 +765,14 @@ class GuidedSampler:
         trajectory: list[torch.Tensor] = []
         subspace_state: dict[str, Any] = {}
         backward_before = self.network_backward_passes
+        # no guidance loss, no projection, no diagnostics of the steps: the lean loop (the same numbers)
+        plain = not projector and not has_loss and not cfg.measure_drift and not cfg.measure_ops_cosine
         start_time = time.perf_counter()
-        for i, t in enumerate(timesteps):
+        if plain:
+            actions = self._plain_steps(actions, cond_rows, scheduler, weights, tail_start, generator,
+                                        probe_generator, rows_inpaint, tfds, step_fds_all,
+                                        trajectory if return_trajectory else None)
+        for i, t in enumerate(() if plain else timesteps):
             if return_trajectory:
                 trajectory.append(actions.detach().clone())
             alpha_bar = scheduler.alphas_cumprod[t].to(torch.float64)
@@ -798,6 +927,55 @@ class GuidedSampler:
             step_fds=step_fds_all.reshape(batch, k, steps),
             diagnostics=diagnostics,
         )
+
+    def _plain_steps(self, actions, cond_rows, scheduler, weights, tail_start, generator, probe_generator,
+                     rows_inpaint, tfds, step_fds_all, trajectory) -> torch.Tensor:
+        """The reverse steps without guidance: what :meth:`sample`'s general loop computes for them, leaner.
+
+        Outside the TFDS tail a step is the network under ``no_grad`` and the scheduler update, with the
+        update's coefficients precomputed (:class:`StepPlan`, bitwise ``scheduler.step``); in the tail the
+        network runs under autograd for the Step-FDS, exactly as in the general loop. ``tfds`` and
+        ``step_fds_all`` are filled in place; returns the final ``a_0``.
+        """
+        cfg, policy = self.config, self.policy
+        plan = self._step_plan(scheduler, actions.dtype)
+        step_kwargs: dict[str, Any] = {"generator": generator}
+        if cfg.scheduler == "ddim":
+            step_kwargs["eta"] = cfg.ddim_eta
+        n = actions.shape[0]
+        for i, t in enumerate(scheduler.timesteps):
+            if trajectory is not None:
+                trajectory.append(actions.detach().clone())
+            t_batch = torch.full((n,), int(t), dtype=torch.long)
+            if i >= tail_start:  # TFDS differentiates eps with respect to cond
+                alpha_bar = scheduler.alphas_cumprod[t].to(torch.float64)
+                with torch.enable_grad():
+                    c_in = cond_rows.detach().requires_grad_(True)
+                    eps, _h = policy.eps_and_head_input(actions.detach(), t_batch, c_in)
+                    fds = self._tfds(eps, c_in, actions, t_batch, alpha_bar, probe_generator)
+                step_fds_all[:, i] = fds.detach().to(torch.float64)
+                tfds += weights[i] * fds.detach().to(torch.float64)
+                eps = eps.detach()
+                prev = (plan.step(i, eps, actions.detach(), generator) if plan is not None
+                        else scheduler.step(eps, t, actions.detach(), **step_kwargs).prev_sample)
+            else:
+                with torch.no_grad():  # nothing differentiates eps here: no autograd graph
+                    eps = policy.predict_eps(actions, t_batch, cond_rows)
+                    prev = (plan.step(i, eps, actions, generator) if plan is not None
+                            else scheduler.step(eps, t, actions, **step_kwargs).prev_sample)
+            if rows_inpaint is not None:
+                prev = rows_inpaint.apply(prev)
+            actions = prev.detach()
+        return actions
+
+    def _step_plan(self, scheduler, dtype: torch.dtype) -> StepPlan | None:
+        """:func:`step_plan` of the cached scheduler, looked up once per scheduler, eta and dtype."""
+        cfg = self.config
+        cached = self._plan_cache
+        if cached is None or cached[0] is not scheduler or cached[1] != (cfg.scheduler, cfg.ddim_eta, dtype):
+            cached = self._plan_cache = (scheduler, (cfg.scheduler, cfg.ddim_eta, dtype),
+                                         step_plan(scheduler, cfg.scheduler, cfg.ddim_eta, dtype))
+        return cached[2]
 
     def _cosine_to_exact(self, normal, point, t_batch, alpha_bar, cond_rows, free) -> torch.Tensor:
         """Per row |cos(normal used, exact normal)| on the free entries (not counted as work)."""

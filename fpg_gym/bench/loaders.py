@@ -27,7 +27,8 @@ computed the same executed actions (env units).
 Reported per side: medians (ms) of the load and of the chunk (``chunk_ms_b1`` / ``chunk_ms_b4``: the whole call;
 ``sampler_ms_*``: the sampling alone: our :meth:`GuidedSampler.sample`, LeRobot's ``generate_actions``, DP's
 ``predict_action``); ``ratio_ours_over_theirs`` is the ratio of the medians (the target: <= 1.0 each), and
-``ratio_paired_median`` the median of the per-round ratios (less sensitive to slow drifts of the machine).
+``ratio_paired_median`` the median of the per-round ratios (less sensitive to slow drifts of the machine), and
+``ratio_paired_quartiles`` their first and third quartiles, per chunk (how far one round's ratio moves).
 """
 
 from __future__ import annotations
@@ -368,7 +369,7 @@ def _bench_fixture(fixture: Fixture, data: Path, tmp: Path, workers: list[_Worke
         ours_side[f"chunk_ms_b{k}"] = _ms([s for s, _ in chunk_ours[k]])
         ours_side[f"sampler_ms_b{k}"] = _ms([c for _, c in chunk_ours[k]])
     theirs_side: dict[str, Any] | None = None
-    ratio = paired = diff = None
+    ratio = paired = spread = diff = None
     if worker is not None and load_theirs and all(chunk_theirs[k] for k in BATCHES):
         theirs_side = {"load_ms": _ms(load_theirs)}
         for k in BATCHES:
@@ -378,9 +379,12 @@ def _bench_fixture(fixture: Fixture, data: Path, tmp: Path, workers: list[_Worke
         for k in BATCHES:
             ratio[f"chunk_b{k}"] = round(ours_side[f"chunk_ms_b{k}"] / theirs_side[f"chunk_ms_b{k}"], 4)
         paired = {"load": round(statistics.median(o / t for o, t in zip(load_ours, load_theirs, strict=False)), 4)}
+        spread = {}  # quartiles of the per-round ratios: how far one round's ratio moves
         for k in BATCHES:
-            paired[f"chunk_b{k}"] = round(statistics.median(
-                o / t for (o, _), (t, _) in zip(chunk_ours[k], chunk_theirs[k], strict=True)), 4)
+            rounds = [o / t for (o, _), (t, _) in zip(chunk_ours[k], chunk_theirs[k], strict=True)]
+            paired[f"chunk_b{k}"] = round(statistics.median(rounds), 4)
+            spread[f"chunk_b{k}"] = ([round(q, 4) for q in statistics.quantiles(rounds, n=4)[::2]]
+                                     if len(rounds) > 1 else [round(rounds[0], 4)] * 2)
         diff = {f"b{k}": float((last_ours[k].double() - torch.tensor(last_theirs[k], dtype=torch.float64))
                                .abs().max()) for k in BATCHES}
         reason = None
@@ -401,6 +405,7 @@ def _bench_fixture(fixture: Fixture, data: Path, tmp: Path, workers: list[_Worke
         "reason": reason,
         "ratio_ours_over_theirs": ratio,
         "ratio_paired_median": paired,
+        "ratio_paired_quartiles": spread,
         "max_abs_action_diff": diff,
         "target_met": None if ratio is None else all(v <= 1.0 for v in ratio.values()),
     }

@@ -207,3 +207,74 @@ def test_project_noise_together_with_a_loss(policy64, cond64):
     plain, both = run(None), run(True)
     assert not plain.diagnostics["noise_projected"] and both.diagnostics["noise_projected"]
     assert not torch.allclose(plain.actions, both.actions)
+
+
+def _diffusers_scheduler(kind, **config):
+    base = {"num_train_timesteps": 100, "beta_schedule": "squaredcos_cap_v2", "clip_sample": True}
+    base.update(config)
+    if kind == "ddpm":
+        return DDPMScheduler(**base)
+    base.pop("variance_type", None)
+    return DDIMScheduler(**base, set_alpha_to_one=True, steps_offset=0)
+
+
+@pytest.mark.parametrize("kind,eta,config", [
+    ("ddpm", 0.0, {"variance_type": "fixed_small"}),
+    ("ddpm", 0.0, {"variance_type": "fixed_small_log"}),
+    ("ddpm", 0.0, {"variance_type": "fixed_small", "clip_sample": False}),
+    ("ddim", 0.0, {}),
+    ("ddim", 0.5, {"clip_sample_range": 0.5}),
+])
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_step_plan_is_bitwise_the_scheduler_step(kind, eta, config, dtype):
+    from fpg_gym.wrappers.sampler import step_plan
+
+    scheduler = _diffusers_scheduler(kind, **config)
+    scheduler.set_timesteps(7)
+    plan = step_plan(scheduler, kind, eta, dtype)
+    assert plan is not None
+    draws = torch.Generator().manual_seed(5)
+    kwargs = {"eta": eta} if kind == "ddim" else {}
+    for i, t in enumerate(scheduler.timesteps):
+        x = 2.0 * torch.randn((4, 8, 3), generator=draws, dtype=dtype)
+        eps = torch.randn((4, 8, 3), generator=draws, dtype=dtype)
+        for seeds in ([1], [2, 3, 4, 5]):
+            ours, theirs = ([torch.Generator().manual_seed(s) for s in seeds] for _ in range(2))
+            mine = plan.step(i, eps, x, ours if len(seeds) > 1 else ours[0])
+            ref = scheduler.step(eps, t, x, generator=theirs if len(seeds) > 1 else theirs[0], **kwargs).prev_sample
+            assert torch.equal(mine, ref) and torch.equal(mine.signbit(), ref.signbit())
+            assert all(torch.equal(a.get_state(), b.get_state()) for a, b in zip(ours, theirs, strict=True))
+
+
+@pytest.mark.parametrize("kind,config", [("ddpm", {"variance_type": "fixed_large"}),
+                                         ("ddpm", {"thresholding": True}),
+                                         ("ddim", {"prediction_type": "sample"})])
+def test_step_plan_leaves_other_settings_to_the_scheduler(kind, config):
+    from fpg_gym.wrappers.sampler import step_plan
+
+    scheduler = _diffusers_scheduler(kind, **config)
+    scheduler.set_timesteps(5)
+    assert step_plan(scheduler, kind, 0.0, torch.float32) is None
+
+
+@pytest.mark.parametrize("kind,eta,tail", [("ddpm", 0.0, 0), ("ddpm", 0.0, 2), ("ddim", 0.0, 0), ("ddim", 0.7, 3)])
+def test_unguided_steps_are_the_same_with_and_without_the_step_plan(policy64, cond64, monkeypatch, kind, eta, tail):
+    import fpg_gym.wrappers.sampler as sampler_module
+
+    cfg = FPGConfig(method="none", scheduler=kind, ddim_eta=eta, num_inference_steps=6, tail_steps=tail,
+                    num_candidates=3, seed=4)
+    mask = torch.zeros((cond64.shape[0], policy64.horizon, 2), dtype=torch.bool)
+    mask[:, 0] = True
+    inpaint = Inpainting(mask, torch.full(mask.shape, 0.3, dtype=torch.float64))
+
+    def run(generator):
+        return GuidedSampler(policy64, cfg).sample(cond64, inpainting=inpaint, generator=generator)
+
+    fast = [run(None), run([torch.Generator().manual_seed(s) for s in range(cond64.shape[0])])]
+    assert GuidedSampler(policy64, cfg)._step_plan(GuidedSampler(policy64, cfg)._schedule()[0], torch.float64)
+    monkeypatch.setattr(sampler_module, "step_plan", lambda *args: None)
+    slow = [run(None), run([torch.Generator().manual_seed(s) for s in range(cond64.shape[0])])]
+    for a, b in zip(fast, slow, strict=True):
+        assert torch.equal(a.actions, b.actions)
+        assert torch.equal(a.tfds, b.tfds)
+        assert torch.equal(a.step_fds.nan_to_num(-1.0), b.step_fds.nan_to_num(-1.0))
