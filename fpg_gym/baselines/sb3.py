@@ -21,6 +21,7 @@ Requires the ``[sb3]`` extra (``pip install "fpg-gym[sb3]"``).
 from __future__ import annotations
 
 import logging
+import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -151,6 +152,7 @@ def train_sb3(settings: SB3Settings, out_dir: str | Path, progress: bool = True)
     out_dir.mkdir(parents=True, exist_ok=True)
     env = make_training_env(settings)
     model = make_sb3_model(settings, env)
+    load_before = os.getloadavg()[0]
     start = time.perf_counter()
     model.learn(total_timesteps=settings.timesteps, callback=_TqdmCallback(settings.timesteps, progress))
     elapsed = time.perf_counter() - start
@@ -158,7 +160,9 @@ def train_sb3(settings: SB3Settings, out_dir: str | Path, progress: bool = True)
     model.save(path)
     env.close()
     return {"algo": settings.algo, "timesteps": settings.timesteps, "train_time_s": elapsed, "model": str(path),
-            "settings": asdict(settings)}
+            "settings": asdict(settings),
+            # how busy the machine was: 1-minute load average before and after training, and its CPU count
+            "machine": {"cpus": os.cpu_count(), "load_average_1min": [load_before, os.getloadavg()[0]]}}
 
 
 def load_sb3_model(settings: SB3Settings, path: str | Path):
