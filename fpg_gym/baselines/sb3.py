@@ -51,6 +51,7 @@ class SB3Settings:
     patch_size: int = 9  # cells per side of the local view
     reward_type: str = "dense"  # training reward (the env's reward_type); evaluation counts success, not reward
     train_envs: int = 8  # vectorised training envs (PPO)
+    torch_threads: int = 1  # torch threads while training (restored afterwards)
     net_arch: tuple[int, ...] = (128, 128)  # the flattened 64 x 64 map makes wider nets slow on 2 cores
     seed: int = 0
     max_episode_steps: int = 100  # training episodes; evaluation uses the table's protocol
@@ -70,7 +71,7 @@ class SB3Settings:
             raise ValueError(f"unknown reward_type {self.reward_type!r}; expected one of {list(REWARD_TYPES)}")
         if self.algo == "sac-her" and self.observation != "full":
             raise ValueError("algo 'sac-her' relabels the env's goals and needs observation='full' (the GoalEnv Dict)")
-        for name in ("timesteps", "eval_episodes", "train_envs", "patch_size"):
+        for name in ("timesteps", "eval_episodes", "train_envs", "patch_size", "torch_threads"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
@@ -152,9 +153,17 @@ def train_sb3(settings: SB3Settings, out_dir: str | Path, progress: bool = True)
     out_dir.mkdir(parents=True, exist_ok=True)
     env = make_training_env(settings)
     model = make_sb3_model(settings, env)
+    import torch
+
     load_before = os.getloadavg()[0]
+    threads = torch.get_num_threads()
+    # the small MLPs train fastest on one thread (intra-op threads of a 128 x 128 net only contend); restored after
+    torch.set_num_threads(settings.torch_threads)
     start = time.perf_counter()
-    model.learn(total_timesteps=settings.timesteps, callback=_TqdmCallback(settings.timesteps, progress))
+    try:
+        model.learn(total_timesteps=settings.timesteps, callback=_TqdmCallback(settings.timesteps, progress))
+    finally:
+        torch.set_num_threads(threads)
     elapsed = time.perf_counter() - start
     path = out_dir / f"sb3_{settings.algo}.zip"
     model.save(path)
