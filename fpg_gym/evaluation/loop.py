@@ -70,7 +70,12 @@ def resolve_seeds(episodes: int | None, seeds: Sequence[int] | None, seed_start:
     return seeds[: int(episodes)]
 
 
-def _episode_agent_seed(seed: int, sampler_seed: int) -> int:
+def episode_agent_seed(seed: int, sampler_seed: int) -> int:
+    """The seed the runner gives an agent's ``seed_episode`` for the episode of env seed ``seed``.
+
+    Derived from both seeds only, so an episode's sampling does not depend on which env slot or worker runs it;
+    use it to replay one episode of an evaluation outside the runner (e.g. for a figure).
+    """
     return int(np.random.SeedSequence([int(seed), int(sampler_seed), 0xF96]).generate_state(1, np.uint64)[0] >> 2)
 
 
@@ -166,7 +171,7 @@ def run_episodes(
         def begin(i: int, seed: int) -> None:
             rewards[i] = []
             if callable(seed_episode) and slot_episode[i] >= 0:
-                seed_episode(i, _episode_agent_seed(seed, sampler_seed))
+                seed_episode(i, episode_agent_seed(seed, sampler_seed))
 
         def start_all() -> tuple[Any, np.ndarray]:
             slot_seeds = [assign(i) for i in range(num_envs)]

@@ -276,7 +276,8 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
                 "by_scene": {scene: _row(recs) for scene, recs in sorted(by_scene.items())},
                 "by_route": {route: {"success": [bool(r.metrics["success"]) for r in recs],
                                      "collisions": [r.metrics["collisions"] for r in recs],
-                                     "spl": [r.metrics["spl"] for r in recs]}
+                                     "spl": [r.metrics["spl"] for r in recs],
+                                     "path_length": [r.metrics["path_length"] for r in recs]}
                              for route, recs in by_route.items()},
                 "wall_time_s": time.perf_counter() - start,
                 "env_steps": result.env_steps,

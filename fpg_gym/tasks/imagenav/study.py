@@ -125,6 +125,7 @@ class EpisodeTrace:
     executed: list[np.ndarray]  # per decision (H, 2) blended chunk in the world frame
     success: bool
     collisions: int
+    path_length: float = float("nan")  # the env's info["path_length"] at the end (metres)
 
 
 def _to_world(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -144,8 +145,12 @@ def _decision_source(agent: Any) -> Any:
 def trace_episode(agent: Any, route: str, perturbation: str = "none", window: tuple[int, int] = (20, 40),
                   max_steps: int = 200, seed: int = 0, wrong_goal: np.ndarray | None = None,
                   perturbation_kwargs: Mapping[str, Any] | None = None,
-                  env_kwargs: Mapping[str, Any] | None = None) -> EpisodeTrace:
+                  env_kwargs: Mapping[str, Any] | None = None, agent_seed: int | None = None) -> EpisodeTrace:
     """Drive ``agent`` for one episode on ``route``, recording poses and (for diffusion agents) every decision.
+
+    The env is reset with ``seed``; the agent's sampler is seeded with ``agent_seed`` (default: ``seed``). With
+    ``agent_seed=fpg_gym.evaluation.loop.episode_agent_seed(seed, sampler_seed)`` the trace replays the episode
+    that :func:`fpg_gym.evaluate` runs for ``seed``.
 
     ``agent`` is an :class:`~fpg_gym.wrappers.FPGPolicyWrapper`, or an agent around one (a topological
     navigation agent); agents without candidates (the regression baseline, the expert) get NaN TFDS and no
@@ -161,7 +166,7 @@ def trace_episode(agent: Any, route: str, perturbation: str = "none", window: tu
         obs, info = env.reset(seed=seed, options={"route": route})
         agent.reset(1)
         if hasattr(agent, "seed_episode"):
-            agent.seed_episode(0, seed)
+            agent.seed_episode(0, seed if agent_seed is None else agent_seed)
         source = _decision_source(agent)
         poses, perturbed, log_tfds, candidates, executed = [info["pose"].copy()], [], [], [], []
         terminated = truncated = False
@@ -182,7 +187,8 @@ def trace_episode(agent: Any, route: str, perturbation: str = "none", window: tu
             obs, _, terminated, truncated, info = env.step(np.asarray(action).reshape(-1))
             poses.append(np.asarray(info["pose"]).copy())
         return EpisodeTrace(route, perturbation, np.asarray(poses), np.asarray(perturbed), np.asarray(log_tfds),
-                            candidates, executed, bool(info["is_success"]), int(info["collisions"]))
+                            candidates, executed, bool(info["is_success"]), int(info["collisions"]),
+                            float(info["path_length"]))
     finally:
         env.close()
 
@@ -349,17 +355,22 @@ def trajectory_figure(traces: Mapping[str, EpisodeTrace], path: str | Path, ever
 def figure_for_settings(settings: Any, path: str | Path, route: str | None = None, every: int = 6) -> Path:
     """:func:`trajectory_figure` of every row of an :class:`~fpg_gym.tasks.imagenav.protocol.ImageNavEvalSettings`.
 
-    One episode per row on ``route`` (default: the settings' first route), sampler seed 0, with the row's own
-    agent and localisation.
+    One episode per row on ``route`` (default: the settings' first route), with the row's own agent and
+    localisation: the episode ``eval imagenav`` runs first on that route (env seed ``seed_start + 1000 * r`` for
+    route index ``r``, the runner's sampler seeding), so each panel's outcome is that episode's row in the table.
     """
+    from fpg_gym.evaluation.loop import episode_agent_seed
     from fpg_gym.tasks.imagenav.protocol import IMAGENAV_METHODS, _load_policies, imagenav_agent, route_topomaps
 
     route = route or settings.route_ids()[0]
+    seed = settings.seed_start + 1000 * list(settings.route_ids()).index(route) if route in settings.route_ids() \
+        else settings.seed_start
     policies = _load_policies(settings)
     topomaps = route_topomaps(settings.route_ids()) if settings.localization == "learned" else None
     traces = {}
     for method in settings.methods:
         agent = imagenav_agent(settings, method, policies, topomaps)
         kwargs = {"expert_obs": True} if IMAGENAV_METHODS[method][0] == "expert" else {}
-        traces[method] = trace_episode(agent, route, max_steps=settings.max_episode_steps, env_kwargs=kwargs)
+        traces[method] = trace_episode(agent, route, max_steps=settings.max_episode_steps, env_kwargs=kwargs,
+                                       seed=seed, agent_seed=episode_agent_seed(seed, 0))
     return trajectory_figure(traces, path, every=every)

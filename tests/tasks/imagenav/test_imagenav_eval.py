@@ -248,3 +248,20 @@ def test_trajectory_figure_titles_apart_and_a_legend_entry_per_style(tmp_path, f
     assert {"executed path", "start", "expert (A*) path", "topological-map nodes", "first subgoal node",
             "goal (success radius)", "obstacle"} <= legend
     assert "sampled candidates (every 2 decisions)" in legend
+
+
+def test_trajectory_figure_replays_the_tables_first_episode_of_its_route(checkpoints, tmp_path, monkeypatch):
+    """Each panel is the episode the table counts: same env seed, same sampler seeding as the runner."""
+    import fpg_gym.tasks.imagenav.study as study
+
+    s = settings(checkpoints, methods=("nomad", "full"), repeats=1, max_episode_steps=6)
+    traced = {}
+    monkeypatch.setattr(study, "trajectory_figure", lambda traces, path, every: traced.update(traces) or path)
+    route = ROUTES[1]  # the second route: env seed seed_start + 1000
+    study.figure_for_settings(s, tmp_path / "traj.png", route=route)
+    table = run_imagenav_eval(s, progress=False)
+    assert set(traced) == {"nomad", "full"}
+    for method, trace in traced.items():
+        episode = table["methods"][method]["by_route"][route]
+        assert episode["path_length"][0] == pytest.approx(trace.path_length, rel=1e-9), (method, episode)
+        assert bool(episode["success"][0]) == trace.success and episode["collisions"][0] == trace.collisions
