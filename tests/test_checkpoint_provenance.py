@@ -1,4 +1,5 @@
-"""Every results JSON records the sha256 of the checkpoint it names, and that is the checkpoint shipped now.
+"""Every results JSON records the sha256 of the checkpoint it names, and that is the checkpoint shipped now
+(or, for ``bench loaders``, the committed test fixture).
 
 Results commands write ``checkpoint_sha256`` themselves; results from before that were stamped from git
 history by ``tools/stamp_checkpoint_sha256.py`` (tested here on a scratch repository). A retrained checkpoint
@@ -36,8 +37,11 @@ def _named_checkpoints(node: Any, found: list[tuple[str, Any, Any]]) -> list[tup
             _named_checkpoints(item, found)
     elif isinstance(node, dict):
         for key, value in node.items():
+            if key == "training":
+                continue  # train-sb3's training record echoes its settings (the table names what it loaded)
             if key in KEYS and isinstance(value, str):
                 recorded = node.get(f"{key}_sha256", node.get("checkpoint_sha256") if key == "checkpoint" else None)
+                recorded = recorded or node.get("sha256")  # bench loaders: one sha256 per fixture row
                 if isinstance(recorded, dict):  # {"diffusion": ..., "regression": ...}
                     recorded = recorded.get("diffusion" if key == "checkpoint" else "regression")
                 found.append((value, recorded, node))
@@ -49,6 +53,22 @@ def _named_checkpoints(node: Any, found: list[tuple[str, Any, Any]]) -> list[tup
     return found
 
 
+def _fixture_sha256(name: str) -> str | None:
+    """sha256 of the weights of a committed test fixture named by its stem (``bench loaders`` rows)."""
+    import lzma
+
+    data = ROOT / "tests" / "data"
+    if (data / name / "model.safetensors").is_file():
+        return hashlib.sha256((data / name / "model.safetensors").read_bytes()).hexdigest()
+    if (data / name / "model.safetensors.xz").is_file():  # the bench reads the decompressed weights
+        return hashlib.sha256(lzma.decompress((data / name / "model.safetensors.xz").read_bytes())).hexdigest()
+    if (data / f"{name}.ckpt").is_file():
+        return hashlib.sha256((data / f"{name}.ckpt").read_bytes()).hexdigest()
+    if (data / f"{name}.ckpt.xz").is_file():  # the loaders read the decompressed file
+        return hashlib.sha256(lzma.decompress((data / f"{name}.ckpt.xz").read_bytes())).hexdigest()
+    return None
+
+
 def _shipped_sha256(source: str) -> str | None:
     if not source.startswith("builtin:"):
         return None
@@ -58,9 +78,11 @@ def _shipped_sha256(source: str) -> str | None:
 
 @pytest.mark.parametrize("path", sorted(RESULTS.glob("*.json")), ids=lambda p: p.name)
 def test_results_record_the_shipped_checkpoint_sha256(path):
-    for source, recorded, _ in _named_checkpoints(json.loads(path.read_text()), []):
+    for source, recorded, node in _named_checkpoints(json.loads(path.read_text()), []):
+        if recorded is None and node.get("checkpoint_sha256", "missing") is None:
+            continue  # recorded as null: the command did not load it (train-sb3 without diffusion rows)
         assert recorded, f"{path.name}: no sha256 recorded for checkpoint {source!r}"
-        shipped = _shipped_sha256(source)
+        shipped = _shipped_sha256(source) or _fixture_sha256(source)
         if shipped is not None:
             assert recorded == shipped, f"{path.name}: {source} is not the checkpoint shipped now: re-run its command"
         else:  # a run folder: documented as byte-identical to a shipped one

@@ -251,7 +251,8 @@ def run_sb3_comparison(settings: SB3Settings, out_dir: str | Path, model=None, p
             "mean_episode_steps": m["length"]["mean"], "n": m["success"]["n"], "wall_time_s": result.wall_time_s,
             "ci_method": dict(MAZE2D_CI_METHOD),
         }
-    table = {"env_id": "fpg/Maze2D-v0", "checkpoint": settings.checkpoint,
+    # the checkpoint is named only when the diffusion rows loaded it (null: not used)
+    table = {"env_id": "fpg/Maze2D-v0", "checkpoint": settings.checkpoint if settings.diffusion_methods else None,
              "checkpoint_sha256": checkpoint_sha256(settings.checkpoint) if settings.diffusion_methods else None,
              "n_episodes": len(seeds), "seeds": [seeds[0], seeds[-1]],
              "env_kwargs": env_kwargs, "agents": rows}
