@@ -230,6 +230,21 @@ def _nav(m: str, key: str) -> str:
     return f"methods/{m}/overall/{key}/mean"
 
 
+FN = "fisher_normal.json"
+FNL = "bench_latency_fisher.json"
+FNP = "docs/fisher_normal.md"
+FN_MODELS = ("nomad", "pusht", "maze2d", "imagenav")
+FN_HEAD = "| NoMaD-sized (random) | `builtin:pusht` | `builtin:maze2d` | `builtin:imagenav` |"
+
+
+def _fn(models: dict, *keys: str, only: Sequence[str] = FN_MODELS) -> list[Any]:
+    """One value per model of fisher_normal.json (``keys`` into each model's entry)."""
+    return [functools.reduce(lambda doc, k: doc[k], keys, models[m]) for m in only]
+
+
+SMOOTH = ("nomad", "pusht", "imagenav")  # the models whose Fisher term is smooth in the actions
+
+
 NUMBERS: list[Num] = [
     # ---- README.md, "Measured so far"
     Num(README, "200", MAZE, "0/n_maps", d, "Maze2D, {} held-out maps"),
@@ -591,6 +606,101 @@ NUMBERS: list[Num] = [
     Num(PI, "2", NAVLAT, "torch_threads", d, "{} torch threads, median of 15 rounds"),
     Num(PI, "15", NAVLAT, "repeats", d, "median of {} rounds with the rows interleaved"),
     Num(PI, "3.4", NAVLAT, "encode_ms", f1, "plus the transformer) takes {} ms and is included"),
+    # ---- docs/fisher_normal.md (fisher_normal.json: tools/measure_fisher_normal.py; bench_latency_fisher.json)
+    Num(FNP, "4", FN, "models/nomad/cosines/_states/candidates", same(d), "K = {} candidates, every reverse step",
+        derive=lambda *v: v, more=tuple(f"{FN}:models/{m}/cosines/_states/candidates" for m in FN_MODELS[1:])),
+    Num(FNP, "4", FN, "models/imagenav/cosines/_states/steps", d, "`builtin:imagenav`: DDIM {}\nsteps"),
+    Num(FNP, "10", FN, "models/nomad/cosines/_states/steps", same(d), "the others DDPM {} steps",
+        derive=lambda *v: v,
+        more=(f"{FN}:models/pusht/cosines/_states/steps", f"{FN}:models/maze2d/cosines/_states/steps")),
+    Num(FNP, "0.895", FN, "models/pusht/cosines/hutchinson-16/median", f3, "hutchinson-16 reaches only {} there"),
+    Num(FNP, "0.973", FN, "models/pusht/cosines/subspace-8/median", f3, "and subspace-8 {})"),
+    Num(FNP, "0.087–0.226", FN, "models", span(".3f", "–"), "direction on any model ({} against",
+        derive=lambda ms: _fn(ms, "cosines", "ops (fpg-ops)", "median")),
+    Num(FNP, "0.099–0.170", FN, "models", span(".3f", "–"), "against {} for a\nrandom direction",
+        derive=lambda ms: _fn(ms, "cosines", "random direction", "median")),
+    Num(FNP, "0.046", FN, "models", same(f3), "drift relative to `tg`'s at step length {} (the grid",
+        derive=lambda ms: [s[7] for s in _fn(ms, "drift", "step_lengths")]),
+    Num(FNP, "12", FN, "models/nomad/drift/rows", same(d), "States: {} rows x 3 reverse steps (NoMaD-sized, PushT)",
+        derive=lambda *v: v, more=(f"{FN}:models/pusht/drift/rows",)),
+    Num(FNP, "3", FN, "models/nomad/drift/reverse_steps", d, "12 rows x {} reverse steps", derive=len),
+    Num(FNP, "3", FN, "models/pusht/drift/reverse_steps", d, "{} reverse steps (NoMaD-sized, PushT)", derive=len),
+    Num(FNP, "3", FN, "models/maze2d/drift/reverse_steps", d, "4 x {} (Maze2D)", derive=len),
+    Num(FNP, "3", FN, "models/imagenav/drift/reverse_steps", d, "16 x {} (ImageNav", derive=len),
+    Num(FNP, "4", FN, "models/maze2d/drift/rows", d, "(NoMaD-sized, PushT), {} x 3 (Maze2D)"),
+    Num(FNP, "16", FN, "models/imagenav/drift/rows", d, "(Maze2D), {} x 3 (ImageNav"),
+    Num(FNP, "2.00", FN, "models", same(f2), "slope {} at\nsmall steps on every model",
+        derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_3e-4_3e-3")),
+    Num(FNP, "1.97–2.00", FN, "models", span(".2f", "–"), "and {} over the whole range on the three smooth",
+        derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_0.005_0.2", only=SMOOTH)),
+    Num(FNP, "1.3–2.4%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with\n{} of `tg`'s drift",
+        derive=lambda ms: [100 * v for v in _fn(ms, "drift", "fpg (exact)", "drift_vs_tg_at_0.05", only=SMOOTH)]),
+    Num(FNP, "25%", FN, "models/maze2d/drift/fpg (exact)/drift_vs_tg_at_0.05", pct(0), "it saves only {} of",
+        derive=lambda v: 1 - v),
+    Num(FNP, "1.66–1.73", FN, "models", span(".2f", "–"), "floor at the smallest steps ({} on",
+        derive=lambda ms: _fn(ms, "drift", "fpg-fd (exact-fd)", "slope_3e-4_3e-3", only=("pusht", "maze2d"))),
+    Num(FNP, "0.90–1.78x", FN, "models", lambda v: span(".2f", "–")(v) + "x", "drifts about as much as `tg` ({};",
+        derive=lambda ms: _fn(ms, "drift", "fpg-ops", "drift_vs_tg_at_0.05")),
+    Num(FNP, "0.95–0.99", FN, "models", span(".2f", "–"), "At cosine {} (subspace-8",
+        derive=lambda ms: _fn(ms, "cosines", "subspace-8", "median")),
+    Num(FNP, "0.92–1.04", FN, "models", span(".2f", "–"), "still first\norder (slopes {});",
+        derive=lambda ms: _fn(ms, "drift", "subspace-8", "slope_0.005_0.2") + _fn(ms, "drift", "subspace-8",
+                                                                                "slope_3e-4_3e-3")),
+    Num(FNP, "1.8–2.6x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "8 probes costs\n{} one probe",
+        derive=lambda ms: [c["hutchinson-8"]["ms"] / c["hutchinson-1"]["ms"] for c in _fn(ms, "cost_per_estimate")]),
+    Num(FNP, "16", FN, "models/nomad/cosines/_states/output_dims", same(d), "ImageNav, `D` = {}: one",
+        derive=lambda *v: v, more=(f"{FN}:models/imagenav/cosines/_states/output_dims",)),
+    Num(FNP, "2.7–2.8x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "stacked pass) {} the one-probe estimate",
+        derive=lambda ms: [c["exact"]["ms"] / c["hutchinson-1"]["ms"]
+                           for c in _fn(ms, "cost_per_estimate", only=("nomad", "imagenav"))]),
+    Num(FNP, "12–97", FN, "models", span(".0f", "–"), "it costs {} forward passes per",
+        derive=lambda ms: _fn(ms, "cost_per_estimate", "exact", "x_forward")),
+    Num(FNP, "64", FN, "models/maze2d/cosines/_states/output_dims", d, "with `D` (Maze2D: {}). Per decision"),
+    Num(FNP, "1.7", FN, "models/maze2d/exact_ms_by_probe_chunk/8/ms", f1, "4 rows: {} s with `probe_chunk=8`",
+        derive=lambda v: v / 1000),
+    Num(FNP, "1.3", FN, "models/maze2d/exact_ms_by_probe_chunk/16/ms", f1, "`probe_chunk=8`, {} s with 16",
+        derive=lambda v: v / 1000),
+    Num(FNP, "1.2", FN, "models/maze2d/exact_ms_by_probe_chunk/64/ms", f1, "{} s with 64;",
+        derive=lambda v: v / 1000),
+    Num(FNP, "4", FNL, "rows/0/candidates", same(d), "per decision to the unguided row's (K = {}, TFDS",
+        derive=lambda first, rows: [first] + [r["candidates"] for r in rows], more=(f"{FNL}:rows",)),
+    Num(FNP, "3", FNL, "repeats", d, "blending), median of {} decisions"),
+    Num(FNP, "2", FNL, "slow_repeats", d, "median of 3 decisions ({} for rows slower than 2 s"),
+    Num(FNP, "2", FNL, "slow_row_s", fx("g"), "for rows slower than {} s, warm-up"),
+    Num(FNP, "1", FNL, "torch_threads", d, "CPU, {}\nthread, on 2 cores shared"),
+    Num(FNP, "3", FNL, "repeats", d, "With {} decisions per row on a busy machine"),
+    Num(FNP, "11.3x", FNL, "rows", lambda v: f"{v:.1f}x", "10 steps — **not met**\n({} NoMaD-sized",
+        derive=lambda rows: bench(rows, "nomad", "fpg", 10, "ratio_vs_none")),
+    Num(FNP, "39x", FNL, "rows", lambda v: f"{v:.0f}x", "NoMaD-sized, {} DP-sized",
+        derive=lambda rows: bench(rows, "diffusion_policy", "fpg", 10, "ratio_vs_none")),
+    Num(FNP, "0.77–1.01x", FNL, "rows", lambda v: span(".2f", "–")(v) + "x", "at most 1.3x — met ({} in the four",
+        derive=lambda rows: [r["ratio_vs_none"] for r in rows if r["method"] == "fpg-ops"]),
+    Num(FNP, "4.0–5.3x", FNL, "rows", lambda v: span(".1f", "–")(v) + "x", "VJP-Fisher is {} here at 10 steps",
+        derive=lambda rows: [bench(rows, m, "fpg-paper", 10, "ratio_vs_none") for m in ("nomad", "diffusion_policy")]),
+    Num(FNP, "0.54", FNL, "rows", f2, "(hutchinson-8 {},",
+        derive=lambda rows: bench(rows, "diffusion_policy", "fpg[hutchinson-8]", 4, "cosine_to_exact")),
+    Num(FNP, "0.57", FNL, "rows", f2, "subspace-8 {}); on the shipped",
+        derive=lambda rows: bench(rows, "diffusion_policy", "fpg[subspace-8]", 4, "cosine_to_exact")),
+    Num(FNP, "0.95–0.99", FN, "models", span(".2f", "–"), "checkpoints subspace-8 is {} (table above)",
+        derive=lambda ms: _fn(ms, "cosines", "subspace-8", "median", only=("pusht", "maze2d", "imagenav"))),
+    Num(FNP, "64", FN, "models/maze2d/cosines/_states/output_dims", d, "on Maze2D (`D` = {})"),
+    Num(FNP, "7x", FN, "models/maze2d/cost_per_estimate/exact/ms", lambda v: f"{v:.0f}x",
+        "is {} cheaper than the exact",
+        derive=lambda a, b: a / b, more=(f"{FN}:models/maze2d/cost_per_estimate/subspace-8/ms",)),
+    Num(FNP, "0.95", FN, "models/maze2d/cosines/subspace-8/median", f2, "at cosine {} and first-order drift"),
+    Num(FNP, "0.83", FN, "models/maze2d/drift/subspace-8/drift_vs_tg_at_0.05", f2, "drift ({} of `tg`'s there)"),
+    Num(FNP, "1161", FN, "models", f0, "{} s for the first",
+        derive=lambda ms: sum(m["seconds"] for m in ms.values())),
+    Num(FNP, "272, 282, 411 and 197", FN, "models",
+        lambda v: ", ".join(f"{x:.0f}" for x in v[:-1]) + f" and {v[-1]:.0f}", "first ({} s for the NoMaD-sized",
+        derive=lambda ms: _fn(ms, "seconds")),
+    Num(FNP, "18", FN, "models/maze2d/seconds_updates/0", f0, "ImageNav), {} s for the update"),
+    Num(FNP, "636", FNL, "seconds", f0, "{} s for the latency rows"),
+    Num(FNP, "0.046", FN, "models/maze2d/drift/step_lengths/7", f3, "(below), and at {} it saves only"),
+    Num(FNP, "16", FN, "models/nomad/cosines/_states/output_dims", d, "the exact normal over {} directions"),
+    Num(FNP, "10", LAT, "repeats", d, "`docs/results/bench_latency.json`, with {}\nrounds"),
+    Num(FNP, "0.77", FNL, "rows", f2, "ratios\nas far from 1 as {} are noise",
+        derive=lambda rows: min(r["ratio_vs_none"] for r in rows if r["method"] in ("tg", "fpg-ops"))),
 ]
 
 
@@ -839,6 +949,73 @@ def imagenav_policy_speed(r: Results) -> list[Block]:
     return [lines]
 
 
+def fisher_cosines(r: Results) -> list[Block]:
+    """docs/fisher_normal.md: median |cos(estimate, exact normal)| (10th percentile), per estimator and model."""
+    models = [r[FN]["models"][m] for m in FN_MODELS]
+    labels = {"exact-fd": "exact-fd (`fpg-fd`)", "hutchinson-1 (fpg-paper)": "hutchinson-1 (`fpg-paper`)",
+              "hutchinson-4": "hutchinson-4", "hutchinson-8": "hutchinson-8", "hutchinson-16": "hutchinson-16",
+              "fd-1 (former fpg-fd)": "fd-1 (former `fpg-fd`)", "subspace-8": "subspace-8",
+              "ops (fpg-ops)": "ops (`fpg-ops`)", "random direction": "a random direction"}
+    lines = ["| estimator " + FN_HEAD, "|---" * 5 + "|", "| **exact (`fpg`)** | 1 (reference) | 1 | 1 | 1 |"]
+    for key, label in labels.items():
+        lines.append(f"| {label} |" + "".join(f" {m['cosines'][key]['median']:.3f} ({m['cosines'][key]['p10']:.2f}) |"
+                                              for m in models))
+    lines.append("| states (output dims D) |" + "".join(
+        f" {m['cosines']['subspace-8']['states']} ({m['cosines']['_states']['output_dims']}) |" for m in models))
+    return [lines]
+
+
+def fisher_drift(r: Results) -> list[Block]:
+    """docs/fisher_normal.md: drift slopes (0.005-0.2 / 3e-4-3e-3) and drift relative to tg's, per method."""
+    models = [r[FN]["models"][m]["drift"] for m in FN_MODELS]
+    labels = {"tg": "`tg`", "fpg (exact)": "**`fpg` (exact)**", "fpg-fd (exact-fd)": "`fpg-fd` (exact-fd)",
+              "fpg-paper (hutchinson-1)": "`fpg-paper` (hutchinson-1)", "subspace-8": "`fpg` + subspace-8",
+              "fpg-ops": "`fpg-ops`"}
+    lines = ["| method | NoMaD-sized | `builtin:pusht` | `builtin:maze2d` | `builtin:imagenav` |", "|---" * 5 + "|"]
+    for key, label in labels.items():
+        cells = []
+        for m in models:
+            v = m[key]
+            rel_tg = "1" if key == "tg" else format(v["drift_vs_tg_at_0.05"], ".3f" if v["drift_vs_tg_at_0.05"] < 0.1
+                                                    else ".2f")
+            cell = f"{v['slope_0.005_0.2']:.2f} / {v['slope_3e-4_3e-3']:.2f} / {rel_tg}"
+            cells.append(f" **{cell}** |" if key == "fpg (exact)" else f" {cell} |")
+        lines.append(f"| {label} |" + "".join(cells))
+    return [lines]
+
+
+def fisher_cost(r: Results) -> list[Block]:
+    """docs/fisher_normal.md: ms per normal estimate at 4 rows, in forward passes."""
+    models = [r[FN]["models"][m]["cost_per_estimate"] for m in FN_MODELS]
+    lines = ["| estimate | NoMaD-sized | `builtin:pusht` | `builtin:maze2d` | `builtin:imagenav` |", "|---" * 5 + "|"]
+    for key in models[0]:
+        lines.append(f"| {key} |" + "".join(f" {m[key]['x_forward']:.1f} ({m[key]['ms']:.0f} ms) |" for m in models))
+    return [lines]
+
+
+def fisher_latency(r: Results) -> list[Block]:
+    """docs/fisher_normal.md: total time per decision / the unguided row's, (cosine to exact at the 4-step column)."""
+    rows = r[FNL]["rows"]
+    cols = [(m, s) for m in ("nomad", "diffusion_policy") for s in (10, 4)]
+    lines = ["| row | normal | NoMaD-sized, 10 steps | NoMaD-sized, 4 steps | DP-sized, 10 steps | DP-sized, 4 steps |",
+             "|---" * 6 + "|"]
+    for method in dict.fromkeys(row["method"] for row in rows):
+        first = next(row for row in rows if row["method"] == method)
+        normal = "—" if first["sampler_method"] in ("none", "tg") else (
+            f"{first['normal']}-{first['num_probes']}" if first["num_probes"] else first["normal"])
+        cells = []
+        for m, s in cols:
+            cell = f"{bench(rows, m, method, s, 'ratio_vs_none'):.2f}x"
+            cos = bench(rows, m, method, s, "cosine_to_exact")
+            if s == 4 and cos is not None:
+                cell += f" ({cos:.2f})"
+            cells.append(f" {cell} |")
+        lines.append(f"| `{method}` | {normal} |" + "".join(cells))
+    lines.append("| (unguided ms per decision) | |"
+                 + "".join(f" {bench(rows, m, 'none', s):.0f} ms |" for m, s in cols))
+    return [lines]
+
+
 @dataclass(frozen=True)
 class Table:
     page: str
@@ -867,6 +1044,10 @@ TABLES: list[Table] = [
     Table(GS, guidance_study, STUDY, "open_loop/1/collision_rate"),
     Table(PTE, pusht_speed, PVS, "gym_pusht/ratio_per_round/2/pixels"),
     Table(PI, imagenav_policy_speed, NAVLAT, "rows/7/total_ms"),
+    Table(FNP, fisher_cosines, FN, "models/maze2d/cosines/hutchinson-4/p10"),
+    Table(FNP, fisher_drift, FN, "models/imagenav/drift/fpg-fd (exact-fd)/slope_3e-4_3e-3"),
+    Table(FNP, fisher_cost, FN, "models/pusht/cost_per_estimate/subspace-8/ms"),
+    Table(FNP, fisher_latency, FNL, "rows/20/ratio_vs_none"),
 ]
 
 

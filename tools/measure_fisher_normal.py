@@ -2,7 +2,7 @@
 
 Usage (writes one JSON; the numbers in docs/fisher_normal.md come from it)::
 
-    OMP_NUM_THREADS=1 python tools/measure_fisher_normal.py --json /tmp/fisher_normal.json
+    OMP_NUM_THREADS=1 python tools/measure_fisher_normal.py --json docs/results/fisher_normal.json
     OMP_NUM_THREADS=1 python tools/measure_fisher_normal.py --quick --json /tmp/fisher_normal_quick.json
 
 Models: ``nomad`` (the NoMaD-sized random U-Net of ``fpg-gym bench latency``), ``builtin:pusht``,
@@ -23,6 +23,8 @@ seeds 1000+), all in float64.
    against log s (least squares) over s in [0.005, 0.2] and over [3e-4, 3e-3].
 3. **Cost.** Milliseconds per normal estimate at 4 rows (one decision's K), 1 thread, against one
    forward pass (median of 3, interleaved).
+4. **Chunks.** Milliseconds per exact normal at 4 rows with ``probe_chunk`` output directions per
+   stacked pass (:data:`CHUNKS`; median of 3, interleaved), 1 thread.
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ from fpg_gym.wrappers.fisher import (
 )
 
 MODELS = ("nomad", "pusht", "maze2d", "imagenav")
+#: the parts of a run (``--skip`` names some of them)
+PARTS = ("cosines", "drift", "cost", "chunks")
 #: estimator name -> (FPGConfig.normal, probes): the rows of the cosine table
 ESTIMATORS = {
     "exact-fd": ("exact-fd", None),
@@ -269,12 +273,41 @@ def measure_cost(policy, cond, settings) -> dict:
             for key, v in times.items()}
 
 
+#: probe_chunk values of the chunk timings (output directions per stacked pass of the exact normal)
+CHUNKS = (8, 16, 64)
+
+
+def measure_chunks(policy, cond) -> dict:
+    """Exact normal at 4 rows, float32, 1 thread, for each ``probe_chunk`` in :data:`CHUNKS` (median of 3)."""
+    torch.set_num_threads(1)
+    p32 = policy.to(torch.float32)
+    rows = 4
+    c = cond[:1].to(torch.float32).repeat(rows, *([1] * (cond.ndim - 1)))
+    a = torch.randn(rows, p32.horizon, p32.action_dim, generator=torch.Generator().manual_seed(0))
+    tb = torch.full((rows,), 1)
+    ab = p32.scheduler.alphas_cumprod[1]
+    fns = {chunk: (lambda chunk=chunk: fisher_estimate(p32.predict_eps, a, tb, c, ab, "exact", chunk=chunk))
+           for chunk in CHUNKS}
+    times: dict[int, list[float]] = {chunk: [] for chunk in fns}
+    for fn in fns.values():  # warm-up
+        with torch.enable_grad():
+            fn()
+    for _ in range(3):
+        for chunk, fn in fns.items():
+            start = time.perf_counter()
+            with torch.enable_grad():
+                fn()
+            times[chunk].append((time.perf_counter() - start) * 1000)
+    policy.to(torch.float64)
+    return {str(chunk): {"ms": round(statistics.median(v), 2)} for chunk, v in times.items()}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--json", required=True, help="output JSON path")
     parser.add_argument("--models", default=",".join(MODELS), help=f"comma-separated subset of {MODELS}")
     parser.add_argument("--quick", action="store_true", help="fewer conditions and steps (a smoke run)")
-    parser.add_argument("--skip", default="", help="comma-separated parts to skip: cosines,drift,cost")
+    parser.add_argument("--skip", default="", help=f"comma-separated parts to skip: {','.join(PARTS)}")
     parser.add_argument("--update", action="store_true",
                         help="keep what --json already holds and replace only the parts measured now")
     args = parser.parse_args(argv)
@@ -283,10 +316,12 @@ def main(argv=None) -> int:
     unknown = [m for m in models if m not in MODELS]
     if unknown:
         parser.error(f"unknown models {unknown}; expected some of {MODELS}")
-    skip = set(filter(None, args.skip.split(",")))
+    skip = set(filter(None, (part.strip() for part in args.skip.split(","))))
+    if skip - set(PARTS):
+        parser.error(f"unknown parts {sorted(skip - set(PARTS))} in --skip; expected some of {PARTS}")
     result = {"command": " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])]),
               "device": f"cpu ({platform.processor() or platform.machine()}), torch {torch.__version__}, 1 thread",
-              "dtype": "float64 (cost: float32)", "models": {}}
+              "dtype": "float64 (cost, chunks: float32)", "models": {}}
     if args.update and Path(args.json).exists():
         previous = json.loads(Path(args.json).read_text())
         result["models"] = previous.get("models", {})
@@ -312,7 +347,15 @@ def main(argv=None) -> int:
             entry["cost_per_estimate"] = measure_cost(policy, cond, settings)
             print(name, "cost x forward", {key: v["x_forward"] for key, v in entry["cost_per_estimate"].items()},
                   flush=True)
-        entry["seconds"] = round(time.perf_counter() - started, 1)
+        if "chunks" not in skip:
+            entry["exact_ms_by_probe_chunk"] = measure_chunks(policy, cond)
+            chunks = entry["exact_ms_by_probe_chunk"]
+            print(name, "exact ms by probe_chunk", {key: v["ms"] for key, v in chunks.items()}, flush=True)
+        elapsed = round(time.perf_counter() - started, 1)
+        if args.update and "seconds" in entry:  # keep the first run's time; an update's time goes beside it
+            entry["seconds_updates"] = [*entry.get("seconds_updates", []), elapsed]
+        else:
+            entry["seconds"] = elapsed
         result["models"][name] = entry
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
     print("wrote", args.json)

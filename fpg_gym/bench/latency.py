@@ -104,6 +104,8 @@ def bench_latency(repeats: int = 20, quick: bool = False, candidates: int = 4, s
     """Run the latency benchmark; returns ``{"device": str, "rows": [...]}`` (see module doc)."""
     if not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"repeats must be a positive integer, got {repeats!r}")
+    if not isinstance(slow_repeats, int) or isinstance(slow_repeats, bool) or slow_repeats < 1:
+        raise ValueError(f"slow_repeats must be a positive integer, got {slow_repeats!r}")
     names = tuple(rows) if rows is not None else METHODS
     unknown = [r for r in names if r not in ROWS]
     if unknown or "none" not in names:
@@ -160,6 +162,7 @@ def bench_latency(repeats: int = 20, quick: bool = False, candidates: int = 4, s
                 })
     bar.close()
     return {"device": _device_string(), "torch_threads": torch.get_num_threads(), "repeats": repeats,
+            "slow_repeats": slow_repeats, "slow_row_s": slow_row_s,
             "seconds": round(time.perf_counter() - started, 1), "rows": out_rows}
 
 

@@ -19,6 +19,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                             "of our loaders vs the source libraries (LeRobot, Diffusion Policy)")
     bench.add_argument("--json", type=output_file, default=None, help="write results to this JSON file")
     bench.add_argument("--repeats", type=positive_int, default=20)
+    bench.add_argument("--slow-repeats", type=positive_int, default=3,
+                       help="bench latency (stand-in models): timed decisions, warm-up included, of rows whose "
+                            "warm-up decision takes 2 s or more (at most --repeats)")
     bench.add_argument("--steps", type=positive_int, default=None,
                        help="env steps per timed run (bench env; default: maze2d 20000, pusht 2000, imagenav 2000 "
                             "frames per scene)")
@@ -55,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
     elif args.what == "latency":
         from fpg_gym.bench.latency import bench_latency
 
-        result = bench_latency(repeats=args.repeats, quick=args.quick, progress=not args.no_progress)
+        result = bench_latency(repeats=args.repeats, slow_repeats=args.slow_repeats, quick=args.quick,
+                               progress=not args.no_progress)
     elif args.what == "loaders":
         from fpg_gym.bench.loaders import FIXTURES, bench_loaders
 

@@ -32,3 +32,30 @@ def test_bench_rejects_bad_arguments():
         bench_latency(quick=True, repeats=0, progress=False)
     with pytest.raises(ValueError, match="rows"):
         bench_latency(quick=True, rows=("fpg",), progress=False)
+
+
+def test_slow_repeats_is_validated_and_recorded():
+    with pytest.raises(ValueError, match="slow_repeats"):
+        bench_latency(quick=True, repeats=1, slow_repeats=0, progress=False)
+    result = bench_latency(quick=True, repeats=1, slow_repeats=2, progress=False, rows=("none", "tg"), cosines=False)
+    assert result["slow_repeats"] == 2 and result["slow_row_s"] == 2.0
+
+
+def test_cli_passes_slow_repeats(monkeypatch, tmp_path, capsys):
+    import fpg_gym.bench.latency as latency
+    from fpg_gym.cli.main import main
+
+    seen = {}
+
+    def fake(**kwargs):
+        seen.update(kwargs)
+        return {"rows": []}
+
+    monkeypatch.setattr(latency, "bench_latency", fake)
+    assert main(["bench", "latency", "--repeats", "3", "--slow-repeats", "2", "--no-progress",
+                 "--json", str(tmp_path / "out.json")]) == 0
+    assert seen["repeats"] == 3 and seen["slow_repeats"] == 2
+    with pytest.raises(SystemExit) as exit_info:
+        main(["bench", "latency", "--slow-repeats", "0"])
+    assert exit_info.value.code == 2
+    assert "--slow-repeats" in capsys.readouterr().err
