@@ -195,6 +195,7 @@ def bench(rows: list[dict], model: str, method: str, steps: int, key: str = "tot
 MAZE = "maze2d_eval.json"  # [open_loop, closed_loop (50 maps)]
 CL200 = "maze2d_closed_loop_200.json"
 SB3 = "sb3_comparison_maze2d.json"
+SAC = "sb3_sac_her_maze2d.json"  # train-sb3's long command: SAC + HER on the whole map
 PUSHT = "pusht_eval.json"
 PM = "pointmaze_eval.json"
 NAV = "imagenav_eval.json"
@@ -252,8 +253,8 @@ NUMBERS: list[Num] = [
     Num(README, "0.310", MAZE, f"{OL}/tg/collision_rate", f3, "open loop: 0.445 → {};"),
     Num(README, "0.475", CL200, "methods/none/collision_rate", f3, "closed loop: {} → 0.330."),
     Num(README, "0.330", CL200, "methods/tg/collision_rate", f3, "closed loop: 0.475 → {}."),
-    Num(README, "0.305", MAZE, f"{OL}/fpg-ops+tg/collision_rate", f3, "same collision rates ({} / 0.325)"),
-    Num(README, "0.325", CL200, "methods/fpg-ops+tg/collision_rate", f3, "(0.305 / {})"),
+    Num(README, "0.295", MAZE, f"{OL}/fpg-ops+tg/collision_rate", f3, "same collision rates ({} / 0.325)"),
+    Num(README, "0.325", CL200, "methods/fpg-ops+tg/collision_rate", f3, "(0.295 / {})"),
     Num(README, "3–9", MAZE, f"{OL}/fpg-ops+tg/path_length", span(".0f", "–"), "with {}% shorter paths",
         derive=lambda a, b, c, e: [100 * short(a, b), 100 * short(c, e)],
         more=(f"{MAZE}:{OL}/tg/path_length", f"{CL200}:methods/fpg-ops+tg/path_length",
@@ -293,15 +294,15 @@ NUMBERS: list[Num] = [
     Num(M2, "2.34", CL200, "methods/fpg-ops+tg/path_length", f2, "shorter paths ({} vs 2.57)"),
     Num(M2, "2.57", CL200, "methods/tg/path_length", f2, "shorter paths (2.34 vs {})"),
     Num(M2, "0.445", MAZE, f"{OL}/none/collision_rate", f3, "| Baseline collision | 0.243 | {} | — |"),
-    Num(M2, "0.470", MAZE, f"{OL}/fpg/collision_rate", f3, "| fpg {}, fpg-ops 0.420 |"),
-    Num(M2, "0.420", MAZE, f"{OL}/fpg-ops/collision_rate", f3, "| fpg 0.470, fpg-ops {} |"),
-    Num(M2, "+0.025", MAZE, f"{OL}/fpg/collision_rate", fx("+.3f"), "for `fpg` ({})",
+    Num(M2, "0.480", MAZE, f"{OL}/fpg-paper/collision_rate", f3, "| fpg-paper {}, fpg-ops 0.420 |"),
+    Num(M2, "0.420", MAZE, f"{OL}/fpg-ops/collision_rate", f3, "| fpg-paper 0.480, fpg-ops {} |"),
+    Num(M2, "+0.035", MAZE, f"{OL}/fpg-paper/collision_rate", fx("+.3f"), "for `fpg-paper` ({})",
         derive=lambda a, b: a - b, more=(f"{MAZE}:{OL}/none/collision_rate",)),
     Num(M2, "-0.025", MAZE, f"{OL}/fpg-ops/collision_rate", fx("+.3f"), "CI for `fpg-ops` ({})",
         derive=lambda a, b: a - b, more=(f"{MAZE}:{OL}/none/collision_rate",)),
     Num(M2, "0.310", MAZE, f"{OL}/tg/collision_rate", f3, "| Baseline + TG collision | 0.071 | {} | — |"),
-    Num(M2, "0.305", MAZE, f"{OL}/fpg-ops+tg/collision_rate", f3, "| fpg-ops+tg {}, fpg+tg 0.330 |"),
-    Num(M2, "0.330", MAZE, f"{OL}/fpg+tg/collision_rate", f3, "fpg-ops+tg 0.305, fpg+tg {} |"),
+    Num(M2, "0.295", MAZE, f"{OL}/fpg-ops+tg/collision_rate", f3, "| fpg-ops+tg {}, fpg-paper+tg 0.320 |"),
+    Num(M2, "0.320", MAZE, f"{OL}/fpg-paper+tg/collision_rate", f3, "fpg-ops+tg 0.295, fpg-paper+tg {} |"),
     Num(M2, "0.155", MAZE, f"{OL}/tg/collision_rate", f3, "at most half of Baseline+TG ({})",
         derive=lambda v: v / 2),
     Num(M2, "1.57", MAZE, f"{OL}/fpg-ops+tg/path_length", f2, "| 2.43 vs 2.48 | {} vs 1.62 |"),
@@ -321,30 +322,60 @@ NUMBERS: list[Num] = [
     Num(M2, "−9%", CL200, "methods/fpg-ops+tg/path_length", lambda v: pct(0)(v).replace("-", "\u2212"),
         "met (2.34 vs 2.57, {})", derive=rel, more=(f"{CL200}:methods/tg/path_length",)),
     Num(M2, "six", MAZE, C50, word, "The 50-map closed-loop run ({} methods", derive=len),
-    Num(M2, "0.22", MAZE, f"{C50}/fpg-ops+tg/collision_rate", f2, "({} vs 0.28). The 200-map"),
-    Num(M2, "0.28", MAZE, f"{C50}/tg/collision_rate", f2, "(0.22 vs {}). The 200-map"),
+    Num(M2, "0.24", MAZE, f"{C50}/fpg-ops+tg/collision_rate", f2, "({} vs 0.32). The\n200-map"),
+    Num(M2, "0.32", MAZE, f"{C50}/tg/collision_rate", f2, "(0.24 vs {}). The\n200-map"),
     Num(M2, "0.445", MAZE, f"{OL}/none/collision_rate", f3, "reduces collisions ({} -> 0.31)"),
     Num(M2, "0.31", MAZE, f"{OL}/tg/collision_rate", f2, "reduces collisions (0.445 -> {})"),
     Num(M2, "3%", MAZE, f"{OL}/fpg-ops+tg/path_length", pct(0), "with {} shorter paths and a lower",
         derive=short, more=(f"{MAZE}:{OL}/tg/path_length",)),
-    Num(M2, "0.263", MAZE, f"{OL}/fpg-ops+tg/candidate_collision_rate", f3, "collision rate ({} vs 0.294)"),
-    Num(M2, "0.294", MAZE, f"{OL}/tg/candidate_collision_rate", f3, "collision rate (0.263 vs {})"),
+    Num(M2, "0.266", MAZE, f"{OL}/fpg-ops+tg/candidate_collision_rate", f3, "collision rate ({} vs 0.294)"),
+    Num(M2, "0.294", MAZE, f"{OL}/tg/candidate_collision_rate", f3, "collision rate (0.266 vs {})"),
     Num(M2, "16", MAZE, "0/fisher/drift_maps", d, "## Fisher diagnostics (from the same run, {} maps)"),
-    Num(M2, "0.49", MAZE, "0/fisher/fisher_drift_relative/fpg", f2, "  fpg {}, fpg-ops 0.22, tg 0.31,"),
-    Num(M2, "0.22", MAZE, "0/fisher/fisher_drift_relative/fpg-ops", f2, "fpg 0.49, fpg-ops {}, tg 0.31,"),
-    Num(M2, "0.31", MAZE, "0/fisher/fisher_drift_relative/tg", f2, "fpg-ops 0.22, tg {}, fpg-ops+tg 0.22,"),
-    Num(M2, "0.22", MAZE, "0/fisher/fisher_drift_relative/fpg-ops+tg", f2, "tg 0.31, fpg-ops+tg {}, fpg+tg"),
-    Num(M2, "0.29", MAZE, "0/fisher/fisher_drift_relative/fpg+tg", f2, "fpg+tg {}. With one"),
-    Num(M2, "0.29", MAZE, "0/fisher/fisher_drift_relative/fpg+tg", f2, "than for tg, {} vs\n  0.31,"),
-    Num(M2, "0.31", MAZE, "0/fisher/fisher_drift_relative/tg", f2, "than for tg, 0.29 vs\n  {}, but higher"),
-    Num(M2, "0.103", MAZE, "0/fisher/ops_cosine_to_exact", f3, "grad_a I_t)| = **{}** over the reverse"),
+    Num(M2, "0.87", MAZE, "0/fisher/fisher_drift_relative/fpg-paper", f2, "fisher-drift)): fpg-paper {},"),
+    Num(M2, "0.99", MAZE, "0/fisher/fisher_drift_relative/fpg-ops", f2, "fpg-ops {}, tg 0.47,"),
+    Num(M2, "0.47", MAZE, "0/fisher/fisher_drift_relative/tg", f2, "fpg-ops 0.99, tg {}, fpg-ops+tg"),
+    Num(M2, "0.30", MAZE, "0/fisher/fisher_drift_relative/fpg-ops+tg", f2, "tg 0.47, fpg-ops+tg {}, fpg-paper+tg"),
+    Num(M2, "0.46", MAZE, "0/fisher/fisher_drift_relative/fpg-paper+tg", f2, "fpg-paper+tg {}. The"),
+    Num(M2, "30.0", MAZE, "0/fisher/fisher_drift/fpg-paper", f1, "(absolute drift {} for fpg-paper"),
+    Num(M2, "32.3", MAZE, "0/fisher/fisher_drift/fpg-ops", f1, "and {} for fpg-ops, against"),
+    Num(M2, "2.5", MAZE, "0/fisher/fisher_drift/tg", f1, "against {} for tg)"),
+    Num(M2, "0.30", MAZE, "0/fisher/fisher_drift_relative/fpg-ops+tg", f2, "drifts least ({} against tg's 0.47)"),
+    Num(M2, "0.47", MAZE, "0/fisher/fisher_drift_relative/tg", f2, "against tg's {}), while"),
+    Num(M2, "0.46", MAZE, "0/fisher/fisher_drift_relative/fpg-paper+tg", f2, "barely lowers it ({})"),
+    Num(M2, "0.136", MAZE, "0/fisher/ops_cosine_to_exact", f3, "grad_a I_t)| = **{}** over the reverse"),
     Num(M2, "4", MAZE, "0/fisher/cosine_maps", d, "steps on {} maps: on this trained planner"),
-    Num(M2, "496", SB3, "training/train_time_s", f0, "{} s of training on one shared core"),
-    Num(M2, "30", SB3, "n_episodes", d, "on the same {} held-out maps"),
-    Num(M2, "1000000", SB3, "seeds/0", d, "(reset seeds {}-1000029, 256 steps)"),
-    Num(M2, "1000029", SB3, "seeds/1", d, "(reset seeds 1000000-{}, 256 steps)"),
-    Num(M2, "256", SB3, "env_kwargs/max_episode_steps", d, "(reset seeds 1000000-1000029, {} steps)"),
-    Num(M2, "0.59", SB3, "agents/sb3-ppo/path_length", f2, "(path {}, every episode collides)"),
+    Num(README, "214", SB3, "training/train_time_s", f0, "500k steps ({} s), then"),
+    Num(README, "30", SB3, "n_episodes", d, "one table on {} held-out maps"),
+    Num(README, "0.333", SB3, "agents/sb3-ppo/success_rate", f3, "fewest collisions ({} / 0.200)"),
+    Num(README, "0.200", SB3, "agents/sb3-ppo/collision_rate", f3, "fewest collisions (0.333 / {})"),
+    Num(README, "0.733", SB3, "agents/diffusion:none/success_rate", f3, "more often ({} unguided, 0.900"),
+    Num(README, "0.900", SB3, "agents/diffusion:fpg-ops+tg/success_rate", f3, "unguided, {} with FPG-OPS"),
+    Num(README, "40", SAC, "training/train_time_s", f0, "took {} min on a shared machine", derive=lambda v: v / 60),
+    Num(M2, "500,000", SB3, "training/timesteps", fx(",d"), "for {} steps: 214 s of training"),
+    Num(M2, "214", SB3, "training/train_time_s", f0, "for 500,000 steps: {} s of training"),
+    Num(M2, "9 x 9", SB3, "training/settings/patch_size", lambda v: f"{v} x {v}", "its position and the {} occupancy"),
+    Num(M2, "8", SB3, "training/settings/train_envs", d, "over {}\nvectorised envs"),
+    Num(M2, "100", SB3, "training/settings/max_episode_steps", d, "with {}-step episodes"),
+    Num(M2, "30", SB3, "n_episodes", d, "all on the same {} held-out maps"),
+    Num(M2, "1000000", SB3, "seeds/0", d, "(reset seeds\n{}-1000029, 256 steps)"),
+    Num(M2, "1000029", SB3, "seeds/1", d, "1000000-{}, 256 steps)"),
+    Num(M2, "256", SB3, "env_kwargs/max_episode_steps", d, "1000000-1000029, {} steps)"),
+    Num(M2, "1.4", SB3, "training/machine/load_average_1min/0", f1, "load average {} when"),
+    Num(M2, "0.333", SB3, "agents/sb3-ppo/success_rate", f3, "a third of the maps: success {},"),
+    Num(M2, "0.200", SB3, "agents/sb3-ppo/collision_rate", f3, "collision {}, the lowest"),
+    Num(M2, "6.20", SB3, "agents/sb3-ppo/path_length", f2, "Its paths are long ({})"),
+    Num(M2, "0.733", SB3, "agents/diffusion:none/success_rate", f3, "succeeds more often ({} unguided"),
+    Num(M2, "0.900", SB3, "agents/diffusion:fpg-ops+tg/success_rate", f3, "unguided, {} with FPG-OPS"),
+    Num(M2, "0.400", SB3, "agents/diffusion:none/collision_rate", f3, "({}, 0.267)"),
+    Num(M2, "0.267", SB3, "agents/diffusion:fpg-ops+tg/collision_rate", f3, "(0.400, {})"),
+    Num(M2, "10,000", SAC, "training/timesteps", fx(",d"), "the sparse reward, {} steps"),
+    Num(M2, "2,377", SAC, "training/train_time_s", fx(",.0f"), "steps: {} s of training"),
+    Num(M2, "40", SAC, "training/train_time_s", f0, "({} min;", derive=lambda v: v / 60),
+    Num(M2, "4", SAC, "training/train_time_s", f0, "so about {} steps/s", derive=lambda v: 10_000 / v),
+    Num(M2, "30", SAC, "n_episodes", d, "then the same {} maps"),
+    Num(M2, "0.000", SAC, "agents/sb3-sac-her/success_rate", f3, "(success {}, collision 0.967"),
+    Num(M2, "0.967", SAC, "agents/sb3-sac-her/collision_rate", f3, "collision {}, path 0.56)"),
+    Num(M2, "0.56", SAC, "agents/sb3-sac-her/path_length", f2, "path {}). The local view"),
     # ---- docs/pusht_results.md
     Num(PT, "100000", PUSHT, "seeds/0", d, "held-out reset seeds {}–100049"),
     Num(PT, "100049", PUSHT, "seeds/1", d, "held-out reset seeds 100000–{}"),
@@ -514,7 +545,7 @@ NUMBERS: list[Num] = [
         derive=lambda rows: bench(rows, "nomad", "fpg-ops", 10, "ops_cosine_to_exact")),
     Num(BM, "0.132", LAT, "rows", f3, "  {} (DP-sized) over the reverse",
         derive=lambda rows: bench(rows, "diffusion_policy", "fpg-ops", 10, "ops_cosine_to_exact")),
-    Num(BM, "0.103", MAZE, "0/fisher/ops_cosine_to_exact", f3, "steps, and {} on the trained Maze2D planner"),
+    Num(BM, "0.136", MAZE, "0/fisher/ops_cosine_to_exact", f3, "steps, and {} on the trained Maze2D planner"),
     Num(BM, "121,642", ENV, "steps_per_second", fx(",.0f"), "  {} steps/s (target: 20,000)."),
     Num(BM, "121,642", ENV, "steps_per_second", fx(",.0f"), "the env's steps take well under 1% of it ({} raw"),
     Num(BM, "8", EVAL, "episodes", d, "`fpg-ops+tg` ({} held-out maps"),
@@ -747,14 +778,18 @@ def maze2d_algorithm1(r: Results) -> list[Block]:
     return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
 
 
-def sb3_agents(r: Results) -> list[Block]:
-    t = r[SB3]
+def sb3_agents(r: Results, name: str = SB3) -> list[Block]:
+    t = r[name]
     lines = ["| agent | success [95% CI] | collision [95% CI] | path | mean steps | wall |", "|---" * 6 + "|"]
     for name, a in t["agents"].items():
         lines.append(f"| `{name}` | {a['success_rate']:.3f} {_ci(a['success_rate_ci'], '.3f')} "
                      f"| {a['collision_rate']:.3f} {_ci(a['collision_rate_ci'], '.3f')} | {a['path_length']:.2f} "
                      f"| {a['mean_episode_steps']:.0f} | {a['wall_time_s']:.0f} s |")
     return [lines]
+
+
+def sb3_sac_agents(r: Results) -> list[Block]:
+    return sb3_agents(r, SAC)
 
 
 def pusht(r: Results) -> list[Block]:
@@ -1019,11 +1054,12 @@ class Table:
 
 
 TABLES: list[Table] = [
-    Table(M2, maze2d_open, MAZE, f"{OL}/fpg/path_length"),
+    Table(M2, maze2d_open, MAZE, f"{OL}/fpg-paper/path_length"),
     Table(M2, maze2d_closed_50, MAZE, f"{C50}/tg/mean_collision_steps"),
     Table(M2, maze2d_closed_200, CL200, "methods/none/mean_episode_steps"),
     Table(M2, maze2d_algorithm1, "maze2d_eval_algorithm1.json", "methods/tg/candidate_collision_rate"),
     Table(M2, sb3_agents, SB3, "agents/random/wall_time_s"),
+    Table(M2, sb3_sac_agents, SAC, "agents/sb3-sac-her/collision_rate"),
     Table(PT, pusht, PUSHT, "paired_difference_vs_none/fpg/ci/1"),
     Table(IN, imagenav_overall, NAV, "methods/vint/overall/path_length_successful/std"),
     Table(IN, imagenav_groups, NAV, "methods/full/by_group/indoor/spl/mean"),

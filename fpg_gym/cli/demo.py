@@ -11,7 +11,7 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    demo = sub.add_parser("demo", help="small Maze2D comparison with the shipped checkpoint (~2 min)")
+    demo = sub.add_parser("demo", help="small Maze2D comparison with the shipped checkpoint (about 1.5 min on 2 cores)")
     demo.add_argument("--out", type=output_dir, default="fpg-gym-demo", help="output folder (JSON + figure)")
     demo.set_defaults(func=run)
 

@@ -119,3 +119,16 @@ def test_ctrl_c_and_user_errors_are_one_line(tmp_path, capsys, monkeypatch):
             main(argv)
         err = capsys.readouterr().err.strip()
         assert exc.value.code == 2 and needle in err and len(err.splitlines()) == 1, (argv, err)
+
+
+def test_demo_time_is_one_number_in_readme_and_help():
+    """The README's set-up line and ``fpg-gym demo --help`` state the same measured time."""
+    import re
+    from pathlib import Path
+
+    from fpg_gym.cli.main import build_parser
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    stated = re.search(r"fpg-gym demo +# .*\((about [0-9.]+ min on 2 cores)\)", readme).group(1)
+    demo_help = next(a.help for a in build_parser()._subparsers._group_actions[0]._choices_actions if a.dest == "demo")
+    assert stated in demo_help, (stated, demo_help)
