@@ -257,7 +257,16 @@ def measure_cost(policy, cond, settings) -> dict:
         key = kind if probes_n is None else f"{kind}-{probes_n}"
         fns[key] = (lambda kind=kind, probes_n=probes_n, state={}:
                     _estimate(kind, probes_n, p32, a, tb, c, ab, gen, state))
-    times: dict[str, list[float]] = {key: [] for key in fns}
+    times = _timed_ms(fns)
+    policy.to(torch.float64)
+    base = statistics.median(times["forward"])
+    return {key: {"ms": round(statistics.median(v), 2), "x_forward": round(statistics.median(v) / base, 2)}
+            for key, v in times.items()}
+
+
+def _timed_ms(fns: dict) -> dict:
+    """Per function, 3 timings in ms (grad enabled) after one warm-up call each, the functions interleaved."""
+    times: dict = {key: [] for key in fns}
     for fn in fns.values():  # warm-up
         with torch.enable_grad():
             fn()
@@ -267,10 +276,7 @@ def measure_cost(policy, cond, settings) -> dict:
             with torch.enable_grad():
                 fn()
             times[key].append((time.perf_counter() - start) * 1000)
-    policy.to(torch.float64)
-    base = statistics.median(times["forward"])
-    return {key: {"ms": round(statistics.median(v), 2), "x_forward": round(statistics.median(v) / base, 2)}
-            for key, v in times.items()}
+    return times
 
 
 #: probe_chunk values of the chunk timings (output directions per stacked pass of the exact normal)
@@ -288,16 +294,7 @@ def measure_chunks(policy, cond) -> dict:
     ab = p32.scheduler.alphas_cumprod[1]
     fns = {chunk: (lambda chunk=chunk: fisher_estimate(p32.predict_eps, a, tb, c, ab, "exact", chunk=chunk))
            for chunk in CHUNKS}
-    times: dict[int, list[float]] = {chunk: [] for chunk in fns}
-    for fn in fns.values():  # warm-up
-        with torch.enable_grad():
-            fn()
-    for _ in range(3):
-        for chunk, fn in fns.items():
-            start = time.perf_counter()
-            with torch.enable_grad():
-                fn()
-            times[chunk].append((time.perf_counter() - start) * 1000)
+    times = _timed_ms(fns)
     policy.to(torch.float64)
     return {str(chunk): {"ms": round(statistics.median(v), 2)} for chunk, v in times.items()}
 
