@@ -43,6 +43,9 @@ Selected by ``obs_type``:
   ``W = observation_width`` (96 x 96): the rendered scene.
 * ``"pixels_agent_pos"``: ``Dict(pixels=..., agent_pos=Box(0, 512, (2,), float64))``.
 
+The block's keypoints and corners can lie a few units outside ``[0, 512]`` when the block is near a wall
+(reset seed 63): the spaces are Diffusion Policy's and gym-pusht's, kept exactly, including this.
+
 Block ``x, y`` is the block body's origin (the middle of the top edge of the T's bar), not its
 centre of gravity. The ``keypoints`` observation is the 20-d ``obs`` that Diffusion Policy's
 lowdim PushT policies consume (``PushTKeypointsEnv`` with ``agent_keypoints=False``; that env

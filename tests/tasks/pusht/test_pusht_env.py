@@ -156,7 +156,19 @@ def test_observation_sizes_and_render_size():
 @pytest.mark.parametrize("obs_type", OBS_TYPES)
 def test_gymnasium_check_env(obs_type):
     env = PushTEnv(obs_type=obs_type)
+    env.reset(seed=0)  # check_env's unseeded resets continue this stream (see the next test for why it matters)
     check_env(env, skip_render_check=False)
+
+
+@pytest.mark.parametrize("obs_type", ["keypoints", "environment_state_agent_pos"])
+def test_block_points_can_leave_the_declared_box_as_in_gym_pusht(obs_type):
+    """The spaces are gym-pusht's / Diffusion Policy's Box(0, 512); block points near a wall lie outside it."""
+    env = PushTEnv(obs_type=obs_type)
+    obs, _ = env.reset(seed=63)
+    points = obs if obs_type == "keypoints" else obs["environment_state"]
+    assert obs not in env.observation_space and points.max() > 512.0
+    assert points.max() < 520.0 and points.min() > -8.0  # a few units, not a broken state
+    assert env.reset(seed=0)[0] in env.observation_space
 
 
 def test_gym_make_spec_and_time_limit():
