@@ -242,14 +242,18 @@ def measure_drift(policy, cond, inpainting, settings, k: int, quick: bool) -> di
     return out
 
 
-def measure_cost(policy, cond, settings) -> dict:
+def _timing_inputs(policy, cond):
+    """The timing setting: the policy in float32 on 1 thread, 4 rows of one condition, reverse step t = 1."""
     torch.set_num_threads(1)
     p32 = policy.to(torch.float32)
     rows = 4
     c = cond[:1].to(torch.float32).repeat(rows, *([1] * (cond.ndim - 1)))
     a = torch.randn(rows, p32.horizon, p32.action_dim, generator=torch.Generator().manual_seed(0))
-    tb = torch.full((rows,), 1)
-    ab = p32.scheduler.alphas_cumprod[1]
+    return p32, a, torch.full((rows,), 1), c, p32.scheduler.alphas_cumprod[1]
+
+
+def measure_cost(policy, cond, settings) -> dict:
+    p32, a, tb, c, ab = _timing_inputs(policy, cond)
     gen = torch.Generator().manual_seed(0)
     fns = {"forward": lambda: p32.predict_eps(a, tb, c)}
     for kind, probes_n in (("exact", None), ("exact-fd", None), ("hutchinson", 1), ("hutchinson", 8), ("fd", 1),
@@ -285,13 +289,7 @@ CHUNKS = (8, 16, 64)
 
 def measure_chunks(policy, cond) -> dict:
     """Exact normal at 4 rows, float32, 1 thread, for each ``probe_chunk`` in :data:`CHUNKS` (median of 3)."""
-    torch.set_num_threads(1)
-    p32 = policy.to(torch.float32)
-    rows = 4
-    c = cond[:1].to(torch.float32).repeat(rows, *([1] * (cond.ndim - 1)))
-    a = torch.randn(rows, p32.horizon, p32.action_dim, generator=torch.Generator().manual_seed(0))
-    tb = torch.full((rows,), 1)
-    ab = p32.scheduler.alphas_cumprod[1]
+    p32, a, tb, c, ab = _timing_inputs(policy, cond)
     fns = {chunk: (lambda chunk=chunk: fisher_estimate(p32.predict_eps, a, tb, c, ab, "exact", chunk=chunk))
            for chunk in CHUNKS}
     times = _timed_ms(fns)
