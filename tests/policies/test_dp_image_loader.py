@@ -33,12 +33,23 @@ TOL = {"atol": 1e-5, "rtol": 0.0}
 META = json.loads((DATA / "dp_image_tiny_reference.json").read_text())
 
 
+def unpack_ckpt(directory: Path, stem: str, meta: dict) -> Path:
+    """``tests/data/<stem>.ckpt.xz`` decompressed to ``directory/latest.ckpt``, checked against its reference sha256."""
+    path = directory / "latest.ckpt"
+    path.write_bytes(lzma.decompress((DATA / f"{stem}.ckpt.xz").read_bytes()))
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == meta["ckpt_sha256"]
+    return path
+
+
+def load_reference(stem: str) -> dict[str, torch.Tensor]:
+    """The source library's outputs saved by the fixture generator (``<stem>_reference.npz``)."""
+    with np.load(DATA / f"{stem}_reference.npz") as data:
+        return {k: torch.from_numpy(data[k]) for k in data.files}
+
+
 @pytest.fixture(scope="module")
 def ckpt(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("dp_image") / "latest.ckpt"
-    path.write_bytes(lzma.decompress((DATA / "dp_image_tiny.ckpt.xz").read_bytes()))
-    assert hashlib.sha256(path.read_bytes()).hexdigest() == META["ckpt_sha256"]
-    return path
+    return unpack_ckpt(tmp_path_factory.mktemp("dp_image"), "dp_image_tiny", META)
 
 
 @pytest.fixture(scope="module")
@@ -53,8 +64,7 @@ def raw(ckpt) -> dict:
 
 @pytest.fixture(scope="module")
 def ref() -> dict[str, torch.Tensor]:
-    with np.load(DATA / "dp_image_tiny_reference.npz") as data:
-        return {k: torch.from_numpy(data[k]) for k in data.files}
+    return load_reference("dp_image_tiny")
 
 
 def observations(ref: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -219,10 +229,7 @@ HYBRID_META = json.loads((DATA / "dp_hybrid_tiny_reference.json").read_text())
 
 @pytest.fixture(scope="module")
 def hybrid_ckpt(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("dp_hybrid") / "latest.ckpt"
-    path.write_bytes(lzma.decompress((DATA / "dp_hybrid_tiny.ckpt.xz").read_bytes()))
-    assert hashlib.sha256(path.read_bytes()).hexdigest() == HYBRID_META["ckpt_sha256"]
-    return path
+    return unpack_ckpt(tmp_path_factory.mktemp("dp_hybrid"), "dp_hybrid_tiny", HYBRID_META)
 
 
 @pytest.fixture(scope="module")
@@ -237,8 +244,7 @@ def hybrid_raw(hybrid_ckpt) -> dict:
 
 @pytest.fixture(scope="module")
 def hybrid_ref() -> dict[str, torch.Tensor]:
-    with np.load(DATA / "dp_hybrid_tiny_reference.npz") as data:
-        return {k: torch.from_numpy(data[k]) for k in data.files}
+    return load_reference("dp_hybrid_tiny")
 
 
 def test_hybrid_fixture_and_settings(hybrid, hybrid_raw):
@@ -311,14 +317,11 @@ def test_hybrid_unsupported_settings(tmp_path, hybrid_raw, key, value, message):
 ])
 def test_two_cameras_match_dp(tmp_path, stem, order):
     meta = json.loads((DATA / f"{stem}_reference.json").read_text())
-    path = tmp_path / "latest.ckpt"
-    path.write_bytes(lzma.decompress((DATA / f"{stem}.ckpt.xz").read_bytes()))
-    assert hashlib.sha256(path.read_bytes()).hexdigest() == meta["ckpt_sha256"]
+    path = unpack_ckpt(tmp_path, stem, meta)
     assert (DATA / f"{stem}.ckpt.xz").stat().st_size < 1_500_000
     policy = load_dp_checkpoint(path)
     assert policy.key_order == order and len(policy.rgb_models) == 2
-    with np.load(DATA / f"{stem}_reference.npz") as data:
-        ref = {k: torch.from_numpy(data[k]) for k in data.files}
+    ref = load_reference(stem)
     obs = {k[4:]: v.float() / 255.0 if v.dtype == torch.uint8 else v for k, v in ref.items() if k.startswith("obs/")}
     assert set(obs) == {"image", "front_image", "agent_pos"}
     with torch.no_grad():
