@@ -32,6 +32,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      help="also write the table here, its bar chart <json stem>_bars.png next to it")
     sb3.add_argument("--episodes", type=positive_int, default=SB3Settings.eval_episodes,
                      help="evaluation episodes (maps)")
+    sb3.add_argument("--eval-seed-start", type=non_negative_int, default=SB3Settings.eval_seed_start,
+                     help="first held-out map seed of the evaluation (default: the test range's start)")
     sb3.add_argument("--num-envs", type=positive_int, default=SB3Settings.num_envs)
     sb3.add_argument("--diffusion-methods", nargs="*", default=list(SB3Settings.diffusion_methods),
                      help="Maze2D table rows of the shipped planner to include (none for no diffusion rows)")
@@ -53,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
 
     settings = SB3Settings(algo=args.algo, timesteps=args.timesteps, observation=args.observation,
                            patch_size=args.patch_size, reward_type=args.reward_type, train_envs=args.train_envs,
-                           seed=args.seed, eval_episodes=args.episodes, num_envs=args.num_envs,
+                           seed=args.seed, eval_episodes=args.episodes, eval_seed_start=args.eval_seed_start,
+                           num_envs=args.num_envs,
                            diffusion_methods=tuple(args.diffusion_methods), checkpoint=args.checkpoint)
     record = train_sb3(settings, args.out, progress=True)
     table = run_sb3_comparison(settings, args.out, model=load_sb3_model(settings, record["model"]), progress=True,

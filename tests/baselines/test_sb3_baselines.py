@@ -109,10 +109,13 @@ def test_train_sb3_cli_prints_the_table_and_writes_json_with_bars(tmp_path, caps
 
     out, json_path = tmp_path / "run", tmp_path / "results" / "sb3_small.json"
     assert main(["train-sb3", "maze2d", "--timesteps", "300", "--train-envs", "2", "--episodes", "2",
-                 "--num-envs", "2", "--diffusion-methods", "--out", str(out), "--json", str(json_path)]) == 0
+                 "--num-envs", "2", "--diffusion-methods", "--eval-seed-start", "1100000", "--out", str(out),
+                 "--json", str(json_path)]) == 0
     printed = capsys.readouterr().out
-    assert printed.startswith("Maze2D (2 held-out maps") and "sb3-ppo" in printed and "{" not in printed
+    assert printed.startswith("Maze2D (2 held-out maps, seeds 1100000..1100001)") and "sb3-ppo" in printed
+    assert "{" not in printed
     table = json.loads(json_path.read_text())
+    assert table["seeds"] == [1100000, 1100001] and table["checkpoint"] is None  # no diffusion rows loaded
     assert table["training"]["settings"]["observation"] == "local" and table["figure"].endswith("sb3_small_bars.png")
     assert (json_path.parent / "sb3_small_bars.png").is_file() and (out / "sb3_ppo.zip").is_file()
     # sac-her relabels goals: it needs --observation full
