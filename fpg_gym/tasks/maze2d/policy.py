@@ -13,9 +13,26 @@ A conditional DDPM noise predictor over a start-to-goal waypoint trajectory
 * start and goal are inpainted (fixed) at every reverse step.
 
 With ``local_dim > 0`` (the shipped checkpoint) the encoder also gives a dense
-``G/2 x G/2`` feature map that is sampled bilinearly under every noisy waypoint and
+``G/2 x G/2`` feature map that is sampled under every noisy waypoint and
 fed to the U-Net as Diffusion Policy's per-step ``local_cond``: each waypoint sees the
 map where it is, which the planner learns far faster than from attention alone.
+
+How the grids are read (``feature_sampling``):
+
+* ``"bspline"`` (the default): the cubic B-spline of the grid values,
+  ``f(u) = sum_k w_k(t) g[i + k]`` for ``k = -1..2``, ``u = i + t`` the continuous cell index, with
+  ``w_-1 = (1-t)^3/6``, ``w_0 = (3t^3 - 6t^2 + 4)/6``, ``w_1 = (-3t^3 + 3t^2 + 3t + 1)/6``,
+  ``w_2 = t^3/6`` (tensor product in x and y). It is C2 in the waypoint positions, so the noise
+  predictor, and with it the Fisher information ``I_t(a)``, has a Lipschitz gradient in the actions:
+  a step orthogonal to the Fisher normal changes ``I_t`` at second order (``docs/fisher_normal.md``).
+* ``"bilinear"``: ``grid_sample`` bilinear, cell-centred. Continuous but with a kink wherever a
+  waypoint crosses a cell-centre line, so the drift of an orthogonal step stays first order there.
+  Configs written before ``feature_sampling`` existed mean this (see
+  :meth:`Maze2DPlanner.from_config_dict`).
+
+With ``segment_features`` every waypoint also sees the grids at the midpoint of its segment to the
+next waypoint (the last waypoint: at itself). Collisions are scored along the segments, and an
+unguided plan cuts a corner between two clear waypoints; the midpoint is where it shows.
 
 The condition tensor C that FDS differentiates is
 ``[tokens.flatten(), local_map.flatten(), start, goal]``: the map features and the
@@ -53,11 +70,53 @@ class Maze2DPolicyConfig:
     local_dim: int = 16
     tsdf_features: bool = True
     tsdf_truncation: float = 0.2
+    feature_sampling: str = "bspline"
+    segment_features: bool = True
     unet: dict = field(
         default_factory=lambda: {"down_dims": (32, 64, 128), "diffusion_step_embed_dim": 32,
                                  "kernel_size": 5, "n_groups": 8, "n_heads": 4}
     )
     scheduler: dict = field(default_factory=lambda: dict(DEFAULT_SCHEDULER))
+
+
+FEATURE_SAMPLING_MODES = ("bspline", "bilinear")
+
+
+def _bspline_weights(t: torch.Tensor) -> torch.Tensor:
+    """Cubic B-spline weights for the taps ``-1, 0, 1, 2`` at fractional offset ``t``: ``(..., 4)``."""
+    t2, t3 = t * t, t * t * t
+    return torch.stack([(1 - t) ** 3, 3 * t3 - 6 * t2 + 4, -3 * t3 + 3 * t2 + 3 * t + 1, t3], dim=-1) / 6.0
+
+
+def sample_grid(grid: torch.Tensor, points: torch.Tensor, mode: str = "bspline") -> torch.Tensor:
+    """Read a grid covering ``[-1, 1]^2`` at points: ``(B, C, S, S)``, ``(B, N, 2)`` as ``(x, y)`` -> ``(B, N, C)``.
+
+    Cell ``j`` is centred at ``-1 + (2j + 1) / S`` (``align_corners=False``); outside the grid the
+    border cells repeat. ``mode`` is ``"bspline"`` (cubic B-spline, C2 in the points, differentiable
+    to any order) or ``"bilinear"`` (``F.grid_sample``). See the module docstring.
+    """
+    if mode not in FEATURE_SAMPLING_MODES:
+        raise ValueError(f"mode must be one of {FEATURE_SAMPLING_MODES}, got {mode!r}")
+    if grid.ndim != 4 or grid.shape[-1] != grid.shape[-2] or points.ndim != 3 or points.shape[-1] != 2 \
+            or points.shape[0] != grid.shape[0]:
+        raise ValueError(f"expected grid (B, C, S, S) and points (B, N, 2), got {tuple(grid.shape)} and "
+                         f"{tuple(points.shape)}")
+    if mode == "bilinear":
+        sampled = F.grid_sample(grid, points[:, :, None, :], mode="bilinear", padding_mode="border",
+                                align_corners=False)  # (B, C, N, 1)
+        return sampled[..., 0].transpose(1, 2)
+    batch, channels, side, _ = grid.shape
+    index = ((points + 1.0) * side - 1.0) / 2.0  # continuous cell index, (B, N, 2)
+    base = torch.floor(index).detach()
+    frac = index - base  # (B, N, 2), carries the gradient
+    taps = torch.arange(-1, 3, device=grid.device)
+    cells = (base.long()[..., None] + taps).clamp(0, side - 1)  # (B, N, 2, 4)
+    weights = _bspline_weights(frac)  # (B, N, 2, 4)
+    flat = (cells[..., 1, :, None] * side + cells[..., 0, None, :]).flatten(2)  # (B, N, 16): row y, column x
+    w2d = (weights[..., 1, :, None] * weights[..., 0, None, :]).flatten(2)  # (B, N, 16)
+    values = torch.gather(grid.flatten(2), 2, flat.flatten(1)[:, None, :].expand(-1, channels, -1))
+    values = values.reshape(batch, channels, points.shape[1], 16)
+    return (values * w2d[:, None]).sum(-1).transpose(1, 2)  # (B, N, C)
 
 
 class MapEncoder(nn.Module):
@@ -123,13 +182,19 @@ class Maze2DPlanner(NativePolicy):
         self.n_obs_steps = 1
         self.n_action_steps = config.n_action_steps
         self.scheduler_config = dict(config.scheduler)
+        if config.feature_sampling not in FEATURE_SAMPLING_MODES:
+            raise ValueError(f"feature_sampling must be one of {FEATURE_SAMPLING_MODES}, got "
+                             f"{config.feature_sampling!r}")
+        if not isinstance(config.segment_features, bool):
+            raise ValueError(f"segment_features must be a bool, got {config.segment_features!r}")
         self.encoder = MapEncoder(config.map_size, config.encoder_channels, config.token_dim, config.local_dim,
                                   extra_channels=1 if config.tsdf_features else 0)
         self.global_proj = nn.Sequential(nn.Linear(config.token_dim, config.global_dim), nn.Mish())
         unet_cfg = UNet1DConfig.from_dict(
             {**config.unet, "input_dim": 2, "global_cond_dim": config.global_dim + 4,
              "token_dim": config.token_dim,
-             "local_cond_dim": config.local_dim + (3 if config.tsdf_features else 0)}
+             "local_cond_dim": (config.local_dim + (3 if config.tsdf_features else 0))
+             * (2 if config.segment_features else 1)}
         )
         self.model = ConditionalUnet1D(unet_cfg)
         self.action_normalizer = AffineNormalizer(2)  # the workspace is already [-1, 1]^2
@@ -137,6 +202,18 @@ class Maze2DPlanner(NativePolicy):
         self._local_side = config.map_size // 2
         self._local_numel = config.local_dim * self._local_side**2
         self._tsdf_numel = config.map_size**2 if config.tsdf_features else 0
+
+    @classmethod
+    def from_config_dict(cls, policy_config: dict) -> Maze2DPlanner:
+        """A planner from a checkpoint's ``policy`` dict.
+
+        Configs written before ``feature_sampling`` / ``segment_features`` existed describe the
+        bilinear, waypoint-only planner they were trained as; the keys are filled in that way rather
+        than with today's defaults.
+        """
+        legacy = {"feature_sampling": "bilinear", "segment_features": False}
+        return super().from_config_dict({**{k: v for k, v in legacy.items() if k not in policy_config},
+                                         **policy_config})
 
     @property
     def obs_keys(self) -> tuple[str, ...]:
@@ -212,13 +289,17 @@ class Maze2DPlanner(NativePolicy):
         global_cond = torch.cat([self.global_proj(tokens.mean(1)), endpoints], dim=1)
         # grids covering [-1, 1]^2 (any resolution): learned 32x32 features, TSDF and its gradient
         grids = [g for g in (local_map, None if tsdf is None else self._geometry_grids(tsdf)) if g is not None]
-        local_parts = []
-        where = noisy_actions.clamp(-1.0, 1.0)[:, :, None, :]  # (B, H, 1, 2) as (x, y)
-        for grid in grids:
-            # features under each (noisy) waypoint, cell-centred bilinear
-            sampled = F.grid_sample(grid, where, mode="bilinear", padding_mode="border", align_corners=False)
-            local_parts.append(sampled[..., 0].transpose(1, 2))  # (B, H, C)
-        local_cond = torch.cat(local_parts, dim=-1) if local_parts else None
+        where = noisy_actions.clamp(-1.0, 1.0)  # (B, H, 2) as (x, y)
+        if self.config.segment_features:  # and the midpoint of each waypoint's segment to the next one
+            midpoints = torch.cat([(where[:, :-1] + where[:, 1:]) / 2, where[:, -1:]], dim=1)
+            where = torch.cat([where, midpoints], dim=1)  # (B, 2H, 2)
+        mode = self.config.feature_sampling
+        local_parts = [sample_grid(grid, where, mode) for grid in grids]  # each (B, H or 2H, C)
+        local_cond = None
+        if local_parts:
+            local_cond = torch.cat(local_parts, dim=-1)
+            if self.config.segment_features:  # (B, 2H, C) -> (B, H, 2C): waypoint features, then midpoint's
+                local_cond = torch.cat([local_cond[:, : self.horizon], local_cond[:, self.horizon :]], dim=-1)
         return self.model(noisy_actions, timesteps, global_cond=global_cond, tokens=tokens, local_cond=local_cond)
 
     def inpainting(self, obs_history: ObsHistory) -> Inpainting:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -9,6 +10,7 @@ import pytest
 import torch
 
 from fpg_gym.policies import Maze2DPlanner, Maze2DPolicyConfig, load_policy, pursue_waypoints
+from fpg_gym.tasks.maze2d.policy import sample_grid
 
 TINY = Maze2DPolicyConfig(
     encoder_channels=(8, 8, 8), token_dim=8, global_dim=16,
@@ -174,3 +176,135 @@ def test_local_condition_is_sampled_under_each_waypoint(tiny_checkpoint):
     assert not torch.allclose(c, d)
     with pytest.raises(ValueError, match="local_cond"):
         policy.model(waypoints, torch.tensor([5]), global_cond=torch.zeros(1, 20), tokens=tokens)
+
+
+# ------------------------------------------------------------------ how the planner reads its grids
+def _grid_points(batch=2, n=7, seed=0):
+    gen = torch.Generator().manual_seed(seed)
+    grid = torch.randn(batch, 3, 8, 8, generator=gen, dtype=torch.float64)
+    points = torch.rand(batch, n, 2, generator=gen, dtype=torch.float64) * 1.6 - 0.8
+    return grid, points
+
+
+def test_bspline_sampling_reproduces_constants_and_linear_fields():
+    _, points = _grid_points()
+    const = torch.full((2, 1, 8, 8), 2.5, dtype=torch.float64)
+    assert torch.allclose(sample_grid(const, points), torch.full((2, 7, 1), 2.5, dtype=torch.float64))
+    centres = -1 + (2 * torch.arange(8, dtype=torch.float64) + 1) / 8
+    linear = (3 * centres[None, :] - 2 * centres[:, None])[None, None].expand(2, 1, 8, 8)  # 3x - 2y
+    inner = points.clamp(-0.6, 0.6)  # two cells from the border: the clamped taps do not matter
+    assert torch.allclose(sample_grid(linear, inner)[..., 0], 3 * inner[..., 0] - 2 * inner[..., 1])
+
+
+def test_bilinear_mode_is_grid_sample():
+    grid, points = _grid_points()
+    ref = torch.nn.functional.grid_sample(grid, points[:, :, None], mode="bilinear", padding_mode="border",
+                                          align_corners=False)[..., 0].transpose(1, 2)
+    assert torch.equal(sample_grid(grid, points, "bilinear"), ref)
+
+
+def _reader(grid, mode: str):
+    def f(x: float) -> float:
+        return float(sample_grid(grid[:1, :1], torch.tensor([[[x, 0.1]]], dtype=torch.float64), mode))
+
+    return f
+
+
+KNOT = -1 + 9 / 8  # a cell-centre line of an 8-cell grid
+
+
+def _slope_jump(f, h: float = 1e-5) -> float:
+    """|f'(KNOT+) - f'(KNOT-)| by one-sided differences."""
+    return abs((f(KNOT + h) - f(KNOT)) / h - (f(KNOT) - f(KNOT - h)) / h)
+
+
+def _curvature_jump(f, d: float, h: float = 1e-4) -> float:
+    """|f''(KNOT + d) - f''(KNOT - d)|: goes to 0 with d where f'' is continuous."""
+    def second(x: float) -> float:
+        return (f(x + h) - 2 * f(x) + f(x - h)) / h**2
+
+    return abs(second(KNOT + d) - second(KNOT - d))
+
+
+def test_bspline_sampling_is_smooth_where_bilinear_has_a_kink():
+    grid, _ = _grid_points()
+    bilinear, bspline = _reader(grid, "bilinear"), _reader(grid, "bspline")
+    # bilinear: the first derivative jumps across a cell-centre line (by O(1) for random values)
+    assert _slope_jump(bilinear) > 1e-1
+    # B-spline: it does not (C1) ...
+    assert _slope_jump(bspline) < 1e-3
+    # ... and neither does the second derivative (C2): its jump shrinks with the distance d
+    far, near = _curvature_jump(bspline, 1e-2), _curvature_jump(bspline, 1e-3)
+    assert near < 0.2 * far, (near, far)
+
+
+def test_bspline_sampling_has_second_derivatives_and_validates():
+    grid, points = _grid_points()
+    points.requires_grad_(True)
+    (grad,) = torch.autograd.grad(sample_grid(grid, points).sum(), points, create_graph=True)
+    (hess,) = torch.autograd.grad(grad.pow(2).sum(), points)
+    assert torch.isfinite(hess).all() and hess.abs().sum() > 0
+    with pytest.raises(ValueError, match="mode must be one of"):
+        sample_grid(grid, points, "nearest")
+    with pytest.raises(ValueError, match=r"expected grid \(B, C, S, S\)"):
+        sample_grid(grid[0], points)
+    with pytest.raises(ValueError, match="feature_sampling must be one of"):
+        Maze2DPlanner(Maze2DPolicyConfig(feature_sampling="bicubic"))
+
+
+def test_configs_without_the_sampling_keys_load_as_the_bilinear_planner():
+    old_style = {k: v for k, v in dataclasses.asdict(TINY).items() if k not in ("feature_sampling", "segment_features")}
+    legacy = Maze2DPlanner.from_config_dict(old_style)
+    assert (legacy.config.feature_sampling, legacy.config.segment_features) == ("bilinear", False)
+    assert legacy.model.config.local_cond_dim == 16 + 3
+    new = Maze2DPlanner.from_config_dict(dataclasses.asdict(TINY))
+    assert (new.config.feature_sampling, new.config.segment_features) == ("bspline", True)
+    assert new.model.config.local_cond_dim == 2 * (16 + 3)
+
+
+def test_segment_features_let_a_waypoint_see_its_segment(tiny_checkpoint):
+    policy = load_policy(tiny_checkpoint)
+    assert policy.config.segment_features
+    cond = policy.encode(_history(1))
+    waypoints = torch.linspace(-0.8, 0.8, policy.horizon)[None, :, None].repeat(1, 1, 2)
+    moved = waypoints.clone()
+    moved[:, 10] += 0.3
+    seen = {}
+    for name, wp in (("base", waypoints), ("moved", moved)):
+        tokens, local_map, tsdf, endpoints = policy.split_cond(cond)
+        where = torch.cat([wp, torch.cat([(wp[:, :-1] + wp[:, 1:]) / 2, wp[:, -1:]], 1)], 1)
+        seen[name] = sample_grid(local_map, where)
+    h = policy.horizon
+    changed = (seen["base"] - seen["moved"]).abs().sum(-1)[0]
+    # waypoint 10 itself, and the midpoints of segments 9-10 and 10-11, and nothing else
+    assert set(torch.nonzero(changed).flatten().tolist()) == {10, h + 9, h + 10}
+
+
+def test_exact_fpg_step_is_second_order_on_the_bspline_planner():
+    """Issue #15 item 6: with C2 grid reads the exact-normal drift slope is ~2; bilinear reads break it."""
+    from fpg_gym.wrappers import FPGConfig, GuidedSampler
+    from fpg_gym.wrappers.fisher import remove_component, step_fds
+
+    def slope(mode: str) -> float:
+        torch.manual_seed(0)
+        policy = Maze2DPlanner(dataclasses.replace(TINY, feature_sampling=mode)).double().eval()
+        cond = policy.encode(_history(2)).double()
+        gen = torch.Generator().manual_seed(3)
+        actions = (torch.rand(2, policy.horizon, 2, generator=gen, dtype=torch.float64) * 1.6 - 0.8)
+        t = 20
+        tb, ab = torch.full((2,), t), policy.scheduler.alphas_cumprod[t].double()
+        sampler = GuidedSampler(policy, FPGConfig(method="fpg", seed=0))
+        _, normal, _ = sampler._normal(actions, tb, ab, cond, sampler.probe_generator, {})
+        u = torch.randn(actions.shape, generator=gen, dtype=torch.float64)
+        step = remove_component(u, normal)
+        step = step / step.flatten(1).norm(dim=1)[:, None, None]
+        eps_fn = lambda a, c: policy.predict_eps(a, tb, c)  # noqa: E731
+        fds0 = step_fds(eps_fn, actions, cond, ab, "exact")
+        lengths = np.geomspace(2e-3, 5e-2, 5)  # steps that cross cell-centre lines (cells are 1/32 wide)
+        drifts = [(step_fds(eps_fn, actions - s * step, cond, ab, "exact") - fds0).abs().mean().item()
+                  for s in lengths]
+        return float(np.polyfit(np.log(lengths), np.log(drifts), 1)[0])
+
+    smooth, kinked = slope("bspline"), slope("bilinear")
+    assert smooth >= 1.8, (smooth, kinked)
+    assert kinked < smooth - 0.2, (smooth, kinked)
