@@ -61,6 +61,9 @@ class TrainConfig:
             interrupted with Ctrl-C).
         overwrite: start over in a run folder that already holds a checkpoint (default: refuse, so that
             nothing is lost; pass ``resume=True`` to :func:`train_policy` to continue it instead).
+        keep_every: also keep the EMA checkpoint of every ``keep_every``-th step (a multiple of
+            ``save_every``) in ``checkpoints/step_NNNNNN/`` of the run folder, with its ``train_summary.json``
+            (0: keep only the latest, which every save replaces). For choosing a checkpoint on validation data.
     """
 
     steps: int = 8000
@@ -73,6 +76,7 @@ class TrainConfig:
     log_every: int = 100
     save_every: int = 1000
     overwrite: bool = False
+    keep_every: int = 0
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "log_every", "save_every"):
@@ -85,6 +89,10 @@ class TrainConfig:
                 raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr!r}")
+        if isinstance(self.keep_every, bool) or not isinstance(self.keep_every, int) or self.keep_every < 0 \
+                or (self.keep_every and self.keep_every % self.save_every):
+            raise ValueError(f"keep_every must be 0 or a positive multiple of save_every ({self.save_every}), "
+                             f"got {self.keep_every!r}")
 
 
 def check_run_folder(out_dir: str | Path, resume: bool, overwrite: bool = False) -> None:
@@ -229,6 +237,10 @@ def train_policy(policy: torch.nn.Module, batch_fn: BatchFn, out_dir: str | Path
                     "elapsed_s": elapsed}, state_file)
         record = {"step": step, **summary(step, elapsed), "train_config": asdict(cfg)}
         write_json_file(record, out_dir / "train_summary.json")
+        if cfg.keep_every and step % cfg.keep_every == 0:
+            kept = out_dir / "checkpoints" / f"step_{step:06d}"
+            ema.save(kept)
+            write_json_file(record, kept / "train_summary.json")
 
     def record_means(at: int) -> tuple[float, ...]:
         means = tuple(float(m) for m in np.mean(running, axis=0))

@@ -10,10 +10,10 @@ from fpg_gym.cli.output import write_json
 __all__ = ["TRAIN_DEFAULTS", "add_parser", "run"]
 
 #: defaults of ``fpg-gym train``, by env (and kind): the shipped checkpoints' training settings (their model cards in
-#: policies/builtin/*/README.md). One exception: builtin:maze2d trained 13,000 steps (9,000, then ``--resume --steps
-#: 13000``; docs/maze2d_results.md), while a maze2d run without ``--steps`` stops at 8,000.
+#: policies/builtin/*/README.md). builtin:maze2d is the maze2d run's checkpoint at step 18,000 of 20,000, kept with
+#: ``--keep-every 1000`` and chosen on validation maps.
 TRAIN_DEFAULTS: dict[str, dict[str, float | int]] = {
-    "maze2d": {"steps": 8000, "batch_size": 64, "lr": 1e-3, "warmup_steps": 200},
+    "maze2d": {"steps": 20000, "batch_size": 64, "lr": 1e-3, "warmup_steps": 200},
     "pusht": {"steps": 7000, "batch_size": 256, "lr": 1e-3, "warmup_steps": 300, "save_every": 500},
     "imagenav/diffusion": {"steps": 6000, "batch_size": 64, "lr": 5e-4},
     "imagenav/regression": {"steps": 3000, "batch_size": 64, "lr": 5e-4},
@@ -27,13 +27,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        help="collected data (pusht also takes DP's pusht_cchi_v7_replay.zarr)")
     train.add_argument("--out", type=output_dir, required=True)
     train.add_argument("--steps", type=positive_int, default=None,
-                       help="default: maze2d 8000 (builtin:maze2d was trained 9000, then resumed to 13000), "
-                            "pusht 7000 and imagenav 6000 / regression 3000 (the shipped runs')")
+                       help="default: maze2d 20000, pusht 7000 and imagenav 6000 / regression 3000 (the shipped "
+                            "runs'; builtin:maze2d is the maze2d run's step 18000)")
     train.add_argument("--batch-size", type=positive_int, default=None, help="default: maze2d 64, pusht 256")
     train.add_argument("--lr", type=positive_float, default=None,
                        help="default: the shipped run's (maze2d, pusht 1e-3; imagenav 5e-4)")
     train.add_argument("--warmup-steps", type=non_negative_int, default=None, help="default: maze2d 200, pusht 300")
     train.add_argument("--seed", type=non_negative_int, default=0)
+    train.add_argument("--keep-every", type=non_negative_int, default=0,
+                       help="also keep the EMA checkpoint every N steps in --out/checkpoints/step_NNNNNN "
+                            "(0: only the latest, which each save replaces)")
     train.add_argument("--resume", action="store_true", help="continue the run in --out (its trainer_state.pt)")
     train.add_argument("--force", action="store_true",
                        help="start over in an --out folder that already holds a checkpoint (it is replaced)")
@@ -62,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
     from fpg_gym.policies.training import TrainConfig
 
     given = {k: getattr(args, k) for k in ("steps", "batch_size", "lr", "warmup_steps") if getattr(args, k) is not None}
-    cfg = TrainConfig(**{**TRAIN_DEFAULTS[args.env], **given, "seed": args.seed, "overwrite": args.force})
+    cfg = TrainConfig(**{**TRAIN_DEFAULTS[args.env], **given, "seed": args.seed, "overwrite": args.force,
+                         "keep_every": args.keep_every})
     if args.env == "pusht":
         from fpg_gym.tasks.pusht.train import train_pusht
 

@@ -106,3 +106,20 @@ def test_default_loss_and_config_checks(policy_factory, tmp_path):
     for bad in ({"steps": 0}, {"batch_size": 0}, {"log_every": 1.5}, {"save_every": -1}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             TrainConfig(**bad)
+
+
+def test_keep_every_keeps_the_checkpoints_a_choice_needs(policy_factory, tmp_path):
+    run(policy_factory, tmp_path / "run", keep_every=8)  # saves at 4, 8, 12; keeps 8
+    kept = tmp_path / "run" / "checkpoints"
+    assert sorted(p.name for p in kept.iterdir()) == ["step_000008"]
+    record = json.loads((kept / "step_000008" / "train_summary.json").read_text())
+    assert record["step"] == 8
+    # the kept step-8 weights are the EMA at step 8: the same as a run interrupted right after step 8
+    with pytest.raises(Interrupted):
+        run(policy_factory, tmp_path / "cut", stop_at=8)
+    cut = load_policy(tmp_path / "cut").state_dict()
+    for key, value in load_policy(kept / "step_000008").state_dict().items():
+        assert torch.equal(cut[key], value), key
+    for bad in (-1, 6, True):  # negative, not a multiple of save_every (4), not an int
+        with pytest.raises(ValueError, match="keep_every"):
+            TrainConfig(save_every=4, keep_every=bad)
