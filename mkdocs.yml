@@ -86,11 +86,16 @@ nav:
       - PushT data: envs/pusht_data.md
       - ImageNav: envs/imagenav.md
   - Results:
+      - "Seeds: what each range is for": seeds.md
       - Maze2D results: maze2d_results.md
       - Maze2D guidance-strength study: guidance_study.md
       - PushT results: pusht_results.md
       - ImageNav results: imagenav_results.md
       - Benchmarks: benchmarks.md
+      - History:
+          - "Maze2D results, previous planner (v3)": history/maze2d_v3.md
+          - "Maze2D guidance study, previous planner (v3)": history/guidance_study_v3.md
+          - "Model card, previous planner (v3)": results/history/maze2d-v3/MODEL_CARD.md
   - API reference:
       - fpg_gym and fpg_gym.envs: api/fpg_gym.md
       - fpg_gym.core: api/core.md

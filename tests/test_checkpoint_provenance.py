@@ -1,6 +1,11 @@
 """Every results JSON records the sha256 of the checkpoint it names, and that is the checkpoint shipped now
 (or, for ``bench loaders``, the committed test fixture).
 
+Results of a replaced checkpoint live in ``docs/results/history/<name>/`` beside that checkpoint's model card
+(``MODEL_CARD.md``, whose title names the checkpoint and whose text gives its sha256): there the recorded
+sha256 is the card's for that checkpoint (under its builtin name or a folder holding the same weights), and the
+shipped one for every other checkpoint.
+
 Results commands write ``checkpoint_sha256`` themselves; results from before that were stamped from git
 history by ``tools/stamp_checkpoint_sha256.py`` (tested here on a scratch repository). A retrained checkpoint
 therefore fails this test until its results are re-run.
@@ -11,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import json
+import re
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -76,12 +82,32 @@ def _shipped_sha256(source: str) -> str | None:
     return hashlib.sha256(weights.read_bytes()).hexdigest() if weights.is_file() else None
 
 
-@pytest.mark.parametrize("path", sorted(RESULTS.glob("*.json")), ids=lambda p: p.name)
+HISTORY = RESULTS / "history"
+
+
+def _history_card(path: Path) -> tuple[str, str] | None:
+    """(checkpoint source, sha256) of the model card of the history folder holding ``path``, else None."""
+    if HISTORY not in path.parents:
+        return None
+    folder = HISTORY / path.relative_to(HISTORY).parts[0]
+    card = (folder / "MODEL_CARD.md").read_text(encoding="utf-8")
+    source = re.search(r"^# `(builtin:[\w-]+)`", card, re.M)
+    sha = re.search(r"sha256\s*`?([0-9a-f]{64})`?", card)
+    assert source and sha, f"{folder}/MODEL_CARD.md must name its checkpoint in the title and give its sha256"
+    return source.group(1), sha.group(1)
+
+
+@pytest.mark.parametrize("path", sorted(RESULTS.rglob("*.json")), ids=lambda p: p.relative_to(RESULTS).as_posix())
 def test_results_record_the_shipped_checkpoint_sha256(path):
+    card = _history_card(path)
     for source, recorded, node in _named_checkpoints(json.loads(path.read_text()), []):
         if recorded is None and node.get("checkpoint_sha256", "missing") is None:
             continue  # recorded as null: the command did not load it (train-sb3 without diffusion rows)
         assert recorded, f"{path.name}: no sha256 recorded for checkpoint {source!r}"
+        if card is not None and (source == card[0] or recorded == card[1]):  # a replaced checkpoint's results
+            assert recorded == card[1], f"{path}: {source} is not the checkpoint of its history folder's card"
+            assert recorded != _shipped_sha256(card[0]), f"{path}: history of {card[0]} names the shipped weights"
+            continue
         shipped = _shipped_sha256(source) or _fixture_sha256(source)
         if shipped is not None:
             assert recorded == shipped, f"{path.name}: {source} is not the checkpoint shipped now: re-run its command"
@@ -126,3 +152,13 @@ def test_stamp_tool_proves_from_git_history_or_refuses(tmp_path):
     failures = stamp.stamp_file(old, {}, root=repo)
     assert failures and "re-run the command" in failures[0]
     assert "checkpoint_sha256" not in json.loads(old.read_text())  # left alone
+
+
+def test_the_checkpoint_chosen_on_validation_maps_is_the_one_shipped():
+    """docs/results/maze2d_checkpoint_choice.json chose builtin:maze2d among a run's checkpoints."""
+    choice = json.loads((RESULTS / "maze2d_checkpoint_choice.json").read_text())
+    best = min(choice["rows"], key=lambda row: row["collision_rate"])
+    first_best = next(row for row in choice["rows"] if row["collision_rate"] == best["collision_rate"])
+    assert choice["chosen"] == first_best["candidate"] and choice["chosen_sha256"] == first_best["candidate_sha256"]
+    assert choice["chosen_sha256"] == _shipped_sha256("builtin:maze2d")
+    assert 900_000 <= choice["map_seeds"][0] <= choice["map_seeds"][1] < 1_000_000  # validation maps

@@ -44,7 +44,9 @@ Block = list[str]
 
 @functools.cache
 def _load_results() -> Results:
-    return {p.name: json.loads(p.read_text(encoding="utf-8")) for p in sorted(RESULTS.glob("*.json"))}
+    """Every JSON under docs/results, by its path relative to it (``history/<checkpoint>/...`` included)."""
+    return {p.relative_to(RESULTS).as_posix(): json.loads(p.read_text(encoding="utf-8"))
+            for p in sorted(RESULTS.rglob("*.json"))}
 
 
 def load_results(*mutable: str) -> Results:
@@ -192,12 +194,27 @@ def bench(rows: list[dict], model: str, method: str, steps: int, key: str = "tot
     return hit
 
 
-MAZE = "maze2d_eval.json"  # [open_loop, closed_loop (50 maps)]
-CL200 = "maze2d_closed_loop_200.json"
-SB3 = "sb3_comparison_maze2d.json"
+V3 = "history/maze2d-v3/"  # the previous Maze2D planner's results (docs/history/*_v3.md)
+MAZE_NOW = "maze2d_eval.json"  # the shipped planner: the open-loop table
+MAZE_CL_NOW = "maze2d_eval_closed_loop.json"  # the closed-loop table, 50 maps
+MAZE_STABLE_NOW = "maze2d_eval_stable.json"  # open loop, the stable step at the study's gamma
+CHOICE = "maze2d_checkpoint_choice.json"
+DIAG_V3 = V3 + "maze2d_diagnosis.json"
+DIAG_NOW = "maze2d_diagnosis.json"
+CL200_NOW = "maze2d_closed_loop_200.json"
+M2_NOW = "docs/maze2d_results.md"
+SB3_NOW = "sb3_comparison_maze2d.json"
+STUDY_NOW = "maze2d_guidance_study_validation.json"
+GS_NOW = "docs/guidance_study.md"
+MAZE = V3 + "maze2d_eval.json"  # [open_loop, closed_loop (50 maps)]
+CL200 = V3 + "maze2d_closed_loop_200.json"
+SB3 = V3 + "sb3_comparison_maze2d.json"
 SAC = "sb3_sac_her_maze2d.json"  # train-sb3's long command: SAC + HER on the whole map
 PUSHT = "pusht_eval.json"
-PM = "pointmaze_eval.json"
+PUSHT4 = "pusht_eval_steps4.json"  # the harder condition: 4 DDPM steps, test seeds
+PUSHT_VAL = {steps: f"pusht_validation_steps{steps}.json" for steps in (10, 4, 2)}
+PM = V3 + "pointmaze_eval.json"  # the v3 planner's rows (docs/pointmaze.md's first table)
+PM_NOW = "pointmaze_eval.json"  # the same command with the v4 planner
 NAV = "imagenav_eval.json"
 UNC = "imagenav_uncertainty.json"
 LAT = "bench_latency.json"
@@ -211,7 +228,7 @@ PVS = "bench_env_pusht_vs_gym_pusht.json"  # beside gym-pusht 0.1.8 (scratch ven
 LOADERS = "bench_loaders.json"
 
 README = "README.md"
-M2 = "docs/maze2d_results.md"
+M2 = "docs/history/maze2d_v3.md"
 PT = "docs/pusht_results.md"
 IN = "docs/imagenav_results.md"
 PMD = "docs/pointmaze.md"
@@ -248,26 +265,28 @@ SMOOTH = ("nomad", "pusht", "imagenav")  # the models whose Fisher term is smoot
 
 NUMBERS: list[Num] = [
     # ---- README.md, "Measured so far"
-    Num(README, "200", MAZE, "0/n_maps", d, "Maze2D, {} held-out maps"),
-    Num(README, "0.445", MAZE, f"{OL}/none/collision_rate", f3, "open loop: {} → 0.310;"),
-    Num(README, "0.310", MAZE, f"{OL}/tg/collision_rate", f3, "open loop: 0.445 → {};"),
-    Num(README, "0.475", CL200, "methods/none/collision_rate", f3, "closed loop: {} → 0.330."),
-    Num(README, "0.330", CL200, "methods/tg/collision_rate", f3, "closed loop: 0.475 → {}."),
-    Num(README, "0.295", MAZE, f"{OL}/fpg-ops+tg/collision_rate", f3, "same collision rates ({} / 0.325)"),
-    Num(README, "0.325", CL200, "methods/fpg-ops+tg/collision_rate", f3, "(0.295 / {})"),
-    Num(README, "3–9", MAZE, f"{OL}/fpg-ops+tg/path_length", span(".0f", "–"), "with {}% shorter paths",
-        derive=lambda a, b, c, e: [100 * short(a, b), 100 * short(c, e)],
-        more=(f"{MAZE}:{OL}/tg/path_length", f"{CL200}:methods/fpg-ops+tg/path_length",
-              f"{CL200}:methods/tg/path_length")),
+    Num(README, "200", MAZE_NOW, "n_maps", d, "open loop on {} maps: collision"),
+    Num(README, "0.265", MAZE_NOW, "methods/none/collision_rate", f3, "maps: collision {},"),
+    Num(README, "0.735", MAZE_NOW, "methods/none/success_rate", f3, "success {}. With the stable"),
+    Num(README, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "TSDF guidance: {};"),
+    Num(README, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "guidance: {}, at the same"),
+    Num(README, "0.265", MAZE_NOW, "methods/tg/collision_rate", f3, "does not lower collisions ({})"),
+    Num(README, "0.260", MAZE_CL_NOW, "methods/none/collision_rate", f3, "none {}, TSDF guidance 0.220"),
+    Num(README, "0.220", MAZE_CL_NOW, "methods/tg/collision_rate", f3, "TSDF guidance {}, FPG-OPS"),
+    Num(README, "0.120", MAZE_CL_NOW, "methods/fpg-ops+tg/collision_rate", f3, "TSDF guidance {}. Projecting"),
     Num(README, "50", PUSHT, "n_episodes", d, "PushT, {} held-out episodes"),
+    Num(README, "4", PUSHT4, "protocol/num_inference_steps", d, "With {} DDPM steps instead of 10"),
+    Num(README, "0.835", PUSHT4, "methods/none/mean_score", f3, "the baseline scores {} and FPG-OPS"),
+    Num(README, "0.854", PUSHT4, "methods/fpg-ops/mean_score", f3, "and FPG-OPS {}; that difference"),
     Num(README, "0.968", PUSHT, "methods/none/mean_score", f3, "The baseline scores {}, FPG-OPS"),
     Num(README, "0.955", PUSHT, "methods/fpg-ops/mean_score", f3, "FPG-OPS {} and FPG"),
     Num(README, "0.946", PUSHT, "methods/fpg/mean_score", f3, "and FPG\n  {}. The paired"),
-    Num(README, "50/50", PM, f"{PM16}/finetuned none/metrics/success", same(lambda r: f"{count(r)}/{r['n']}"),
+    Num(README, "50/50", PM_NOW, f"{PM16}/finetuned none/metrics/success", same(lambda r: f"{count(r)}/{r['n']}"),
         "reaches the goal in\n  {} episodes with and without FPG",
         derive=lambda *rates: rates,
-        more=(f"{PM}:{PM16}/finetuned fpg-ops+tg/metrics/success", f"{PM}:{PM32}/finetuned none/metrics/success",
-              f"{PM}:{PM32}/finetuned fpg-ops+tg/metrics/success")),
+        more=(f"{PM_NOW}:{PM16}/finetuned fpg-ops+tg/metrics/success",
+              f"{PM_NOW}:{PM32}/finetuned none/metrics/success",
+              f"{PM_NOW}:{PM32}/finetuned fpg-ops+tg/metrics/success")),
     Num(README, "19", NAV, "routes", d, "ImageNav (pybullet), {} routes x 3 repeats", derive=len),
     Num(README, "3", NAV, "repeats", d, "19 routes x {} repeats"),
     Num(README, "3.5%", NAV, _nav("nomad", "success"), pct(1), "NoMaD-style baseline: {} / 4.72;"),
@@ -283,7 +302,102 @@ NUMBERS: list[Num] = [
     Num(README, "84", NAVLAT, "rows", f0, "The full method takes {} ms per decision",
         derive=lambda rows: lat(rows, "full", 4)),
     Num(README, "1.9", EVAL, "ratio_to_num_envs_1/2-processes", f1, "({}x on\n2 cores for two envs"),
-    # ---- docs/maze2d_results.md
+    # ---- docs/maze2d_results.md: the shipped (v4) planner
+    Num(M2_NOW, "256", CHOICE, "map_seeds/1", d, "checkpoints on {} validation maps",
+        derive=lambda last, first: last - first + 1, more=(f"{CHOICE}:map_seeds/0",)),
+    Num(M2_NOW, "900,300", CHOICE, "map_seeds/0", fx(",d"), "(seeds {}-900,555) by"),
+    Num(M2_NOW, "900,555", CHOICE, "map_seeds/1", fx(",d"), "(seeds 900,300-{}) by"),
+    Num(M2_NOW, "1.61", MAZE_NOW, "expert_path_length", f2, "mean on these maps: {}, JSON field"),
+    Num(M2_NOW, "0.265", MAZE_STABLE_NOW, "methods/none/collision_rate", f3, "collisions from {} to 0.170"),
+    Num(M2_NOW, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "from 0.265 to {}, with paths"),
+    Num(M2_NOW, "10%", MAZE_STABLE_NOW, "methods/tg/path_length", pct(0), "with paths {} longer",
+        derive=lambda a, b: a / b - 1, more=(f"{MAZE_STABLE_NOW}:methods/none/path_length",)),
+    Num(M2_NOW, "1.73", MAZE_STABLE_NOW, "methods/tg/path_length", f2, "({} against 1.57)"),
+    Num(M2_NOW, "1.57", MAZE_STABLE_NOW, "methods/none/path_length", f2, "(1.73 against {})"),
+    Num(M2_NOW, "0.265", MAZE_NOW, "methods/tg/collision_rate", f3, "it did not ({}, table above)"),
+    Num(M2_NOW, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "FPG-OPS + TG: {}, at the same"),
+    Num(M2_NOW, "0.59", MAZE_STABLE_NOW, "methods/fpg-ops+tg/guidance_step_length", f2,
+        "as long as raw guidance's ({} against"),
+    Num(M2_NOW, "0.59", MAZE_STABLE_NOW, "methods/tg/guidance_step_length", f2, "against\n  {} workspace units"),
+    Num(M2_NOW, "0.265", MAZE_NOW, "methods/none/collision_rate", f3, "| 0.243 / — | {} / 0.735 |"),
+    Num(M2_NOW, "0.735", MAZE_NOW, "methods/none/success_rate", f3, "| 0.243 / — | 0.265 / {} |"),
+    Num(M2_NOW, "[0.209, 0.330]", MAZE_NOW, "methods/none/collision_rate_ci", lambda v: _ci(v, ".3f"),
+        "(the interval {} contains 0.25)"),
+    Num(M2_NOW, "0.250", MAZE_NOW, "methods/fpg-paper/collision_rate", f3, "| fpg-paper {}, fpg-ops 0.255 |"),
+    Num(M2_NOW, "0.255", MAZE_NOW, "methods/fpg-ops/collision_rate", f3, "fpg-paper 0.250, fpg-ops {} |"),
+    Num(M2_NOW, "0.265", MAZE_NOW, "methods/tg/collision_rate", f3, "| paper step {}, stable step 0.170 |"),
+    Num(M2_NOW, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "| paper step 0.265, stable step {} |"),
+    Num(M2_NOW, "0.235", MAZE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "| paper step {}, stable step 0.160 |"),
+    Num(M2_NOW, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3,
+        "| paper step 0.235, stable step {} |"),
+    Num(M2_NOW, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "**not met** ({} at +10%)"),
+    Num(M2_NOW, "+10%", MAZE_STABLE_NOW, "methods/fpg-ops+tg/path_length", lambda v: f"{v:+.0%}",
+        "**not met** (0.160 at {})", derive=lambda a, b: a / b - 1,
+        more=(f"{MAZE_STABLE_NOW}:methods/none/path_length",)),
+    Num(M2_NOW, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "| stable step {} vs 0.170, same"),
+    Num(M2_NOW, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "stable step 0.160 vs {}, same"),
+    Num(M2_NOW, "0.265", MAZE_NOW, "methods/none/collision_rate", f3, "it collides on {} of the test"),
+    Num(M2_NOW, "0.445", MAZE, f"{OL}/none/collision_rate", f3, "maps (v3: {} on its own"),
+    Num(M2_NOW, "0.265", MAZE_STABLE_NOW, "methods/none/collision_rate", f3, "open loop as well ({} -> 0.170)"),
+    Num(M2_NOW, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "as well (0.265 -> {})"),
+    Num(M2_NOW, "16", MAZE_NOW, "fisher/drift_maps", d, "## Fisher diagnostics (from the open-loop run, {} maps)"),
+    Num(M2_NOW, "0.91", MAZE_NOW, "fisher/fisher_drift_relative/fpg-paper", f2, "fisher-drift)): fpg-paper {},"),
+    Num(M2_NOW, "1.16", MAZE_NOW, "fisher/fisher_drift_relative/fpg-ops", f2, "fpg-ops {}, tg 0.42,"),
+    Num(M2_NOW, "0.42", MAZE_NOW, "fisher/fisher_drift_relative/tg", f2, "fpg-ops 1.16, tg {}, fpg-ops+tg"),
+    Num(M2_NOW, "0.32", MAZE_NOW, "fisher/fisher_drift_relative/fpg-ops+tg", f2,
+        "tg 0.42, fpg-ops+tg {}, fpg-paper+tg"),
+    Num(M2_NOW, "0.33", MAZE_NOW, "fisher/fisher_drift_relative/fpg-paper+tg", f2, "fpg-paper+tg {}. As for v3"),
+    Num(M2_NOW, "0.200", MAZE_NOW, "fisher/ops_cosine_to_exact", f3, "grad_a I_t)| = **{}** over the reverse"),
+    Num(M2_NOW, "4", MAZE_NOW, "fisher/cosine_maps", d, "steps on {}\n  maps (v3: 0.136)"),
+    Num(M2_NOW, "0.136", MAZE, "0/fisher/ops_cosine_to_exact", f3, "maps (v3: {}): the OPS proxy"),
+    Num(M2_NOW, "212", SB3_NOW, "training/train_time_s", f0, "for 500,000 steps: {} s of training"),
+    Num(M2_NOW, "2000000", SB3_NOW, "seeds/0", d, "(reset seeds\n{}-2000029, 256 steps;"),
+    Num(M2_NOW, "2000029", SB3_NOW, "seeds/1", d, "2000000-{}, 256 steps;"),
+    Num(M2_NOW, "256", SB3_NOW, "env_kwargs/max_episode_steps", d, "2000000-2000029, {} steps;"),
+    Num(M2_NOW, "30", SB3_NOW, "n_episodes", d, "all on the first {} test maps"),
+    Num(M2_NOW, "0.267", SB3_NOW, "agents/sb3-ppo/success_rate", f3, "success\n  {}, collision 0.033"),
+    Num(M2_NOW, "0.033", SB3_NOW, "agents/sb3-ppo/collision_rate", f3, "collision {}, the lowest"),
+    Num(M2_NOW, "8.88", SB3_NOW, "agents/sb3-ppo/path_length", f2, "Its paths are long ({})"),
+    Num(M2_NOW, "0.800", SB3_NOW, "agents/diffusion:none/success_rate", f3, "more often ({} unguided, 0.933"),
+    Num(M2_NOW, "0.933", SB3_NOW, "agents/diffusion:fpg-ops+tg/success_rate", f3, "unguided, {} with FPG-OPS"),
+    Num(M2_NOW, "0.367", SB3_NOW, "agents/diffusion:none/collision_rate", f3, "collides more\n  ({}, 0.133)"),
+    Num(M2_NOW, "0.133", SB3_NOW, "agents/diffusion:fpg-ops+tg/collision_rate", f3, "(0.367, {})."),
+    Num(M2_NOW, "10,000", SAC, "training/timesteps", fx(",d"), "the sparse reward, {} steps"),
+    Num(M2_NOW, "2,377", SAC, "training/train_time_s", fx(",.0f"), "steps: {} s of training"),
+    Num(M2_NOW, "40", SAC, "training/train_time_s", f0, "({} min; 2 cores", derive=lambda v: v / 60),
+    Num(M2_NOW, "30", SAC, "n_episodes", d, "then {} maps of the retired range"),
+    Num(M2_NOW, "1,000,000", SAC, "seeds/0", fx(",d"), "retired range {}-1,000,029"),
+    Num(M2_NOW, "1,000,029", SAC, "seeds/1", fx(",d"), "range 1,000,000-{} (no SAC"),
+    Num(M2_NOW, "0.000", SAC, "agents/sb3-sac-her/success_rate", f3, "(success {}, collision 0.967"),
+    Num(M2_NOW, "0.967", SAC, "agents/sb3-sac-her/collision_rate", f3, "collision {}, path 0.56)"),
+    Num(M2_NOW, "0.56", SAC, "agents/sb3-sac-her/path_length", f2, "path {}). The local view"),
+    Num(M2_NOW, "0.120", MAZE_CL_NOW, "methods/fpg-ops+tg/collision_rate", f3, "collisions ({} against 0.220, with"),
+    Num(M2_NOW, "0.220", MAZE_CL_NOW, "methods/tg/collision_rate", f3, "(0.120 against {}, with"),
+    Num(M2_NOW, "200", CL200_NOW, "n_maps", d, "On all {} test maps, for those two rows"),
+    Num(M2_NOW, "0.210", CL200_NOW, "methods/fpg-ops+tg/collision_rate", f3, "less than raw TG ({} against 0.265)"),
+    Num(M2_NOW, "0.265", CL200_NOW, "methods/tg/collision_rate", f3, "(0.210 against {}) with"),
+    Num(M2_NOW, "2.03", CL200_NOW, "methods/fpg-ops+tg/path_length", f2, "shorter paths ({} against 2.20)"),
+    Num(M2_NOW, "2.20", CL200_NOW, "methods/tg/path_length", f2, "(2.03 against {}), but"),
+    Num(M2_NOW, "900,200", DIAG_NOW, "map_seeds/0", fx(",d"), "Validation maps {}-900,263; each probe"),
+    Num(M2_NOW, "900,263", DIAG_NOW, "map_seeds/1", fx(",d"), "Validation maps 900,200-{}; each probe"),
+    Num(M2_NOW, "0.297", DIAG_NOW, "probes/published (DDPM-10, K=4)/collision_rate", f3, "steps ({} with 10 DDPM"),
+    Num(M2_NOW, "0.250", DIAG_NOW, "probes/DDPM-100/collision_rate", f3, "DDPM steps, {} with 100)"),
+    # ---- docs/guidance_study.md (the shipped planner)
+    Num(GS_NOW, "1.53", STUDY_NOW, "expert_path_length", f2, "expert's mean path on these\nmaps is {}."),
+    Num(GS_NOW, "0.375", STUDY_NOW, "open_loop/0/collision_rate", f3, "collision **{}** ["),
+    Num(GS_NOW, "[0.27, 0.50]", STUDY_NOW, "open_loop/0/collision_rate_ci", lambda v: _ci(v, ".2f"), "**0.375** {},"),
+    Num(GS_NOW, "0.336", STUDY_NOW, "open_loop/0/candidate_collision_rate", f3, "candidates {}, path 1.51"),
+    Num(GS_NOW, "1.51", STUDY_NOW, "open_loop/0/path_length", f2, "candidates 0.336, path {}."),
+    Num(GS_NOW, "0.312", STUDY_NOW, "open_loop/1/collision_rate", f3, "from {} at 0.01 to"),
+    Num(GS_NOW, "0.156", STUDY_NOW, "open_loop/7/collision_rate", f3, "to\n  {} at 0.3, and then"),
+    Num(GS_NOW, "0.203", STUDY_NOW, "open_loop/17/collision_rate", f3, "best at\n  0.02-0.05 ({})"),
+    Num(GS_NOW, "0.938", STUDY_NOW, "open_loop/25/collision_rate", f3, "diverges: {} at gamma = 1."),
+    Num(GS_NOW, "0.266", STUDY_NOW, "open_loop/20/collision_rate", f3, "damage of too large a gamma ({} against"),
+    Num(GS_NOW, "0.422", STUDY_NOW, "open_loop/19/collision_rate", f3, "(0.266 against {} at\n  gamma = 0.1)"),
+    Num(GS_NOW, "0.156", STUDY_NOW, "open_loop/7/collision_rate", f3, "**gamma = 0.3** ({}, path 1.69"),
+    Num(GS_NOW, "1.69", STUDY_NOW, "open_loop/7/path_length", f2, "(0.156, path {}\n  against 1.51"),
+    Num(GS_NOW, "1.51", STUDY_NOW, "open_loop/0/path_length", f2, "against {} unguided)"),
+    # ---- docs/history/maze2d_v3.md (the previous planner)
     Num(M2, "1.65", MAZE, "0/expert_path_length", f2, "mean on these maps: {}, JSON field"),
     Num(M2, "0.475", CL200, "methods/none/collision_rate", f3, "cuts collisions from {} to 0.33"),
     Num(M2, "0.33", CL200, "methods/tg/collision_rate", f2, "from 0.475 to {} and raises"),
@@ -344,12 +458,14 @@ NUMBERS: list[Num] = [
     Num(M2, "0.46", MAZE, "0/fisher/fisher_drift_relative/fpg-paper+tg", f2, "barely lowers it ({})"),
     Num(M2, "0.136", MAZE, "0/fisher/ops_cosine_to_exact", f3, "grad_a I_t)| = **{}** over the reverse"),
     Num(M2, "4", MAZE, "0/fisher/cosine_maps", d, "steps on {} maps: on this trained planner"),
-    Num(README, "211", SB3, "training/train_time_s", f0, "500k steps ({} s), then"),
-    Num(README, "30", SB3, "n_episodes", d, "one table on {} held-out maps"),
-    Num(README, "0.267", SB3, "agents/sb3-ppo/success_rate", f3, "fewest collisions ({} / 0.067"),
-    Num(README, "0.067", SB3, "agents/sb3-ppo/collision_rate", f3, "fewest collisions (0.267 / {}"),
-    Num(README, "0.767", SB3, "agents/diffusion:none/success_rate", f3, "more often ({} unguided, 0.933"),
-    Num(README, "0.933", SB3, "agents/diffusion:fpg-ops+tg/success_rate", f3, "unguided, {} with FPG-OPS"),
+    Num(README, "212", SB3_NOW, "training/train_time_s", f0, "500k steps ({} s), then"),
+    Num(README, "30", SB3_NOW, "n_episodes", d, "one table on {} held-out maps"),
+    Num(README, "0.267", SB3_NOW, "agents/sb3-ppo/success_rate", f3, "fewest collisions ({} / 0.033"),
+    Num(README, "0.033", SB3_NOW, "agents/sb3-ppo/collision_rate", f3, "fewest collisions (0.267 / {}"),
+    Num(README, "2,000,000", SB3_NOW, "seeds/0", fx(",d"), "on test maps\n{}-2,000,029)"),
+    Num(README, "2,000,029", SB3_NOW, "seeds/1", fx(",d"), "2,000,000-{});"),
+    Num(README, "0.800", SB3_NOW, "agents/diffusion:none/success_rate", f3, "more often ({} unguided, 0.933"),
+    Num(README, "0.933", SB3_NOW, "agents/diffusion:fpg-ops+tg/success_rate", f3, "unguided, {} with FPG-OPS"),
     Num(README, "40", SAC, "training/train_time_s", f0, "took {} min on a shared machine", derive=lambda v: v / 60),
     Num(M2, "500,000", SB3, "training/timesteps", fx(",d"), "for {} steps: 211 s of training"),
     Num(M2, "211", SB3, "training/train_time_s", f0, "for 500,000 steps: {} s of training"),
@@ -377,6 +493,13 @@ NUMBERS: list[Num] = [
     Num(M2, "0.967", SAC, "agents/sb3-sac-her/collision_rate", f3, "collision {}, path 0.56)"),
     Num(M2, "0.56", SAC, "agents/sb3-sac-her/path_length", f2, "path {}). The local view"),
     # ---- docs/pusht_results.md
+    Num(PT, "50,000", PUSHT_VAL[4], "seeds/0", fx(",d"), "validation reset seeds {}-50,049"),
+    Num(PT, "50,049", PUSHT_VAL[4], "seeds/1", fx(",d"), "validation reset seeds 50,000-{}"),
+    Num(PT, "0.835", PUSHT4, "methods/none/mean_score", f3, "the baseline scores {} on the test seeds"),
+    Num(PT, "0.854", PUSHT4, "methods/fpg-ops/mean_score", f3, "FPG-OPS {}; the paired difference"),
+    Num(PT, "+0.019", PUSHT4, "paired_difference_vs_none/fpg-ops/mean", minus("+.3f"), "difference is {} ["),
+    Num(PT, "0.965", PUSHT_VAL[10], "methods/none/mean_score", f3, "(10 steps: {}; 2 steps: 0.484)"),
+    Num(PT, "0.484", PUSHT_VAL[2], "methods/none/mean_score", f3, "(10 steps: 0.965; 2 steps: {})"),
     Num(PT, "100000", PUSHT, "seeds/0", d, "held-out reset seeds {}–100049"),
     Num(PT, "100049", PUSHT, "seeds/1", d, "held-out reset seeds 100000–{}"),
     Num(PT, "300", PUSHT, "protocol/max_episode_steps", d, "at most {} steps;"),
@@ -491,6 +614,12 @@ NUMBERS: list[Num] = [
     Num("docs/envs/imagenav.md", "284", RENDER, "render/0/fps", f0, "**{} frames/s** (indoor-0)"),
     Num("docs/envs/imagenav.md", "260", RENDER, "render/1/fps", f0, "**{} frames/s** (open-0)"),
     # ---- docs/pointmaze.md
+    Num(PMD, "0.98", PM_NOW, f"{PM16}/builtin none/metrics/success/mean", f2,
+        "reaches the goal in {} and 0.96 of"),
+    Num(PMD, "0.96", PM_NOW, f"{PM32}/builtin none/metrics/success/mean", f2, "in 0.98 and {} of the episodes"),
+    Num(PMD, "41.6", PM_NOW, f"{PM16}/builtin none/plans_through_walls_rate", pct(1, ""), "through walls ({} % and"),
+    Num(PMD, "40", PM_NOW, f"{PM16}/builtin fpg-ops+tg/metrics/success", n_of, "lowers success ({} of 50 episodes)"),
+    Num(PMD, "44.3", PM_NOW, f"{PM32}/builtin none/plans_through_walls_rate", pct(1, ""), "(41.6 % and {} %"),
     Num(PMD, "50", PM, "conditions/replan_every=16/settings/episodes", d, "{} episodes per row, reset seeds"),
     Num(PMD, "1,000,000", PM, "conditions/replan_every=16/settings/seeds/0", fx(","),
         "reset seeds {}-1,000,049 (the same"),
@@ -640,9 +769,9 @@ NUMBERS: list[Num] = [
         more=(f"{FN}:models/pusht/cosines/_states/steps", f"{FN}:models/maze2d/cosines/_states/steps")),
     Num(FNP, "0.895", FN, "models/pusht/cosines/hutchinson-16/median", f3, "hutchinson-16 reaches only {} there"),
     Num(FNP, "0.973", FN, "models/pusht/cosines/subspace-8/median", f3, "and subspace-8 {})"),
-    Num(FNP, "0.087–0.226", FN, "models", span(".3f", "–"), "direction on any model ({} against",
+    Num(FNP, "0.121–0.226", FN, "models", span(".3f", "–"), "direction on any model ({} against",
         derive=lambda ms: _fn(ms, "cosines", "ops (fpg-ops)", "median")),
-    Num(FNP, "0.099–0.170", FN, "models", span(".3f", "–"), "against {} for a\nrandom direction",
+    Num(FNP, "0.094–0.170", FN, "models", span(".3f", "–"), "against {} for a\nrandom direction",
         derive=lambda ms: _fn(ms, "cosines", "random direction", "median")),
     Num(FNP, "0.046", FN, "models", same(f3), "drift relative to `tg`'s at step length {} (the grid",
         derive=lambda ms: [s[7] for s in _fn(ms, "drift", "step_lengths")]),
@@ -654,38 +783,39 @@ NUMBERS: list[Num] = [
     Num(FNP, "3", FN, "models/imagenav/drift/reverse_steps", d, "16 x {} (ImageNav", derive=len),
     Num(FNP, "4", FN, "models/maze2d/drift/rows", d, "(NoMaD-sized, PushT), {} x 3 (Maze2D)"),
     Num(FNP, "16", FN, "models/imagenav/drift/rows", d, "(Maze2D), {} x 3 (ImageNav"),
-    Num(FNP, "2.00", FN, "models", same(f2), "slope {} at\nsmall steps on every model",
-        derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_3e-4_3e-3")),
-    Num(FNP, "1.97–2.00", FN, "models", span(".2f", "–"), "and {} over the whole range on the three smooth",
-        derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_0.005_0.2", only=SMOOTH)),
-    Num(FNP, "1.3–2.4%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with\n{} of `tg`'s drift",
-        derive=lambda ms: [100 * v for v in _fn(ms, "drift", "fpg (exact)", "drift_vs_tg_at_0.05", only=SMOOTH)]),
-    Num(FNP, "25%", FN, "models/maze2d/drift/fpg (exact)/drift_vs_tg_at_0.05", pct(0), "it saves only {} of",
-        derive=lambda v: 1 - v),
-    Num(FNP, "1.66–1.73", FN, "models", span(".2f", "–"), "floor at the smallest steps ({} on",
+    Num(FNP, "2.00", FN, "models", same(f2), "the slope is {} on the three other models",
+        derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_3e-4_3e-3", only=SMOOTH)),
+    Num(FNP, "1.75", FN, "models/maze2d/drift/fpg (exact)/slope_3e-4_3e-3", f2, "models and {} on Maze2D"),
+    Num(FNP, "1.94–2.00", FN, "models", span(".2f", "–"), "slopes {} over\nthe whole range on every model",
+        derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_0.005_0.2")),
+    Num(FNP, "1.3–2.4%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with {} of `tg`'s drift",
+        derive=lambda ms: [100 * v for v in _fn(ms, "drift", "fpg (exact)", "drift_vs_tg_at_0.05")]),
+    Num(FNP, "1.48", V3 + "fisher_normal_maze2d.json", "models/maze2d/drift/fpg (exact)/slope_0.005_0.2", f2,
+        "exact-normal slope over the whole range was {}"),
+    Num(FNP, "1.00–1.73", FN, "models", span(".2f", "–"), "floor at the smallest steps ({} on",
         derive=lambda ms: _fn(ms, "drift", "fpg-fd (exact-fd)", "slope_3e-4_3e-3", only=("pusht", "maze2d"))),
-    Num(FNP, "0.90–1.78x", FN, "models", lambda v: span(".2f", "–")(v) + "x", "drifts about as much as `tg` ({};",
+    Num(FNP, "0.90–1.46x", FN, "models", lambda v: span(".2f", "–")(v) + "x", "drifts about as much as `tg` ({};",
         derive=lambda ms: _fn(ms, "drift", "fpg-ops", "drift_vs_tg_at_0.05")),
-    Num(FNP, "0.95–0.99", FN, "models", span(".2f", "–"), "At cosine {} (subspace-8",
+    Num(FNP, "0.961–0.997", FN, "models", span(".3f", "–"), "At cosine {} (subspace-8",
         derive=lambda ms: _fn(ms, "cosines", "subspace-8", "median")),
-    Num(FNP, "0.92–1.04", FN, "models", span(".2f", "–"), "still first\norder (slopes {});",
+    Num(FNP, "1.00–1.04", FN, "models", span(".2f", "–"), "still first\norder (slopes {});",
         derive=lambda ms: _fn(ms, "drift", "subspace-8", "slope_0.005_0.2") + _fn(ms, "drift", "subspace-8",
                                                                                 "slope_3e-4_3e-3")),
-    Num(FNP, "1.8–2.6x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "8 probes costs\n{} one probe",
+    Num(FNP, "1.8–2.9x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "8 probes costs\n{} one probe",
         derive=lambda ms: [c["hutchinson-8"]["ms"] / c["hutchinson-1"]["ms"] for c in _fn(ms, "cost_per_estimate")]),
     Num(FNP, "16", FN, "models/nomad/cosines/_states/output_dims", same(d), "ImageNav, `D` = {}: one",
         derive=lambda *v: v, more=(f"{FN}:models/imagenav/cosines/_states/output_dims",)),
     Num(FNP, "2.7–2.8x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "stacked pass) {} the one-probe estimate",
         derive=lambda ms: [c["exact"]["ms"] / c["hutchinson-1"]["ms"]
                            for c in _fn(ms, "cost_per_estimate", only=("nomad", "imagenav"))]),
-    Num(FNP, "12–97", FN, "models", span(".0f", "–"), "it costs {} forward passes per",
+    Num(FNP, "12–99", FN, "models", span(".0f", "–"), "it costs {} forward passes per",
         derive=lambda ms: _fn(ms, "cost_per_estimate", "exact", "x_forward")),
     Num(FNP, "64", FN, "models/maze2d/cosines/_states/output_dims", d, "with `D` (Maze2D: {}). Per decision"),
-    Num(FNP, "1.7", FN, "models/maze2d/exact_ms_by_probe_chunk/8/ms", f1, "4 rows: {} s with `probe_chunk=8`",
+    Num(FNP, "1.5", FN, "models/maze2d/exact_ms_by_probe_chunk/8/ms", f1, "4 rows: {} s with `probe_chunk=8`",
         derive=lambda v: v / 1000),
     Num(FNP, "1.3", FN, "models/maze2d/exact_ms_by_probe_chunk/16/ms", f1, "`probe_chunk=8`, {} s with 16",
         derive=lambda v: v / 1000),
-    Num(FNP, "1.2", FN, "models/maze2d/exact_ms_by_probe_chunk/64/ms", f1, "{} s with 64;",
+    Num(FNP, "1.1", FN, "models/maze2d/exact_ms_by_probe_chunk/64/ms", f1, "{} s with 64;",
         derive=lambda v: v / 1000),
     Num(FNP, "4", FNL, "rows/0/candidates", same(d), "per decision to the unguided row's (K = {}, TFDS",
         derive=lambda first, rows: [first] + [r["candidates"] for r in rows], more=(f"{FNL}:rows",)),
@@ -706,22 +836,22 @@ NUMBERS: list[Num] = [
         derive=lambda rows: bench(rows, "diffusion_policy", "fpg[hutchinson-8]", 4, "cosine_to_exact")),
     Num(FNP, "0.57", FNL, "rows", f2, "subspace-8 {}); on the shipped",
         derive=lambda rows: bench(rows, "diffusion_policy", "fpg[subspace-8]", 4, "cosine_to_exact")),
-    Num(FNP, "0.95–0.99", FN, "models", span(".2f", "–"), "checkpoints subspace-8 is {} (table above)",
+    Num(FNP, "0.973–0.997", FN, "models", span(".3f", "–"), "checkpoints subspace-8 is {} (table above)",
         derive=lambda ms: _fn(ms, "cosines", "subspace-8", "median", only=("pusht", "maze2d", "imagenav"))),
     Num(FNP, "64", FN, "models/maze2d/cosines/_states/output_dims", d, "on Maze2D (`D` = {})"),
     Num(FNP, "7x", FN, "models/maze2d/cost_per_estimate/exact/ms", lambda v: f"{v:.0f}x",
         "is {} cheaper than the exact",
         derive=lambda a, b: a / b, more=(f"{FN}:models/maze2d/cost_per_estimate/subspace-8/ms",)),
-    Num(FNP, "0.95", FN, "models/maze2d/cosines/subspace-8/median", f2, "at cosine {} and first-order drift"),
-    Num(FNP, "0.83", FN, "models/maze2d/drift/subspace-8/drift_vs_tg_at_0.05", f2, "drift ({} of `tg`'s there)"),
+    Num(FNP, "0.997", FN, "models/maze2d/cosines/subspace-8/median", f3, "at cosine {} and first-order drift"),
+    Num(FNP, "0.12", FN, "models/maze2d/drift/subspace-8/drift_vs_tg_at_0.05", f2, "drift ({} of `tg`'s there)"),
     Num(FNP, "1161", FN, "models", f0, "{} s for the first",
         derive=lambda ms: sum(m["seconds"] for m in ms.values())),
     Num(FNP, "272, 282, 411 and 197", FN, "models",
         lambda v: ", ".join(f"{x:.0f}" for x in v[:-1]) + f" and {v[-1]:.0f}", "first ({} s for the NoMaD-sized",
         derive=lambda ms: _fn(ms, "seconds")),
     Num(FNP, "18", FN, "models/maze2d/seconds_updates/0", f0, "ImageNav), {} s for the update"),
+    Num(FNP, "366", FN, "models/maze2d/seconds_updates/1", f0, "`--models maze2d --update`, {} s)"),
     Num(FNP, "636", FNL, "seconds", f0, "{} s for the latency rows"),
-    Num(FNP, "0.046", FN, "models/maze2d/drift/step_lengths/7", f3, "(below), and at {} it saves only"),
     Num(FNP, "16", FN, "models/nomad/cosines/_states/output_dims", d, "the exact normal over {} directions"),
     Num(FNP, "10", LAT, "repeats", d, "`docs/results/bench_latency.json`, with {}\nrounds"),
     Num(FNP, "0.77", FNL, "rows", f2, "ratios\nas far from 1 as {} are noise",
@@ -767,6 +897,66 @@ def maze2d_closed_50(r: Results) -> list[Block]:
     return [_maze2d_heading(t) + [""] + _maze2d(t, CLOSED_EXTRA)]
 
 
+def maze2d_open_now(r: Results) -> list[Block]:
+    """docs/maze2d_results.md: the shipped planner's open-loop table (maze2d_eval.json holds one protocol)."""
+    t = r[MAZE_NOW]
+    return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
+
+
+def maze2d_closed_now(r: Results) -> list[Block]:
+    t = r[MAZE_CL_NOW]
+    return [_maze2d_heading(t) + [""] + _maze2d(t, CLOSED_EXTRA)]
+
+
+def maze2d_stable_now(r: Results) -> list[Block]:
+    t = r[MAZE_STABLE_NOW]
+    return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
+
+
+def maze2d_diagnosis(r: Results) -> list[Block]:
+    """docs/maze2d_results.md: tools/diagnose_maze2d_planner.py on the v3 and the shipped planner."""
+    a, b = r[DIAG_V3], r[DIAG_NOW]
+    lines = ["| probe (64 validation maps unless said) | v3 planner | v4 planner (shipped) |", "|---" * 3 + "|"]
+
+    def cell(row: dict) -> str:
+        return f"{row['collision_rate']:.3f} {_ci(row['collision_rate_ci'], '.2f')}"
+
+    for name in a["probes"]:
+        lines.append(f"| collision, {name} | {cell(a['probes'][name])} | {cell(b['probes'][name])} |")
+    ta, tb = a["training_maps"], b["training_maps"]
+    lines.append(f"| collision on training maps (seeds {ta['map_seeds'][0]}-{ta['map_seeds'][1]}) | {cell(ta)} | "
+                 f"{cell(tb)} |")
+    ca, cb = a["colliding_plans"], b["colliding_plans"]
+    lines.append(f"| colliding plans less than half a cell deep | {ca['fraction_less_than_half_a_cell_deep']:.2f} "
+                 f"of {ca['n']} | {cb['fraction_less_than_half_a_cell_deep']:.2f} of {cb['n']} |")
+    lines.append(f"| colliding plans more than one cell deep | {ca['fraction_more_than_one_cell_deep']:.2f} | "
+                 f"{cb['fraction_more_than_one_cell_deep']:.2f} |")
+    ea, eb = a["expert"], b["expert"]
+    lines.append(f"| expert plans: collision / least clearance (cells) | {ea['collision_rate']:.3f} / "
+                 f"{ea['min_clearance_cells_min']:.2f} | {eb['collision_rate']:.3f} / "
+                 f"{eb['min_clearance_cells_min']:.2f} |")
+    return [lines]
+
+
+def maze2d_closed_200_now(r: Results) -> list[Block]:
+    t = r[CL200_NOW]
+    return [_maze2d_heading(t, " (the full set)"),
+            _maze2d(t, CLOSED_EXTRA + [("mean steps", "mean_episode_steps", ".0f")])]
+
+
+def maze2d_checkpoint_choice(r: Results) -> list[Block]:
+    t = r[CHOICE]
+    lines = ["| candidate | training step | collision rate [95% CI] | path length | candidate collision rate |",
+             "|---" * 5 + "|"]
+    for row in t["rows"]:
+        name = row["candidate"]
+        label = "v3 (`builtin:maze2d` before)" if name == "builtin:maze2d" else f"`{Path(name).name}`"
+        step = "13000 (v3)" if row["train_step"] is None else str(row["train_step"])
+        lines.append(f"| {label} | {step} | {row['collision_rate']:.3f} {_ci(row['collision_rate_ci'], '.3f')} "
+                     f"| {row['path_length']:.2f} | {row['candidate_collision_rate']:.3f} |")
+    return [lines]
+
+
 def maze2d_closed_200(r: Results) -> list[Block]:
     t = r[CL200]
     return [_maze2d_heading(t, " (the full set)"),
@@ -774,7 +964,7 @@ def maze2d_closed_200(r: Results) -> list[Block]:
 
 
 def maze2d_algorithm1(r: Results) -> list[Block]:
-    t = r["maze2d_eval_algorithm1.json"]
+    t = r[V3 + "maze2d_eval_algorithm1.json"]
     return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
 
 
@@ -792,8 +982,12 @@ def sb3_sac_agents(r: Results) -> list[Block]:
     return sb3_agents(r, SAC)
 
 
-def pusht(r: Results) -> list[Block]:
-    t = r[PUSHT]
+def sb3_agents_now(r: Results) -> list[Block]:
+    return sb3_agents(r, SB3_NOW)
+
+
+def pusht(r: Results, name: str = PUSHT) -> list[Block]:
+    t = r[name]
     lines = ["| method | mean score [95% CI] | success rate [95% CI] | n | mean steps | wall time |", "|---" * 6 + "|"]
     for m, row in t["methods"].items():
         lines.append(f"| `{m}` | {row['mean_score']:.3f} {_ci(row['mean_score_ci'], '.3f')} "
@@ -804,6 +998,21 @@ def pusht(r: Results) -> list[Block]:
     for m, diff in t["paired_difference_vs_none"].items():
         paired.append(f"| `{m}` − `none` | {sign(diff['mean'])} [{sign(diff['ci'][0])}, {sign(diff['ci'][1])}] |")
     return [lines, paired]
+
+
+def pusht_steps4(r: Results) -> list[Block]:
+    return pusht(r, PUSHT4)
+
+
+def pusht_condition_choice(r: Results) -> list[Block]:
+    """docs/pusht_results.md: builtin:pusht unguided on validation seeds, by the number of DDPM steps."""
+    lines = ["| DDPM steps | mean score [95% CI] | success rate [95% CI] | n |", "|---" * 4 + "|"]
+    for steps, name in PUSHT_VAL.items():
+        row = r[name]["methods"]["none"]
+        assert r[name]["protocol"]["num_inference_steps"] == steps
+        lines.append(f"| {steps} | {row['mean_score']:.3f} {_ci(row['mean_score_ci'], '.3f')} "
+                     f"| {row['success_rate']:.3f} {_ci(row['success_rate_ci'], '.3f')} | {row['n']} |")
+    return [lines]
 
 
 def imagenav_overall(r: Results) -> list[Block]:
@@ -860,8 +1069,8 @@ def imagenav_latency(r: Results) -> list[Block]:
     return [lines]
 
 
-def pointmaze(r: Results) -> list[Block]:
-    t = r[PM]
+def pointmaze(r: Results, name: str = PM) -> list[Block]:
+    t = r[name]
     lines = ["| replan every | row | success (95 % CI) | mean length (steps) | plans through walls | wall time |",
              "|---" * 6 + "|"]
     for cond in t["conditions"].values():
@@ -873,6 +1082,10 @@ def pointmaze(r: Results) -> list[Block]:
             lines.append(f"| {every} | {name} | {count(s)}/{s['n']} = {s['mean']:.2f} {_ci(s['ci'], '.2f')} "
                          f"| {length['mean']:.1f} | {walls} | {row['wall_s']:.0f} s |")
     return [lines]
+
+
+def pointmaze_now(r: Results) -> list[Block]:
+    return pointmaze(r, PM_NOW)
 
 
 def latency(r: Results) -> list[Block]:
@@ -924,13 +1137,15 @@ def loaders(r: Results) -> list[Block]:
     return [lines]
 
 
-STUDY = "maze2d_guidance_study_validation.json"
-GS = "docs/guidance_study.md"
+STUDY = V3 + "maze2d_guidance_study_validation.json"
+GS = "docs/history/guidance_study_v3.md"
+def guidance_study_now(r: Results) -> list[Block]:
+    return guidance_study(r, STUDY_NOW)
 
 
-def guidance_study(r: Results) -> list[Block]:
+def guidance_study(r: Results, name: str = STUDY) -> list[Block]:
     """The two gamma x method tables of docs/guidance_study.md (stable step, paper step)."""
-    t = r[STUDY]
+    t = r[name]
     rows = [row for row in t["open_loop"] if row["method"] != "none"]
     methods = list(dict.fromkeys(row["method"] for row in rows))
     blocks = []
@@ -1054,19 +1269,32 @@ class Table:
 
 
 TABLES: list[Table] = [
+    Table(M2_NOW, maze2d_checkpoint_choice, CHOICE, "rows/3/collision_rate"),
+    Table(M2_NOW, maze2d_diagnosis, DIAG_NOW, "probes/DDPM-100/collision_rate"),
+    Table(M2_NOW, maze2d_diagnosis, DIAG_V3, "colliding_plans/fraction_more_than_one_cell_deep"),
+    Table(M2_NOW, maze2d_open_now, MAZE_NOW, "methods/fpg-ops+tg/candidate_collision_rate"),
+    Table(M2_NOW, maze2d_closed_now, MAZE_CL_NOW, "methods/tg/mean_collision_steps"),
+    Table(M2_NOW, maze2d_stable_now, MAZE_STABLE_NOW, "methods/tg/collision_rate"),
+    Table(M2_NOW, sb3_agents_now, SB3_NOW, "agents/expert/path_length"),
+    Table(M2_NOW, maze2d_closed_200_now, CL200_NOW, "methods/tg/mean_episode_steps"),
+    Table(M2_NOW, sb3_sac_agents, SAC, "agents/random/path_length"),
+    Table(GS_NOW, guidance_study_now, STUDY_NOW, "open_loop/3/path_length"),
     Table(M2, maze2d_open, MAZE, f"{OL}/fpg-paper/path_length"),
     Table(M2, maze2d_closed_50, MAZE, f"{C50}/tg/mean_collision_steps"),
     Table(M2, maze2d_closed_200, CL200, "methods/none/mean_episode_steps"),
-    Table(M2, maze2d_algorithm1, "maze2d_eval_algorithm1.json", "methods/tg/candidate_collision_rate"),
+    Table(M2, maze2d_algorithm1, V3 + "maze2d_eval_algorithm1.json", "methods/tg/candidate_collision_rate"),
     Table(M2, sb3_agents, SB3, "agents/random/wall_time_s"),
     Table(M2, sb3_sac_agents, SAC, "agents/sb3-sac-her/collision_rate"),
     Table(PT, pusht, PUSHT, "paired_difference_vs_none/fpg/ci/1"),
+    Table(PT, pusht_condition_choice, PUSHT_VAL[4], "methods/none/mean_score"),
+    Table(PT, pusht_steps4, PUSHT4, "paired_difference_vs_none/fpg-ops/ci/0"),
     Table(IN, imagenav_overall, NAV, "methods/vint/overall/path_length_successful/std"),
     Table(IN, imagenav_groups, NAV, "methods/full/by_group/indoor/spl/mean"),
     Table(IN, imagenav_scenes, NAV, "methods/nomad/by_scene/indoor-4/collisions/mean"),
     Table(IN, imagenav_uncertainty, UNC, "auroc/pooled"),
     Table(IN, imagenav_latency, NAVLAT, "rows/3/denoise_ms"),
     Table(PMD, pointmaze, PM, f"{PM32}/finetuned none/plans_through_walls"),
+    Table(PMD, pointmaze_now, PM_NOW, f"{PM16}/builtin none/plans_through_walls"),
     Table(BM, latency, LAT, "rows/12/total_ms"),
     Table(BM, latency_targets, LAT, "rows/8/ops_cosine_to_exact"),
     Table(BM, eval_throughput, EVAL, "steps_per_second/2/2-local"),
@@ -1145,7 +1373,7 @@ def _perturb_all(doc: Any, path: str) -> None:
 
 def test_perturbed_json_value_fails_a_table_check() -> None:
     results = load_results(MAZE)
-    table = TABLES[0]
+    table = next(t for t in TABLES if t.json == MAZE and t.render is maze2d_open)
     assert not table_problems(table, results)
     results[MAZE][0]["methods"]["none"]["collision_rate"] = 0.455  # a re-run that moves one number by 0.01
     problems = table_problems(table, results)

@@ -329,6 +329,11 @@ def main(argv=None) -> int:
         k = 4 if not args.quick else 2
         policy, cond, inpainting, settings = load_model(name, n_cond)
         entry: dict = {**result["models"].get(name, {}), "sampler_settings": settings}
+        if name != "nomad":  # a shipped checkpoint: name it, and the weights measured
+            from fpg_gym.policies import checkpoint_sha256
+
+            entry["checkpoint"] = f"builtin:{name}"
+            entry["checkpoint_sha256"] = checkpoint_sha256(f"builtin:{name}")
         if "cosines" not in skip:
             entry["cosines"] = measure_cosines(policy, cond, inpainting, settings, k)
             print(name, "cosines", {key: v["median"] for key, v in entry["cosines"].items() if key != "_states"},

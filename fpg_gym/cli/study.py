@@ -11,7 +11,7 @@ __all__ = ["add_parser"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from fpg_gym.tasks.maze2d.settings import GUIDED_METHODS, GuidanceStudySettings
+    from fpg_gym.tasks.maze2d.settings import GUIDED_METHODS, VALIDATION_SEED_END, GuidanceStudySettings
 
     d = GuidanceStudySettings()
     st = sub.add_parser("study", help="studies outside the tables (the guidance-strength sweep)")
@@ -25,7 +25,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--checkpoint", default=d.checkpoint)
     g.add_argument("--maps", type=positive_int, default=d.n_maps, help="validation maps (open loop)")
     g.add_argument("--map-seed-start", type=non_negative_int, default=d.map_seed_start,
-                   help=f"first validation map seed (the range must stay in [{d.map_seed_start}, 1000000))")
+                   help=f"first validation map seed (the range must stay in "
+                        f"[{d.map_seed_start}, {VALIDATION_SEED_END}))")
     g.add_argument("--methods", nargs="+", default=list(d.methods), choices=list(GUIDED_METHODS))
     g.add_argument("--steps", nargs="+", default=list(d.steps), choices=["stable", "paper"],
                    help="step rules (docs/sampler.md): stable, and paper (Algorithm 1 literally)")

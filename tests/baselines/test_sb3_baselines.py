@@ -23,7 +23,7 @@ def test_her_uses_the_goal_env_reward():
 
 def test_sac_her_and_ppo_train_save_load_and_share_one_table(tmp_path):
     settings = SB3Settings(algo="sac-her", observation="full", reward_type="sparse", timesteps=300, eval_episodes=3,
-                           num_envs=3, eval_max_episode_steps=25, diffusion_methods=("none",), net_arch=(32, 32))
+                           num_envs=3, eval_max_episode_steps=64, diffusion_methods=("none",), net_arch=(32, 32))
     record = train_sb3(settings, tmp_path, progress=False)
     model = load_sb3_model(settings, record["model"])
     assert type(model.replay_buffer).__name__ == "HerReplayBuffer"

@@ -5,9 +5,15 @@
 Kept apart from :mod:`fpg_gym.tasks.maze2d.protocol` and :mod:`fpg_gym.tasks.maze2d.study` and free
 of torch, so the command line reads its defaults without loading the models.
 
-Map seeds: training data uses seeds from :data:`TRAIN_SEED_START` (the shipped checkpoint: 0-7,999),
-validation (every choice, e.g. gamma) seeds from :data:`VALIDATION_SEED_START` up to (not including)
-:data:`EVAL_SEED_START`, and the reported test tables seeds from :data:`EVAL_SEED_START`.
+Map seeds (``docs/seeds.md``):
+
+* training data: from :data:`TRAIN_SEED_START` (the shipped checkpoint: 0-19,999);
+* validation, where every choice is made (architecture, checkpoint, gamma, margins):
+  :data:`VALIDATION_SEED_START` up to (not including) :data:`VALIDATION_SEED_END`;
+* :data:`RETIRED_TEST_SEEDS`, 1,000,000-1,999,999: the first published test range. Settings were chosen
+  while looking at it, so it is no longer a test set; the previous checkpoint's tables in
+  ``docs/results/history/`` were measured there;
+* test, reported once per checkpoint and never used for a choice: from :data:`EVAL_SEED_START`.
 """
 
 from __future__ import annotations
@@ -19,16 +25,21 @@ if TYPE_CHECKING:
     from fpg_gym.wrappers import FPGConfig
 
 __all__ = ["DEMO_CLOSED_LOOP_METHODS", "DEMO_METHODS", "EVAL_SEED_START", "GUIDED_METHODS", "METHOD_SPECS",
-           "TRAIN_SEED_START", "VALIDATION_SEED_START",
+           "RETIRED_TEST_SEEDS", "TRAIN_SEED_START", "VALIDATION_SEED_END", "VALIDATION_SEED_START",
            "EvalSettings", "GuidanceStudySettings"]
 
 #: First map seed of training data.
 TRAIN_SEED_START = 0
 #: First map seed of the validation maps, where settings such as gamma are chosen: disjoint from the
-#: training seeds (0-7,999 for the shipped checkpoint) and below the test seeds.
+#: training seeds (0-19,999 for the shipped checkpoint) and below the test seeds.
 VALIDATION_SEED_START = 900_000
-#: First map seed of evaluation (test) maps (by convention disjoint from training and validation seeds).
-EVAL_SEED_START = 1_000_000
+#: End (exclusive) of the validation map seeds.
+VALIDATION_SEED_END = 1_000_000
+#: The first published test range (start, end exclusive), retired: architecture and SB3 settings were
+#: chosen while looking at it. Neither a test nor a validation range for new work.
+RETIRED_TEST_SEEDS = (1_000_000, 2_000_000)
+#: First map seed of evaluation (test) maps: never used for a choice (disjoint from all of the above).
+EVAL_SEED_START = 2_000_000
 
 
 METHOD_SPECS: dict[str, tuple[str, bool]] = {
@@ -107,7 +118,7 @@ class GuidanceStudySettings:
     ``paper_gammas`` the paper-literal rule's scales (Algorithm 1's ``gamma``; the issue's sweep).
     The paper-literal rows use the published table's loss point (``guidance_point``); the stable
     rule always evaluates the loss on the Tweedie estimate. The map seeds must lie in the validation
-    range ``[VALIDATION_SEED_START, EVAL_SEED_START)``: the study is where gamma gets chosen.
+    range ``[VALIDATION_SEED_START, VALIDATION_SEED_END)``: the study is where gamma gets chosen.
     """
 
     checkpoint: str = "builtin:maze2d"
@@ -143,9 +154,9 @@ class GuidanceStudySettings:
             raise ValueError(f"need n_maps >= 1, closed_loop_maps >= 0 and drift_maps >= 0, got "
                              f"{self.n_maps}, {self.closed_loop_maps}, {self.drift_maps}")
         last = self.map_seed_start + max(self.n_maps, self.closed_loop_maps) - 1
-        if self.map_seed_start < VALIDATION_SEED_START or last >= EVAL_SEED_START:
+        if self.map_seed_start < VALIDATION_SEED_START or last >= VALIDATION_SEED_END:
             raise ValueError(f"the study chooses gamma, so its maps must be validation maps, seeds in "
-                             f"[{VALIDATION_SEED_START}, {EVAL_SEED_START}); got {self.map_seed_start}..{last}")
+                             f"[{VALIDATION_SEED_START}, {VALIDATION_SEED_END}); got {self.map_seed_start}..{last}")
 
     def gammas_for(self, step: str) -> tuple[float, ...]:
         return tuple(self.gammas if step == "stable" else self.paper_gammas)

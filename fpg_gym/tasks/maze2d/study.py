@@ -16,13 +16,14 @@ drift, one line per (method, rule), gamma written at each point.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 from tqdm.auto import tqdm
 
-from fpg_gym.policies import load_policy
+from fpg_gym.policies import checkpoint_sha256, load_policy
 from fpg_gym.tasks.maze2d.protocol import evaluate_closed_loop, evaluate_open_loop
 from fpg_gym.tasks.maze2d.settings import EvalSettings, GuidanceStudySettings
 
@@ -55,6 +56,7 @@ def _row(method: str, step: str | None, gamma: float, table_row: dict, fisher: d
 def run_guidance_study(settings: GuidanceStudySettings, policy=None, progress: bool = True) -> dict[str, Any]:
     """Run the sweep; returns the study dict (rows per protocol) that :func:`plot_pareto` draws."""
     policy = policy or load_policy(settings.checkpoint)
+    started = time.perf_counter()
     grid = [(step, gamma) for step in settings.steps for gamma in settings.gammas_for(step)]
     rows: list[dict] = []
     closed: list[dict] = []
@@ -82,8 +84,10 @@ def run_guidance_study(settings: GuidanceStudySettings, policy=None, progress: b
     seeds = [settings.map_seed_start, settings.map_seed_start + settings.n_maps - 1]
     study: dict[str, Any] = {
         "study": "guidance", "env": "maze2d", "checkpoint": settings.checkpoint,
+        "checkpoint_sha256": checkpoint_sha256(settings.checkpoint), "seconds": round(time.perf_counter() - started, 1),
         "seed_range": "validation", "map_seeds": seeds, "n_maps": settings.n_maps,
-        "settings": asdict(settings), "expert_path_length": expert_length,
+        "settings": {**asdict(settings), "checkpoint_sha256": checkpoint_sha256(settings.checkpoint)},
+        "expert_path_length": expert_length,
         "units": {"path_length": "normalised workspace units (the map spans [-1, 1]^2)",
                   "gamma": {"stable": "workspace units per reverse step (largest waypoint move of the Tweedie "
                                       "estimate)", "paper": "Algorithm 1's scale of the loss gradient"},

@@ -69,7 +69,9 @@ def evaluate_pointmaze(checkpoints: Mapping[str, str], episodes: int = 50, seed_
     return {"env_id": env_id, "rows": rows,
             "checkpoint_sha256": {prefix: checkpoint_sha256(c) for prefix, c in checkpoints.items()},
             "settings": {"episodes": episodes, "seeds": [seeds[0], seeds[-1]], "replan_every": replan_every,
-                         "num_envs": num_envs, "checkpoints": dict(checkpoints), "candidates": 4,
+                         "num_envs": num_envs, "checkpoints": dict(checkpoints),
+                         "checkpoints_sha256": {prefix: checkpoint_sha256(c) for prefix, c in checkpoints.items()},
+                         "candidates": 4,
                          "gamma": 0.05, "tsdf_margin": 0.05, "speed": PointMazePlanner.speed,
                          "lookahead": PointMazePlanner.lookahead, "pd_gains": [10.0, 1.0],
                          "max_episode_steps": 600}}

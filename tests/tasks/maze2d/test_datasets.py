@@ -18,11 +18,15 @@ from fpg_gym.tasks.maze2d.data import (
     load_maze2d_dataset,
 )
 from fpg_gym.tasks.maze2d.maps import generate_map
+from fpg_gym.tasks.maze2d.settings import RETIRED_TEST_SEEDS, VALIDATION_SEED_END, VALIDATION_SEED_START
 
 
 def test_seed_conventions():
+    """The ranges of docs/seeds.md: training < validation < retired test range < test, disjoint."""
     assert TRAIN_SEED_START == 0
-    assert EVAL_SEED_START == 1_000_000
+    assert VALIDATION_SEED_START == 900_000 and VALIDATION_SEED_END == 1_000_000
+    assert RETIRED_TEST_SEEDS == (1_000_000, 2_000_000)
+    assert EVAL_SEED_START == 2_000_000 == RETIRED_TEST_SEEDS[1]
 
 
 def test_round_trip(tmp_path):

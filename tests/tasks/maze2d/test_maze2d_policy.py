@@ -121,7 +121,7 @@ def test_eval_json_shape_and_figure(tiny_checkpoint, tmp_path):
             assert row["ci_method"] == {"collision_rate": "wilson", "success_rate": "wilson", "path_length": "t"}
             if row["n"] >= 2:  # (one closed-loop map here: no interval of its mean)
                 assert 0 <= row["path_length_ci"][0] <= row["path_length"] <= row["path_length_ci"][1]
-    assert tables[0]["map_seeds"] == [1_000_000, 1_000_001]
+    assert tables[0]["map_seeds"] == [2_000_000, 2_000_001]
     fisher = tables[0]["fisher"]
     assert set(fisher["fisher_drift_relative"]) == {"fpg-ops", "tg", "fpg-ops+tg"}
     assert 0.0 <= fisher["ops_cosine_to_exact"] <= 1.0

@@ -11,7 +11,12 @@ import torch
 from fpg_gym.cli.main import main
 from fpg_gym.policies import load_policy
 from fpg_gym.tasks.maze2d.protocol import EvalSettings, evaluate_open_loop
-from fpg_gym.tasks.maze2d.settings import EVAL_SEED_START, VALIDATION_SEED_START, GuidanceStudySettings
+from fpg_gym.tasks.maze2d.settings import (
+    EVAL_SEED_START,
+    RETIRED_TEST_SEEDS,
+    VALIDATION_SEED_START,
+    GuidanceStudySettings,
+)
 from fpg_gym.wrappers import GuidanceContext, TSDFGuidance
 
 MAPS = dict(n_maps=8, map_seed_start=VALIDATION_SEED_START + 200)  # validation maps
@@ -100,6 +105,8 @@ def test_study_refuses_test_seeds_and_unguided_rows():
         GuidanceStudySettings(map_seed_start=EVAL_SEED_START)
     with pytest.raises(ValueError, match="validation maps"):
         GuidanceStudySettings(map_seed_start=0)
+    with pytest.raises(ValueError, match="validation maps"):  # the retired test range is no validation range
+        GuidanceStudySettings(map_seed_start=RETIRED_TEST_SEEDS[0])
     with pytest.raises(ValueError, match="guided rows"):
         GuidanceStudySettings(methods=("none",))
     assert main(["study", "guidance", "--env", "maze2d", "--maps", "2", "--map-seed-start", str(EVAL_SEED_START),
