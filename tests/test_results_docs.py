@@ -202,6 +202,7 @@ CHOICE = "maze2d_checkpoint_choice.json"
 DIAG_V3 = V3 + "maze2d_diagnosis.json"
 DIAG_NOW = "maze2d_diagnosis.json"
 CL200_NOW = "maze2d_closed_loop_200.json"
+MAZE_STABLE_EXACT_NOW = "maze2d_eval_stable_exact50.json"  # + fpg+tg (exact normal), first 50 test maps
 M2_NOW = "docs/maze2d_results.md"
 SB3_NOW = "sb3_comparison_maze2d.json"
 STUDY_NOW = "maze2d_guidance_study_validation.json"
@@ -273,7 +274,10 @@ NUMBERS: list[Num] = [
     Num(README, "0.265", MAZE_NOW, "methods/tg/collision_rate", f3, "does not lower collisions ({})"),
     Num(README, "0.260", MAZE_CL_NOW, "methods/none/collision_rate", f3, "none {}, TSDF guidance 0.220"),
     Num(README, "0.220", MAZE_CL_NOW, "methods/tg/collision_rate", f3, "TSDF guidance {}, FPG-OPS"),
-    Num(README, "0.120", MAZE_CL_NOW, "methods/fpg-ops+tg/collision_rate", f3, "TSDF guidance {}. Projecting"),
+    Num(README, "0.120", MAZE_CL_NOW, "methods/fpg-ops+tg/collision_rate", f3, "TSDF guidance {}; on all 200"),
+    Num(README, "200", CL200_NOW, "n_maps", d, "on all {} maps the two guided"),
+    Num(README, "0.265", CL200_NOW, "methods/tg/collision_rate", f3, "guided rows are\n  {} and 0.210"),
+    Num(README, "0.210", CL200_NOW, "methods/fpg-ops+tg/collision_rate", f3, "rows are\n  0.265 and {}, with"),
     Num(README, "50", PUSHT, "n_episodes", d, "PushT, {} held-out episodes"),
     Num(README, "4", PUSHT4, "protocol/num_inference_steps", d, "With {} DDPM steps instead of 10"),
     Num(README, "0.835", PUSHT4, "methods/none/mean_score", f3, "the baseline scores {} and FPG-OPS"),
@@ -382,6 +386,9 @@ NUMBERS: list[Num] = [
     Num(M2_NOW, "900,263", DIAG_NOW, "map_seeds/1", fx(",d"), "Validation maps 900,200-{}; each probe"),
     Num(M2_NOW, "0.297", DIAG_NOW, "probes/published (DDPM-10, K=4)/collision_rate", f3, "steps ({} with 10 DDPM"),
     Num(M2_NOW, "0.250", DIAG_NOW, "probes/DDPM-100/collision_rate", f3, "DDPM steps, {} with 100)"),
+    Num(M2_NOW, "50", MAZE_STABLE_EXACT_NOW, "n_maps", d, "so it ran on the first {} test\nmaps"),
+    Num(M2_NOW, "0.120", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "collides least ({} against"),
+    Num(M2_NOW, "0.140", MAZE_STABLE_EXACT_NOW, "methods/tg/collision_rate", f3, "(0.120 against {} for raw"),
     # ---- docs/guidance_study.md (the shipped planner)
     Num(GS_NOW, "1.53", STUDY_NOW, "expert_path_length", f2, "expert's mean path on these\nmaps is {}."),
     Num(GS_NOW, "0.375", STUDY_NOW, "open_loop/0/collision_rate", f3, "collision **{}** ["),
@@ -944,6 +951,12 @@ def maze2d_closed_200_now(r: Results) -> list[Block]:
             _maze2d(t, CLOSED_EXTRA + [("mean steps", "mean_episode_steps", ".0f")])]
 
 
+def maze2d_stable_exact_now(r: Results) -> list[Block]:
+    """The stable step with the exact Fisher normal (fpg+tg) on the first 50 test maps."""
+    t = r[MAZE_STABLE_EXACT_NOW]
+    return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
+
+
 def maze2d_checkpoint_choice(r: Results) -> list[Block]:
     t = r[CHOICE]
     lines = ["| candidate | training step | collision rate [95% CI] | path length | candidate collision rate |",
@@ -1275,6 +1288,7 @@ TABLES: list[Table] = [
     Table(M2_NOW, maze2d_open_now, MAZE_NOW, "methods/fpg-ops+tg/candidate_collision_rate"),
     Table(M2_NOW, maze2d_closed_now, MAZE_CL_NOW, "methods/tg/mean_collision_steps"),
     Table(M2_NOW, maze2d_stable_now, MAZE_STABLE_NOW, "methods/tg/collision_rate"),
+    Table(M2_NOW, maze2d_stable_exact_now, MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/path_length"),
     Table(M2_NOW, sb3_agents_now, SB3_NOW, "agents/expert/path_length"),
     Table(M2_NOW, maze2d_closed_200_now, CL200_NOW, "methods/tg/mean_episode_steps"),
     Table(M2_NOW, sb3_sac_agents, SAC, "agents/random/path_length"),
