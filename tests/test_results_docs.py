@@ -389,7 +389,10 @@ NUMBERS: list[Num] = [
     Num(M2_NOW, "50", MAZE_STABLE_EXACT_NOW, "n_maps", d, "so it ran on the first {} test\nmaps"),
     Num(M2_NOW, "0.120", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "collides least ({} against"),
     Num(M2_NOW, "0.140", MAZE_STABLE_EXACT_NOW, "methods/tg/collision_rate", f3, "(0.120 against {} for raw"),
+    Num(M2_NOW, "99", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "`fpg` costs about {} forward"),
+    Num(M2_NOW, "99", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "about\n{} forward passes per"),
     # ---- docs/guidance_study.md (the shipped planner)
+    Num(GS_NOW, "99", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "the exact normal, about {} forward"),
     Num(GS_NOW, "1.53", STUDY_NOW, "expert_path_length", f2, "expert's mean path on these\nmaps is {}."),
     Num(GS_NOW, "0.375", STUDY_NOW, "open_loop/0/collision_rate", f3, "collision **{}** ["),
     Num(GS_NOW, "[0.27, 0.50]", STUDY_NOW, "open_loop/0/collision_rate_ci", lambda v: _ci(v, ".2f"), "**0.375** {},"),
