@@ -1,7 +1,7 @@
 """Choose a Maze2D planner checkpoint on validation maps: the unguided open-loop table of each candidate.
 
     python tools/choose_maze2d_checkpoint.py --json docs/results/maze2d_checkpoint_choice.json \
-        --map-seed-start 900300 --maps 256 runs/maze2d_v4/snaps/12000 runs/maze2d_v4/snaps/16000 ...
+        --map-seed-start 900300 --maps 256 runs/maze2d_v4/checkpoints/step_012000 runs/maze2d_v4 ...
 
 Each candidate (a checkpoint folder, or ``builtin:maze2d``) plans one unguided start-to-goal plan per
 validation map with the published protocol (``fpg-gym eval maze2d``'s open loop: 10 DDPM steps, K = 4,
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -31,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
 
     import torch
 
-    from fpg_gym.policies import checkpoint_sha256, load_policy
+    from fpg_gym.policies import load_policy
     from fpg_gym.tasks.maze2d.protocol import evaluate_open_loop
     from fpg_gym.tasks.maze2d.settings import VALIDATION_SEED_END, VALIDATION_SEED_START, EvalSettings
 
@@ -52,15 +53,15 @@ def main(argv: list[str] | None = None) -> int:
         row = table["methods"]["none"]
         summary_file = Path(source) / "train_summary.json"
         step = json.loads(summary_file.read_text())["step"] if summary_file.is_file() else None
-        rows.append({"candidate": source, "candidate_sha256": checkpoint_sha256(source), "train_step": step,
+        rows.append({"candidate": source, "candidate_sha256": table["checkpoint_sha256"], "train_step": step,
                      "collision_rate": row["collision_rate"], "collision_rate_ci": row["collision_rate_ci"],
                      "success_rate": row["success_rate"], "path_length": row["path_length"],
                      "candidate_collision_rate": row["candidate_collision_rate"],
                      "seconds": round(time.perf_counter() - started, 1)})
         print(f"{source}: collision {row['collision_rate']:.3f}, success {row['success_rate']:.3f}", flush=True)
     best = min(range(len(rows)), key=lambda i: (rows[i]["collision_rate"], i))
-    result = {"command": "python tools/choose_maze2d_checkpoint.py " + " ".join(argv if argv is not None else
-                                                                             __import__("sys").argv[1:]),
+    given = argv if argv is not None else sys.argv[1:]
+    result = {"command": "python tools/choose_maze2d_checkpoint.py " + " ".join(given),
               "map_seeds": [args.map_seed_start, last], "protocol": "open_loop, method none (eval maze2d's)",
               "rule": "lowest collision rate; ties: the candidate listed first",
               "rows": rows, "chosen": rows[best]["candidate"], "chosen_sha256": rows[best]["candidate_sha256"]}

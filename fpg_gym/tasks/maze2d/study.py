@@ -82,11 +82,12 @@ def run_guidance_study(settings: GuidanceStudySettings, policy=None, progress: b
         bar.update(1)
     bar.close()
     seeds = [settings.map_seed_start, settings.map_seed_start + settings.n_maps - 1]
+    sha256 = checkpoint_sha256(settings.checkpoint)
     study: dict[str, Any] = {
         "study": "guidance", "env": "maze2d", "checkpoint": settings.checkpoint,
-        "checkpoint_sha256": checkpoint_sha256(settings.checkpoint), "seconds": round(time.perf_counter() - started, 1),
+        "checkpoint_sha256": sha256, "seconds": round(time.perf_counter() - started, 1),
         "seed_range": "validation", "map_seeds": seeds, "n_maps": settings.n_maps,
-        "settings": {**asdict(settings), "checkpoint_sha256": checkpoint_sha256(settings.checkpoint)},
+        "settings": {**asdict(settings), "checkpoint_sha256": sha256},
         "expert_path_length": expert_length,
         "units": {"path_length": "normalised workspace units (the map spans [-1, 1]^2)",
                   "gamma": {"stable": "workspace units per reverse step (largest waypoint move of the Tweedie "

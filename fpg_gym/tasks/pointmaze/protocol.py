@@ -66,11 +66,11 @@ def evaluate_pointmaze(checkpoints: Mapping[str, str], episodes: int = 50, seed_
             logger.info("replan_every=%d %s %s: success %.3f, plans through walls %d/%d", replan_every, prefix,
                         method, result.metrics["success"]["mean"], agent.plans_through_walls, agent.plans)
     env.close()
-    return {"env_id": env_id, "rows": rows,
-            "checkpoint_sha256": {prefix: checkpoint_sha256(c) for prefix, c in checkpoints.items()},
+    shas = {prefix: checkpoint_sha256(c) for prefix, c in checkpoints.items()}
+    return {"env_id": env_id, "rows": rows, "checkpoint_sha256": shas,
             "settings": {"episodes": episodes, "seeds": [seeds[0], seeds[-1]], "replan_every": replan_every,
                          "num_envs": num_envs, "checkpoints": dict(checkpoints),
-                         "checkpoints_sha256": {prefix: checkpoint_sha256(c) for prefix, c in checkpoints.items()},
+                         "checkpoints_sha256": dict(shas),
                          "candidates": 4,
                          "gamma": 0.05, "tsdf_margin": 0.05, "speed": PointMazePlanner.speed,
                          "lookahead": PointMazePlanner.lookahead, "pd_gains": [10.0, 1.0],
