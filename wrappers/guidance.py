@@ -11,7 +11,9 @@ Shipped here (env independent):
 * :class:`GoalReachingLoss`: squared distance of the final waypoint to a goal;
 * :class:`PathLengthLoss` and :class:`SmoothnessLoss`;
 * :class:`TSDFBarrierLoss`: ``sum_i phi((mu - s(p_i)) / tau)`` with ``s`` a signed
-  distance grid sampled bilinearly (the paper's TG loss, Eq. tsdf_loss).
+  distance grid sampled bilinearly (the paper's TG loss, Eq. tsdf_loss);
+* :class:`KeepOutLoss`: the same barrier on the signed distance to the boundary of a disc
+  the positions must stay out of (e.g. a keep-out region for PushT's pusher).
 
 Positions: a chunk's ``position_dims`` are taken as absolute positions, or as
 per-step displacements summed from the current position when ``cumulative=True``
@@ -313,3 +315,53 @@ class TSDFGuidance(TSDFBarrierLoss):
                 maps = maps[None]
             grids = np.stack([self._tsdf_of(m) for m in maps])
             return _per_row(grids, context, like)
+
+
+class KeepOutLoss(_PositionLoss):
+    """A barrier keeping positions out of a disc: ``tau * sum_i phi((mu - s_i) / tau)`` with
+    ``s_i = ||p_i - c|| - r`` the signed distance of waypoint ``i`` to the disc's boundary (negative inside).
+
+    The form is :class:`TSDFBarrierLoss`'s with the disc's exact signed distance instead of a grid:
+    ``tau * softplus(d / tau)`` is a smoothed hinge of the clearance deficit ``d = mu - s_i``, whose
+    gradient has norm at most 1 per waypoint (pointing away from the centre), so the step rule's ``gamma``
+    keeps its meaning of a length in env units. ``s_i`` is smooth except at the centre itself, where the
+    gradient is taken as zero.
+
+    Args:
+        center: the disc's centre, env units (for PushT: pixels).
+        radius: its radius (> 0), env units.
+        margin: ``mu``, the clearance asked for beyond the boundary (>= 0), env units.
+        temperature: ``tau`` (> 0), env units.
+        barrier: ``'softplus'`` (default), ``'relu2'`` or ``'exp'`` (:func:`barrier_fn`).
+        position_dims, cumulative, origin_key, weight: as for every position loss.
+    """
+
+    def __init__(self, center: Sequence[float], radius: float, margin: float = 0.0, temperature: float = 1.0,
+                 barrier: str = "softplus", **kw):
+        super().__init__(**kw)
+        center_arr = np.asarray(center, dtype=np.float64)
+        if center_arr.shape != (len(self.position_dims),) or not np.isfinite(center_arr).all():
+            raise ValueError(f"center must be {len(self.position_dims)} finite numbers (one per position dim), "
+                             f"got {center!r}")
+        if not (isinstance(radius, (int, float)) and 0 < radius < float("inf")):
+            raise ValueError(f"radius must be a finite number > 0, got {radius!r}")
+        if not (isinstance(margin, (int, float)) and 0 <= margin < float("inf")):
+            raise ValueError(f"margin must be a finite number >= 0, got {margin!r}")
+        if not (isinstance(temperature, (int, float)) and 0 < temperature < float("inf")):
+            raise ValueError(f"temperature must be a finite number > 0, got {temperature!r}")
+        barrier_fn(barrier, torch.zeros(1))  # validate the name now
+        self.center = torch.as_tensor(center_arr)
+        self.radius, self.margin, self.temperature = float(radius), float(margin), float(temperature)
+        self.barrier = barrier
+
+    def signed_distance(self, positions: torch.Tensor) -> torch.Tensor:
+        """``(N, H)``: distance of each position to the disc's boundary, negative inside."""
+        offset = positions - self.center.to(positions)
+        squared = offset.pow(2).sum(-1)
+        # sqrt with a zero gradient at the centre (where the direction out of the disc is undefined)
+        safe = torch.where(squared > 0, squared, torch.ones_like(squared))
+        return torch.where(squared > 0, safe.sqrt(), torch.zeros_like(squared)) - self.radius
+
+    def per_candidate(self, actions, context):
+        z = (self.margin - self.signed_distance(self.positions(actions, context))) / self.temperature
+        return self.temperature * barrier_fn(self.barrier, z).sum(-1)

@@ -45,7 +45,9 @@ RADIUS = 0.12  # disc radius in world units (the workspace is [-1, 1]^2, one cel
 # draws K candidates per env in one batch, so `context.batch_index[n]` says which env row `n`
 # belongs to. We use the same smoothed hinge as the shipped TSDF barrier, `tau * softplus(d / tau)`
 # of the penetration depth `d`, whose gradient is at most 1 per waypoint, so the sampler's
-# `gamma` keeps the meaning of a step length.
+# `gamma` keeps the meaning of a step length. (The library ships the same barrier for a fixed disc as
+# `fpg_gym.wrappers.KeepOutLoss`, used by PushT's keep-out study; writing it here shows the pattern for a
+# region that differs per env.)
 
 # %%
 class KeepOutDisc(GuidanceLoss):

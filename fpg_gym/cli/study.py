@@ -1,4 +1,8 @@
-"""``fpg-gym study guidance --env maze2d``: the guidance-strength study (gamma swept per method and step rule)."""
+"""``fpg-gym study guidance --env maze2d|pusht``: the guidance-strength studies (gamma swept per method).
+
+maze2d: TSDF guidance, per step rule (:mod:`fpg_gym.tasks.maze2d.study`); pusht: a keep-out disc for the pusher
+(:mod:`fpg_gym.tasks.pusht.study`).
+"""
 
 from __future__ import annotations
 
@@ -12,53 +16,112 @@ __all__ = ["add_parser"]
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     from fpg_gym.tasks.maze2d.settings import GUIDED_METHODS, VALIDATION_SEED_END, GuidanceStudySettings
+    from fpg_gym.tasks.pusht.study import KEEP_OUT_METHODS, PUSHT_VALIDATION_SEEDS, KeepOutStudySettings
 
     d = GuidanceStudySettings()
+    p = KeepOutStudySettings()
     st = sub.add_parser("study", help="studies outside the tables (the guidance-strength sweep)")
     st_sub = st.add_subparsers(dest="study", required=True)
     g = st_sub.add_parser(
-        "guidance", help="sweep gamma for the guided methods with the stable and the paper-literal step; "
-                         "collision vs path length (and vs Fisher drift) on validation maps")
-    g.add_argument("--env", choices=["maze2d"], required=True)
+        "guidance", help="sweep gamma for the guided methods: maze2d (TSDF guidance; stable and paper-literal "
+                         "step; collision vs path length and Fisher drift) or pusht (a keep-out disc for the "
+                         "pusher; score vs violations), on validation seeds")
+    g.add_argument("--env", choices=["maze2d", "pusht"], required=True)
     g.add_argument("--json", type=output_file, default=None,
                    help="write the study here; the Pareto figure goes next to it as <stem>_pareto.png")
-    g.add_argument("--checkpoint", default=d.checkpoint)
-    g.add_argument("--maps", type=positive_int, default=d.n_maps, help="validation maps (open loop)")
-    g.add_argument("--map-seed-start", type=non_negative_int, default=d.map_seed_start,
-                   help=f"first validation map seed (the range must stay in "
-                        f"[{d.map_seed_start}, {VALIDATION_SEED_END}))")
-    g.add_argument("--methods", nargs="+", default=list(d.methods), choices=list(GUIDED_METHODS))
-    g.add_argument("--steps", nargs="+", default=list(d.steps), choices=["stable", "paper"],
-                   help="step rules (docs/sampler.md): stable, and paper (Algorithm 1 literally)")
-    g.add_argument("--gammas", nargs="+", type=positive_float, default=list(d.gammas),
-                   help="stable rule: step lengths in workspace units per reverse step")
-    g.add_argument("--paper-gammas", nargs="+", type=positive_float, default=list(d.paper_gammas),
-                   help="paper rule: Algorithm 1's gamma")
+    g.add_argument("--checkpoint", default=None, help=f"default: {d.checkpoint} / {p.checkpoint}")
+    g.add_argument("--methods", nargs="+", default=None,
+                   choices=sorted(set(GUIDED_METHODS) | {m for m in KEEP_OUT_METHODS if m != "none"}),
+                   help=f"default: maze2d {' '.join(d.methods)}; pusht {' '.join(p.methods)}")
+    g.add_argument("--gammas", nargs="+", type=positive_float, default=None,
+                   help="stable rule: step lengths in env units per reverse step (maze2d: workspace units, "
+                        f"default {' '.join(map(str, d.gammas))}; pusht: pixels, default "
+                        f"{' '.join(f'{x:g}' for x in p.gammas)})")
     g.add_argument("--no-baseline", action="store_true", help="leave out the unguided row")
-    g.add_argument("--closed-loop-maps", type=non_negative_int, default=d.closed_loop_maps,
-                   help="also drive fpg/Maze2D-v0 closed loop on this many of the maps (0: open loop only)")
-    g.add_argument("--drift-maps", type=non_negative_int, default=d.drift_maps,
-                   help="maps for the measured Fisher drift of each row (0: off)")
-    g.add_argument("--num-envs", type=positive_int, default=d.batch_maps, help="maps per batch")
-    g.add_argument("--seed", type=non_negative_int, default=d.seed)
+    g.add_argument("--seed", type=non_negative_int, default=None, help="sampler seed (default 0)")
     g.add_argument("--no-progress", action="store_true")
+    maze = g.add_argument_group("maze2d only")
+    maze.add_argument("--maps", type=positive_int, default=None, help=f"validation maps (default {d.n_maps})")
+    maze.add_argument("--map-seed-start", type=non_negative_int, default=None,
+                      help=f"first validation map seed (default {d.map_seed_start}; the range must stay in "
+                           f"[{d.map_seed_start}, {VALIDATION_SEED_END}))")
+    maze.add_argument("--steps", nargs="+", default=None, choices=["stable", "paper"],
+                      help="step rules (docs/sampler.md): stable, and paper (Algorithm 1 literally)")
+    maze.add_argument("--paper-gammas", nargs="+", type=positive_float, default=None,
+                      help="paper rule: Algorithm 1's gamma")
+    maze.add_argument("--closed-loop-maps", type=non_negative_int, default=None,
+                      help="also drive fpg/Maze2D-v0 closed loop on this many of the maps (0: open loop only)")
+    maze.add_argument("--drift-maps", type=non_negative_int, default=None,
+                      help=f"maps for the measured Fisher drift of each row (0: off; default {d.drift_maps})")
+    maze.add_argument("--num-envs", type=positive_int, default=None, help=f"maps per batch (default {d.batch_maps})")
+    push = g.add_argument_group("pusht only")
+    push.add_argument("--episodes", type=positive_int, default=None,
+                      help=f"validation episodes per row (default {p.episodes})")
+    push.add_argument("--seed-start", type=non_negative_int, default=None,
+                      help=f"first reset seed (default {p.seed_start}; validation seeds "
+                           f"{PUSHT_VALIDATION_SEEDS[0]}..{PUSHT_VALIDATION_SEEDS[1]})")
+    push.add_argument("--keep-out", nargs=3, type=float, default=None, metavar=("X", "Y", "R"),
+                      help=f"the keep-out disc in pixels (default {p.keep_out_center[0]:g} "
+                           f"{p.keep_out_center[1]:g} {p.keep_out_radius:g})")
+    push.add_argument("--inference-steps", type=positive_int, default=None,
+                      help=f"DDPM steps per decision (default {p.num_inference_steps}, the PushT table's)")
     g.set_defaults(func=_study_guidance)
 
 
+_MAZE_ONLY = ("maps", "map_seed_start", "steps", "paper_gammas", "closed_loop_maps", "drift_maps", "num_envs")
+_PUSHT_ONLY = ("episodes", "seed_start", "keep_out", "inference_steps")
+
+
+def _given(args: argparse.Namespace, names: tuple[str, ...]) -> dict:
+    return {name: getattr(args, name) for name in names if getattr(args, name) is not None}
+
+
 def _study_guidance(args: argparse.Namespace) -> int:
+    wrong = [f"--{n.replace('_', '-')}" for n in (_PUSHT_ONLY if args.env == "maze2d" else _MAZE_ONLY)
+             if getattr(args, n) is not None]
+    if wrong:
+        raise ValueError(f"{' '.join(wrong)} do not apply to --env {args.env}")
+    common = _given(args, ("checkpoint", "methods", "gammas", "seed"))
+    common = {k: tuple(v) if isinstance(v, list) else v for k, v in common.items()}
+    if args.env == "pusht":
+        return _study_pusht(args, common)
     from fpg_gym.tasks.maze2d.study import GuidanceStudySettings, format_study, plot_pareto, run_guidance_study
 
-    settings = GuidanceStudySettings(
-        checkpoint=args.checkpoint, n_maps=args.maps, map_seed_start=args.map_seed_start,
-        methods=tuple(args.methods), steps=tuple(args.steps), gammas=tuple(args.gammas),
-        paper_gammas=tuple(args.paper_gammas), baseline=not args.no_baseline,
-        closed_loop_maps=args.closed_loop_maps, drift_maps=args.drift_maps, batch_maps=args.num_envs,
-        seed=args.seed,
-    )
+    given = _given(args, _MAZE_ONLY)
+    names = {"maps": "n_maps", "num_envs": "batch_maps"}
+    settings = GuidanceStudySettings(**common, baseline=not args.no_baseline,
+                                     **{names.get(k, k): tuple(v) if isinstance(v, list) else v
+                                        for k, v in given.items()})
     study = run_guidance_study(settings, progress=not args.no_progress)
     figure = plot_path(args.json, "pareto")
     if figure is not None:
         study["figure"] = str(plot_pareto(study, figure))
     save_json(study, args.json)
     print(format_study(study))
+    return 0
+
+
+def _study_pusht(args: argparse.Namespace, common: dict) -> int:
+    from fpg_gym.tasks.pusht.study import (
+        KeepOutStudySettings,
+        format_keep_out_study,
+        plot_keep_out_pareto,
+        run_keep_out_study,
+    )
+
+    given = _given(args, _PUSHT_ONLY)
+    if "keep_out" in given:
+        x, y, r = given.pop("keep_out")
+        given.update(keep_out_center=(x, y), keep_out_radius=r)
+    if "inference_steps" in given:
+        given["num_inference_steps"] = given.pop("inference_steps")
+    if "seed" in common:
+        common["sampler_seed"] = common.pop("seed")
+    settings = KeepOutStudySettings(**common, **given, baseline=not args.no_baseline)
+    study = run_keep_out_study(settings, progress=not args.no_progress)
+    figure = plot_path(args.json, "pareto")
+    if figure is not None:
+        study["figure"] = str(plot_keep_out_pareto(study, figure))
+    save_json(study, args.json)
+    print(format_keep_out_study(study))
     return 0

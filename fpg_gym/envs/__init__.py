@@ -21,6 +21,8 @@ ENV_SPECS: dict[str, dict[str, object]] = {
                       "metrics": "fpg_gym.tasks.maze2d.metrics:episode_metrics"},
     "fpg/PushT-v0": {"entry_point": "fpg_gym.tasks.pusht.env:PushTEnv", "max_episode_steps": 300,
                      "metrics": "fpg_gym.tasks.pusht.metrics:episode_metrics"},
+    "fpg/PushTKeepOut-v0": {"entry_point": "fpg_gym.tasks.pusht.keep_out:make_pusht_keep_out",
+                            "max_episode_steps": 300, "metrics": "fpg_gym.tasks.pusht.keep_out:episode_metrics"},
     "fpg/ImageNav-v0": {"entry_point": "fpg_gym.tasks.imagenav.env:ImageNavEnv", "max_episode_steps": 400,
                         "metrics": "fpg_gym.tasks.imagenav.metrics:episode_metrics"},
 }

@@ -1,0 +1,208 @@
+"""The keep-out guidance study on PushT: ``fpg-gym study guidance --env pusht``.
+
+PushT's own reward gives guidance nothing to do (the demonstrations already solve the task), so the study adds a
+constraint the demonstrations never saw: a disc of the arena the pusher must stay out of
+(``fpg/PushTKeepOut-v0``, :mod:`fpg_gym.tasks.pusht.keep_out`). Each guided row samples with
+:class:`fpg_gym.wrappers.KeepOutLoss` on the action chunk (the pusher's target positions, pixels) with the stable
+step rule (:mod:`fpg_gym.wrappers.guidance_step`: ``gamma`` is how far, in pixels, the furthest target of the
+Tweedie estimate moves per reverse step), for every gamma and guided method (``tg``, ``fpg-ops+tg``,
+``fpg+tg``), on the same validation seeds with the same sampler seeds as the unguided row.
+
+Each row: the task score (mean max reward, Student-t interval clipped to ``[0, 1]``), the success rate, the
+fraction of env steps that end with the pusher inside the disc (``keep_out_rate``, t interval in ``[0, 1]``)
+and the fraction of episodes with at least one such step (Wilson). :func:`plot_pareto` draws score against
+both.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from fpg_gym.tasks.pusht.keep_out import DEFAULT_CENTER, DEFAULT_RADIUS
+
+__all__ = ["KEEP_OUT_METHODS", "PUSHT_VALIDATION_SEEDS", "KeepOutStudySettings", "format_keep_out_study",
+           "plot_keep_out_pareto", "run_keep_out_study"]
+
+#: study row -> sampler method (every row but "none" adds the keep-out loss)
+KEEP_OUT_METHODS: dict[str, str] = {"none": "none", "tg": "tg", "fpg-ops+tg": "fpg-ops", "fpg+tg": "fpg"}
+#: PushT's validation reset seeds (docs/seeds.md): choices are made here, never on the test seeds 100,000+
+PUSHT_VALIDATION_SEEDS: tuple[int, int] = (50_000, 99_999)
+
+
+@dataclass
+class KeepOutStudySettings:
+    """Settings of ``fpg-gym study guidance --env pusht`` (see the module docstring).
+
+    ``gammas`` are stable-step lengths in pixels per reverse step; ``margin`` and ``temperature`` are the
+    loss's (pixels; the pusher's radius is 15 px, so a margin of 15 asks its target to keep the whole disc of
+    the pusher out). The seeds must be validation seeds (:data:`PUSHT_VALIDATION_SEEDS`).
+    """
+
+    checkpoint: str = "builtin:pusht"
+    episodes: int = 50
+    seed_start: int = PUSHT_VALIDATION_SEEDS[0]
+    methods: tuple[str, ...] = ("tg", "fpg-ops+tg", "fpg+tg")
+    gammas: tuple[float, ...] = (2.0, 4.0, 8.0, 16.0, 32.0)
+    baseline: bool = True
+    keep_out_center: tuple[float, float] = DEFAULT_CENTER
+    keep_out_radius: float = DEFAULT_RADIUS
+    margin: float = 15.0
+    temperature: float = 4.0
+    guidance_substep: float = 2.0  # the stable step's longest inner step, pixels (FPGConfig.guidance_substep)
+    num_candidates: int = 4
+    num_inference_steps: int = 4  # the PushT table's condition (docs/pusht_results.md)
+    scheduler: str = "ddpm"
+    max_episode_steps: int = 300
+    num_envs: int = 10
+    sampler_seed: int = 0
+    sampler_overrides: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        bad = [m for m in self.methods if m not in KEEP_OUT_METHODS or m == "none"]
+        if bad or not self.methods:
+            raise ValueError(f"methods must be guided rows, some of {[m for m in KEEP_OUT_METHODS if m != 'none']}; "
+                             f"got {list(self.methods)}")
+        if not self.gammas or any(not (isinstance(g, (int, float)) and 0 < g < math.inf) for g in self.gammas):
+            raise ValueError(f"gammas must be finite numbers > 0 (pixels per reverse step), got {list(self.gammas)}")
+        if self.episodes < 1 or self.num_envs < 1 or self.max_episode_steps < 1:
+            raise ValueError(f"episodes, num_envs and max_episode_steps must be >= 1, got {self.episodes}, "
+                             f"{self.num_envs}, {self.max_episode_steps}")
+        last = self.seed_start + self.episodes - 1
+        if self.seed_start < PUSHT_VALIDATION_SEEDS[0] or last > PUSHT_VALIDATION_SEEDS[1]:
+            raise ValueError(f"the study chooses gamma: its seeds must be PushT validation seeds "
+                             f"{PUSHT_VALIDATION_SEEDS[0]}..{PUSHT_VALIDATION_SEEDS[1]}, got {self.seed_start}..{last}")
+        if self.margin < 0 or self.temperature <= 0 or self.guidance_substep <= 0:
+            raise ValueError(f"need margin >= 0, temperature > 0 and guidance_substep > 0, got {self.margin}, "
+                             f"{self.temperature}, {self.guidance_substep}")
+
+
+def _agent(settings: KeepOutStudySettings, method: str, gamma: float, policy, mapping):
+    from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, KeepOutLoss
+
+    steps = settings.num_inference_steps
+    cfg = replace(FPGConfig(), method=KEEP_OUT_METHODS[method], blending="first",
+                  num_candidates=settings.num_candidates, num_inference_steps=steps, scheduler=settings.scheduler,
+                  tail_steps=min(FPGConfig().tail_steps, steps), guidance_step="stable", gamma=gamma,
+                  guidance_substep=settings.guidance_substep,
+                  **settings.sampler_overrides)
+    loss = None if method == "none" else KeepOutLoss(settings.keep_out_center, settings.keep_out_radius,
+                                                     margin=settings.margin, temperature=settings.temperature)
+    return FPGPolicyWrapper(policy, loss, cfg, obs_adapter=mapping)
+
+
+def _row(method: str, gamma: float, result) -> dict[str, Any]:
+    from fpg_gym.core.stats import t_interval, wilson_interval
+
+    episodes = result.episodes
+    scores = [float(e.metrics["score"]) for e in episodes]
+    rates = [float(e.metrics["keep_out_rate"]) for e in episodes]
+    violated = sum(bool(e.metrics["keep_out_violated"]) for e in episodes)
+    successes = sum(bool(e.metrics["success"]) for e in episodes)
+    n = len(episodes)
+    return {"method": method, "gamma": gamma, "n": n,
+            "mean_score": sum(scores) / n, "mean_score_ci": t_interval(scores, lower=0.0, upper=1.0),
+            "success_rate": successes / n, "success_rate_ci": wilson_interval(successes, n),
+            "keep_out_rate": sum(rates) / n, "keep_out_rate_ci": t_interval(rates, lower=0.0, upper=1.0),
+            "violation_rate": violated / n, "violation_rate_ci": wilson_interval(violated, n),
+            "wall_time_s": round(result.wall_time_s, 1), "scores": scores, "keep_out_rates": rates}
+
+
+def run_keep_out_study(settings: KeepOutStudySettings, policy=None, progress: bool = True) -> dict[str, Any]:
+    """Run the sweep; returns the study dict that :func:`plot_keep_out_pareto` draws."""
+    from tqdm.auto import tqdm
+
+    from fpg_gym.evaluation.runner import evaluate
+    from fpg_gym.policies import checkpoint_sha256, load_policy
+    from fpg_gym.tasks.pusht.protocol import policy_obs_mapping
+
+    policy = policy or load_policy(settings.checkpoint)
+    mapping = policy_obs_mapping(policy)
+    seeds = list(range(settings.seed_start, settings.seed_start + settings.episodes))
+    env_kwargs = {**mapping.env_kwargs, "max_episode_steps": settings.max_episode_steps,
+                  "keep_out_center": tuple(settings.keep_out_center), "keep_out_radius": settings.keep_out_radius}
+    grid = ([("none", 0.0)] if settings.baseline else []) + [(m, g) for g in settings.gammas for m in settings.methods]
+    started = time.perf_counter()
+    rows = []
+    for method, gamma in tqdm(grid, desc="keep-out study", disable=not progress):
+        result = evaluate(_agent(settings, method, gamma, policy, mapping), "fpg/PushTKeepOut-v0", seeds=seeds,
+                          num_envs=settings.num_envs, env_kwargs=env_kwargs, sampler_seed=settings.sampler_seed,
+                          progress=False, agent_name=method)
+        rows.append(_row(method, gamma, result))
+    sha256 = checkpoint_sha256(settings.checkpoint)
+    return {"study": "guidance", "env": "pusht", "task_loss": "keep-out disc (KeepOutLoss)",
+            "checkpoint": settings.checkpoint, "checkpoint_sha256": sha256,
+            "seconds": round(time.perf_counter() - started, 1), "seed_range": "validation",
+            "seeds": [seeds[0], seeds[-1]], "settings": {**asdict(settings), "checkpoint_sha256": sha256},
+            "units": {"gamma": "pixels per reverse step (the furthest target of the Tweedie estimate; stable step)",
+                      "keep_out_rate": "fraction of env steps ending with the pusher's centre inside the disc",
+                      "violation_rate": "fraction of episodes with at least one such step",
+                      "mean_score": "mean over episodes of the max reward (coverage / 0.95, capped at 1)"},
+            "rows": rows}
+
+
+def format_keep_out_study(study: dict) -> str:
+    """The study as a text table, one line per row."""
+    lines = [f"PushT keep-out study: {study['rows'][0]['n']} validation episodes per row, seeds "
+             f"{study['seeds'][0]}..{study['seeds'][1]}",
+             f"  {'method':<11} {'gamma':>6}  {'score':>6}  {'steps inside':>12}  {'episodes inside':>15}"]
+    for r in study["rows"]:
+        lines.append(f"  {r['method']:<11} {r['gamma']:>6g}  {r['mean_score']:>6.3f}  {r['keep_out_rate']:>12.3f}"
+                     f"  {r['violation_rate']:>15.3f}")
+    return "\n".join(lines)
+
+
+_COLOURS = {"tg": "tab:blue", "fpg-ops+tg": "tab:orange", "fpg+tg": "tab:green"}
+
+
+def plot_keep_out_pareto(study: dict, path: str | Path) -> Path:
+    """Score against the fraction of steps inside the disc (left) and of episodes entering it (right): one line per
+    method through its gammas (written at each point), the unguided row as a black star; 95% intervals on both
+    axes (t for the means, Wilson for the episode fraction)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = study["rows"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
+    panels = [("keep_out_rate", "steps ending inside the keep-out disc [fraction of env steps] (95% t CI)"),
+              ("violation_rate", "episodes entering the keep-out disc [fraction] (95% Wilson CI)")]
+    for ax, (x_key, x_label) in zip(axes, panels, strict=True):
+        for method in dict.fromkeys(r["method"] for r in rows if r["method"] != "none"):
+            pts = sorted((r for r in rows if r["method"] == method), key=lambda r: r["gamma"])
+            xs, ys = [p[x_key] for p in pts], [p["mean_score"] for p in pts]
+            xerr = [[x - p[f"{x_key}_ci"][0] for x, p in zip(xs, pts, strict=True)],
+                    [p[f"{x_key}_ci"][1] - x for x, p in zip(xs, pts, strict=True)]]
+            yerr = [[y - p["mean_score_ci"][0] for y, p in zip(ys, pts, strict=True)],
+                    [p["mean_score_ci"][1] - y for y, p in zip(ys, pts, strict=True)]]
+            colour = _COLOURS.get(method, "tab:gray")
+            ax.errorbar(xs, ys, xerr=xerr, yerr=yerr, color=colour, marker="o", ms=4, lw=1.2, elinewidth=0.6,
+                        capsize=2, label=f"{method}, stable step")
+            for x, y, p in zip(xs, ys, pts, strict=True):
+                ax.annotate(f"{p['gamma']:g}", (x, y), textcoords="offset points", xytext=(3, 3), fontsize=6,
+                            color=colour)
+        for r in rows:
+            if r["method"] == "none":
+                ax.errorbar([r[x_key]], [r["mean_score"]],
+                            xerr=[[r[x_key] - r[f"{x_key}_ci"][0]], [r[f"{x_key}_ci"][1] - r[x_key]]],
+                            yerr=[[r["mean_score"] - r["mean_score_ci"][0]], [r["mean_score_ci"][1] - r["mean_score"]]],
+                            color="black", marker="*", ms=10, ls="none", capsize=2, label="none (unguided)")
+        ax.set_xlabel(x_label, fontsize=8)
+        ax.set_ylabel("PushT score [mean max reward] (95% t CI)", fontsize=8)
+        ax.set_ylim(0, 1)
+        ax.set_xlim(left=0)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="lower left")
+    n = rows[0]["n"]
+    fig.suptitle(f"fpg/PushTKeepOut-v0, {study['checkpoint']}: score vs keep-out violations over gamma "
+                 f"({n} validation episodes per point; gamma in pixels per reverse step)", fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
