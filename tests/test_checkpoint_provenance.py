@@ -2,7 +2,8 @@
 (or, for ``bench loaders``, the committed test fixture).
 
 Results of a replaced checkpoint live in ``docs/results/history/<name>/`` beside that checkpoint's model card
-(``MODEL_CARD.md``, whose title names the checkpoint and whose text gives its sha256): there the recorded
+(``MODEL_CARD.md``, or one ``MODEL_CARD_<name>.md`` per checkpoint where several were replaced together; each
+card's title names its checkpoint and its text gives the sha256): there the recorded
 sha256 is the card's for that checkpoint (under its builtin name or a folder holding the same weights), and the
 shipped one for every other checkpoint.
 
@@ -85,26 +86,32 @@ def _shipped_sha256(source: str) -> str | None:
 HISTORY = RESULTS / "history"
 
 
-def _history_card(path: Path) -> tuple[str, str] | None:
-    """(checkpoint source, sha256) of the model card of the history folder holding ``path``, else None."""
+def _history_cards(path: Path) -> dict[str, str]:
+    """{checkpoint source: sha256} of the model cards (``MODEL_CARD*.md``) of the history folder holding ``path``
+    (empty outside the history)."""
     if HISTORY not in path.parents:
-        return None
+        return {}
     folder = HISTORY / path.relative_to(HISTORY).parts[0]
-    card = (folder / "MODEL_CARD.md").read_text(encoding="utf-8")
-    source = re.search(r"^# `(builtin:[\w-]+)`", card, re.M)
-    sha = re.search(r"sha256\s*`?([0-9a-f]{64})`?", card)
-    assert source and sha, f"{folder}/MODEL_CARD.md must name its checkpoint in the title and give its sha256"
-    return source.group(1), sha.group(1)
+    cards = {}
+    for card_file in sorted(folder.glob("MODEL_CARD*.md")):
+        card = card_file.read_text(encoding="utf-8")
+        source = re.search(r"^# `(builtin:[\w-]+)`", card, re.M)
+        sha = re.search(r"sha256\s*`?([0-9a-f]{64})`?", card)
+        assert source and sha, f"{card_file} must name its checkpoint in the title and give its sha256"
+        cards[source.group(1)] = sha.group(1)
+    assert cards, f"{folder} holds no MODEL_CARD*.md"
+    return cards
 
 
 @pytest.mark.parametrize("path", sorted(RESULTS.rglob("*.json")), ids=lambda p: p.relative_to(RESULTS).as_posix())
 def test_results_record_the_shipped_checkpoint_sha256(path):
-    card = _history_card(path)
+    cards = _history_cards(path)
     for source, recorded, node in _named_checkpoints(json.loads(path.read_text()), []):
         if recorded is None and node.get("checkpoint_sha256", "missing") is None:
             continue  # recorded as null: the command did not load it (train-sb3 without diffusion rows)
         assert recorded, f"{path.name}: no sha256 recorded for checkpoint {source!r}"
-        if card is not None and (source == card[0] or recorded == card[1]):  # a replaced checkpoint's results
+        card = next(((name, sha) for name, sha in cards.items() if source == name or recorded == sha), None)
+        if card is not None:  # a replaced checkpoint's results
             assert recorded == card[1], f"{path}: {source} is not the checkpoint of its history folder's card"
             assert recorded != _shipped_sha256(card[0]), f"{path}: history of {card[0]} names the shipped weights"
             continue

@@ -141,7 +141,13 @@ def _add_imagenav(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentParser
                      help="folder for a GIF per method (first route, local backend)")
     evi.add_argument("--figure", type=output_file, default=None,
                      help="PNG: candidates (blue) and executed path (red) per method on the first route")
-    evi.add_argument("--routes", nargs="+", default=None, help="suite route ids (default: all 19)")
+    evi.add_argument("--routes", nargs="+", default=None,
+                     help="route ids: suite ids, or validation ids val-0, val-1, ... (default: every route of "
+                          "--route-set)")
+    evi.add_argument("--route-set", choices=["suite", "validation"], default=d.route_set,
+                     help="suite: the 19 test routes; validation: val-0 .. val-N-1 (docs/seeds.md), for choices")
+    evi.add_argument("--validation-routes", type=positive_int, default=d.validation_routes,
+                     help="N, the number of validation routes of --route-set validation")
     evi.add_argument("--repeats", type=positive_int, default=d.repeats, help="episodes per route (sampler seeds)")
     evi.add_argument("--methods", nargs="+", default=list(d.methods), choices=sorted(IMAGENAV_METHODS))
     evi.add_argument("--num-candidates", type=positive_int, default=d.num_candidates)
@@ -180,7 +186,8 @@ def _eval_imagenav(args: argparse.Namespace) -> int:
 
     settings = ImageNavEvalSettings(
         checkpoint=args.policy, regression_checkpoint=args.regression_policy,
-        routes=tuple(args.routes) if args.routes else None, repeats=args.repeats, methods=tuple(args.methods),
+        routes=tuple(args.routes) if args.routes else None, route_set=args.route_set,
+        validation_routes=args.validation_routes, repeats=args.repeats, methods=tuple(args.methods),
         num_candidates=args.num_candidates, num_inference_steps=args.steps, scheduler=args.scheduler,
         gamma=args.gamma, localization=args.localization, max_episode_steps=args.max_episode_steps,
         seed_start=args.seed_start, num_envs=_num_envs(args), backend=args.backend, workers=args.workers,

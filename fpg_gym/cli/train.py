@@ -11,11 +11,12 @@ __all__ = ["TRAIN_DEFAULTS", "add_parser", "run"]
 
 #: defaults of ``fpg-gym train``, by env (and kind): the shipped checkpoints' training settings (their model cards in
 #: policies/builtin/*/README.md). builtin:maze2d is the maze2d run's checkpoint at step 18,000 of 20,000, kept with
-#: ``--keep-every 1000`` and chosen on validation maps.
+#: ``--keep-every 1000`` and chosen on validation maps; builtin:imagenav is the imagenav run's (a 24,000-step
+#: schedule) checkpoint at step 18,000, kept with ``--keep-every 6000``, where the run was stopped for time.
 TRAIN_DEFAULTS: dict[str, dict[str, float | int]] = {
     "maze2d": {"steps": 20000, "batch_size": 64, "lr": 1e-3, "warmup_steps": 200},
     "pusht": {"steps": 7000, "batch_size": 256, "lr": 1e-3, "warmup_steps": 300, "save_every": 500},
-    "imagenav/diffusion": {"steps": 6000, "batch_size": 64, "lr": 5e-4},
+    "imagenav/diffusion": {"steps": 24000, "batch_size": 64, "lr": 5e-4},
     "imagenav/regression": {"steps": 3000, "batch_size": 64, "lr": 5e-4},
 }
 
@@ -27,8 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        help="collected data (pusht also takes DP's pusht_cchi_v7_replay.zarr)")
     train.add_argument("--out", type=output_dir, required=True)
     train.add_argument("--steps", type=positive_int, default=None,
-                       help="default: maze2d 20000, pusht 7000 and imagenav 6000 / regression 3000 (the shipped "
-                            "runs'; builtin:maze2d is the maze2d run's step 18000)")
+                       help="default: maze2d 20000, pusht 7000 and imagenav 24000 / regression 3000 (the shipped "
+                            "runs'; builtin:maze2d is the maze2d run's step 18000, builtin:imagenav the imagenav "
+                            "run's step 18000)")
     train.add_argument("--batch-size", type=positive_int, default=None, help="default: maze2d 64, pusht 256")
     train.add_argument("--lr", type=positive_float, default=None,
                        help="default: the shipped run's (maze2d, pusht 1e-3; imagenav 5e-4)")
@@ -43,6 +45,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--kind", default="diffusion", choices=["diffusion", "regression"],
                        help="imagenav: NoMaD-style diffusion or the ViNT-style regression baseline")
     train.add_argument("--encoder", default="small", choices=["small", "efficientnet_b0"], help="imagenav encoder")
+    train.add_argument("--target-windows", default="expert", choices=["expert", "all"],
+                       help="imagenav: train on frames whose next 8 actions are the expert's own (expert, the "
+                            "default) or on every frame, injected-noise bursts in the targets included (all, v1)")
     train.set_defaults(func=run)
 
 
@@ -58,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
         given = {k: getattr(args, k) for k in ("steps", "batch_size", "lr", "warmup_steps")
                  if getattr(args, k) is not None}
         cfg = ImageNavTrainConfig(kind=args.kind, encoder=args.encoder, seed=args.seed, overwrite=args.force,
+                                  keep_every=args.keep_every, target_windows=args.target_windows,
                                   **{**TRAIN_DEFAULTS[f"imagenav/{args.kind}"], **given})
         summary = train_imagenav(args.data, args.out, cfg, resume=args.resume, progress=True)
         write_json(summary)

@@ -241,7 +241,7 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
     from fpg_gym.evaluation.runner import evaluate
     from fpg_gym.evaluation.workers import worker_pool
     from fpg_gym.tasks.imagenav.robot import Camera
-    from fpg_gym.tasks.imagenav.routes import get_route
+    from fpg_gym.tasks.imagenav.routes import get_route, list_routes
 
     policies = dict(policies) if policies is not None else _load_policies(settings)
     routes = settings.route_ids()
@@ -287,7 +287,8 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
                          env_kwargs=row_kwargs, reset_options=options, progress=False, agent_name=method,
                          video_dir=video)
     table: dict[str, Any] = {
-        "env_id": ENV_ID, "route_suite": "v0", "routes": routes, "repeats": settings.repeats,
+        "env_id": ENV_ID, "route_suite": "v0" if all(r in list_routes() for r in routes) else "validation",
+        "routes": routes, "repeats": settings.repeats,
         "checkpoint_sha256": {"diffusion": checkpoint_sha256(settings.checkpoint),
                               "regression": checkpoint_sha256(settings.regression_checkpoint)},
         "seeds": [seeds[0], seeds[-1]], "settings": {k: v for k, v in asdict(settings).items() if k != "methods"},

@@ -6,6 +6,13 @@ Training scenes for data collection are ``"train-open-{k}"`` / ``"train-indoor-{
 (``TRAIN_SEED_OFFSET + k``) are disjoint from the suite's.
 
 The suite's poses were drawn once by ``tools/generate_imagenav_routes.py`` and are frozen here.
+
+Validation routes (:func:`list_validation_routes`, ids ``"val-{k}"``): for choices (checkpoints, sampler settings,
+guidance strengths) without looking at the suite, which is the test set. Route ``val-k`` is drawn by
+:func:`sample_route` in suite scene ``k mod 8`` (open-0..2, indoor-0..4) from the generator seeded by
+``VALIDATION_SEED_START + k`` (900,000 + k), with the suite's length and turn rules, rejecting pairs whose start
+and goal both lie within 1 m of a suite route's. The same rejection keeps the training data's random pairs away
+from the suite's; the training data draws its pairs from seeds ``0..episodes-1``, so they differ from these too.
 """
 
 from __future__ import annotations
@@ -20,9 +27,13 @@ from fpg_gym.core import geometry
 from fpg_gym.tasks.imagenav.robot import wrap_angle
 from fpg_gym.tasks.imagenav.scenes import PLAN_INFLATION, SCENE_KINDS, Scene, _parse_scene_id
 
-__all__ = ["ROUTE_SUITE", "SUITE_ROUTES", "SUITE_SCENES", "Route", "get_route", "list_routes", "sample_route"]
+__all__ = ["ROUTE_SUITE", "SUITE_ROUTES", "SUITE_SCENES", "VALIDATION_SEED_START", "Route", "get_route",
+           "list_routes", "list_validation_routes", "sample_route", "validation_route"]
 
 ROUTE_SUITE = "v0"
+#: route ``val-k`` is drawn from the generator seeded by ``VALIDATION_SEED_START + k``
+VALIDATION_SEED_START = 900_000
+_VALIDATION_PREFIX = "val-"
 
 
 @dataclass(frozen=True)
@@ -126,11 +137,36 @@ def list_routes(kind: str | None = None) -> list[str]:
     return [r for r in SUITE_ROUTES if kind is None or r.startswith(f"{kind}-")]
 
 
+def validation_route(index: int) -> Route:
+    """Validation route ``val-{index}`` (see the module docstring); deterministic, never a suite route."""
+    if isinstance(index, bool) or not isinstance(index, int) or index < 0:
+        raise ValueError(f"a validation route index must be an integer >= 0, got {index!r}")
+    from fpg_gym.tasks.imagenav.scenes import get_scene
+
+    scene_ids = [r.scene_id for r in SUITE_ROUTES.values()]
+    scene_id = list(dict.fromkeys(scene_ids))[index % len(SUITE_SCENES)]
+    avoid = [r for r in SUITE_ROUTES.values() if r.scene_id == scene_id]
+    rng = np.random.default_rng(VALIDATION_SEED_START + index)
+    route = sample_route(get_scene(scene_id), rng, f"{_VALIDATION_PREFIX}{index}", avoid=avoid)
+    return Route(route.route_id, route.scene_id, route.start, route.goal, suite="validation")
+
+
+def list_validation_routes(count: int = 16) -> list[str]:
+    """Ids ``val-0 .. val-{count-1}`` of the first ``count`` validation routes (two per suite scene for 16)."""
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise ValueError(f"count must be an integer >= 1, got {count!r}")
+    return [f"{_VALIDATION_PREFIX}{k}" for k in range(count)]
+
+
 def get_route(route: str | Route) -> Route:
-    """The suite route with id ``route`` (a :class:`Route` is returned as is); ``ValueError`` listing valid ids."""
+    """The route with id ``route``: a suite id or a validation id ``"val-{k}"`` (a :class:`Route` is returned as
+    is); ``ValueError`` listing valid ids."""
     if isinstance(route, Route):
         _parse_scene_id(route.scene_id)
         return route
+    if isinstance(route, str) and route.startswith(_VALIDATION_PREFIX) and route[len(_VALIDATION_PREFIX):].isdigit():
+        return validation_route(int(route[len(_VALIDATION_PREFIX):]))
     if not isinstance(route, str) or route not in SUITE_ROUTES:
-        raise ValueError(f"unknown route id {route!r} (route suite {ROUTE_SUITE}); valid ids: {list_routes()}")
+        raise ValueError(f"unknown route id {route!r} (route suite {ROUTE_SUITE}); valid ids: {list_routes()} "
+                         f"or validation ids 'val-0', 'val-1', ...")
     return SUITE_ROUTES[route]

@@ -36,7 +36,9 @@ class ImageNavEvalSettings:
 
     checkpoint: str = "builtin:imagenav"
     regression_checkpoint: str = "builtin:imagenav_vint"
-    routes: tuple[str, ...] | None = None  # None: the whole suite
+    routes: tuple[str, ...] | None = None  # None: every route of route_set
+    route_set: str = "suite"  # "suite" (the test routes) or "validation" (val-0 .. val-{validation_routes - 1})
+    validation_routes: int = 16
     repeats: int = 10
     methods: tuple[str, ...] = ("expert", *TABLE_METHODS, "nomad+randblend", "nomad+fpg+randblend")
     num_candidates: int = 4  # the paper's K (its hyperparameter table); NoMaD samples 8
@@ -63,17 +65,32 @@ class ImageNavEvalSettings:
         if self.repeats < 1 or self.num_envs < 1 or self.max_episode_steps < 1:
             raise ValueError(f"repeats, num_envs and max_episode_steps must be >= 1, got {self.repeats}, "
                              f"{self.num_envs}, {self.max_episode_steps}")
+        if self.route_set not in ("suite", "validation"):
+            raise ValueError(f"route_set must be 'suite' or 'validation', got {self.route_set!r}")
+        if isinstance(self.validation_routes, bool) or not isinstance(self.validation_routes, int) \
+                or self.validation_routes < 1:
+            raise ValueError(f"validation_routes must be an integer >= 1, got {self.validation_routes!r}")
         if self.routes is not None:
-            from fpg_gym.tasks.imagenav.routes import list_routes
+            from fpg_gym.tasks.imagenav.routes import get_route
 
-            bad = [r for r in self.routes if r not in list_routes()]
+            bad = []
+            for route in self.routes:
+                try:
+                    get_route(route)
+                except ValueError:
+                    bad.append(route)
             if bad:
-                raise ValueError(f"unknown routes {bad}; the suite has {list_routes()}")
+                from fpg_gym.tasks.imagenav.routes import list_routes
+
+                raise ValueError(f"unknown routes {bad}; expected suite ids {list_routes()} or validation ids "
+                                 f"'val-0', 'val-1', ...")
 
     def route_ids(self) -> list[str]:
-        from fpg_gym.tasks.imagenav.routes import list_routes
+        from fpg_gym.tasks.imagenav.routes import list_routes, list_validation_routes
 
-        return list(self.routes) if self.routes is not None else list_routes()
+        if self.routes is not None:
+            return list(self.routes)
+        return list_routes() if self.route_set == "suite" else list_validation_routes(self.validation_routes)
 
 
 @dataclass

@@ -12,7 +12,12 @@ Training windows (:class:`ImageNavWindows`), for a frame ``t`` drawn uniformly f
   distance label is the clamped ``d`` (env steps);
 * target: poses ``t+1 .. t+horizon`` (clamped at the episode end) in the robot frame at ``t``, as deltas divided
   by ``waypoint_spacing`` and clipped to ``[-1, 1]`` (the policy's normalised action);
-* goal mask (True = goal hidden) with probability ``goal_mask_prob`` (NoMaD: 0.5; the regression baseline: 0).
+* goal mask (True = goal hidden) with probability ``goal_mask_prob`` (NoMaD: 0.5; the regression baseline: 0);
+* which frames ``t`` are drawn (``target_windows``): ``"expert"`` (the default) only frames whose next ``horizon``
+  executed actions are the expert's own, so no target holds the collection's injected noise bursts (about 37 % of
+  the windows of a default collection do); the frames during and right after a burst, off the expert's path,
+  stay as observations whose targets are the expert's recovery. ``"all"``: every frame (the v1 checkpoints'
+  training), so the targets include the injected noise, which a diffusion policy learns to reproduce.
 
 Loss (NoMaD's form): ``(1 - alpha) * L_action + alpha * L_dist`` with ``alpha = distance_weight``. ``L_action`` is
 the epsilon-prediction MSE (diffusion; DDPM with 10 train steps) or, for the regression baseline, the MSE of the
@@ -62,12 +67,13 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 KINDS = ("diffusion", "regression")
+TARGET_WINDOWS = ("expert", "all")
 
 
 @dataclass
 class ImageNavTrainConfig(TrainConfig):
     """Settings of :func:`train_imagenav`: :class:`~fpg_gym.policies.training.TrainConfig` (optimiser and run;
-    ImageNav's defaults: 6000 steps, lr 5e-4, weight decay 1e-4, a history entry every 50 steps and a checkpoint
+    ImageNav's defaults: 24000 steps (the shipped diffusion run's), lr 5e-4, weight decay 1e-4, a history entry every 50 steps and a checkpoint
     every 500) plus the ImageNav fields.
 
     Attributes:
@@ -78,10 +84,12 @@ class ImageNavTrainConfig(TrainConfig):
         max_goal_dist: goals are ``d ~ U{0..max_goal_dist}`` frames ahead.
         distance_weight: alpha of ``(1 - alpha) L_action + alpha L_dist``.
         augment: random per-image brightness/contrast jitter (gain 0.8-1.2, offset +-20 levels).
+        target_windows: ``"expert"`` (frames whose next ``horizon`` actions are the expert's, no injected noise
+            in a target) or ``"all"`` (every frame, the v1 checkpoints' training); see the module docstring.
         max_episodes: use only the first episodes of the store.
     """
 
-    steps: int = 6000
+    steps: int = 24000
     lr: float = 5e-4
     weight_decay: float = 1e-4
     log_every: int = 50
@@ -93,6 +101,7 @@ class ImageNavTrainConfig(TrainConfig):
     max_goal_dist: int = 20
     distance_weight: float = 0.01
     augment: bool = True
+    target_windows: str = "expert"
     max_episodes: int | None = None
 
     def __post_init__(self) -> None:
@@ -103,6 +112,8 @@ class ImageNavTrainConfig(TrainConfig):
             raise ValueError(f"max_goal_dist must be an integer >= 0, got {self.max_goal_dist!r}")
         if not 0.0 <= self.distance_weight <= 1.0:
             raise ValueError(f"distance_weight must be in [0, 1], got {self.distance_weight}")
+        if self.target_windows not in TARGET_WINDOWS:
+            raise ValueError(f"target_windows must be one of {TARGET_WINDOWS}, got {self.target_windows!r}")
         if self.goal_mask_prob is not None and not 0.0 <= self.goal_mask_prob <= 1.0:
             raise ValueError(f"goal_mask_prob must be None or in [0, 1], got {self.goal_mask_prob}")
 
@@ -116,12 +127,15 @@ class ImageNavTrainConfig(TrainConfig):
 # ---------------------------------------------------------------------------------------------------------- data
 @dataclass
 class ImageNavReplay:
-    """An ImageNav replay store in memory: ``img`` uint8 ``(N, S, S, 3)``, ``pose`` ``(N, 3)``, ``episode_ends``."""
+    """An ImageNav replay store in memory: ``img`` uint8 ``(N, S, S, 3)``, ``pose`` ``(N, 3)``, ``episode_ends``;
+    ``expert_step`` bool ``(N,)``, True where the executed action was the expert's own (None if the store has no
+    ``data/expert_action``)."""
 
     img: np.ndarray
     pose: np.ndarray
     episode_ends: np.ndarray
     attrs: dict = field(default_factory=dict)
+    expert_step: np.ndarray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -145,7 +159,15 @@ def load_imagenav_store(path: str | Path, max_episodes: int | None = None) -> Im
     if pose.ndim != 2 or pose.shape[1] != 3 or pose.shape[0] < n or img.shape[0] < n:
         raise ValueError(f"{path}: data/pose must be (N, 3) with N = episode_ends[-1] = {n}, got {pose.shape}; "
                          f"data/img has {img.shape[0]} frames")
-    return ImageNavReplay(img, pose.astype(np.float64), ends, attrs)
+    expert_step = None
+    try:
+        actions = read_replay(path, "ImageNav replay store", ("data/action", "data/expert_action"),
+                              keys=("action", "expert_action"), max_episodes=max_episodes).data
+    except ValueError:
+        logger.info("%s has no data/action and data/expert_action: every frame counts as an expert step", path)
+    else:
+        expert_step = np.all(actions["action"][:n] == actions["expert_action"][:n], axis=1)
+    return ImageNavReplay(img, pose.astype(np.float64), ends, attrs, expert_step)
 
 
 @dataclass
@@ -163,7 +185,10 @@ class ImageNavWindows:
     """Draws training windows from an :class:`ImageNavReplay` (see the module docstring)."""
 
     def __init__(self, replay: ImageNavReplay, context_size: int = 3, horizon: int = 8, max_goal_dist: int = 20,
-                 waypoint_spacing: float = 0.15, goal_mask_prob: float = 0.5, augment: bool = False):
+                 waypoint_spacing: float = 0.15, goal_mask_prob: float = 0.5, augment: bool = False,
+                 target_windows: str = "all"):
+        if target_windows not in TARGET_WINDOWS:
+            raise ValueError(f"target_windows must be one of {TARGET_WINDOWS}, got {target_windows!r}")
         self.replay = replay
         self.context_size = context_size
         self.horizon = horizon
@@ -176,9 +201,31 @@ class ImageNavWindows:
         lengths = ends - starts
         self.start_of = np.repeat(starts, lengths)
         self.last_of = np.repeat(ends - 1, lengths)
+        self.target_windows = target_windows
+        if target_windows == "all":
+            self.frames = np.arange(replay.n_frames)
+        else:
+            if replay.expert_step is None:
+                raise ValueError("target_windows='expert' needs the store's data/action and data/expert_action "
+                                 "(written by fpg-gym collect imagenav); use target_windows='all' for a store "
+                                 "without them")
+            self.frames = np.flatnonzero(self.expert_targets())
+            if len(self.frames) == 0:
+                raise ValueError("no frame has horizon expert actions ahead of it: every window holds injected noise")
 
     def __len__(self) -> int:
-        return self.replay.n_frames
+        """The number of frames windows are drawn from."""
+        return len(self.frames)
+
+    def expert_targets(self) -> np.ndarray:
+        """bool ``(N,)``: True where the actions ``t .. t+horizon-1`` (the ones that lead to the target poses,
+        within the episode) are all the expert's own."""
+        expert = self.replay.expert_step
+        n = self.replay.n_frames
+        t = np.arange(n)
+        steps = t[:, None] + np.arange(self.horizon)  # (N, H) actions t .. t+H-1
+        inside = steps < self.last_of[:, None]  # the last frame's action leads to no target pose
+        return np.all(expert[np.minimum(steps, n - 1)] | ~inside, axis=1)
 
     def targets(self, t: np.ndarray) -> np.ndarray:
         """Normalised clipped deltas ``(B, H, 2)`` of poses ``t+1..t+H`` (clamped) in the robot frame at ``t``."""
@@ -192,7 +239,7 @@ class ImageNavWindows:
         return np.clip((local - previous) / self.waypoint_spacing, -1.0, 1.0)
 
     def sample(self, batch_size: int, generator: torch.Generator) -> ImageNavBatch:
-        t = torch.randint(0, len(self), (batch_size,), generator=generator).numpy()
+        t = self.frames[torch.randint(0, len(self), (batch_size,), generator=generator).numpy()]
         d = torch.randint(0, self.max_goal_dist + 1, (batch_size,), generator=generator).numpy()
         masked = torch.rand(batch_size, generator=generator).numpy() < self.goal_mask_prob
         return self.batch_at(t, d, masked, generator if self.augment else None)
@@ -278,7 +325,8 @@ def train_imagenav(data: str | Path, out: str | Path, cfg: ImageNavTrainConfig |
 
     Returns:
         ``{"kind", "steps", "elapsed_s", "step_time_s", "final_loss", "final_action_loss", "final_dist_loss",
-        "episodes", "frames", "parameters"}``; ``final_*`` are means over the last ``log_every`` steps.
+        "episodes", "frames", "target_windows", "window_frames", "parameters"}`` (``window_frames``: the frames
+        windows were drawn from); ``final_*`` are means over the last ``log_every`` steps.
     """
     cfg = cfg or ImageNavTrainConfig()
     changes = {k: v for k, v in {"steps": steps, "batch_size": batch_size, "lr": lr, "ema_decay": ema_decay}.items()
@@ -298,12 +346,12 @@ def train_imagenav(data: str | Path, out: str | Path, cfg: ImageNavTrainConfig |
         raise ValueError(f"the policy expects {pcfg.image_size}x{pcfg.image_size} images, the store holds "
                          f"{replay.img.shape[1]}x{replay.img.shape[2]}")
     windows = ImageNavWindows(replay, pcfg.context_size, pcfg.horizon, cfg.max_goal_dist, pcfg.waypoint_spacing,
-                              cfg.mask_prob, cfg.augment)
+                              cfg.mask_prob, cfg.augment, cfg.target_windows)
     n_params = sum(p.numel() for p in policy.parameters())
     logger.info("ImageNav %s training (%s encoder, %d parameters): %d episodes, %d frames", cfg.kind,
                 pcfg.encoder, n_params, replay.n_episodes, replay.n_frames)
     extra = {"kind": cfg.kind, "encoder": pcfg.encoder, "episodes": replay.n_episodes, "frames": replay.n_frames,
-             "parameters": n_params}
+             "target_windows": cfg.target_windows, "window_frames": len(windows), "parameters": n_params}
     return train_policy(policy, partial(windows.sample, cfg.batch_size), out, cfg, resume, progress,
                         loss_fn=partial(imagenav_loss, distance_weight=cfg.distance_weight),
                         log_keys=("action_loss", "dist_loss"), summary_extra=extra,

@@ -49,6 +49,32 @@ def test_suite_is_fixed_and_versioned():
         assert not scene.collides(r.start[:2]) and not scene.collides(r.goal[:2])
 
 
+def test_validation_routes_are_fixed_and_apart_from_the_suite(env):
+    from fpg_gym.tasks.imagenav.routes import get_route, list_validation_routes, validation_route
+    from fpg_gym.tasks.imagenav.settings import ImageNavEvalSettings
+
+    ids = list_validation_routes(16)
+    assert ids == [f"val-{k}" for k in range(16)]
+    routes = [get_route(r) for r in ids]
+    assert routes == [validation_route(k) for k in range(16)]  # deterministic
+    assert [r.scene_id for r in routes] == list(SUITE_SCENES) * 2  # two per suite scene
+    for route in routes:
+        assert route.suite == "validation" and not get_scene(route.scene_id).collides(route.start[:2])
+        for test in SUITE_ROUTES.values():  # never a test route's start and goal
+            assert (np.hypot(*np.subtract(route.start[:2], test.start[:2])) >= 1.0
+                    or np.hypot(*np.subtract(route.goal[:2], test.goal[:2])) >= 1.0)
+    obs, info = env.reset(seed=0, options={"route": "val-3"})
+    assert info["route_id"] == "val-3" and info["scene_id"] == routes[3].scene_id
+    assert ImageNavEvalSettings(route_set="validation", validation_routes=4).route_ids() == ids[:4]
+    assert ImageNavEvalSettings(routes=("val-2", ROUTE)).route_ids() == ["val-2", ROUTE]
+    with pytest.raises(ValueError, match="validation ids"):
+        ImageNavEvalSettings(routes=("val-x",))
+    with pytest.raises(ValueError, match="route_set must be"):
+        ImageNavEvalSettings(route_set="test")
+    with pytest.raises(ValueError, match="count must be an integer >= 1"):
+        list_validation_routes(0)
+
+
 def test_spaces_obs_and_info(env):
     obs, info = env.reset(seed=0, options={"route": ROUTE})
     space = env.observation_space

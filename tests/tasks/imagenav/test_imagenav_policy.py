@@ -73,6 +73,7 @@ def write_store(path: Path, episodes: int = 4, length: int = 30, seed: int = 0) 
     root["data/img"] = np.stack(imgs)
     root["data/pose"] = np.asarray(poses, dtype=np.float32)
     root["data/action"] = np.zeros((len(poses), 2), dtype=np.float32)
+    root["data/expert_action"] = np.zeros((len(poses), 2), dtype=np.float32)  # no injected noise
     root["meta/episode_ends"] = np.asarray(ends, dtype=np.int64)
     root.attrs.update({"route_suite": "v0", "dt": 0.25, "scene_ids": [f"train-{e}" for e in range(episodes)]})
     return path
@@ -260,6 +261,34 @@ def test_windows_targets_and_clamping(tmp_path):
     assert torch.allclose(batch.deltas[2], torch.zeros(8, 2), atol=1e-6)
     with pytest.raises(ValueError, match="ImageNav"):
         load_imagenav_store(tmp_path / "missing.zarr")
+
+
+def test_expert_target_windows_leave_out_injected_noise(tmp_path):
+    import zarr
+
+    store = write_store(tmp_path / "d.zarr", episodes=2, length=30)
+    root = zarr.open(str(store), mode="r+")
+    action = root["data/action"][:]
+    burst = [5, 6, 7, 40]  # noise injected at these steps (episode 1 covers frames 0..29, episode 2 30..59)
+    action[burst] = 0.3
+    root["data/action"] = action
+    replay = load_imagenav_store(store)
+    assert replay.expert_step.tolist() == [i not in burst for i in range(60)]
+    windows = ImageNavWindows(replay, horizon=8, target_windows="expert")
+    # frame t is kept iff none of the actions t .. t+7 that lead to its target poses (within its episode) is noisy
+    expected = [t for t in range(60) if not any(s in burst for s in range(t, min(t + 8, 29 if t < 30 else 59)))]
+    assert windows.frames.tolist() == expected
+    assert 4 not in expected and 8 in expected and 29 in expected and 33 not in expected and 41 in expected
+    drawn = windows.sample(256, torch.Generator().manual_seed(0))
+    assert len(windows) == len(expected) and drawn.deltas.shape == (256, 8, 2)
+    assert len(ImageNavWindows(replay, target_windows="all")) == 60
+    with pytest.raises(ValueError, match="target_windows must be one of"):
+        ImageNavWindows(replay, target_windows="clean")
+    del root["data/expert_action"]
+    with pytest.raises(ValueError, match="needs the store's data/action and data/expert_action"):
+        ImageNavWindows(load_imagenav_store(store), target_windows="expert")
+    with pytest.raises(ValueError, match="target_windows must be one of"):
+        ImageNavTrainConfig(target_windows="noisy")
 
 
 def test_training_lowers_loss_and_resumes(tmp_path):

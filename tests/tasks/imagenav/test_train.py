@@ -20,7 +20,7 @@ TINY = {"image_size": S, "small_channels": (8, 16, 16, 32), "token_dim": 16, "n_
 UNET = {"down_dims": [16, 32], "kernel_size": 3, "diffusion_step_embed_dim": 16, "n_groups": 4,
         "cond_predict_scale": False}
 SUMMARY_KEYS = {"kind", "encoder", "steps", "elapsed_s", "step_time_s", "final_loss", "final_action_loss",
-                "final_dist_loss", "episodes", "frames", "parameters"}
+                "final_dist_loss", "episodes", "frames", "target_windows", "window_frames", "parameters"}
 
 
 def write_store(path: Path, episodes: int = 2, length: int = 16, size: int = S) -> Path:
@@ -42,6 +42,7 @@ def write_store(path: Path, episodes: int = 2, length: int = 16, size: int = S) 
     root["data/img"] = np.stack(imgs)
     root["data/pose"] = np.asarray(poses, dtype=np.float32)
     root["data/action"] = np.zeros((len(poses), 2), dtype=np.float32)
+    root["data/expert_action"] = np.zeros((len(poses), 2), dtype=np.float32)  # no injected noise
     root["meta/episode_ends"] = np.asarray(ends, dtype=np.int64)
     return path
 
@@ -72,6 +73,8 @@ def test_train_imagenav_checkpoint_and_exact_resume(store, tmp_path, kind):
     full = train_imagenav(store, tmp_path / "full", config(kind), progress=False)
     assert set(full) == SUMMARY_KEYS and full["kind"] == kind and full["steps"] == 6
     assert full["episodes"] == 2 and full["frames"] == 32 and np.isfinite(full["final_dist_loss"])
+    # no injected noise in this store: every frame is an expert window
+    assert full["target_windows"] == "expert" and full["window_frames"] == 32
     expected = ImageNavDiffusionPolicy if kind == "diffusion" else ImageNavRegressionPolicy
     assert isinstance(load_policy(tmp_path / "full"), expected)
     record = json.loads((tmp_path / "full" / "train_summary.json").read_text())
@@ -97,9 +100,10 @@ def test_config_extends_train_config_with_the_imagenav_defaults():
     assert isinstance(cfg, TrainConfig)
     own = {f.name for f in dataclasses.fields(ImageNavTrainConfig)} - {f.name for f in dataclasses.fields(TrainConfig)}
     assert own == {"kind", "encoder", "policy", "goal_mask_prob", "max_goal_dist", "distance_weight", "augment",
-                   "max_episodes"}
+                   "target_windows", "max_episodes"}
     assert (cfg.steps, cfg.batch_size, cfg.lr, cfg.weight_decay, cfg.warmup_steps, cfg.ema_decay, cfg.seed,
-            cfg.log_every, cfg.save_every) == (6000, 64, 5e-4, 1e-4, 200, 0.999, 0, 50, 500)
+            cfg.log_every, cfg.save_every) == (24000, 64, 5e-4, 1e-4, 200, 0.999, 0, 50, 500)
+    assert cfg.target_windows == "expert"
     assert (cfg.kind, cfg.mask_prob, ImageNavTrainConfig(kind="regression").mask_prob) == ("diffusion", 0.5, 0.0)
     for bad in ({"kind": "nope"}, {"steps": 0}, {"distance_weight": 2.0}, {"max_goal_dist": -1}):
         with pytest.raises(ValueError, match=next(iter(bad))):
