@@ -144,22 +144,19 @@ class StepPlan:
         return prev
 
 
-_STEP_PLANS: dict[tuple, StepPlan | None] = {}
-
-
 def step_plan(scheduler, kind: str, eta: float, dtype: torch.dtype) -> StepPlan | None:
-    """A verified :class:`StepPlan` of ``scheduler`` (after ``set_timesteps``), or None (cached per setting)."""
+    """A verified :class:`StepPlan` of ``scheduler`` (after ``set_timesteps``), or None.
+
+    Pure: each call builds and verifies the plan (a few scheduler steps); :class:`GuidedSampler` keeps the
+    plan of its own scheduler, so this runs once per sampler and setting, with no module-level cache.
+    """
     config = dict(scheduler.config)
-    key = (type(scheduler).__name__, kind, float(eta), dtype, tuple(scheduler.timesteps.tolist()),
-           repr(sorted(config.items(), key=lambda item: item[0])))
-    if key not in _STEP_PLANS:
-        plan = _build_step_plan(scheduler, kind, eta, config)
-        if plan is not None and not _plan_matches(plan, scheduler, kind, eta, dtype):
-            logger.debug("the precomputed scheduler step does not reproduce %s.step here: using the scheduler",
-                         type(scheduler).__name__)
-            plan = None
-        _STEP_PLANS[key] = plan
-    return _STEP_PLANS[key]
+    plan = _build_step_plan(scheduler, kind, eta, config)
+    if plan is not None and not _plan_matches(plan, scheduler, kind, eta, dtype):
+        logger.debug("the precomputed scheduler step does not reproduce %s.step here: using the scheduler",
+                     type(scheduler).__name__)
+        plan = None
+    return plan
 
 
 def _build_step_plan(scheduler, kind: str, eta: float, config: dict) -> StepPlan | None:
