@@ -89,6 +89,7 @@ nav:
       - "Seeds: what each range is for": seeds.md
       - Maze2D results: maze2d_results.md
       - Maze2D guidance-strength study: guidance_study.md
+      - PushT keep-out guidance study: guidance_study_pusht.md
       - PushT results: pusht_results.md
       - ImageNav results: imagenav_results.md
       - Benchmarks: benchmarks.md
@@ -96,6 +97,9 @@ nav:
           - "Maze2D results, previous planner (v3)": history/maze2d_v3.md
           - "Maze2D guidance study, previous planner (v3)": history/guidance_study_v3.md
           - "Model card, previous planner (v3)": results/history/maze2d-v3/MODEL_CARD.md
+          - "ImageNav results, v1 checkpoints": history/imagenav_v1.md
+          - "Model card, ImageNav NoMaD-style v1": results/history/imagenav-v1/MODEL_CARD_imagenav.md
+          - "Model card, ImageNav ViNT-style v1": results/history/imagenav-v1/MODEL_CARD_imagenav_vint.md
   - API reference:
       - fpg_gym and fpg_gym.envs: api/fpg_gym.md
       - fpg_gym.core: api/core.md

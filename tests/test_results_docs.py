@@ -216,11 +216,16 @@ PUSHT4 = "pusht_eval_steps4.json"  # the harder condition: 4 DDPM steps, test se
 PUSHT_VAL = {steps: f"pusht_validation_steps{steps}.json" for steps in (10, 4, 2)}
 PM = V3 + "pointmaze_eval.json"  # the v3 planner's rows (docs/pointmaze.md's first table)
 PM_NOW = "pointmaze_eval.json"  # the same command with the v4 planner
-NAV = "imagenav_eval.json"
-UNC = "imagenav_uncertainty.json"
+NAV1 = "history/imagenav-v1/"  # the v1 ImageNav checkpoints' results (docs/history/imagenav_v1.md)
+NAV = NAV1 + "imagenav_eval.json"
+UNC = NAV1 + "imagenav_uncertainty.json"
+NAV_NOW = "imagenav_eval.json"  # the shipped (v2) ImageNav checkpoints' table
+NAVLAT_NOW = "bench_latency_imagenav.json"
+NAV_DIAG_V1 = NAV1 + "imagenav_diagnosis.json"  # tools/diagnose_imagenav_policy.py on the v1 checkpoints
+NAV_DIAG = "imagenav_diagnosis.json"  # ... and on the shipped ones
 LAT = "bench_latency.json"
 LATC = "bench_latency_contended.json"
-NAVLAT = "bench_latency_imagenav.json"
+NAVLAT = NAV1 + "bench_latency_imagenav.json"
 RENDER = "bench_render_imagenav.json"
 EVAL = "bench_eval.json"
 ENV = "bench_env_maze2d.json"
@@ -231,7 +236,8 @@ LOADERS = "bench_loaders.json"
 README = "README.md"
 M2 = "docs/history/maze2d_v3.md"
 PT = "docs/pusht_results.md"
-IN = "docs/imagenav_results.md"
+IN = "docs/history/imagenav_v1.md"
+IN_NOW = "docs/imagenav_results.md"
 PMD = "docs/pointmaze.md"
 BM = "docs/benchmarks.md"
 PTE = "docs/envs/pusht.md"
@@ -291,19 +297,20 @@ NUMBERS: list[Num] = [
         more=(f"{PM_NOW}:{PM16}/finetuned fpg-ops+tg/metrics/success",
               f"{PM_NOW}:{PM32}/finetuned none/metrics/success",
               f"{PM_NOW}:{PM32}/finetuned fpg-ops+tg/metrics/success")),
-    Num(README, "19", NAV, "routes", d, "ImageNav (pybullet), {} routes x 3 repeats", derive=len),
-    Num(README, "3", NAV, "repeats", d, "19 routes x {} repeats"),
-    Num(README, "3.5%", NAV, _nav("nomad", "success"), pct(1), "NoMaD-style baseline: {} / 4.72;"),
-    Num(README, "4.72", NAV, _nav("nomad", "collisions"), f2, "NoMaD-style baseline: 3.5% / {};"),
-    Num(README, "14.0%", NAV, _nav("nomad+fpg", "success"), pct(1), "+ FPG-OPS guidance: {} / 2.39;"),
-    Num(README, "2.39", NAV, _nav("nomad+fpg", "collisions"), f2, "+ FPG-OPS guidance: 14.0% / {};"),
-    Num(README, "1.8%", NAV, _nav("nomad+blend", "success"), pct(1), "+ TFDS blending: {} / 1.33;"),
-    Num(README, "1.33", NAV, _nav("nomad+blend", "collisions"), f2, "+ TFDS blending: 1.8% / {};"),
-    Num(README, "15.8%", NAV, _nav("full", "success"), pct(1), "full method: {} / 1.44."),
-    Num(README, "1.44", NAV, _nav("full", "collisions"), f2, "full method: 15.8% / {}."),
-    Num(README, "36.8%", NAV, _nav("vint", "success"), pct(1), "reaches\n  {} / 0.53."),
-    Num(README, "0.53", NAV, _nav("vint", "collisions"), f2, "36.8% / {}. The full"),
-    Num(README, "84", NAVLAT, "rows", f0, "The full method takes {} ms per decision",
+    Num(README, "19", NAV_NOW, "routes", d, "ImageNav (pybullet), {} routes x 3 repeats", derive=len),
+    Num(README, "3", NAV_NOW, "repeats", d, "19 routes x {} repeats"),
+    Num(README, "26.3%", NAV_NOW, _nav("nomad", "success"), pct(1), "NoMaD-style baseline: {} / 1.39"),
+    Num(README, "1.39", NAV_NOW, _nav("nomad", "collisions"), f2, "NoMaD-style baseline: 26.3% / {}"),
+    Num(README, "3.5%", NAV, _nav("nomad", "success"), pct(1), "(v1: {} / 4.72;"),
+    Num(README, "4.72", NAV, _nav("nomad", "collisions"), f2, "(v1: 3.5% / {};"),
+    Num(README, "33.3%", NAV_NOW, _nav("nomad+fpg", "success"), pct(1), "+ FPG-OPS guidance: {} / 1.09;"),
+    Num(README, "1.09", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "+ FPG-OPS guidance: 33.3% / {};"),
+    Num(README, "28.1%", NAV_NOW, _nav("full", "success"), pct(1), "(+ TFDS blending): {} / 0.65."),
+    Num(README, "0.65", NAV_NOW, _nav("full", "collisions"), f2, "(+ TFDS blending): 28.1% / {}."),
+    Num(README, "21.1%", NAV_NOW, _nav("vint", "success"), pct(1), "windows reaches {} / 0.74 (v1's"),
+    Num(README, "0.74", NAV_NOW, _nav("vint", "collisions"), f2, "windows reaches 21.1% / {} (v1's"),
+    Num(README, "36.8%", NAV, _nav("vint", "success"), pct(1), "reached\n  {}). The ablation"),
+    Num(README, "66", NAVLAT_NOW, "rows", f0, "The full method takes {} ms per decision",
         derive=lambda rows: lat(rows, "full", 4)),
     Num(README, "1.9", EVAL, "ratio_to_num_envs_1/2-processes", f1, "({}x on\n2 cores for two envs"),
     # ---- docs/maze2d_results.md: the shipped (v4) planner
@@ -614,10 +621,62 @@ NUMBERS: list[Num] = [
     Num(IN, "2.7", NAVLAT, "rows", f1, "  {}x FPG-OPS.",
         derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
     Num(IN, "84.0", NAVLAT, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
-    Num(IN, "284", RENDER, "render/0/fps", f0, "single process: **{}** frames/s\n(indoor-0)"),
-    Num(IN, "260", RENDER, "render/1/fps", f0, "and **{}** frames/s (open-0)"),
-    Num(IN, "indoor-0", RENDER, "render/0/scene_id", str, "frames/s\n({}) and"),
-    Num(IN, "open-0", RENDER, "render/1/scene_id", str, "frames/s ({}). The target"),
+    # ---- docs/imagenav_results.md (the shipped v2 checkpoints)
+    Num(IN_NOW, "19", NAV_NOW, "routes", d, "the fixed suite `v0`, {} routes:", derive=len),
+    Num(IN_NOW, "3", NAV_NOW, "repeats", d, "* **Repeats:** {} per route"),
+    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "so {} episodes per row"),
+    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "## The table (overall, {} episodes per row)"),
+    Num(IN_NOW, "27", NAV_NOW, "methods/nomad/by_group/open/n", d, "By route group (open: {} episodes; indoor: 30)"),
+    Num(IN_NOW, "30", NAV_NOW, "methods/nomad/by_group/indoor/n", d, "By route group (open: 27 episodes; indoor: {})"),
+    Num(IN_NOW, "300", NAV_NOW, "settings/max_episode_steps", d, "10 collisions, or {} steps"),
+    Num(IN_NOW, "4", NAV_NOW, "settings/num_candidates", d, "* **Sampler:** K = {} candidates"),
+    Num(IN_NOW, "4", NAV_NOW, "settings/num_inference_steps", d, "DDIM with {} steps"),
+    Num(IN_NOW, "0.35", NAV_NOW, "settings/clearance_margin", fx("g"), "DepthClearanceGuidance(camera, margin={})"),
+    Num(IN_NOW, "0.5", NAV_NOW, "settings/detour_weight", fx("g"), "plus `{} * DetourLoss()`"),
+    Num(IN_NOW, "0.5", NAV_NOW, "settings/gamma", fx("g"), "The step size is γ = {}, and"),
+    Num(IN_NOW, "26.3%", NAV_NOW, _nav("nomad", "success"), pct(1), "it reaches {} success with 1.39"),
+    Num(IN_NOW, "1.39", NAV_NOW, _nav("nomad", "collisions"), f2, "success with {} collisions per episode"),
+    Num(IN_NOW, "3.5%", NAV, _nav("nomad", "success"), pct(1), "against {} / 4.72 for v1"),
+    Num(IN_NOW, "4.72", NAV, _nav("nomad", "collisions"), f2, "against 3.5% / {} for v1"),
+    Num(IN_NOW, "21.1%", NAV_NOW, _nav("vint", "success"), pct(1), "windows reaches {} / 0.74 here"),
+    Num(IN_NOW, "0.74", NAV_NOW, _nav("vint", "collisions"), f2, "windows reaches 21.1% / {} here"),
+    Num(IN_NOW, "36.8%", NAV, _nav("vint", "success"), pct(1), "trained on every frame, reached {} on the same"),
+    Num(IN_NOW, "33.3%", NAV_NOW, _nav("nomad+fpg", "success"), pct(1), "raises\n  success to {} and lowers"),
+    Num(IN_NOW, "1.09", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "lowers collisions to {}; the full"),
+    Num(IN_NOW, "0.65", NAV_NOW, _nav("full", "collisions"), f2, "collisions, {} per episode, at 28.1%"),
+    Num(IN_NOW, "28.1%", NAV_NOW, _nav("full", "success"), pct(1), "per episode, at {} success"),
+    Num(IN_NOW, "0.22–1.08", NAV_NOW, "methods/full/overall/collisions/ci", span(".2f", "–"),
+        "intervals of `full` ({}) and"),
+    Num(IN_NOW, "0.93–1.84", NAV_NOW, "methods/nomad/overall/collisions/ci", span(".2f", "–"), "and `nomad` ({})"),
+    Num(IN_NOW, "26.3%", NAV_NOW, _nav("nomad", "success"), pct(1), "Success >= 50% (measured {})"),
+    Num(IN_NOW, "21.1%", NAV_NOW, _nav("vint", "success"), pct(1), "(met against the retrained one, {};"),
+    Num(IN_NOW, "36.8%", NAV, _nav("vint", "success"), pct(1), "not against v1's {}); collisions"),
+    Num(IN_NOW, "1.39", NAV_NOW, _nav("nomad", "collisions"), f2, "per episode (measured {}; the"),
+    Num(IN_NOW, "0.65", NAV_NOW, _nav("full", "collisions"), f2, "the `full` row reaches {})."),
+    Num(IN_NOW, "12.5", NAV_NOW, "methods/expert/overall/path_length_successful/mean", f1, "the expert's ({} m)"),
+    Num(IN_NOW, "12.9–14.3", NAV_NOW, "methods", span(".1f", "–"), "for every row ({} m)",
+        derive=lambda ms: [v["overall"]["path_length_successful"]["mean"] for k, v in ms.items() if k != "expert"]),
+    Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
+    Num(IN_NOW, "3.1", NAVLAT_NOW, "encode_ms", f1, "Encoding\ntakes {} ms;"),
+    Num(IN_NOW, "72.8", NAVLAT_NOW, "rows", f1, "FPG-OPS at 4 steps ({} ms)", derive=lambda r: lat(r, "fpg-ops", 4)),
+    Num(IN_NOW, "76.5", NAVLAT_NOW, "rows", f1, "NoMaD at 10 steps ({} ms)", derive=lambda r: lat(r, "nomad", 10)),
+    Num(IN_NOW, "2.27", NAVLAT_NOW, "rows", f2, "FPG-OPS costs {}x (10 steps)",
+        derive=lambda r: lat(r, "fpg-ops", 10) / lat(r, "nomad", 10)),
+    Num(IN_NOW, "2.08", NAVLAT_NOW, "rows", f2, "and {}x (4 steps) of unguided",
+        derive=lambda r: lat(r, "fpg-ops", 4) / lat(r, "nomad", 4)),
+    Num(IN_NOW, "1.20", NAVLAT_NOW, "rows", f2, "  {}x / 1.18x without it",
+        derive=lambda r: lat(r, "fpg-ops-no-tfds", 10) / lat(r, "nomad", 10)),
+    Num(IN_NOW, "1.18", NAVLAT_NOW, "rows", f2, "  1.20x / {}x without it",
+        derive=lambda r: lat(r, "fpg-ops-no-tfds", 4) / lat(r, "nomad", 4)),
+    Num(IN_NOW, "554", NAVLAT_NOW, "rows", f0, "VJP-Fisher costs {} ms at 10 steps",
+        derive=lambda r: lat(r, "vjp-fisher", 10)),
+    Num(IN_NOW, "3.2", NAVLAT_NOW, "rows", f1, "at 10 steps, {}x FPG-OPS.",
+        derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
+    Num(IN_NOW, "66.2", NAVLAT_NOW, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
+    Num(IN_NOW, "284", RENDER, "render/0/fps", f0, "single process: **{}** frames/s\n(indoor-0)"),
+    Num(IN_NOW, "260", RENDER, "render/1/fps", f0, "and **{}** frames/s (open-0)"),
+    Num(IN_NOW, "indoor-0", RENDER, "render/0/scene_id", str, "frames/s\n({}) and"),
+    Num(IN_NOW, "open-0", RENDER, "render/1/scene_id", str, "frames/s ({}). The target"),
     Num(IN, "73", NAV, "methods", f0, "The eight rows took {} minutes",
         derive=lambda m: sum(r["wall_time_s"] for r in m.values()) / 60),
     # ---- docs/envs/imagenav.md
@@ -765,11 +824,24 @@ NUMBERS: list[Num] = [
     Num(PTE, "570", PENV, "steps_per_second/pixels_agent_pos", fx(",.0f"), "570\n(`pixels_agent_pos`) steps/s"),
     # ---- docs/envs/maze2d.md
     Num("docs/envs/maze2d.md", "121,642", ENV, "steps_per_second", fx(",.0f"), "excluding resets: {} steps/s with"),
+    # ---- docs/policies_imagenav.md, the training windows and the diagnosis
+    Num(PI, "37%", NAV_DIAG, "offline/training/windows_with_injected_noise", pct(0),
+        "default collection {} of the frames have a burst step"),
+    Num(PI, "37%", NAV_DIAG, "offline/training/windows_with_injected_noise", pct(0),
+        "the targets of {} of the training frames"),
+    Num(PI, "3.5%", NAV, _nav("nomad", "success"), pct(1), "checkpoint reached {} success on the route suite"),
+    Num(PI, "37%", NAV, _nav("vint", "success"), pct(0), "against {} for the ViNT-style regression"),
+    Num(PI, "512", NAV_DIAG, "offline/held_out/frames", d, "Offline, on {} frames drawn once"),
+    Num(PI, "16", NAV_DIAG, "closed_loop/nomad, DDPM-10/n", d, "runs rows of `fpg-gym eval imagenav` on the {}\n"),
+    Num("docs/history/imagenav_v1.md", "37%", NAV_DIAG_V1, "offline/training/windows_with_injected_noise", pct(0),
+        "injected noise in {} of the targets"),
+    Num("docs/results/history/imagenav-v1/MODEL_CARD_imagenav.md", "37%", NAV_DIAG_V1,
+        "offline/training/windows_with_injected_noise", pct(0), "so {} of the targets held"),
     # ---- docs/policies_imagenav.md, "Measured speed"
-    Num(PI, "cpu (x86_64)", NAVLAT, "device", str, "the evaluation's guidance on the guided rows: {},"),
-    Num(PI, "2", NAVLAT, "torch_threads", d, "{} torch threads, median of 15 rounds"),
-    Num(PI, "15", NAVLAT, "repeats", d, "median of {} rounds with the rows interleaved"),
-    Num(PI, "3.4", NAVLAT, "encode_ms", f1, "plus the transformer) takes {} ms and is included"),
+    Num(PI, "cpu (x86_64)", NAVLAT_NOW, "device", str, "the evaluation's guidance on the guided rows: {},"),
+    Num(PI, "2", NAVLAT_NOW, "torch_threads", d, "{} torch threads, median of 15 rounds"),
+    Num(PI, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds with the rows interleaved"),
+    Num(PI, "3.1", NAVLAT_NOW, "encode_ms", f1, "plus the transformer) takes {} ms and is included"),
     # ---- docs/fisher_normal.md (fisher_normal.json: tools/measure_fisher_normal.py; bench_latency_fisher.json)
     Num(FNP, "4", FN, "models/nomad/cosines/_states/candidates", same(d), "K = {} candidates, every reverse step",
         derive=lambda *v: v, more=tuple(f"{FN}:models/{m}/cosines/_states/candidates" for m in FN_MODELS[1:])),
@@ -779,7 +851,7 @@ NUMBERS: list[Num] = [
         more=(f"{FN}:models/pusht/cosines/_states/steps", f"{FN}:models/maze2d/cosines/_states/steps")),
     Num(FNP, "0.895", FN, "models/pusht/cosines/hutchinson-16/median", f3, "hutchinson-16 reaches only {} there"),
     Num(FNP, "0.973", FN, "models/pusht/cosines/subspace-8/median", f3, "and subspace-8 {})"),
-    Num(FNP, "0.121–0.226", FN, "models", span(".3f", "–"), "direction on any model ({} against",
+    Num(FNP, "0.121–0.228", FN, "models", span(".3f", "–"), "direction on any model ({} against",
         derive=lambda ms: _fn(ms, "cosines", "ops (fpg-ops)", "median")),
     Num(FNP, "0.094–0.170", FN, "models", span(".3f", "–"), "against {} for a\nrandom direction",
         derive=lambda ms: _fn(ms, "cosines", "random direction", "median")),
@@ -798,7 +870,7 @@ NUMBERS: list[Num] = [
     Num(FNP, "1.75", FN, "models/maze2d/drift/fpg (exact)/slope_3e-4_3e-3", f2, "models and {} on Maze2D"),
     Num(FNP, "1.94–2.00", FN, "models", span(".2f", "–"), "slopes {} over\nthe whole range on every model",
         derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_0.005_0.2")),
-    Num(FNP, "1.3–2.4%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with {} of `tg`'s drift",
+    Num(FNP, "1.3–2.7%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with {} of `tg`'s drift",
         derive=lambda ms: [100 * v for v in _fn(ms, "drift", "fpg (exact)", "drift_vs_tg_at_0.05")]),
     Num(FNP, "1.48", V3 + "fisher_normal_maze2d.json", "models/maze2d/drift/fpg (exact)/slope_0.005_0.2", f2,
         "exact-normal slope over the whole range was {}"),
@@ -808,14 +880,14 @@ NUMBERS: list[Num] = [
         derive=lambda ms: _fn(ms, "drift", "fpg-ops", "drift_vs_tg_at_0.05")),
     Num(FNP, "0.961–0.997", FN, "models", span(".3f", "–"), "At cosine {} (subspace-8",
         derive=lambda ms: _fn(ms, "cosines", "subspace-8", "median")),
-    Num(FNP, "1.00–1.04", FN, "models", span(".2f", "–"), "still first\norder (slopes {});",
+    Num(FNP, "1.00–1.14", FN, "models", span(".2f", "–"), "still first\norder (slopes {});",
         derive=lambda ms: _fn(ms, "drift", "subspace-8", "slope_0.005_0.2") + _fn(ms, "drift", "subspace-8",
                                                                                 "slope_3e-4_3e-3")),
     Num(FNP, "1.8–2.9x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "8 probes costs\n{} one probe",
         derive=lambda ms: [c["hutchinson-8"]["ms"] / c["hutchinson-1"]["ms"] for c in _fn(ms, "cost_per_estimate")]),
     Num(FNP, "16", FN, "models/nomad/cosines/_states/output_dims", same(d), "ImageNav, `D` = {}: one",
         derive=lambda *v: v, more=(f"{FN}:models/imagenav/cosines/_states/output_dims",)),
-    Num(FNP, "2.7–2.8x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "stacked pass) {} the one-probe estimate",
+    Num(FNP, "2.8–2.9x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "stacked pass) {} the one-probe estimate",
         derive=lambda ms: [c["exact"]["ms"] / c["hutchinson-1"]["ms"]
                            for c in _fn(ms, "cost_per_estimate", only=("nomad", "imagenav"))]),
     Num(FNP, "12–99", FN, "models", span(".0f", "–"), "it costs {} forward passes per",
@@ -1031,8 +1103,8 @@ def pusht_condition_choice(r: Results) -> list[Block]:
     return [lines]
 
 
-def imagenav_overall(r: Results) -> list[Block]:
-    t = r[NAV]
+def imagenav_overall(r: Results, name: str = NAV) -> list[Block]:
+    t = r[name]
     lines = ["| row | SR [95% CI] | collisions / episode [95% CI] | SPL [95% CI] | path length on successes (m) "
              "| wall s |", "|---" * 6 + "|"]
     for m, row in t["methods"].items():
@@ -1045,8 +1117,8 @@ def imagenav_overall(r: Results) -> list[Block]:
     return [lines]
 
 
-def imagenav_groups(r: Results) -> list[Block]:
-    t = r[NAV]
+def imagenav_groups(r: Results, name: str = NAV) -> list[Block]:
+    t = r[name]
     groups = ["open", "indoor"]
     lines = ["| row |" + "".join(f" SR {g} | coll. {g} | SPL {g} |" for g in groups), "|---" * 7 + "|"]
     for m, row in t["methods"].items():
@@ -1056,8 +1128,8 @@ def imagenav_groups(r: Results) -> list[Block]:
     return [lines]
 
 
-def imagenav_scenes(r: Results) -> list[Block]:
-    t = r[NAV]
+def imagenav_scenes(r: Results, name: str = NAV) -> list[Block]:
+    t = r[name]
     scenes = sorted({s for row in t["methods"].values() for s in row["by_scene"]})
     lines = ["| row |" + "".join(f" {s} |" for s in scenes), "|---" * (1 + len(scenes)) + "|"]
     for m, row in t["methods"].items():
@@ -1066,8 +1138,28 @@ def imagenav_scenes(r: Results) -> list[Block]:
     return [lines]
 
 
-def imagenav_uncertainty(r: Results) -> list[Block]:
-    t = r[UNC]
+def imagenav_overall_now(r: Results) -> list[Block]:
+    return imagenav_overall(r, NAV_NOW)
+
+
+def imagenav_groups_now(r: Results) -> list[Block]:
+    return imagenav_groups(r, NAV_NOW)
+
+
+def imagenav_scenes_now(r: Results) -> list[Block]:
+    return imagenav_scenes(r, NAV_NOW)
+
+
+def imagenav_latency_now(r: Results) -> list[Block]:
+    return imagenav_latency(r, NAVLAT_NOW)
+
+
+def imagenav_policy_speed_now(r: Results) -> list[Block]:
+    return imagenav_policy_speed(r, NAVLAT_NOW)
+
+
+def imagenav_uncertainty(r: Results, name: str = UNC) -> list[Block]:
+    t = r[name]
     lines = ["| perturbation | mean log TFDS in the window | AUROC |", "|---|---|---|",
              f"| none (all nominal decisions) | {t['mean_log_tfds']['none']:.2f} | – |"]
     for p in t["settings"]["perturbations"]:
@@ -1076,8 +1168,45 @@ def imagenav_uncertainty(r: Results) -> list[Block]:
     return [lines]
 
 
-def imagenav_latency(r: Results) -> list[Block]:
-    t = r[NAVLAT]
+_OFFLINE = [("waypoint error of a sample (m, mean over the 8 waypoints)", "ade"),
+            ("best of the 8 samples (m)", "min_ade"),
+            ("executed-waypoint error (m)", "exec_err"),
+            ("spread of the executed waypoint across the samples (m)", "exec_spread")]
+
+
+def imagenav_diagnosis(r: Results) -> list[Block]:
+    """docs/policies_imagenav.md: the offline and closed-loop probes of the v1 and the shipped checkpoints."""
+    a, b = r[NAV_DIAG_V1], r[NAV_DIAG]
+    lines = ["| probe | v1 | shipped |", "|---|---|---|"]
+    for frames, label in (("held_out", "held-out"), ("training", "training")):
+        for sampler in ("DDIM-4", "DDPM-10"):
+            for text, key in _OFFLINE:
+                if frames == "training" and key != "ade":
+                    continue
+                cells = [f"{x['offline'][frames][f'diffusion {sampler}'][key]['mean']:.3f}" for x in (a, b)]
+                lines.append(f"| {label} frames, NoMaD-style {sampler}: {text} | {cells[0]} | {cells[1]} |")
+        for text, key in (("waypoint error of the prediction (m, mean over the 8 waypoints)", "ade"),
+                          ("executed-waypoint error (m)", "exec_err")):
+            cells = [f"{x['offline'][frames]['regression'][key]['mean']:.3f}" for x in (a, b)]
+            lines.append(f"| {label} frames, ViNT-style regression: {text} | {cells[0]} | {cells[1]} |")
+        cells = [f"{x['offline'][frames]['stationary']['ade']['mean']:.3f}" for x in (a, b)]
+        lines.append(f"| {label} frames, standing still: waypoint error (m) | {cells[0]} | {cells[1]} |")
+
+    def closed(x: dict, probe: str) -> str:
+        row = x["closed_loop"].get(probe)
+        if row is None:
+            return "not run"
+        return (f"{row['success']['mean']:.3f} {_ci(row['success']['ci'], '.2f')} / "
+                f"{row['collisions']['mean']:.2f}")
+
+    for probe in a["closed_loop"]:
+        lines.append(f"| validation routes, {probe}: success [95% CI] / collisions per episode | {closed(a, probe)} "
+                     f"| {closed(b, probe)} |")
+    return [lines]
+
+
+def imagenav_latency(r: Results, name: str = NAVLAT) -> list[Block]:
+    t = r[name]
     lines = ["| row | method | K | steps | TFDS | denoise ms | total ms |", "|---" * 7 + "|"]
     for row in t["rows"]:
         lines.append(f"| {row['row']} | {row['method']} | {row['candidates']} | {row['steps']} "
@@ -1196,9 +1325,9 @@ def pusht_speed(r: Results) -> list[Block]:
     return [lines]
 
 
-def imagenav_policy_speed(r: Results) -> list[Block]:
+def imagenav_policy_speed(r: Results, name: str = NAVLAT) -> list[Block]:
     """docs/policies_imagenav.md: total ms per decision, one column per number of DDIM steps."""
-    rows = r[NAVLAT]["rows"]
+    rows = r[name]["rows"]
     steps = sorted({row["steps"] for row in rows}, reverse=True)
     lines = ["| row | method | K | blending | TFDS tail |" + "".join(f" total ms, DDIM {s} steps |" for s in steps),
              "|---" * (5 + len(steps)) + "|"]
@@ -1305,6 +1434,11 @@ TABLES: list[Table] = [
     Table(PT, pusht, PUSHT, "paired_difference_vs_none/fpg/ci/1"),
     Table(PT, pusht_condition_choice, PUSHT_VAL[4], "methods/none/mean_score"),
     Table(PT, pusht_steps4, PUSHT4, "paired_difference_vs_none/fpg-ops/ci/0"),
+    Table(PI, imagenav_diagnosis, NAV_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean"),
+    Table(PI, imagenav_diagnosis, NAV_DIAG_V1, "closed_loop/nomad, DDPM-10/collisions/mean"),
+    Table(IN_NOW, imagenav_overall_now, NAV_NOW, "methods/nomad/overall/path_length_successful/std"),
+    Table(IN_NOW, imagenav_groups_now, NAV_NOW, "methods/full/by_group/indoor/spl/mean"),
+    Table(IN_NOW, imagenav_scenes_now, NAV_NOW, "methods/nomad/by_scene/indoor-4/collisions/mean"),
     Table(IN, imagenav_overall, NAV, "methods/vint/overall/path_length_successful/std"),
     Table(IN, imagenav_groups, NAV, "methods/full/by_group/indoor/spl/mean"),
     Table(IN, imagenav_scenes, NAV, "methods/nomad/by_scene/indoor-4/collisions/mean"),
@@ -1318,7 +1452,8 @@ TABLES: list[Table] = [
     Table(BM, loaders, LOADERS, "rows/0/ours/chunk_ms_b1"),
     Table(GS, guidance_study, STUDY, "open_loop/1/collision_rate"),
     Table(PTE, pusht_speed, PVS, "gym_pusht/ratio_per_round/2/pixels"),
-    Table(PI, imagenav_policy_speed, NAVLAT, "rows/7/total_ms"),
+    Table(PI, imagenav_policy_speed_now, NAVLAT_NOW, "rows/7/total_ms"),
+    Table(IN_NOW, imagenav_latency_now, NAVLAT_NOW, "rows/3/denoise_ms"),
     Table(FNP, fisher_cosines, FN, "models/maze2d/cosines/hutchinson-4/p10"),
     Table(FNP, fisher_drift, FN, "models/imagenav/drift/fpg-fd (exact-fd)/slope_3e-4_3e-3"),
     Table(FNP, fisher_cost, FN, "models/pusht/cost_per_estimate/subspace-8/ms"),

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -159,10 +160,12 @@ def main(argv: list[str] | None = None) -> int:
     policies = {"diffusion": load_policy(args.checkpoint), "regression": load_policy(args.regression_checkpoint)}
     start = time.perf_counter()
     result: dict = {
-        "command": "python tools/diagnose_imagenav_policy.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "command": shlex.join(["python", "tools/diagnose_imagenav_policy.py",
+                               *(argv if argv is not None else sys.argv[1:])]),
         "checkpoint": args.checkpoint, "regression_checkpoint": args.regression_checkpoint,
         "checkpoint_sha256": {"diffusion": checkpoint_sha256(args.checkpoint),
                               "regression": checkpoint_sha256(args.regression_checkpoint)},
+        "regression_checkpoint_sha256": checkpoint_sha256(args.regression_checkpoint),
         "validation_seed_start": VALIDATION_SEED_START,
         "offline": {"held_out": offline_errors(policies, args.data, args.frames, args.num_candidates, 0)},
     }

@@ -116,7 +116,10 @@ def bench_imagenav_latency(policy: str | Any = "builtin:imagenav", repeats: int 
             targets[f"{row} / nomad at {steps} steps (<= 1.3)"] = round(ratio, 3)
     if 4 in step_counts:
         targets["full (K=4, 4 steps) total ms (< 100)"] = by[("full", 4)]["total_ms"]
+    from fpg_gym.policies.loading import checkpoint_sha256
+
     return {"benchmark": "imagenav_latency", "policy": policy if isinstance(policy, str) else type(policy).__name__,
+            "policy_sha256": checkpoint_sha256(policy) if isinstance(policy, str) else None,
             "device": f"cpu ({platform.processor() or platform.machine()})", "torch_threads": torch.get_num_threads(),
             "torch": torch.__version__, "repeats": repeats, "encode_ms": enc, "rows": rows, "targets": targets}
 

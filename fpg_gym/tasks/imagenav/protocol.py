@@ -286,13 +286,14 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
                 evaluate(imagenav_agent(settings, method, policies, topomaps, Camera()), ENV_ID, seeds=seeds[:1],
                          env_kwargs=row_kwargs, reset_options=options, progress=False, agent_name=method,
                          video_dir=video)
+    sha256 = {"diffusion": checkpoint_sha256(settings.checkpoint),
+              "regression": checkpoint_sha256(settings.regression_checkpoint)}
+    recorded = {k: v for k, v in asdict(settings).items() if k != "methods"}
+    recorded.update(checkpoint_sha256=sha256["diffusion"], regression_checkpoint_sha256=sha256["regression"])
     table: dict[str, Any] = {
         "env_id": ENV_ID, "route_suite": "v0" if all(r in list_routes() for r in routes) else "validation",
-        "routes": routes, "repeats": settings.repeats,
-        "checkpoint_sha256": {"diffusion": checkpoint_sha256(settings.checkpoint),
-                              "regression": checkpoint_sha256(settings.regression_checkpoint)},
-        "seeds": [seeds[0], seeds[-1]], "settings": {k: v for k, v in asdict(settings).items() if k != "methods"},
-        "methods": rows,
+        "routes": routes, "repeats": settings.repeats, "checkpoint_sha256": sha256,
+        "seeds": [seeds[0], seeds[-1]], "settings": recorded, "methods": rows,
     }
     if out_dir is not None:
         table["bars"] = str(plot_imagenav_bars(table, Path(out_dir) / "imagenav_eval_bars.png"))

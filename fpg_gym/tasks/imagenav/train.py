@@ -73,8 +73,8 @@ TARGET_WINDOWS = ("expert", "all")
 @dataclass
 class ImageNavTrainConfig(TrainConfig):
     """Settings of :func:`train_imagenav`: :class:`~fpg_gym.policies.training.TrainConfig` (optimiser and run;
-    ImageNav's defaults: 24000 steps (the shipped diffusion run's), lr 5e-4, weight decay 1e-4, a history entry every 50 steps and a checkpoint
-    every 500) plus the ImageNav fields.
+    ImageNav's defaults: 24000 steps (the shipped diffusion run's schedule), lr 5e-4, weight decay 1e-4, a history
+    entry every 50 steps and a checkpoint every 500) plus the ImageNav fields.
 
     Attributes:
         kind: ``"diffusion"`` (NoMaD-style, :class:`ImageNavDiffusionPolicy`) or ``"regression"`` (ViNT-style).
