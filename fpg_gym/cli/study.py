@@ -16,7 +16,7 @@ __all__ = ["add_parser"]
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     from fpg_gym.tasks.maze2d.settings import GUIDED_METHODS, VALIDATION_SEED_END, GuidanceStudySettings
-    from fpg_gym.tasks.pusht.study import KEEP_OUT_METHODS, PUSHT_VALIDATION_SEEDS, KeepOutStudySettings
+    from fpg_gym.tasks.pusht.settings import KEEP_OUT_METHODS, PUSHT_VALIDATION_SEEDS, KeepOutStudySettings
 
     d = GuidanceStudySettings()
     p = KeepOutStudySettings()

@@ -44,11 +44,12 @@ import gymnasium as gym
 import numpy as np
 
 from fpg_gym.tasks.pusht.metrics import episode_metrics as pusht_episode_metrics
+from fpg_gym.tasks.pusht.settings import KEEP_OUT_CENTER, KEEP_OUT_RADIUS
 
 __all__ = ["DEFAULT_CENTER", "DEFAULT_RADIUS", "PushTKeepOut", "episode_metrics", "make_pusht_keep_out"]
 
-DEFAULT_CENTER: tuple[float, float] = (256.0, 416.0)
-DEFAULT_RADIUS: float = 56.0
+DEFAULT_CENTER: tuple[float, float] = KEEP_OUT_CENTER
+DEFAULT_RADIUS: float = KEEP_OUT_RADIUS
 
 
 def _check_region(center: Any, radius: Any) -> tuple[np.ndarray, float]:

@@ -16,69 +16,15 @@ both.
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
-from fpg_gym.tasks.pusht.keep_out import DEFAULT_CENTER, DEFAULT_RADIUS
+from fpg_gym.tasks.pusht.settings import KEEP_OUT_METHODS, PUSHT_VALIDATION_SEEDS, KeepOutStudySettings
 
 __all__ = ["KEEP_OUT_METHODS", "PUSHT_VALIDATION_SEEDS", "KeepOutStudySettings", "format_keep_out_study",
            "plot_keep_out_pareto", "run_keep_out_study"]
-
-#: study row -> sampler method (every row but "none" adds the keep-out loss)
-KEEP_OUT_METHODS: dict[str, str] = {"none": "none", "tg": "tg", "fpg-ops+tg": "fpg-ops", "fpg+tg": "fpg"}
-#: PushT's validation reset seeds (docs/seeds.md): choices are made here, never on the test seeds 100,000+
-PUSHT_VALIDATION_SEEDS: tuple[int, int] = (50_000, 99_999)
-
-
-@dataclass
-class KeepOutStudySettings:
-    """Settings of ``fpg-gym study guidance --env pusht`` (see the module docstring).
-
-    ``gammas`` are stable-step lengths in pixels per reverse step; ``margin`` and ``temperature`` are the
-    loss's (pixels; the pusher's radius is 15 px, so a margin of 15 asks its target to keep the whole disc of
-    the pusher out). The seeds must be validation seeds (:data:`PUSHT_VALIDATION_SEEDS`).
-    """
-
-    checkpoint: str = "builtin:pusht"
-    episodes: int = 50
-    seed_start: int = PUSHT_VALIDATION_SEEDS[0]
-    methods: tuple[str, ...] = ("tg", "fpg-ops+tg", "fpg+tg")
-    gammas: tuple[float, ...] = (2.0, 4.0, 8.0, 16.0, 32.0)
-    baseline: bool = True
-    keep_out_center: tuple[float, float] = DEFAULT_CENTER
-    keep_out_radius: float = DEFAULT_RADIUS
-    margin: float = 15.0
-    temperature: float = 4.0
-    guidance_substep: float = 2.0  # the stable step's longest inner step, pixels (FPGConfig.guidance_substep)
-    num_candidates: int = 4
-    num_inference_steps: int = 4  # the PushT table's condition (docs/pusht_results.md)
-    scheduler: str = "ddpm"
-    max_episode_steps: int = 300
-    num_envs: int = 10
-    sampler_seed: int = 0
-    sampler_overrides: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        bad = [m for m in self.methods if m not in KEEP_OUT_METHODS or m == "none"]
-        if bad or not self.methods:
-            raise ValueError(f"methods must be guided rows, some of {[m for m in KEEP_OUT_METHODS if m != 'none']}; "
-                             f"got {list(self.methods)}")
-        if not self.gammas or any(not (isinstance(g, (int, float)) and 0 < g < math.inf) for g in self.gammas):
-            raise ValueError(f"gammas must be finite numbers > 0 (pixels per reverse step), got {list(self.gammas)}")
-        if self.episodes < 1 or self.num_envs < 1 or self.max_episode_steps < 1:
-            raise ValueError(f"episodes, num_envs and max_episode_steps must be >= 1, got {self.episodes}, "
-                             f"{self.num_envs}, {self.max_episode_steps}")
-        last = self.seed_start + self.episodes - 1
-        if self.seed_start < PUSHT_VALIDATION_SEEDS[0] or last > PUSHT_VALIDATION_SEEDS[1]:
-            raise ValueError(f"the study chooses gamma: its seeds must be PushT validation seeds "
-                             f"{PUSHT_VALIDATION_SEEDS[0]}..{PUSHT_VALIDATION_SEEDS[1]}, got {self.seed_start}..{last}")
-        if self.margin < 0 or self.temperature <= 0 or self.guidance_substep <= 0:
-            raise ValueError(f"need margin >= 0, temperature > 0 and guidance_substep > 0, got {self.margin}, "
-                             f"{self.temperature}, {self.guidance_substep}")
-
 
 def _agent(settings: KeepOutStudySettings, method: str, gamma: float, policy, mapping):
     from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, KeepOutLoss
