@@ -333,11 +333,11 @@ class KeepOutLoss(_PositionLoss):
         margin: ``mu``, the clearance asked for beyond the boundary (>= 0), env units.
         temperature: ``tau`` (> 0), env units.
         barrier: ``'softplus'`` (default), ``'relu2'`` or ``'exp'`` (:func:`barrier_fn`).
-        position_dims, cumulative, origin_key, weight: as for every position loss.
+        **kw: ``position_dims``, ``cumulative``, ``origin_key`` and ``weight``, as for every position loss.
     """
 
     def __init__(self, center: Sequence[float], radius: float, margin: float = 0.0, temperature: float = 1.0,
-                 barrier: str = "softplus", **kw):
+                 barrier: str = "softplus", **kw: Any):
         super().__init__(**kw)
         center_arr = np.asarray(center, dtype=np.float64)
         if center_arr.shape != (len(self.position_dims),) or not np.isfinite(center_arr).all():
