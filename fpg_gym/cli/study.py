@@ -92,13 +92,7 @@ def _study_guidance(args: argparse.Namespace) -> int:
     settings = GuidanceStudySettings(**common, baseline=not args.no_baseline,
                                      **{names.get(k, k): tuple(v) if isinstance(v, list) else v
                                         for k, v in given.items()})
-    study = run_guidance_study(settings, progress=not args.no_progress)
-    figure = plot_path(args.json, "pareto")
-    if figure is not None:
-        study["figure"] = str(plot_pareto(study, figure))
-    save_json(study, args.json)
-    print(format_study(study))
-    return 0
+    return _write(args, run_guidance_study(settings, progress=not args.no_progress), plot_pareto, format_study)
 
 
 def _study_pusht(args: argparse.Namespace, common: dict) -> int:
@@ -118,10 +112,15 @@ def _study_pusht(args: argparse.Namespace, common: dict) -> int:
     if "seed" in common:
         common["sampler_seed"] = common.pop("seed")
     settings = KeepOutStudySettings(**common, **given, baseline=not args.no_baseline)
-    study = run_keep_out_study(settings, progress=not args.no_progress)
+    return _write(args, run_keep_out_study(settings, progress=not args.no_progress), plot_keep_out_pareto,
+                  format_keep_out_study)
+
+
+def _write(args: argparse.Namespace, study: dict, plot, format_text) -> int:
+    """The study's Pareto figure (<json stem>_pareto.png) and JSON, then its text table."""
     figure = plot_path(args.json, "pareto")
     if figure is not None:
-        study["figure"] = str(plot_keep_out_pareto(study, figure))
+        study["figure"] = str(plot(study, figure))
     save_json(study, args.json)
-    print(format_keep_out_study(study))
+    print(format_text(study))
     return 0
