@@ -1,6 +1,8 @@
-"""Settings of ``fpg-gym eval imagenav`` and ``eval imagenav-uncertainty`` (no torch, no pybullet).
+"""Settings of ``fpg-gym eval imagenav``, ``eval imagenav-uncertainty`` and ``study guidance --env imagenav``
+(no torch, no pybullet).
 
-The method rows (:data:`IMAGENAV_METHODS`), :class:`ImageNavEvalSettings` and :class:`UncertaintySettings`.
+The method rows (:data:`IMAGENAV_METHODS`), :class:`ImageNavEvalSettings`, :class:`UncertaintySettings` and
+:class:`ClearanceStudySettings`.
 """
 
 from __future__ import annotations
@@ -8,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["ABLATION_METHODS", "IMAGENAV_METHODS", "PERTURBATIONS", "TABLE_METHODS", "ImageNavEvalSettings",
-           "UncertaintySettings"]
+__all__ = ["ABLATION_METHODS", "CLEARANCE_METHODS", "IMAGENAV_METHODS", "PERTURBATIONS", "TABLE_METHODS",
+           "ClearanceStudySettings", "ImageNavEvalSettings", "UncertaintySettings"]
 
 PERTURBATIONS = ("noise", "occlusion", "wrong_goal")
 
@@ -105,3 +107,73 @@ class UncertaintySettings:
     num_candidates: int = 8
     num_inference_steps: int = 4
     seed: int = 0
+
+
+#: clearance-study row -> the ``eval imagenav`` row it runs (random pick among the K candidates, NoMaD's rule)
+CLEARANCE_METHODS: dict[str, str] = {"none": "nomad", "tg": "nomad+tg", "fpg-ops+tg": "nomad+fpg"}
+
+
+@dataclass
+class ClearanceStudySettings:
+    """Settings of ``fpg-gym study guidance --env imagenav`` (:mod:`fpg_gym.tasks.imagenav.guidance_study`).
+
+    ``gammas`` are stable-step lengths in metres per reverse step (the furthest waypoint of the Tweedie estimate;
+    :mod:`fpg_gym.wrappers.guidance_step`); the losses are the table's (depth clearance + path efficiency, the
+    ``clearance_*`` and ``detour_weight`` fields). ``seed_range="validation"`` (the sweep that chooses gamma) runs
+    the validation routes ``val-0 .. val-{routes - 1}``; ``"test"`` (the report, once) runs the route suite and
+    takes exactly one gamma, so nothing can be chosen on it.
+    """
+
+    checkpoint: str = "builtin:imagenav"
+    methods: tuple[str, ...] = ("tg", "fpg-ops+tg")
+    gammas: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2)
+    baseline: bool = True
+    seed_range: str = "validation"  # "validation" (choose gamma) or "test" (the route suite, one gamma)
+    routes: int = 16  # validation routes (seed_range "validation")
+    repeats: int = 1
+    num_candidates: int = 4
+    num_inference_steps: int = 4
+    scheduler: str = "ddim"
+    clearance_margin: float = 0.35
+    clearance_weight: float = 1.0
+    detour_weight: float = 0.5
+    guidance_substep: float = 0.02  # the stable step's longest inner step, metres (FPGConfig.guidance_substep)
+    localization: str = "learned"
+    max_episode_steps: int = 300
+    seed_start: int = 0
+    num_envs: int = 2
+    backend: str = "processes"
+    workers: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.seed_range not in ("validation", "test"):
+            raise ValueError(f"seed_range must be 'validation' or 'test', got {self.seed_range!r}")
+        bad = [m for m in self.methods if m not in CLEARANCE_METHODS or m == "none"]
+        if bad or not self.methods:
+            raise ValueError(f"methods must be guided rows, some of {[m for m in CLEARANCE_METHODS if m != 'none']}; "
+                             f"got {list(self.methods)}")
+        if not self.gammas or any(isinstance(g, bool) or not isinstance(g, (int, float)) or not 0 < g < float("inf")
+                                  for g in self.gammas):
+            raise ValueError(f"gammas must be finite numbers > 0 (metres per reverse step), got {list(self.gammas)}")
+        if self.seed_range == "test" and len(self.gammas) != 1:
+            raise ValueError(f"a test run reports one gamma, the one the validation study chose; got "
+                             f"{list(self.gammas)}")
+        for name in ("routes", "repeats", "num_candidates", "num_inference_steps", "max_episode_steps", "num_envs"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if self.guidance_substep <= 0 or self.clearance_margin < 0:
+            raise ValueError(f"need guidance_substep > 0 and clearance_margin >= 0, got {self.guidance_substep}, "
+                             f"{self.clearance_margin}")
+
+    def eval_settings(self, methods: tuple[str, ...], gamma: float) -> ImageNavEvalSettings:
+        """The ``eval imagenav`` settings of the rows ``methods`` (study names) at ``gamma``."""
+        return ImageNavEvalSettings(
+            checkpoint=self.checkpoint, route_set="suite" if self.seed_range == "test" else "validation",
+            validation_routes=self.routes, repeats=self.repeats, methods=tuple(CLEARANCE_METHODS[m] for m in methods),
+            num_candidates=self.num_candidates, num_inference_steps=self.num_inference_steps,
+            scheduler=self.scheduler, gamma=gamma, clearance_margin=self.clearance_margin,
+            clearance_weight=self.clearance_weight, detour_weight=self.detour_weight, localization=self.localization,
+            max_episode_steps=self.max_episode_steps, seed_start=self.seed_start, num_envs=self.num_envs,
+            backend=self.backend, workers=self.workers,
+            sampler_overrides={"guidance_step": "stable", "guidance_substep": self.guidance_substep})

@@ -96,8 +96,11 @@ class KeepOutStudySettings:
     num_envs: int = 10
     sampler_seed: int = 0
     sampler_overrides: dict[str, Any] = field(default_factory=dict)
+    seed_range: str = "validation"  # "validation" (choose gamma) or "test" (report once, one gamma)
 
     def __post_init__(self) -> None:
+        if self.seed_range not in ("validation", "test"):
+            raise ValueError(f"seed_range must be 'validation' or 'test', got {self.seed_range!r}")
         bad = [m for m in self.methods if m not in KEEP_OUT_METHODS or m == "none"]
         if bad or not self.methods:
             raise ValueError(f"methods must be guided rows, some of {[m for m in KEEP_OUT_METHODS if m != 'none']}; "
@@ -108,7 +111,14 @@ class KeepOutStudySettings:
             raise ValueError(f"episodes, num_envs and max_episode_steps must be >= 1, got {self.episodes}, "
                              f"{self.num_envs}, {self.max_episode_steps}")
         last = self.seed_start + self.episodes - 1
-        if self.seed_start < PUSHT_VALIDATION_SEEDS[0] or last > PUSHT_VALIDATION_SEEDS[1]:
+        if self.seed_range == "test":
+            if self.seed_start < PUSHT_TEST_SEED_START:
+                raise ValueError(f"a test run takes PushT test seeds {PUSHT_TEST_SEED_START}+, got "
+                                 f"{self.seed_start}..{last}")
+            if len(self.gammas) != 1:
+                raise ValueError(f"a test run reports one gamma, the one the validation study chose; got "
+                                 f"{list(self.gammas)}")
+        elif self.seed_start < PUSHT_VALIDATION_SEEDS[0] or last > PUSHT_VALIDATION_SEEDS[1]:
             raise ValueError(f"the study chooses gamma: its seeds must be PushT validation seeds "
                              f"{PUSHT_VALIDATION_SEEDS[0]}..{PUSHT_VALIDATION_SEEDS[1]}, got {self.seed_start}..{last}")
         if self.margin < 0 or self.temperature <= 0 or self.guidance_substep <= 0:

@@ -81,7 +81,7 @@ def run_keep_out_study(settings: KeepOutStudySettings, policy=None, progress: bo
     sha256 = checkpoint_sha256(settings.checkpoint)
     return {"study": "guidance", "env": "pusht", "task_loss": "keep-out disc (KeepOutLoss)",
             "checkpoint": settings.checkpoint, "checkpoint_sha256": sha256,
-            "seconds": round(time.perf_counter() - started, 1), "seed_range": "validation",
+            "seconds": round(time.perf_counter() - started, 1), "seed_range": settings.seed_range,
             "seeds": [seeds[0], seeds[-1]], "settings": {**asdict(settings), "checkpoint_sha256": sha256},
             "units": {"gamma": "pixels per reverse step (the furthest target of the Tweedie estimate; stable step)",
                       "keep_out_rate": "fraction of env steps ending with the pusher's centre inside the disc",
@@ -92,7 +92,7 @@ def run_keep_out_study(settings: KeepOutStudySettings, policy=None, progress: bo
 
 def format_keep_out_study(study: dict) -> str:
     """The study as a text table, one line per row."""
-    lines = [f"PushT keep-out study: {study['rows'][0]['n']} validation episodes per row, seeds "
+    lines = [f"PushT keep-out study: {study['rows'][0]['n']} {study['seed_range']} episodes per row, seeds "
              f"{study['seeds'][0]}..{study['seeds'][1]}",
              f"  {'method':<11} {'gamma':>6}  {'score':>6}  {'steps inside':>12}  {'episodes inside':>15}"]
     for r in study["rows"]:
@@ -145,7 +145,7 @@ def plot_keep_out_pareto(study: dict, path: str | Path) -> Path:
     axes[0].legend(fontsize=7, loc="lower left")
     n = rows[0]["n"]
     fig.suptitle(f"fpg/PushTKeepOut-v0, {study['checkpoint']}: score vs keep-out violations over gamma "
-                 f"({n} validation episodes per point; gamma in pixels per reverse step)", fontsize=9)
+                 f"({n} {study['seed_range']} episodes per point; gamma in pixels per reverse step)", fontsize=9)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

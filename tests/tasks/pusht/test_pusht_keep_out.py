@@ -117,6 +117,14 @@ def test_study_refuses_test_seeds_and_unguided_rows():
     with pytest.raises(ValueError, match="gammas must be finite numbers > 0"):
         KeepOutStudySettings(gammas=(0.0,))
     assert KeepOutStudySettings().keep_out_center == DEFAULT_CENTER
+    # a test run: test seeds only, one gamma only (nothing is chosen on the test seeds)
+    assert KeepOutStudySettings(seed_range="test", seed_start=100_000, gammas=(8.0,)).seed_range == "test"
+    with pytest.raises(ValueError, match="a test run takes PushT test seeds 100000"):
+        KeepOutStudySettings(seed_range="test", gammas=(8.0,))
+    with pytest.raises(ValueError, match="a test run reports one gamma"):
+        KeepOutStudySettings(seed_range="test", seed_start=100_000, gammas=(4.0, 8.0))
+    with pytest.raises(ValueError, match="seed_range must be 'validation' or 'test'"):
+        KeepOutStudySettings(seed_range="train")
     assert KeepOutStudySettings().keep_out_radius == DEFAULT_RADIUS
 
 
@@ -136,3 +144,18 @@ def test_study_command_writes_json_and_figure(tmp_path, capsys):
     assert "--maps do not apply to --env pusht" in capsys.readouterr().err
     assert main(["study", "guidance", "--env", "maze2d", "--episodes", "3"]) == 2
     assert main(["study", "guidance", "--env", "pusht", "--seed-start", "100000"]) == 2  # test seeds
+    assert main(["study", "guidance", "--env", "maze2d", "--test"]) == 2
+    assert "--test do not apply to --env maze2d" in capsys.readouterr().err
+    assert main(["study", "guidance", "--env", "pusht", "--test", "--gammas", "4", "8"]) == 2
+    assert "a test run reports one gamma" in capsys.readouterr().err
+
+
+def test_study_command_test_run_uses_the_test_seeds(tmp_path):
+    from fpg_gym.cli.main import main
+
+    out = tmp_path / "keep_out_test.json"
+    assert main(["study", "guidance", "--env", "pusht", "--test", "--json", str(out), "--episodes", "1",
+                 "--methods", "tg", "--gammas", "8", "--inference-steps", "1", "--no-progress"]) == 0
+    study = json.loads(out.read_text())
+    assert study["seed_range"] == "test" and study["seeds"] == [100_000, 100_000]
+    assert [(r["method"], r["gamma"]) for r in study["rows"]] == [("none", 0.0), ("tg", 8.0)]
