@@ -90,6 +90,7 @@ nav:
       - Maze2D results: maze2d_results.md
       - Maze2D guidance-strength study: guidance_study.md
       - PushT keep-out guidance study: guidance_study_pusht.md
+      - ImageNav clearance guidance study: guidance_study_imagenav.md
       - PushT results: pusht_results.md
       - ImageNav results: imagenav_results.md
       - Benchmarks: benchmarks.md

@@ -24,8 +24,30 @@ from typing import Any
 
 from fpg_gym.tasks.imagenav.settings import CLEARANCE_METHODS, ClearanceStudySettings
 
-__all__ = ["CLEARANCE_METHODS", "ClearanceStudySettings", "format_clearance_study", "plot_clearance_pareto",
-           "run_clearance_study"]
+__all__ = ["CLEARANCE_METHODS", "GAMMA_RULE", "ClearanceStudySettings", "choose_gamma", "format_clearance_study",
+           "plot_clearance_pareto", "run_clearance_study"]
+
+#: how the test run's gamma is chosen from a validation study (fixed before the study ran;
+#: docs/guidance_study_imagenav.md)
+GAMMA_RULE = ("among the gammas at which tg's success rate is at most one episode in n below the unguided row's, "
+              "the one with the fewest tg collisions per episode (ties: the smaller gamma); if none, the gamma of "
+              "the best tg success rate (ties: fewer collisions, then the smaller gamma)")
+
+
+def choose_gamma(study: dict[str, Any]) -> float:
+    """The test run's gamma by :data:`GAMMA_RULE`, from a validation study with an unguided and a ``tg`` row."""
+    rows = study["rows"]
+    base = [r for r in rows if r["method"] == "none"]
+    tg = sorted((r for r in rows if r["method"] == "tg"), key=lambda r: r["gamma"])
+    if not base or not tg:
+        raise ValueError("choosing gamma needs the study's unguided row and its tg rows")
+    if study.get("seed_range") != "validation":
+        raise ValueError(f"gamma is chosen on a validation study, not on {study.get('seed_range')!r} routes")
+    floor = base[0]["success"] - 1.0 / base[0]["n"] - 1e-9
+    close = [r for r in tg if r["success"] >= floor]
+    if close:
+        return float(min(close, key=lambda r: (r["collisions"], r["gamma"]))["gamma"])
+    return float(max(tg, key=lambda r: (r["success"], -r["collisions"], -r["gamma"]))["gamma"])
 
 _METRICS = ("success", "collisions", "spl", "path_length")
 
@@ -66,7 +88,7 @@ def run_clearance_study(settings: ClearanceStudySettings, policies: dict[str, An
         routes, seeds = table["routes"], table["seeds"]
         rows += [_row(method, gamma, table["methods"][CLEARANCE_METHODS[method]]) for method in methods]
     sha256 = checkpoint_sha256(settings.checkpoint)
-    return {"study": "guidance", "env": "imagenav", "task_loss": "depth clearance + path efficiency (nav_guidance)",
+    study = {"study": "guidance", "env": "imagenav", "task_loss": "depth clearance + path efficiency (nav_guidance)",
             "checkpoint": settings.checkpoint, "checkpoint_sha256": sha256,
             "seconds": round(time.perf_counter() - started, 1), "seed_range": settings.seed_range,
             "routes": routes, "seeds": seeds, "settings": {**asdict(settings), "checkpoint_sha256": sha256},
@@ -74,6 +96,9 @@ def run_clearance_study(settings: ClearanceStudySettings, policies: dict[str, An
                       "collisions": "contact events per episode", "path_length": "metres",
                       "spl": "success weighted by path length, in [0, 1]"},
             "rows": rows}
+    if settings.seed_range == "validation" and settings.baseline and "tg" in settings.methods:
+        study["gamma_choice"] = {"rule": GAMMA_RULE, "gamma": choose_gamma(study)}
+    return study
 
 
 def format_clearance_study(study: dict[str, Any]) -> str:
@@ -84,6 +109,8 @@ def format_clearance_study(study: dict[str, Any]) -> str:
     for r in study["rows"]:
         lines.append(f"  {r['method']:<11} {r['gamma']:>6g}  {r['success']:>7.3f}  {r['collisions']:>10.2f}"
                      f"  {r['spl']:>5.3f}  {r['path_length']:>6.2f}")
+    if "gamma_choice" in study:
+        lines.append(f"gamma for the test run (docs/guidance_study_imagenav.md): {study['gamma_choice']['gamma']:g}")
     return "\n".join(lines)
 
 

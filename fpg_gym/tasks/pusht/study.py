@@ -23,8 +23,32 @@ from typing import Any
 
 from fpg_gym.tasks.pusht.settings import KEEP_OUT_METHODS, PUSHT_VALIDATION_SEEDS, KeepOutStudySettings
 
-__all__ = ["KEEP_OUT_METHODS", "PUSHT_VALIDATION_SEEDS", "KeepOutStudySettings", "format_keep_out_study",
-           "plot_keep_out_pareto", "run_keep_out_study"]
+__all__ = ["GAMMA_RULE", "KEEP_OUT_METHODS", "PUSHT_VALIDATION_SEEDS", "KeepOutStudySettings", "choose_gamma",
+           "format_keep_out_study", "plot_keep_out_pareto", "run_keep_out_study"]
+
+#: how the test run's gamma is chosen from a validation study (fixed before the study ran; docs/guidance_study_pusht.md)
+GAMMA_RULE = ("the smallest gamma at which tg's keep_out_rate is at most half the unguided row's with a mean score "
+              "at most 0.05 below it; if none, the lowest tg keep_out_rate among gammas within 0.05 of the "
+              "unguided score (ties: the smaller gamma); if none is within 0.05, the gamma of the best tg score")
+
+
+def choose_gamma(study: dict[str, Any]) -> float:
+    """The test run's gamma by :data:`GAMMA_RULE`, from a validation study with an unguided and a ``tg`` row."""
+    rows = study["rows"]
+    base = [r for r in rows if r["method"] == "none"]
+    tg = sorted((r for r in rows if r["method"] == "tg"), key=lambda r: r["gamma"])
+    if not base or not tg:
+        raise ValueError("choosing gamma needs the study's unguided row and its tg rows")
+    if study.get("seed_range") != "validation":
+        raise ValueError(f"gamma is chosen on a validation study, not on {study.get('seed_range')!r} seeds")
+    score, rate = base[0]["mean_score"], base[0]["keep_out_rate"]
+    close = [r for r in tg if r["mean_score"] >= score - 0.05]
+    halved = [r for r in close if r["keep_out_rate"] <= 0.5 * rate]
+    if halved:
+        return float(halved[0]["gamma"])
+    if close:
+        return float(min(close, key=lambda r: (r["keep_out_rate"], r["gamma"]))["gamma"])
+    return float(max(tg, key=lambda r: (r["mean_score"], -r["gamma"]))["gamma"])
 
 def _agent(settings: KeepOutStudySettings, method: str, gamma: float, policy, mapping):
     from fpg_gym.wrappers import FPGConfig, FPGPolicyWrapper, KeepOutLoss
@@ -79,7 +103,7 @@ def run_keep_out_study(settings: KeepOutStudySettings, policy=None, progress: bo
                           progress=False, agent_name=method)
         rows.append(_row(method, gamma, result))
     sha256 = checkpoint_sha256(settings.checkpoint)
-    return {"study": "guidance", "env": "pusht", "task_loss": "keep-out disc (KeepOutLoss)",
+    study = {"study": "guidance", "env": "pusht", "task_loss": "keep-out disc (KeepOutLoss)",
             "checkpoint": settings.checkpoint, "checkpoint_sha256": sha256,
             "seconds": round(time.perf_counter() - started, 1), "seed_range": settings.seed_range,
             "seeds": [seeds[0], seeds[-1]], "settings": {**asdict(settings), "checkpoint_sha256": sha256},
@@ -88,6 +112,9 @@ def run_keep_out_study(settings: KeepOutStudySettings, policy=None, progress: bo
                       "violation_rate": "fraction of episodes with at least one such step",
                       "mean_score": "mean over episodes of the max reward (coverage / 0.95, capped at 1)"},
             "rows": rows}
+    if settings.seed_range == "validation" and settings.baseline and "tg" in settings.methods:
+        study["gamma_choice"] = {"rule": GAMMA_RULE, "gamma": choose_gamma(study)}
+    return study
 
 
 def format_keep_out_study(study: dict) -> str:
@@ -98,6 +125,8 @@ def format_keep_out_study(study: dict) -> str:
     for r in study["rows"]:
         lines.append(f"  {r['method']:<11} {r['gamma']:>6g}  {r['mean_score']:>6.3f}  {r['keep_out_rate']:>12.3f}"
                      f"  {r['violation_rate']:>15.3f}")
+    if "gamma_choice" in study:
+        lines.append(f"gamma for the test run (docs/guidance_study_pusht.md): {study['gamma_choice']['gamma']:g}")
     return "\n".join(lines)
 
 

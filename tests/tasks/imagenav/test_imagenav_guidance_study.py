@@ -88,3 +88,20 @@ def test_cli_writes_the_study_and_refuses_other_envs_options(tiny_checkpoint, tm
         assert message in capsys.readouterr().err
     assert main(["study", "guidance", "--env", "maze2d", "--routes", "3"]) == 2
     assert "--routes do not apply to --env maze2d" in capsys.readouterr().err
+
+
+def test_choose_gamma_follows_the_declared_rule():
+    from fpg_gym.tasks.imagenav.guidance_study import choose_gamma
+
+    def study(rows, seed_range="validation"):
+        return {"seed_range": seed_range, "rows": [{"method": m, "gamma": g, "success": s, "collisions": c, "n": 16}
+                                                   for m, g, s, c in rows]}
+
+    base = ("none", 0.0, 0.5, 2.0)
+    # one episode in 16 below the unguided success is allowed (0.4375), two are not; fewest collisions wins
+    assert choose_gamma(study([base, ("tg", 0.02, 0.5, 1.5), ("tg", 0.05, 0.4375, 0.9), ("tg", 0.1, 0.375, 0.1),
+                               ("fpg-ops+tg", 0.05, 0.9, 0.0)])) == 0.05
+    assert choose_gamma(study([base, ("tg", 0.02, 0.5, 1.0), ("tg", 0.05, 0.6, 1.0)])) == 0.02  # tie: smaller
+    assert choose_gamma(study([base, ("tg", 0.02, 0.25, 1.0), ("tg", 0.05, 0.3125, 3.0)])) == 0.05  # best success
+    with pytest.raises(ValueError, match="validation study"):
+        choose_gamma(study([base, ("tg", 0.02, 0.5, 1.0)], seed_range="test"))

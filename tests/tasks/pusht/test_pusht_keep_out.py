@@ -159,3 +159,25 @@ def test_study_command_test_run_uses_the_test_seeds(tmp_path):
     study = json.loads(out.read_text())
     assert study["seed_range"] == "test" and study["seeds"] == [100_000, 100_000]
     assert [(r["method"], r["gamma"]) for r in study["rows"]] == [("none", 0.0), ("tg", 8.0)]
+
+
+def _study(rows, seed_range="validation"):
+    return {"seed_range": seed_range, "rows": [{"method": m, "gamma": g, "mean_score": s, "keep_out_rate": k}
+                                               for m, g, s, k in rows]}
+
+
+def test_choose_gamma_follows_the_declared_rule():
+    from fpg_gym.tasks.pusht.study import choose_gamma
+
+    base = ("none", 0.0, 0.80, 0.20)
+    # the smallest gamma that halves the steps inside within 0.05 of the score (not the lowest rate)
+    assert choose_gamma(_study([base, ("tg", 2, 0.80, 0.15), ("tg", 4, 0.76, 0.09), ("tg", 8, 0.78, 0.02),
+                                ("fpg-ops+tg", 2, 0.9, 0.0)])) == 4
+    # nothing halves it: the lowest rate among those within 0.05; a score drop of more than 0.05 is out
+    assert choose_gamma(_study([base, ("tg", 2, 0.79, 0.15), ("tg", 4, 0.76, 0.12), ("tg", 8, 0.70, 0.01)])) == 4
+    # nothing within 0.05: the best tg score
+    assert choose_gamma(_study([base, ("tg", 2, 0.70, 0.15), ("tg", 4, 0.72, 0.12)])) == 4
+    with pytest.raises(ValueError, match="validation study"):
+        choose_gamma(_study([base, ("tg", 2, 0.8, 0.1)], seed_range="test"))
+    with pytest.raises(ValueError, match="unguided row and its tg rows"):
+        choose_gamma(_study([("tg", 2, 0.8, 0.1)]))
