@@ -27,7 +27,27 @@ from fpg_gym.policies import checkpoint_sha256, load_policy
 from fpg_gym.tasks.maze2d.protocol import evaluate_closed_loop, evaluate_open_loop
 from fpg_gym.tasks.maze2d.settings import EvalSettings, GuidanceStudySettings
 
-__all__ = ["GuidanceStudySettings", "format_study", "plot_pareto", "run_guidance_study"]
+__all__ = ["GAMMA_RULE", "GuidanceStudySettings", "choose_gamma", "format_study", "plot_pareto", "run_guidance_study"]
+
+#: how the test table's gamma is chosen from a validation study (fixed before the study ran; docs/guidance_study.md)
+GAMMA_RULE = ("the lowest open-loop tg collision rate with the stable step among the gammas whose mean path is "
+              "within +15% of the unguided row's (ties: the smaller gamma)")
+
+
+def choose_gamma(study: dict[str, Any]) -> float:
+    """The test table's gamma by :data:`GAMMA_RULE`, from a validation study with an unguided and stable ``tg``
+    rows."""
+    if study.get("seed_range") != "validation":
+        raise ValueError(f"gamma is chosen on a validation study, not on {study.get('seed_range')!r} maps")
+    rows = study["open_loop"]
+    base = [r for r in rows if r["method"] == "none"]
+    tg = [r for r in rows if r["method"] == "tg" and r["step"] == "stable"]
+    if not base or not tg:
+        raise ValueError("choosing gamma needs the study's unguided row and its stable-step tg rows")
+    short = [r for r in tg if r["path_length"] <= 1.15 * base[0]["path_length"]]
+    if not short:
+        raise ValueError("no stable-step tg row keeps the path within +15% of unguided")
+    return float(min(short, key=lambda r: (r["collision_rate"], r["gamma"]))["gamma"])
 
 _ROW_KEYS = ("collision_rate", "collision_rate_ci", "path_length", "path_length_ci", "success_rate",
              "success_rate_ci", "n", "candidate_collision_rate", "guidance_step_length", "mean_collision_steps")
@@ -100,6 +120,11 @@ def run_guidance_study(settings: GuidanceStudySettings, policy=None, progress: b
         study["closed_loop"] = closed
         last = settings.map_seed_start + settings.closed_loop_maps - 1
         study["closed_loop_map_seeds"] = [settings.map_seed_start, last]
+    if settings.baseline and "tg" in settings.methods and "stable" in settings.steps:
+        try:
+            study["gamma_choice"] = {"rule": GAMMA_RULE, "gamma": choose_gamma(study)}
+        except ValueError as err:  # no row qualifies: the sweep is still written, with the reason
+            study["gamma_choice"] = {"rule": GAMMA_RULE, "gamma": None, "why": str(err)}
     return study
 
 

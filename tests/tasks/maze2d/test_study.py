@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from fpg_gym.tasks.maze2d.settings import (
     VALIDATION_SEED_START,
     GuidanceStudySettings,
 )
+from fpg_gym.tasks.maze2d.study import GAMMA_RULE, choose_gamma
 from fpg_gym.wrappers import GuidanceContext, TSDFGuidance
 
 MAPS = dict(n_maps=8, map_seed_start=VALIDATION_SEED_START + 200)  # validation maps
@@ -98,6 +100,34 @@ def test_study_command_writes_json_and_pareto_figure(tmp_path, capsys):
     figure = tmp_path / "study_pareto.png"
     assert study["figure"] == str(figure) and figure.stat().st_size > 10_000
     assert "stable" in capsys.readouterr().out
+    assert study["gamma_choice"]["rule"] == GAMMA_RULE
+    assert study["gamma_choice"]["gamma"] == (choose_gamma(study) if study["gamma_choice"]["gamma"] is not None
+                                              else None)
+
+
+def _maze_study(rows, seed_range="validation"):
+    return {"seed_range": seed_range, "open_loop": [{"method": m, "step": st, "gamma": g, "collision_rate": c,
+                                                     "path_length": p} for m, st, g, c, p in rows]}
+
+
+def test_choose_gamma_follows_the_declared_rule():
+    base = ("none", None, 0.0, 0.4, 1.50)
+    rows = [base, ("tg", "stable", 0.1, 0.3, 1.60), ("tg", "stable", 0.3, 0.2, 1.72), ("tg", "stable", 1.0, 0.1, 1.80),
+            ("tg", "paper", 0.05, 0.0, 1.5), ("fpg-ops+tg", "stable", 0.1, 0.0, 1.5)]
+    assert choose_gamma(_maze_study(rows)) == 0.3  # 1.0 is the lowest, but its path is +20%
+    assert choose_gamma(_maze_study([base, ("tg", "stable", 0.1, 0.2, 1.6), ("tg", "stable", 0.3, 0.2, 1.6)])) == 0.1
+    with pytest.raises(ValueError, match="within \\+15%"):
+        choose_gamma(_maze_study([base, ("tg", "stable", 1.0, 0.1, 1.8)]))
+    with pytest.raises(ValueError, match="validation study"):
+        choose_gamma(_maze_study(rows, seed_range="test"))
+
+
+def test_the_published_table_uses_the_gamma_the_rule_picks_on_the_committed_study():
+    results = Path(__file__).resolve().parents[2] / "docs" / "results"
+    study = json.loads((results / "maze2d_guidance_study_validation.json").read_text())
+    table = json.loads((results / "maze2d_eval_stable.json").read_text())
+    assert table["tsdf_guidance"]["guidance_step"] == "stable"
+    assert table["tsdf_guidance"]["gamma"] == choose_gamma(study)
 
 
 def test_study_refuses_test_seeds_and_unguided_rows():
