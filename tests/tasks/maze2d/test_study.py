@@ -123,7 +123,7 @@ def test_choose_gamma_follows_the_declared_rule():
 
 
 def test_the_published_table_uses_the_gamma_the_rule_picks_on_the_committed_study():
-    results = Path(__file__).resolve().parents[2] / "docs" / "results"
+    results = Path(__file__).resolve().parents[3] / "docs" / "results"
     study = json.loads((results / "maze2d_guidance_study_validation.json").read_text())
     table = json.loads((results / "maze2d_eval_stable.json").read_text())
     assert table["tsdf_guidance"]["guidance_step"] == "stable"
