@@ -126,7 +126,7 @@ class ClearanceStudySettings:
 
     checkpoint: str = "builtin:imagenav"
     methods: tuple[str, ...] = ("tg", "fpg-ops+tg")
-    gammas: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2)
+    gammas: tuple[float, ...] = (0.03, 0.1, 0.3)
     baseline: bool = True
     seed_range: str = "validation"  # "validation" (choose gamma) or "test" (the route suite, one gamma)
     routes: int = 16  # validation routes (seed_range "validation")
