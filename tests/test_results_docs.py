@@ -242,6 +242,12 @@ PMD = "docs/pointmaze.md"
 BM = "docs/benchmarks.md"
 PTE = "docs/envs/pusht.md"
 PI = "docs/policies_imagenav.md"
+PTKO_VAL = "pusht_keep_out_study_validation.json"  # the keep-out sweep (validation seeds)
+PTKO_TEST = "pusht_keep_out_study_test.json"  # its chosen gamma on the test seeds
+NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
+NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
+GSP = "docs/guidance_study_pusht.md"
+GSN = "docs/guidance_study_imagenav.md"
 
 OL = "0/methods"  # maze2d_eval.json open loop
 C50 = "1/methods"  # maze2d_eval.json closed loop, 50 maps
@@ -940,6 +946,31 @@ NUMBERS: list[Num] = [
         derive=lambda rows: min(r["ratio_vs_none"] for r in rows if r["method"] in ("tg", "fpg-ops"))),
 ]
 
+# ---- docs/guidance_study_pusht.md: the keep-out study (validation seeds), then its gamma on the test seeds
+_KO = "rows/{}/{}".format
+NUMBERS += [
+    Num(GSP, "25.1", FN, "models/pusht/cost_per_estimate/exact/x_forward", f1, "one exact normal costs {} forward"),
+    Num(GSP, "41", PTKO_VAL, "seconds", f0, "seeds 50,000-50,049; {} minutes on 2 shared cores",
+        derive=lambda s: s / 60),
+    Num(GSP, "0.070", PTKO_VAL, _KO(0, "keep_out_rate"), f3, "falls at every gamma, from {} unguided"),
+    Num(GSP, "0.003", PTKO_VAL, _KO(9, "keep_out_rate"), f3, "unguided to {} at 32 px"),
+    Num(GSP, "0.893", PTKO_VAL, _KO(0, "mean_score"), f3, "The score falls with it, from {} to"),
+    Num(GSP, "0.783", PTKO_VAL, _KO(9, "mean_score"), f3, "0.893 to\n  {}: keeping"),
+    Num(GSP, "0.024", PTKO_VAL, _KO(5, "keep_out_rate"), f3, "halves the steps inside\n  ({} against 0.070)"),
+    Num(GSP, "0.874", PTKO_VAL, _KO(5, "mean_score"), f3, "the score within 0.05 ({} against 0.893)"),
+    Num(GSP, "8", PTKO_VAL, "rows", f0, "**The rule picks gamma = {} px.**",
+        derive=lambda rows: _choose_pusht_gamma(rows)),
+    Num(GSP, "0.032", PTKO_VAL, _KO(6, "keep_out_rate"), f3, "8 px, {} against 0.024 steps inside"),
+    Num(GSP, "0.888", PTKO_VAL, _KO(6, "mean_score"), f3, "with scores of {} against 0.874"),
+    Num(GSP, "0.860", PTKO_VAL, _KO(0, "violation_rate"), f3, "most episodes touch the disc ({})"),
+]
+
+
+def _choose_pusht_gamma(rows: list[dict]) -> float:
+    from fpg_gym.tasks.pusht.study import choose_gamma
+
+    return choose_gamma({"seed_range": "validation", "rows": rows})
+
 
 # --------------------------------------------------------------------------------------------------------
 # tables: JSON -> the page's markdown
@@ -1405,6 +1436,24 @@ def fisher_latency(r: Results) -> list[Block]:
     return [lines]
 
 
+
+
+def keep_out_study(r: Results, name: str = PTKO_VAL) -> list[Block]:
+    """docs/guidance_study_pusht.md: one line per (method, gamma) of a keep-out study."""
+    lines = ["| method | gamma (px) | score [95% CI] | steps inside the disc [95% CI] | episodes entering it [95% CI] "
+             "| success |", "|---" * 6 + "|"]
+    for row in r[name]["rows"]:
+        cells = [f"{row[k]:.3f} [{row[k + '_ci'][0]:.2f}, {row[k + '_ci'][1]:.2f}]"
+                 for k in ("mean_score", "keep_out_rate", "violation_rate")]
+        lines.append(f"| `{row['method']}` | {row['gamma']:g} | " + " | ".join(cells)
+                     + f" | {row['success_rate']:.2f} |")
+    return [lines]
+
+
+def keep_out_test(r: Results) -> list[Block]:
+    return keep_out_study(r, PTKO_TEST)
+
+
 @dataclass(frozen=True)
 class Table:
     page: str
@@ -1425,6 +1474,7 @@ TABLES: list[Table] = [
     Table(M2_NOW, maze2d_closed_200_now, CL200_NOW, "methods/tg/mean_episode_steps"),
     Table(M2_NOW, sb3_sac_agents, SAC, "agents/random/path_length"),
     Table(GS_NOW, guidance_study_now, STUDY_NOW, "open_loop/3/path_length"),
+    Table(GSP, keep_out_study, PTKO_VAL, "rows/3/keep_out_rate"),
     Table(M2, maze2d_open, MAZE, f"{OL}/fpg-paper/path_length"),
     Table(M2, maze2d_closed_50, MAZE, f"{C50}/tg/mean_collision_steps"),
     Table(M2, maze2d_closed_200, CL200, "methods/none/mean_episode_steps"),
