@@ -963,6 +963,17 @@ NUMBERS += [
     Num(GSP, "0.032", PTKO_VAL, _KO(6, "keep_out_rate"), f3, "8 px, {} against 0.024 steps inside"),
     Num(GSP, "0.888", PTKO_VAL, _KO(6, "mean_score"), f3, "with scores of {} against 0.874"),
     Num(GSP, "0.860", PTKO_VAL, _KO(0, "violation_rate"), f3, "most episodes touch the disc ({})"),
+    Num(GSP, "8", PTKO_TEST, "settings/gammas/0", f0, "## Results on the test seeds, at gamma = {} px"),
+    Num(GSP, "8.0", PTKO_TEST, "settings/gammas/0", f1, "--gammas {} \\"),
+    Num(GSP, "38%", PTKO_TEST, "rows", pct(0), "cuts the steps inside the disc by {} (0.085 to 0.052)",
+        derive=lambda rows: 1 - rows[1]["keep_out_rate"] / rows[0]["keep_out_rate"]),
+    Num(GSP, "0.085", PTKO_TEST, _KO(0, "keep_out_rate"), f3, "by 38% ({} to 0.052)"),
+    Num(GSP, "0.052", PTKO_TEST, _KO(1, "keep_out_rate"), f3, "(0.085 to {}), less than"),
+    Num(GSP, "0.044", PTKO_TEST, "rows", f3, "validation seeds, for {} of score",
+        derive=lambda rows: rows[0]["mean_score"] - rows[1]["mean_score"]),
+    Num(GSP, "0.054", PTKO_TEST, _KO(2, "keep_out_rate"), f3, "TG** ({} steps inside, score 0.788)"),
+    Num(GSP, "0.788", PTKO_TEST, _KO(2, "mean_score"), f3, "steps inside, score {})"),
+    Num(GSP, "0.835", PUSHT4, "methods/none/mean_score", f3, "none` row on the same seeds (score {} in"),
 ]
 
 
@@ -1475,6 +1486,7 @@ TABLES: list[Table] = [
     Table(M2_NOW, sb3_sac_agents, SAC, "agents/random/path_length"),
     Table(GS_NOW, guidance_study_now, STUDY_NOW, "open_loop/3/path_length"),
     Table(GSP, keep_out_study, PTKO_VAL, "rows/3/keep_out_rate"),
+    Table(GSP, keep_out_test, PTKO_TEST, "rows/2/mean_score"),
     Table(M2, maze2d_open, MAZE, f"{OL}/fpg-paper/path_length"),
     Table(M2, maze2d_closed_50, MAZE, f"{C50}/tg/mean_collision_steps"),
     Table(M2, maze2d_closed_200, CL200, "methods/none/mean_episode_steps"),
