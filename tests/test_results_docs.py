@@ -248,6 +248,7 @@ NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (v
 NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
 GSP = "docs/guidance_study_pusht.md"
 GSN = "docs/guidance_study_imagenav.md"
+_KO = "rows/{}/{}".format  # a row's field in a study JSON
 
 OL = "0/methods"  # maze2d_eval.json open loop
 C50 = "1/methods"  # maze2d_eval.json closed loop, 50 maps
@@ -297,6 +298,14 @@ NUMBERS: list[Num] = [
     Num(README, "0.968", PUSHT, "methods/none/mean_score", f3, "The baseline scores {}, FPG-OPS"),
     Num(README, "0.955", PUSHT, "methods/fpg-ops/mean_score", f3, "FPG-OPS {} and FPG"),
     Num(README, "0.946", PUSHT, "methods/fpg/mean_score", f3, "and FPG\n  {}. The paired"),
+    Num(README, "50", PTKO_TEST, "rows/0/n", d, "`fpg/PushTKeepOut-v0`), {} test episodes"),
+    Num(README, "8", PTKO_TEST, "settings/gammas/0", f0, "chosen on validation seeds ({} px)"),
+    Num(README, "0.085", PTKO_TEST, _KO(0, "keep_out_rate"), f3, "inside the disc from {} to\n  0.052"),
+    Num(README, "0.052", PTKO_TEST, _KO(1, "keep_out_rate"), f3, "from 0.085 to\n  {} for 0.044"),
+    Num(README, "0.044", PTKO_TEST, "rows", f3, "0.052 for {} of score",
+        derive=lambda rows: rows[0]["mean_score"] - rows[1]["mean_score"]),
+    Num(README, "0.054", PTKO_TEST, _KO(2, "keep_out_rate"), f3, "gives the same ({}, score 0.788)"),
+    Num(README, "0.788", PTKO_TEST, _KO(2, "mean_score"), f3, "(0.054, score {})"),
     Num(README, "50/50", PM_NOW, f"{PM16}/finetuned none/metrics/success", same(lambda r: f"{count(r)}/{r['n']}"),
         "reaches the goal in\n  {} episodes with and without FPG",
         derive=lambda *rates: rates,
@@ -947,7 +956,6 @@ NUMBERS: list[Num] = [
 ]
 
 # ---- docs/guidance_study_pusht.md: the keep-out study (validation seeds), then its gamma on the test seeds
-_KO = "rows/{}/{}".format
 NUMBERS += [
     Num(GSP, "25.1", FN, "models/pusht/cost_per_estimate/exact/x_forward", f1, "one exact normal costs {} forward"),
     Num(GSP, "41", PTKO_VAL, "seconds", f0, "seeds 50,000-50,049; {} minutes on 2 shared cores",
