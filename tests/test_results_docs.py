@@ -982,6 +982,17 @@ NUMBERS += [
     Num(GSP, "0.054", PTKO_TEST, _KO(2, "keep_out_rate"), f3, "TG** ({} steps inside, score 0.788)"),
     Num(GSP, "0.788", PTKO_TEST, _KO(2, "mean_score"), f3, "steps inside, score {})"),
     Num(GSP, "0.835", PUSHT4, "methods/none/mean_score", f3, "none` row on the same seeds (score {} in"),
+    # ---- docs/guidance_study_imagenav.md: the clearance study (validation routes), then its gamma on the suite
+    Num(GSN, "16", NAVCS_VAL, "routes", d, "(16\nroutes, one episode each", derive=len),
+    Num(GSN, "21", NAVCS_VAL, "seconds", f0, "one episode each; {} minutes on 2 cores", derive=lambda s: s / 60),
+    Num(GSN, "1.69", NAVCS_VAL, _KO(0, "collisions"), f2, "from {} per episode unguided"),
+    Num(GSN, "0.38", NAVCS_VAL, _KO(5, "collisions"), f2, "unguided to {} at 0.3 m"),
+    Num(GSN, "0.312", NAVCS_VAL, _KO(5, "success"), f3, "Success does not fall with them ({} and 0.438"),
+    Num(GSN, "0.438", NAVCS_VAL, _KO(6, "success"), f3, "(0.312 and {} at 0.3 m"),
+    Num(GSN, "0.188", NAVCS_VAL, _KO(0, "success"), f3, "against {} unguided)"),
+    Num(GSN, "22.1", NAVCS_VAL, _KO(5, "path_length"), f1, "({} m for `tg` at 0.3 m"),
+    Num(GSN, "14.3", NAVCS_VAL, _KO(0, "path_length"), f1, "at 0.3 m against {} m)"),
+    Num(GSN, "0.3", NAVCS_VAL, "gamma_choice/gamma", fx("g"), "**The rule picks gamma = {} m**"),
 ]
 
 
@@ -1473,6 +1484,21 @@ def keep_out_test(r: Results) -> list[Block]:
     return keep_out_study(r, PTKO_TEST)
 
 
+def clearance_study(r: Results, name: str = NAVCS_VAL) -> list[Block]:
+    """docs/guidance_study_imagenav.md: one line per (method, gamma) of a clearance study."""
+    lines = ["| method | gamma (m) | success [95% CI] | collisions / episode [95% CI] | SPL | path length (m) | n |",
+             "|---" * 7 + "|"]
+    for row in r[name]["rows"]:
+        lines.append(f"| `{row['method']}` | {row['gamma']:g} | {row['success']:.3f} [{row['success_ci'][0]:.2f}, "
+                     f"{row['success_ci'][1]:.2f}] | {row['collisions']:.2f} [{row['collisions_ci'][0]:.2f}, "
+                     f"{row['collisions_ci'][1]:.2f}] | {row['spl']:.3f} | {row['path_length']:.1f} | {row['n']} |")
+    return [lines]
+
+
+def clearance_test(r: Results) -> list[Block]:
+    return clearance_study(r, NAVCS_TEST)
+
+
 @dataclass(frozen=True)
 class Table:
     page: str
@@ -1495,6 +1521,7 @@ TABLES: list[Table] = [
     Table(GS_NOW, guidance_study_now, STUDY_NOW, "open_loop/3/path_length"),
     Table(GSP, keep_out_study, PTKO_VAL, "rows/3/keep_out_rate"),
     Table(GSP, keep_out_test, PTKO_TEST, "rows/2/mean_score"),
+    Table(GSN, clearance_study, NAVCS_VAL, "rows/5/collisions"),
     Table(M2, maze2d_open, MAZE, f"{OL}/fpg-paper/path_length"),
     Table(M2, maze2d_closed_50, MAZE, f"{C50}/tg/mean_collision_steps"),
     Table(M2, maze2d_closed_200, CL200, "methods/none/mean_episode_steps"),
