@@ -49,7 +49,9 @@ def test_study_rows_routes_and_the_stable_step(tiny_checkpoint, tmp_path):
     paths = {(r["method"], r["gamma"]): r["path_length"] for r in study["rows"]}
     assert paths[("tg", 0.5)] != paths[("none", 0.0)]
     text = format_clearance_study(study)
-    assert "validation episodes per row (2 routes)" in text and text.count("\n") == 1 + len(study["rows"])
+    assert "validation episodes per row (2 routes)" in text and text.count("\n") == 2 + len(study["rows"])
+    assert study["gamma_choice"]["gamma"] == 0.5 and text.endswith("gamma for the test run "
+                                                                   "(docs/guidance_study_imagenav.md): 0.5")
     assert plot_clearance_pareto(study, tmp_path / "p.png").stat().st_size > 10_000
 
 
