@@ -219,6 +219,7 @@ PM_NOW = "pointmaze_eval.json"  # the same command with the v4 planner
 NAV1 = "history/imagenav-v1/"  # the v1 ImageNav checkpoints' results (docs/history/imagenav_v1.md)
 NAV = NAV1 + "imagenav_eval.json"
 UNC = NAV1 + "imagenav_uncertainty.json"
+UNC_NOW = "imagenav_uncertainty.json"  # the TFDS study on the shipped (v2) checkpoint
 NAV_NOW = "imagenav_eval.json"  # the shipped (v2) ImageNav checkpoints' table
 NAVLAT_NOW = "bench_latency_imagenav.json"
 NAV_DIAG_V1 = NAV1 + "imagenav_diagnosis.json"  # tools/diagnose_imagenav_policy.py on the v1 checkpoints
@@ -1017,6 +1018,16 @@ NUMBERS += [
     Num(GSN, "13.0", NAV_NOW, _nav("nomad", "path_length"), f1, "against {} m unguided)"),
     Num(GSN, "0.351", NAVCS_TEST, _KO(1, "success"), f3, "same step length: {} against 0.281"),
     Num(GSN, "57", NAVCS_TEST, _KO(1, "n"), d, "not shown by {} episodes"),
+    # ---- docs/imagenav_results.md: the TFDS uncertainty study on the v2 checkpoint
+    Num(IN_NOW, "105", UNC_NOW, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
+    Num(IN_NOW, "590", UNC_NOW, "n_nominal_decisions", d, "windows from the {}\ndecisions"),
+    Num(IN_NOW, "0.615", UNC_NOW, "auroc/noise", f3, "occlusion (AUROC {} and 0.640"),
+    Num(IN_NOW, "0.640", UNC_NOW, "auroc/occlusion", f3, "(AUROC 0.615 and {}, against"),
+    Num(IN_NOW, "0.430", UNC, "auroc/noise", f3, "against {} and\n0.503 for v1"),
+    Num(IN_NOW, "0.503", UNC, "auroc/occlusion", f3, "0.430 and\n{} for v1"),
+    Num(IN_NOW, "0.536", UNC_NOW, "auroc/wrong_goal", f3, "a wrong goal image ({})"),
+    Num(IN_NOW, "0.597", UNC_NOW, "auroc/pooled", f3, "weak detector: pooled {}, on 5"),
+    Num(README, "0.597", UNC_NOW, "auroc/pooled", f3, "a weak signal (pooled AUROC {})"),
 ]
 
 
@@ -1241,6 +1252,10 @@ def imagenav_latency_now(r: Results) -> list[Block]:
 
 def imagenav_policy_speed_now(r: Results) -> list[Block]:
     return imagenav_policy_speed(r, NAVLAT_NOW)
+
+
+def imagenav_uncertainty_now(r: Results) -> list[Block]:
+    return imagenav_uncertainty(r, UNC_NOW)
 
 
 def imagenav_uncertainty(r: Results, name: str = UNC) -> list[Block]:
@@ -1565,6 +1580,7 @@ TABLES: list[Table] = [
     Table(IN, imagenav_groups, NAV, "methods/full/by_group/indoor/spl/mean"),
     Table(IN, imagenav_scenes, NAV, "methods/nomad/by_scene/indoor-4/collisions/mean"),
     Table(IN, imagenav_uncertainty, UNC, "auroc/pooled"),
+    Table(IN_NOW, imagenav_uncertainty_now, UNC_NOW, "auroc/noise"),
     Table(IN, imagenav_latency, NAVLAT, "rows/3/denoise_ms"),
     Table(PMD, pointmaze, PM, f"{PM32}/finetuned none/plans_through_walls"),
     Table(PMD, pointmaze_now, PM_NOW, f"{PM16}/builtin none/plans_through_walls"),

@@ -234,8 +234,11 @@ def run_uncertainty_study(settings: UncertaintySettings, policy: Any = None, pro
         pooled.append(positives)
         auroc[kind] = _auroc(roc_auc_score, positives, negatives)
     auroc["pooled"] = _auroc(roc_auc_score, np.concatenate(pooled), negatives) if pooled else None
+    from fpg_gym.policies import checkpoint_sha256
+
     summary = {
-        "settings": {**settings.__dict__, "routes": routes},
+        "settings": {**settings.__dict__, "routes": routes,
+                     "checkpoint_sha256": checkpoint_sha256(settings.checkpoint)},
         "auroc": auroc,
         "n_nominal_decisions": int(negatives.size),
         "n_perturbed_decisions": {k: int(sum(t.perturbed.sum() for t in traces if t.perturbation == k))

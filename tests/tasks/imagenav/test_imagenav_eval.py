@@ -150,6 +150,9 @@ def test_uncertainty_study_and_figures(checkpoints, tmp_path):
     assert set(summary["auroc"]) == {"noise", "occlusion", "wrong_goal", "pooled"}
     assert all(0.0 <= v <= 1.0 for v in summary["auroc"].values())
     assert summary["n_perturbed_decisions"] == {"noise": 6, "occlusion": 6, "wrong_goal": 6}
+    from fpg_gym.policies import checkpoint_sha256
+
+    assert summary["settings"]["checkpoint_sha256"] == checkpoint_sha256(checkpoints[0])
     assert len(traces) == 8 and all(t.log_tfds.size == 6 and np.isfinite(t.log_tfds).all() for t in traces)
     assert traces[0].candidates[0].shape == (2, 8, 2)
     assert plot_uncertainty(traces, tmp_path / "u.png").is_file()
