@@ -36,14 +36,10 @@ GAMMA_RULE = ("among the gammas at which tg's success rate is at most one episod
 
 def choose_gamma(study: dict[str, Any]) -> float:
     """The test run's gamma by :data:`GAMMA_RULE`, from a validation study with an unguided and a ``tg`` row."""
-    rows = study["rows"]
-    base = [r for r in rows if r["method"] == "none"]
-    tg = sorted((r for r in rows if r["method"] == "tg"), key=lambda r: r["gamma"])
-    if not base or not tg:
-        raise ValueError("choosing gamma needs the study's unguided row and its tg rows")
-    if study.get("seed_range") != "validation":
-        raise ValueError(f"gamma is chosen on a validation study, not on {study.get('seed_range')!r} routes")
-    floor = base[0]["success"] - 1.0 / base[0]["n"] - 1e-9
+    from fpg_gym.evaluation.studies import baseline_and_tg_rows
+
+    base, tg = baseline_and_tg_rows(study, study["rows"], "routes")
+    floor = base["success"] - 1.0 / base["n"] - 1e-9
     close = [r for r in tg if r["success"] >= floor]
     if close:
         return float(min(close, key=lambda r: (r["collisions"], r["gamma"]))["gamma"])

@@ -37,14 +37,10 @@ GAMMA_RULE = ("the lowest open-loop tg collision rate with the stable step among
 def choose_gamma(study: dict[str, Any]) -> float:
     """The test table's gamma by :data:`GAMMA_RULE`, from a validation study with an unguided and stable ``tg``
     rows."""
-    if study.get("seed_range") != "validation":
-        raise ValueError(f"gamma is chosen on a validation study, not on {study.get('seed_range')!r} maps")
-    rows = study["open_loop"]
-    base = [r for r in rows if r["method"] == "none"]
-    tg = [r for r in rows if r["method"] == "tg" and r["step"] == "stable"]
-    if not base or not tg:
-        raise ValueError("choosing gamma needs the study's unguided row and its stable-step tg rows")
-    short = [r for r in tg if r["path_length"] <= 1.15 * base[0]["path_length"]]
+    from fpg_gym.evaluation.studies import baseline_and_tg_rows
+
+    base, tg = baseline_and_tg_rows(study, study["open_loop"], "maps", keep=lambda r: r["step"] == "stable")
+    short = [r for r in tg if r["path_length"] <= 1.15 * base["path_length"]]
     if not short:
         raise ValueError("no stable-step tg row keeps the path within +15% of unguided")
     return float(min(short, key=lambda r: (r["collision_rate"], r["gamma"]))["gamma"])

@@ -34,14 +34,10 @@ GAMMA_RULE = ("the smallest gamma at which tg's keep_out_rate is at most half th
 
 def choose_gamma(study: dict[str, Any]) -> float:
     """The test run's gamma by :data:`GAMMA_RULE`, from a validation study with an unguided and a ``tg`` row."""
-    rows = study["rows"]
-    base = [r for r in rows if r["method"] == "none"]
-    tg = sorted((r for r in rows if r["method"] == "tg"), key=lambda r: r["gamma"])
-    if not base or not tg:
-        raise ValueError("choosing gamma needs the study's unguided row and its tg rows")
-    if study.get("seed_range") != "validation":
-        raise ValueError(f"gamma is chosen on a validation study, not on {study.get('seed_range')!r} seeds")
-    score, rate = base[0]["mean_score"], base[0]["keep_out_rate"]
+    from fpg_gym.evaluation.studies import baseline_and_tg_rows
+
+    base, tg = baseline_and_tg_rows(study, study["rows"], "seeds")
+    score, rate = base["mean_score"], base["keep_out_rate"]
     close = [r for r in tg if r["mean_score"] >= score - 0.05]
     halved = [r for r in close if r["keep_out_rate"] <= 0.5 * rate]
     if halved:
