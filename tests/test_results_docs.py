@@ -202,7 +202,8 @@ CHOICE = "maze2d_checkpoint_choice.json"
 DIAG_V3 = V3 + "maze2d_diagnosis.json"
 DIAG_NOW = "maze2d_diagnosis.json"
 CL200_NOW = "maze2d_closed_loop_200.json"
-MAZE_STABLE_EXACT_NOW = "maze2d_eval_stable_exact50.json"  # + fpg+tg (exact normal), first 50 test maps
+MAZE_STABLE_EXACT_NOW = "maze2d_eval_stable_exact.json"  # + fpg+tg (exact normal), all 200 test maps
+MAZE_STABLE_EXACT50 = "maze2d_eval_stable_exact50.json"  # the same, an earlier run on the first 50 test maps
 M2_NOW = "docs/maze2d_results.md"
 SB3_NOW = "sb3_comparison_maze2d.json"
 STUDY_NOW = "maze2d_guidance_study_validation.json"
@@ -366,8 +367,8 @@ NUMBERS: list[Num] = [
     Num(M2_NOW, "+10%", MAZE_STABLE_NOW, "methods/fpg-ops+tg/path_length", lambda v: f"{v:+.0%}",
         "**not met** (0.160 at {})", derive=lambda a, b: a / b - 1,
         more=(f"{MAZE_STABLE_NOW}:methods/none/path_length",)),
-    Num(M2_NOW, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "| stable step {} vs 0.170, same"),
-    Num(M2_NOW, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "stable step 0.160 vs {}, same"),
+    Num(M2_NOW, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "| stable step {} (FPG-OPS) and"),
+    Num(M2_NOW, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "(exact normal) vs {}, same path"),
     Num(M2_NOW, "0.265", MAZE_NOW, "methods/none/collision_rate", f3, "it collides on {} of the test"),
     Num(M2_NOW, "0.445", MAZE, f"{OL}/none/collision_rate", f3, "maps (v3: {} on its own"),
     Num(M2_NOW, "0.265", MAZE_STABLE_NOW, "methods/none/collision_rate", f3, "open loop as well ({} -> 0.170)"),
@@ -414,9 +415,18 @@ NUMBERS: list[Num] = [
     Num(M2_NOW, "900,263", DIAG_NOW, "map_seeds/1", fx(",d"), "Validation maps 900,200-{}; each probe"),
     Num(M2_NOW, "0.297", DIAG_NOW, "probes/published (DDPM-10, K=4)/collision_rate", f3, "steps ({} with 10 DDPM"),
     Num(M2_NOW, "0.250", DIAG_NOW, "probes/DDPM-100/collision_rate", f3, "DDPM steps, {} with 100)"),
-    Num(M2_NOW, "50", MAZE_STABLE_EXACT_NOW, "n_maps", d, "so it ran on the first {} test\nmaps"),
-    Num(M2_NOW, "0.120", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "collides least ({} against"),
-    Num(M2_NOW, "0.140", MAZE_STABLE_EXACT_NOW, "methods/tg/collision_rate", f3, "(0.120 against {} for raw"),
+    Num(M2_NOW, "200", MAZE_STABLE_EXACT_NOW, "n_maps", d, "here), on all {} test maps, beside"),
+    Num(M2_NOW, "0.175", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "lower collisions: {}, against"),
+    Num(M2_NOW, "0.170", MAZE_STABLE_EXACT_NOW, "methods/tg/collision_rate", f3, "against {} for raw\nguidance"),
+    Num(M2_NOW, "0.160", MAZE_STABLE_EXACT_NOW, "methods/fpg-ops+tg/collision_rate", f3, "guidance and {} for FPG-OPS"),
+    Num(M2_NOW, "0.60", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/guidance_step_length", f2, "applied step ({} against"),
+    Num(M2_NOW, "0.59", MAZE_STABLE_EXACT_NOW, "methods/tg/guidance_step_length", f2, "(0.60 against {} workspace"),
+    Num(M2_NOW, "50", MAZE_STABLE_EXACT50, "n_maps", d, "on the first {} maps alone (`--maps 50`"),
+    Num(M2_NOW, "0.120", MAZE_STABLE_EXACT50, "methods/fpg+tg/collision_rate", f3, "ahead there, {} against"),
+    Num(M2_NOW, "0.140", MAZE_STABLE_EXACT50, "methods/tg/collision_rate", f3, "0.120 against {}; on all"),
+    Num(M2_NOW, "0.175", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "and {} (exact normal) vs"),
+    Num(M2_NOW, "0.175", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "exact Fisher normal ({} on all"),
+    Num(README, "0.175", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "exact Fisher normal: {}, at"),
     Num(M2_NOW, "99", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "`fpg` costs about {} forward"),
     Num(M2_NOW, "99", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "about\n{} forward passes per"),
     # ---- docs/guidance_study.md (the shipped planner)
@@ -1123,7 +1133,7 @@ def maze2d_closed_200_now(r: Results) -> list[Block]:
 
 
 def maze2d_stable_exact_now(r: Results) -> list[Block]:
-    """The stable step with the exact Fisher normal (fpg+tg) on the first 50 test maps."""
+    """The stable step with the exact Fisher normal (fpg+tg) beside the other rows, on all 200 test maps."""
     t = r[MAZE_STABLE_EXACT_NOW]
     return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
 
@@ -1695,6 +1705,17 @@ def test_each_number_catches_a_changed_value(num: Num) -> None:
 def test_numbers_table_has_no_duplicates() -> None:
     keys = [(n.page, n.context, n.written) for n in NUMBERS]
     assert len(keys) == len(set(keys)), [k for k in keys if keys.count(k) > 1]
+
+
+def test_maze2d_exact_run_repeats_the_stable_table() -> None:
+    """docs/maze2d_results.md: the exact-normal run's other rows are the stable table's (same maps and noise)."""
+    stable, exact = (json.loads((RESULTS / name).read_text()) for name in (MAZE_STABLE_NOW, MAZE_STABLE_EXACT_NOW))
+    assert stable["map_seeds"] == exact["map_seeds"] and stable["sampler"] == exact["sampler"]
+    for method, row in stable["methods"].items():
+        other = exact["methods"][method]
+        assert (row["collision_rate"], row["success_rate"]) == (other["collision_rate"], other["success_rate"])
+        assert abs(row["path_length"] - other["path_length"]) < 1e-4
+    assert "path\nlengths that differ by less than 1e-4." in (ROOT / "docs" / "maze2d_results.md").read_text()
 
 
 def test_maze2d_model_card_names_the_shipped_file() -> None:
