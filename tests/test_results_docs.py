@@ -248,6 +248,10 @@ PTKO_VAL = "pusht_keep_out_study_validation.json"  # the keep-out sweep (validat
 PTKO_TEST = "pusht_keep_out_study_test.json"  # its chosen gamma on the test seeds
 NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
 NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
+NAV_ABL_NOW = "imagenav_ablation.json"  # the v2 ablation rows, the same episodes as the table's
+#: (row, minus row) pairs of docs/imagenav_results.md's paired ablation table
+NAV_ABL_PAIRS = (("nomad+blend", "nomad"), ("nomad+randblend", "nomad"), ("nomad+blend", "nomad+randblend"),
+                 ("full", "nomad+fpg+randblend"), ("nomad+fpg+randblend", "nomad+fpg"))
 GSP = "docs/guidance_study_pusht.md"
 GSN = "docs/guidance_study_imagenav.md"
 _KO = "rows/{}/{}".format  # a row's field in a study JSON
@@ -331,7 +335,13 @@ NUMBERS: list[Num] = [
     Num(README, "35.1%", NAVCS_TEST, _KO(1, "success"), pct(1), "at 28.1% and {} success"),
     Num(README, "21.1%", NAV_NOW, _nav("vint", "success"), pct(1), "windows reaches {} / 0.74 (v1's"),
     Num(README, "0.74", NAV_NOW, _nav("vint", "collisions"), f2, "windows reaches 21.1% / {} (v1's"),
-    Num(README, "36.8%", NAV, _nav("vint", "success"), pct(1), "reached\n  {}). The ablation"),
+    Num(README, "36.8%", NAV, _nav("vint", "success"), pct(1), "reached\n  {}). In the v2 ablation"),
+    Num(IN_NOW, "0.60", NAV_ABL_NOW, _nav("nomad+blend", "collisions"), f2, "lowers collisions by {} per episode",
+        derive=lambda a, b: b - a, more=(f"{NAV_NOW}:{_nav('nomad', 'collisions')}",)),
+    Num(IN_NOW, "0.53", NAV_ABL_NOW, _nav("nomad+randblend", "collisions"), f2, "with random weights by {};",
+        derive=lambda a, b: b - a, more=(f"{NAV_NOW}:{_nav('nomad', 'collisions')}",)),
+    Num(IN_NOW, "0.70", NAV_ABL_NOW, _nav("nomad+fpg+randblend", "collisions"), f2, "lowers them by {}. All",
+        derive=lambda a, b: b - a, more=(f"{NAV_NOW}:{_nav('nomad+fpg', 'collisions')}",)),
     Num(README, "66", NAVLAT_NOW, "rows", f0, "The full method takes {} ms per decision",
         derive=lambda rows: lat(rows, "full", 4)),
     Num(README, "1.9", EVAL, "ratio_to_num_envs_1/2-processes", f1, "({}x on\n2 cores for two envs"),
@@ -1256,6 +1266,38 @@ def imagenav_scenes_now(r: Results) -> list[Block]:
     return imagenav_scenes(r, NAV_NOW)
 
 
+def imagenav_ablation_overall_now(r: Results) -> list[Block]:
+    return imagenav_overall(r, NAV_ABL_NOW)
+
+
+def imagenav_ablation_groups_now(r: Results) -> list[Block]:
+    return imagenav_groups(r, NAV_ABL_NOW)
+
+
+def _nav_episodes(row: dict, key: str) -> list[float]:
+    """One row's per-episode values, routes in name order, repeats in order."""
+    return [float(v) for route in sorted(row["by_route"]) for v in row["by_route"][route][key]]
+
+
+def imagenav_ablation_paired_now(r: Results) -> list[Block]:
+    """Paired differences over the episodes the table's rows and the ablation's rows share (same seeds)."""
+    from fpg_gym.core.stats import t_interval
+
+    rows = {**r[NAV_NOW]["methods"], **r[NAV_ABL_NOW]["methods"]}
+    assert r[NAV_NOW]["seeds"] == r[NAV_ABL_NOW]["seeds"]
+    sign = minus("+.2f")
+    lines = ["| rows | success difference [95% CI] | collisions / episode difference [95% CI] |", "|---" * 3 + "|"]
+    for first, second in NAV_ABL_PAIRS:
+        cells = []
+        for key in ("success", "collisions"):
+            diff = [a - b for a, b in zip(_nav_episodes(rows[first], key), _nav_episodes(rows[second], key),
+                                          strict=True)]
+            lo, hi = t_interval(diff)
+            cells.append(f"{sign(sum(diff) / len(diff))} [{sign(lo)}, {sign(hi)}]")
+        lines.append(f"| `{first}` − `{second}` | " + " | ".join(cells) + " |")
+    return [lines]
+
+
 def imagenav_latency_now(r: Results) -> list[Block]:
     return imagenav_latency(r, NAVLAT_NOW)
 
@@ -1564,6 +1606,10 @@ TABLES: list[Table] = [
     Table(M2_NOW, maze2d_closed_now, MAZE_CL_NOW, "methods/tg/mean_collision_steps"),
     Table(M2_NOW, maze2d_stable_now, MAZE_STABLE_NOW, "methods/tg/collision_rate"),
     Table(M2_NOW, maze2d_stable_exact_now, MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/path_length"),
+    Table(IN_NOW, imagenav_ablation_overall_now, NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
+    Table(IN_NOW, imagenav_ablation_groups_now, NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
+    Table(IN_NOW, imagenav_ablation_paired_now, NAV_ABL_NOW,
+          "methods/nomad+fpg+randblend/by_route/open-0-0/collisions/0"),
     Table(M2_NOW, sb3_agents_now, SB3_NOW, "agents/expert/path_length"),
     Table(M2_NOW, maze2d_closed_200_now, CL200_NOW, "methods/tg/mean_episode_steps"),
     Table(M2_NOW, sb3_sac_agents, SAC, "agents/random/path_length"),
