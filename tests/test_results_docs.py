@@ -248,6 +248,7 @@ PTKO_VAL = "pusht_keep_out_study_validation.json"  # the keep-out sweep (validat
 PTKO_TEST = "pusht_keep_out_study_test.json"  # its chosen gamma on the test seeds
 NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
 NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
+NAV_CHOICE = "imagenav_checkpoint_choice.json"  # tools/choose_imagenav_checkpoint.py: step 18,000 vs 24,000
 NAV_ABL_NOW = "imagenav_ablation.json"  # the v2 ablation rows, the same episodes as the table's
 #: (row, minus row) pairs of docs/imagenav_results.md's paired ablation table
 NAV_ABL_PAIRS = (("nomad+blend", "nomad"), ("nomad+randblend", "nomad"), ("nomad+blend", "nomad+randblend"),
@@ -1269,6 +1270,20 @@ def imagenav_scenes_now(r: Results) -> list[Block]:
     return imagenav_scenes(r, NAV_NOW)
 
 
+def imagenav_checkpoint_choice(r: Results) -> list[Block]:
+    """docs/policies_imagenav.md: the NoMaD-style run's checkpoints on the validation routes."""
+    t = r[NAV_CHOICE]
+    lines = ["| checkpoint | training step | success rate [95% CI] | collisions / episode [95% CI] | episodes "
+             "| sha256 | chosen |", "|---" * 7 + "|"]
+    for row in t["rows"]:
+        chosen = "yes" if row["candidate_sha256"] == t["chosen_sha256"] else "no"
+        lines.append(f"| `{Path(row['candidate']).name}` | {row['train_step']:,} "
+                     f"| {row['success_rate']:.3f} {_ci(row['success_rate_ci'], '.3f')} "
+                     f"| {row['collisions']:.2f} {_ci(row['collisions_ci'], '.2f')} | {row['episodes']} "
+                     f"| `{row['candidate_sha256'][:12]}` | {chosen} |")
+    return [lines]
+
+
 def imagenav_ablation_overall_now(r: Results) -> list[Block]:
     return imagenav_overall(r, NAV_ABL_NOW)
 
@@ -1609,6 +1624,7 @@ TABLES: list[Table] = [
     Table(M2_NOW, maze2d_closed_now, MAZE_CL_NOW, "methods/tg/mean_collision_steps"),
     Table(M2_NOW, maze2d_stable_now, MAZE_STABLE_NOW, "methods/tg/collision_rate"),
     Table(M2_NOW, maze2d_stable_exact_now, MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/path_length"),
+    Table("docs/policies_imagenav.md", imagenav_checkpoint_choice, NAV_CHOICE, "rows/1/collisions"),
     Table(IN_NOW, imagenav_ablation_overall_now, NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
     Table(IN_NOW, imagenav_ablation_groups_now, NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
     Table(IN_NOW, imagenav_ablation_paired_now, NAV_ABL_NOW,

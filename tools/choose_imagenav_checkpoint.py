@@ -1,0 +1,82 @@
+"""Choose an ImageNav NoMaD-style checkpoint on the validation routes, from one ``fpg-gym eval imagenav`` run each.
+
+    fpg-gym eval imagenav --policy runs/nomad_v2/checkpoints/step_018000 --route-set validation \
+        --validation-routes 16 --repeats 3 --methods nomad --json val_step_018000.json   # the same for each candidate
+    python tools/choose_imagenav_checkpoint.py --json docs/results/imagenav_checkpoint_choice.json \
+        val_step_018000.json val_step_024000.json
+
+The first eval is the incumbent (the checkpoint shipped now). The rule, fixed before the later candidates were
+evaluated, is this: a later candidate replaces the incumbent only if its ``nomad`` success rate is higher and its
+collisions per episode are not higher. Among several such candidates, the highest success wins, and on a tie the
+one listed first. Every eval must be of the ``nomad`` row on the validation routes (``--route-set validation``),
+with the same routes, repeats and seeds, because this is a choice. The JSON records each candidate with its
+sha256, the rule and the chosen sha256.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+RULE = ("a later candidate replaces the first (the incumbent) only if its success rate is higher and its collisions "
+        "per episode are not higher; among such candidates the highest success, ties: the one listed first")
+
+
+def candidate_row(path: Path) -> dict:
+    """One candidate's row from its eval JSON; refuses anything but a ``nomad`` run on the validation routes."""
+    table = json.loads(path.read_text())
+    settings = table["settings"]
+    if settings.get("route_set") != "validation":
+        raise ValueError(f"{path}: expected an eval on --route-set validation, got {settings.get('route_set')!r}")
+    if "nomad" not in table["methods"]:
+        raise ValueError(f"{path}: expected a 'nomad' row, got {sorted(table['methods'])}")
+    overall = table["methods"]["nomad"]["overall"]
+    step = re.search(r"step_(\d+)", str(settings["checkpoint"]))
+    return {"candidate": settings["checkpoint"], "candidate_sha256": settings["checkpoint_sha256"],
+            "train_step": int(step.group(1)) if step else None,
+            "success_rate": overall["success"]["mean"], "success_rate_ci": overall["success"]["ci"],
+            "collisions": overall["collisions"]["mean"], "collisions_ci": overall["collisions"]["ci"],
+            "episodes": overall["success"]["n"], "routes": table["routes"], "repeats": table["repeats"],
+            "seeds": table["seeds"], "eval_json": path.name}
+
+
+def choose(rows: list[dict]) -> dict:
+    """The chosen row by :data:`RULE` (``rows[0]`` is the incumbent)."""
+    if len(rows) < 2:
+        raise ValueError(f"expected an incumbent and at least one candidate, got {len(rows)} eval(s)")
+    incumbent = rows[0]
+    for row in rows[1:]:
+        if (row["routes"], row["repeats"], row["seeds"]) != (incumbent["routes"], incumbent["repeats"],
+                                                             incumbent["seeds"]):
+            raise ValueError(f"{row['eval_json']}: routes, repeats or seeds differ from {incumbent['eval_json']}")
+    better = [row for row in rows[1:] if row["success_rate"] > incumbent["success_rate"]
+              and row["collisions"] <= incumbent["collisions"]]
+    if not better:
+        return incumbent
+    best = max(row["success_rate"] for row in better)
+    return next(row for row in better if row["success_rate"] == best)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("evals", nargs="+", type=Path, help="eval JSONs, the incumbent's first")
+    parser.add_argument("--json", required=True, type=Path, help="output JSON (refuses to overwrite without --force)")
+    parser.add_argument("--force", action="store_true")
+    args = parser.parse_args(argv)
+    if args.json.exists() and not args.force:
+        parser.error(f"{args.json} exists; pass --force to replace it")
+    rows = [candidate_row(path) for path in args.evals]
+    chosen = choose(rows)
+    out = {"command": "python tools/choose_imagenav_checkpoint.py " + " ".join(sys.argv[1:] if argv is None else argv),
+           "rule": RULE, "rows": rows, "chosen": chosen["candidate"], "chosen_sha256": chosen["candidate_sha256"]}
+    args.json.write_text(json.dumps(out, indent=1) + "\n")
+    print(f"chosen: {chosen['candidate']} (success {chosen['success_rate']:.3f}, "
+          f"collisions {chosen['collisions']:.2f})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
