@@ -246,6 +246,7 @@ PTE = "docs/envs/pusht.md"
 PI = "docs/policies_imagenav.md"
 PTKO_VAL = "pusht_keep_out_study_validation.json"  # the keep-out sweep (validation seeds)
 PTKO_TEST = "pusht_keep_out_study_test.json"  # its chosen gamma on the test seeds
+PTKO_EXACT = "pusht_keep_out_study_test_exact.json"  # the exact-normal fpg+tg row at that gamma, the same seeds
 NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
 NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
 NAV_CHOICE = "imagenav_checkpoint_choice.json"  # tools/choose_imagenav_checkpoint.py: step 18,000 vs 24,000
@@ -313,6 +314,8 @@ NUMBERS: list[Num] = [
         derive=lambda rows: rows[0]["mean_score"] - rows[1]["mean_score"]),
     Num(README, "0.054", PTKO_TEST, _KO(2, "keep_out_rate"), f3, "gives the same ({}, score 0.788)"),
     Num(README, "0.788", PTKO_TEST, _KO(2, "mean_score"), f3, "(0.054, score {})"),
+    Num(README, "0.054", PTKO_EXACT, _KO(0, "keep_out_rate"), f3, "exact Fisher normal ({}, score 0.810)"),
+    Num(README, "0.810", PTKO_EXACT, _KO(0, "mean_score"), f3, "normal (0.054, score {})"),
     Num(README, "50/50", PM_NOW, f"{PM16}/finetuned none/metrics/success", same(lambda r: f"{count(r)}/{r['n']}"),
         "reaches the goal in\n  {} episodes with and without FPG",
         derive=lambda *rates: rates,
@@ -1011,6 +1014,13 @@ NUMBERS += [
         derive=lambda rows: rows[0]["mean_score"] - rows[1]["mean_score"]),
     Num(GSP, "0.054", PTKO_TEST, _KO(2, "keep_out_rate"), f3, "TG** ({} steps inside, score 0.788)"),
     Num(GSP, "0.788", PTKO_TEST, _KO(2, "mean_score"), f3, "steps inside, score {})"),
+    Num(GSP, "0.054", PTKO_EXACT, _KO(0, "keep_out_rate"), f3, "either: {} of the steps inside"),
+    Num(GSP, "0.810", PTKO_EXACT, _KO(0, "mean_score"), f3, "a\nscore of {}, against"),
+    Num(GSP, "0.052", PTKO_TEST, _KO(1, "keep_out_rate"), f3, "against {} and 0.792 for raw"),
+    Num(GSP, "0.792", PTKO_TEST, _KO(1, "mean_score"), f3, "0.052 and {} for raw"),
+    Num(GSP, "8", PTKO_EXACT, "settings/gammas/0", f0, "--methods fpg+tg --gammas {} --no-baseline"),
+    Num(GSP, "993", PTKO_EXACT, "seconds", f0, "The row took {} s, against"),
+    Num(GSP, "219", PTKO_TEST, "seconds", f0, "s, against {} s for the three rows"),
     Num(GSP, "0.835", PUSHT4, "methods/none/mean_score", f3, "none` row on the same seeds (score {} in"),
     # ---- docs/guidance_study_imagenav.md: the clearance study (validation routes), then its gamma on the suite
     Num(GSN, "16", NAVCS_VAL, "routes", d, "(16\nroutes, one episode each", derive=len),
@@ -1593,6 +1603,10 @@ def keep_out_test(r: Results) -> list[Block]:
     return keep_out_study(r, PTKO_TEST)
 
 
+def keep_out_test_exact(r: Results) -> list[Block]:
+    return keep_out_study(r, PTKO_EXACT)
+
+
 def clearance_study(r: Results, name: str = NAVCS_VAL) -> list[Block]:
     """docs/guidance_study_imagenav.md: one line per (method, gamma) of a clearance study."""
     lines = ["| method | gamma (m) | success [95% CI] | collisions / episode [95% CI] | SPL | path length (m) | n |",
@@ -1635,6 +1649,7 @@ TABLES: list[Table] = [
     Table(GS_NOW, guidance_study_now, STUDY_NOW, "open_loop/3/path_length"),
     Table(GSP, keep_out_study, PTKO_VAL, "rows/3/keep_out_rate"),
     Table(GSP, keep_out_test, PTKO_TEST, "rows/2/mean_score"),
+    Table(GSP, keep_out_test_exact, PTKO_EXACT, "rows/0/keep_out_rate"),
     Table(GSN, clearance_study, NAVCS_VAL, "rows/5/collisions"),
     Table(GSN, clearance_test, NAVCS_TEST, "rows/1/success"),
     Table(M2, maze2d_open, MAZE, f"{OL}/fpg-paper/path_length"),
