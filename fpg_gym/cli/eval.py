@@ -153,7 +153,14 @@ def _add_imagenav(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentParser
     evi.add_argument("--num-candidates", type=positive_int, default=d.num_candidates)
     evi.add_argument("--steps", type=positive_int, default=d.num_inference_steps, help="reverse diffusion steps")
     evi.add_argument("--scheduler", default=d.scheduler, choices=["ddim", "ddpm"])
-    evi.add_argument("--gamma", type=non_negative_float, default=d.gamma, help="guidance step size")
+    evi.add_argument("--gamma", type=non_negative_float, default=d.gamma,
+                     help="guidance step size (with --guidance-step stable: metres per reverse step)")
+    evi.add_argument("--guidance-step", default="paper", choices=["paper", "stable"],
+                     help="the step rule of the guided rows: paper (Algorithm 1, the published table) or stable "
+                          "(gamma in metres on the Tweedie estimate, as the clearance study; see docs/sampler.md)")
+    evi.add_argument("--guidance-substep", type=positive_float, default=None,
+                     help="with --guidance-step stable: the longest inner step, metres (default 0.02, the "
+                          "clearance study's)")
     evi.add_argument("--localization", default=d.localization, choices=["learned", "oracle"])
     evi.add_argument("--max-episode-steps", type=positive_int, default=d.max_episode_steps)
     evi.add_argument("--seed-start", type=non_negative_int, default=d.seed_start)
@@ -183,7 +190,12 @@ def _eval_imagenav(args: argparse.Namespace) -> int:
         plot_imagenav_bars,
         run_imagenav_eval,
     )
+    from fpg_gym.tasks.imagenav.settings import ClearanceStudySettings
 
+    if args.guidance_substep is not None and args.guidance_step != "stable":
+        raise ValueError("--guidance-substep applies only with --guidance-step stable (the paper step has no inner steps)")
+    overrides = {} if args.guidance_step == "paper" else {
+        "guidance_step": "stable", "guidance_substep": args.guidance_substep or ClearanceStudySettings.guidance_substep}
     settings = ImageNavEvalSettings(
         checkpoint=args.policy, regression_checkpoint=args.regression_policy,
         routes=tuple(args.routes) if args.routes else None, route_set=args.route_set,
@@ -191,6 +203,7 @@ def _eval_imagenav(args: argparse.Namespace) -> int:
         num_candidates=args.num_candidates, num_inference_steps=args.steps, scheduler=args.scheduler,
         gamma=args.gamma, localization=args.localization, max_episode_steps=args.max_episode_steps,
         seed_start=args.seed_start, num_envs=_num_envs(args), backend=args.backend, workers=args.workers,
+        sampler_overrides=overrides,
     )
     table = run_imagenav_eval(settings, video=args.video, progress=True)
     bars = plot_path(args.json, "bars")

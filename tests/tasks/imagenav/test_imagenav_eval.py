@@ -178,6 +178,32 @@ def test_cli_eval_and_latency(checkpoints, tmp_path, capsys):
     capsys.readouterr()
     assert main(["eval", "imagenav", "--routes", "nowhere-1"]) == 2
     assert "unknown routes" in capsys.readouterr().err
+    assert main(["eval", "imagenav", "--guidance-substep", "0.05"]) == 2
+    assert "--guidance-substep applies only with --guidance-step stable" in capsys.readouterr().err
+
+
+def test_cli_eval_stable_guidance_step(checkpoints, tmp_path):
+    """``--guidance-step stable`` runs the guided rows with the clearance study's step rule and records it; the
+    default keeps the published table's paper step."""
+    from fpg_gym.cli.main import main
+
+    common = ["eval", "imagenav", "--policy", checkpoints[0], "--regression-policy", checkpoints[1], "--routes",
+              "open-0-0", "--repeats", "1", "--max-episode-steps", "3", "--methods", "nomad+fpg",
+              "--num-candidates", "2", "--steps", "2"]
+    paper, stable = tmp_path / "paper.json", tmp_path / "stable.json"
+    assert main([*common, "--json", str(paper)]) == 0
+    assert main([*common, "--guidance-step", "stable", "--gamma", "0.1", "--guidance-substep", "0.05",
+                 "--json", str(stable)]) == 0
+    assert json.loads(paper.read_text())["settings"]["sampler_overrides"] == {}
+    recorded = json.loads(stable.read_text())["settings"]
+    assert recorded["sampler_overrides"] == {"guidance_step": "stable", "guidance_substep": 0.05}
+    assert recorded["gamma"] == 0.1
+    from fpg_gym.policies import load_policy
+    from fpg_gym.tasks.imagenav.protocol import sampler_config
+
+    config = sampler_config(settings(checkpoints, sampler_overrides=recorded["sampler_overrides"]), "nomad+fpg",
+                            load_policy(checkpoints[0]))
+    assert config.guidance_step == "stable" and config.guidance_substep == 0.05
 
 
 def test_cli_collect_and_train(tmp_path):
