@@ -193,7 +193,8 @@ def _eval_imagenav(args: argparse.Namespace) -> int:
     from fpg_gym.tasks.imagenav.settings import ClearanceStudySettings
 
     if args.guidance_substep is not None and args.guidance_step != "stable":
-        raise ValueError("--guidance-substep applies only with --guidance-step stable (the paper step has no inner steps)")
+        raise ValueError("--guidance-substep applies only with --guidance-step stable "
+                         "(the paper step has no inner steps)")
     overrides = {} if args.guidance_step == "paper" else {
         "guidance_step": "stable", "guidance_substep": args.guidance_substep or ClearanceStudySettings.guidance_substep}
     settings = ImageNavEvalSettings(
