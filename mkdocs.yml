@@ -101,6 +101,9 @@ nav:
           - "ImageNav results, v1 checkpoints": history/imagenav_v1.md
           - "Model card, ImageNav NoMaD-style v1": results/history/imagenav-v1/MODEL_CARD_imagenav.md
           - "Model card, ImageNav ViNT-style v1": results/history/imagenav-v1/MODEL_CARD_imagenav_vint.md
+          - "ImageNav results, NoMaD-style v2 at step 18,000": history/imagenav_v2_step18000.md
+          - "ImageNav clearance study, v2 at step 18,000": history/guidance_study_imagenav_v2_step18000.md
+          - "Model card, ImageNav NoMaD-style v2 at step 18,000": results/history/imagenav-v2-step18000/MODEL_CARD_imagenav.md
   - API reference:
       - fpg_gym and fpg_gym.envs: api/fpg_gym.md
       - fpg_gym.core: api/core.md

@@ -251,10 +251,23 @@ NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (v
 NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
 NAV_CHOICE = "imagenav_checkpoint_choice.json"  # tools/choose_imagenav_checkpoint.py: step 18,000 vs 24,000
 NAV_ABL_NOW = "imagenav_ablation.json"  # the v2 ablation rows, the same episodes as the table's
-#: (row, minus row) pairs of docs/imagenav_results.md's paired ablation table
-NAV_ABL_PAIRS = (("nomad+blend", "nomad"), ("nomad+randblend", "nomad"), ("nomad+blend", "nomad+randblend"),
-                 ("full", "nomad+fpg+randblend"), ("nomad+fpg+randblend", "nomad+fpg"))
+#: (row, minus row) pairs of the paired ablation table of the step-18,000 page (docs/history/imagenav_v2_step18000.md)
+NAV18_ABL_PAIRS = (("nomad+blend", "nomad"), ("nomad+randblend", "nomad"), ("nomad+blend", "nomad+randblend"),
+                   ("full", "nomad+fpg+randblend"), ("nomad+fpg+randblend", "nomad+fpg"))
+#: ... and of docs/imagenav_results.md's: the table's guided rows against `nomad` first
+NAV_ABL_PAIRS = (("nomad+fpg", "nomad"), ("full", "nomad"), ("full", "nomad+fpg"), *NAV18_ABL_PAIRS)
 GSP = "docs/guidance_study_pusht.md"
+#: the previous NoMaD-style checkpoint (v2, step 18,000): its results and pages, kept as they were
+NAV18 = "history/imagenav-v2-step18000/"
+NAV18_EVAL = NAV18 + "imagenav_eval.json"
+NAV18_ABL = NAV18 + "imagenav_ablation.json"
+NAV18_CS_VAL = NAV18 + "imagenav_clearance_study_validation.json"
+NAV18_CS_TEST = NAV18 + "imagenav_clearance_study_test.json"
+NAV18_DIAG = NAV18 + "imagenav_diagnosis.json"
+NAV18_UNC = NAV18 + "imagenav_uncertainty.json"
+NAV18_LAT = NAV18 + "bench_latency_imagenav.json"
+IN18 = "docs/history/imagenav_v2_step18000.md"
+GSN18 = "docs/history/guidance_study_imagenav_v2_step18000.md"
 GSN = "docs/guidance_study_imagenav.md"
 _KO = "rows/{}/{}".format  # a row's field in a study JSON
 
@@ -275,6 +288,16 @@ FNL = "bench_latency_fisher.json"
 FNP = "docs/fisher_normal.md"
 FN_MODELS = ("nomad", "pusht", "maze2d", "imagenav")
 FN_HEAD = "| NoMaD-sized (random) | `builtin:pusht` | `builtin:maze2d` | `builtin:imagenav` |"
+
+
+def _paired(first: dict, second: dict, key: str) -> tuple[float, float, float]:
+    """Mean and 95% Student-t interval of the per-episode differences ``first - second`` of two ImageNav rows
+    (``eval imagenav`` rows run on the same episodes)."""
+    from fpg_gym.core.stats import t_interval
+
+    diff = [a - b for a, b in zip(_nav_episodes(first, key), _nav_episodes(second, key), strict=True)]
+    lo, hi = t_interval(diff)
+    return sum(diff) / len(diff), lo, hi
 
 
 def _fn(models: dict, *keys: str, only: Sequence[str] = FN_MODELS) -> list[Any]:
@@ -324,32 +347,37 @@ NUMBERS: list[Num] = [
               f"{PM_NOW}:{PM32}/finetuned fpg-ops+tg/metrics/success")),
     Num(README, "19", NAV_NOW, "routes", d, "ImageNav (pybullet), {} routes x 3 repeats", derive=len),
     Num(README, "3", NAV_NOW, "repeats", d, "19 routes x {} repeats"),
-    Num(README, "26.3%", NAV_NOW, _nav("nomad", "success"), pct(1), "NoMaD-style baseline: {} / 1.39"),
-    Num(README, "1.39", NAV_NOW, _nav("nomad", "collisions"), f2, "NoMaD-style baseline: 26.3% / {}"),
-    Num(README, "3.5%", NAV, _nav("nomad", "success"), pct(1), "(v1: {} / 4.72;"),
-    Num(README, "4.72", NAV, _nav("nomad", "collisions"), f2, "(v1: 3.5% / {};"),
-    Num(README, "33.3%", NAV_NOW, _nav("nomad+fpg", "success"), pct(1), "+ FPG-OPS guidance: {} / 1.09;"),
-    Num(README, "1.09", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "+ FPG-OPS guidance: 33.3% / {};"),
-    Num(README, "28.1%", NAV_NOW, _nav("full", "success"), pct(1), "(+ TFDS blending): {} / 0.65."),
-    Num(README, "0.65", NAV_NOW, _nav("full", "collisions"), f2, "(+ TFDS blending): 28.1% / {}."),
+    Num(README, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "NoMaD-style baseline: {} / 1.16"),
+    Num(README, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "NoMaD-style baseline: 21.1% / {}"),
+    Num(README, "26.3%", NAV18_EVAL, _nav("nomad", "success"), pct(1), "(step 18,000: {} / 1.39;"),
+    Num(README, "1.39", NAV18_EVAL, _nav("nomad", "collisions"), f2, "(step 18,000: 26.3% / {};"),
+    Num(README, "3.5%", NAV, _nav("nomad", "success"), pct(1), "; v1: {} / 4.72)"),
+    Num(README, "4.72", NAV, _nav("nomad", "collisions"), f2, "; v1: 3.5% / {})"),
+    Num(README, "22.8%", NAV_NOW, _nav("nomad+fpg", "success"), pct(1), "+ FPG-OPS guidance: {} / 0.77;"),
+    Num(README, "0.77", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "+ FPG-OPS guidance: 22.8% / {};"),
+    Num(README, "38.6%", NAV_NOW, _nav("full", "success"), pct(1), "(+ TFDS blending): {} / 0.35,"),
+    Num(README, "0.35", NAV_NOW, _nav("full", "collisions"), f2, "(+ TFDS blending): 38.6% / {},"),
+    Num(README, "+0.18 [+0.02, +0.33]", NAV_NOW, "methods/full/by_route/open-0-0/success/0",
+        lambda v: f"{v[0]:+.2f} [{v[1]:+.2f}, {v[2]:+.2f}]", "0.35, {} success over the baseline",
+        derive=lambda _, ms: _paired(ms["full"], ms["nomad"], "success"), more=(f"{NAV_NOW}:methods",)),
     Num(README, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "chosen on validation routes ({} m)"),
-    Num(README, "0.18", NAVCS_TEST, _KO(0, "collisions"), f2, "collisions fall to {}\n  (TSDF-style"),
-    Num(README, "0.19", NAVCS_TEST, _KO(1, "collisions"), f2, "guidance) and {} (FPG-OPS-projected)"),
-    Num(README, "28.1%", NAVCS_TEST, _KO(0, "success"), pct(1), "per episode, at {} and 35.1% success"),
-    Num(README, "35.1%", NAVCS_TEST, _KO(1, "success"), pct(1), "at 28.1% and {} success"),
+    Num(README, "0.19", NAVCS_TEST, _KO(0, "collisions"), f2, "collisions fall to {}\n  (TSDF-style"),
+    Num(README, "0.25", NAVCS_TEST, _KO(1, "collisions"), f2, "guidance) and {} (FPG-OPS-projected)"),
+    Num(README, "35.1%", NAVCS_TEST, "rows", same(pct(1)), "per episode, both at {} success",
+        derive=lambda rows: [row["success"] for row in rows]),
     Num(README, "21.1%", NAV_NOW, _nav("vint", "success"), pct(1), "windows reaches {} / 0.74 (v1's"),
     Num(README, "0.74", NAV_NOW, _nav("vint", "collisions"), f2, "windows reaches 21.1% / {} (v1's"),
-    Num(README, "36.8%", NAV, _nav("vint", "success"), pct(1), "reached\n  {}). In the v2 ablation"),
-    Num(IN_NOW, "16.0", NAV_ABL_NOW, "methods/nomad+fpg+randblend/overall/path_length_successful/mean", f1,
+    Num(README, "36.8%", NAV, _nav("vint", "success"), pct(1), "reached\n  {}). In the ablation"),
+    Num(IN18, "16.0", NAV18_ABL, "methods/nomad+fpg+randblend/overall/path_length_successful/mean", f1,
         "paths are longer ({} m against"),
-    Num(IN_NOW, "14.3", NAV_NOW, "methods/full/overall/path_length_successful/mean", f1, "m against {} m); the"),
-    Num(IN_NOW, "0.60", NAV_ABL_NOW, _nav("nomad+blend", "collisions"), f2, "lowers collisions by {} per episode",
-        derive=lambda a, b: b - a, more=(f"{NAV_NOW}:{_nav('nomad', 'collisions')}",)),
-    Num(IN_NOW, "0.53", NAV_ABL_NOW, _nav("nomad+randblend", "collisions"), f2, "with random weights by {};",
-        derive=lambda a, b: b - a, more=(f"{NAV_NOW}:{_nav('nomad', 'collisions')}",)),
-    Num(IN_NOW, "0.70", NAV_ABL_NOW, _nav("nomad+fpg+randblend", "collisions"), f2, "lowers them by {}. All",
-        derive=lambda a, b: b - a, more=(f"{NAV_NOW}:{_nav('nomad+fpg', 'collisions')}",)),
-    Num(README, "66", NAVLAT_NOW, "rows", f0, "The full method takes {} ms per decision",
+    Num(IN18, "14.3", NAV18_EVAL, "methods/full/overall/path_length_successful/mean", f1, "m against {} m); the"),
+    Num(IN18, "0.60", NAV18_ABL, _nav("nomad+blend", "collisions"), f2, "lowers collisions by {} per episode",
+        derive=lambda a, b: b - a, more=(f"{NAV18_EVAL}:{_nav('nomad', 'collisions')}",)),
+    Num(IN18, "0.53", NAV18_ABL, _nav("nomad+randblend", "collisions"), f2, "with random weights by {};",
+        derive=lambda a, b: b - a, more=(f"{NAV18_EVAL}:{_nav('nomad', 'collisions')}",)),
+    Num(IN18, "0.70", NAV18_ABL, _nav("nomad+fpg+randblend", "collisions"), f2, "lowers them by {}. All",
+        derive=lambda a, b: b - a, more=(f"{NAV18_EVAL}:{_nav('nomad+fpg', 'collisions')}",)),
+    Num(README, "67", NAVLAT_NOW, "rows", f0, "The full method takes {} ms per decision",
         derive=lambda rows: lat(rows, "full", 4)),
     Num(README, "1.9", EVAL, "ratio_to_num_envs_1/2-processes", f1, "({}x on\n2 cores for two envs"),
     # ---- docs/maze2d_results.md: the shipped (v4) planner
@@ -670,61 +698,61 @@ NUMBERS: list[Num] = [
         derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
     Num(IN, "84.0", NAVLAT, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
     # ---- docs/imagenav_results.md (the shipped v2 checkpoints)
-    Num(IN_NOW, "19", NAV_NOW, "routes", d, "the fixed suite `v0`, {} routes:", derive=len),
-    Num(IN_NOW, "3", NAV_NOW, "repeats", d, "* **Repeats:** {} per route"),
-    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "so {} episodes per row"),
-    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "## The table (overall, {} episodes per row)"),
-    Num(IN_NOW, "27", NAV_NOW, "methods/nomad/by_group/open/n", d, "By route group (open: {} episodes; indoor: 30)"),
-    Num(IN_NOW, "30", NAV_NOW, "methods/nomad/by_group/indoor/n", d, "By route group (open: 27 episodes; indoor: {})"),
-    Num(IN_NOW, "300", NAV_NOW, "settings/max_episode_steps", d, "10 collisions, or {} steps"),
-    Num(IN_NOW, "4", NAV_NOW, "settings/num_candidates", d, "* **Sampler:** K = {} candidates"),
-    Num(IN_NOW, "4", NAV_NOW, "settings/num_inference_steps", d, "DDIM with {} steps"),
-    Num(IN_NOW, "0.35", NAV_NOW, "settings/clearance_margin", fx("g"), "DepthClearanceGuidance(camera, margin={})"),
-    Num(IN_NOW, "0.5", NAV_NOW, "settings/detour_weight", fx("g"), "plus `{} * DetourLoss()`"),
-    Num(IN_NOW, "0.5", NAV_NOW, "settings/gamma", fx("g"), "The step size is γ = {}, and"),
-    Num(IN_NOW, "26.3%", NAV_NOW, _nav("nomad", "success"), pct(1), "it reaches {} success with 1.39"),
-    Num(IN_NOW, "1.39", NAV_NOW, _nav("nomad", "collisions"), f2, "success with {} collisions per episode"),
-    Num(IN_NOW, "3.5%", NAV, _nav("nomad", "success"), pct(1), "against {} / 4.72 for v1"),
-    Num(IN_NOW, "4.72", NAV, _nav("nomad", "collisions"), f2, "against 3.5% / {} for v1"),
-    Num(IN_NOW, "21.1%", NAV_NOW, _nav("vint", "success"), pct(1), "windows reaches {} / 0.74 here"),
-    Num(IN_NOW, "0.74", NAV_NOW, _nav("vint", "collisions"), f2, "windows reaches 21.1% / {} here"),
-    Num(IN_NOW, "36.8%", NAV, _nav("vint", "success"), pct(1), "trained on every frame, reached {} on the same"),
-    Num(IN_NOW, "33.3%", NAV_NOW, _nav("nomad+fpg", "success"), pct(1), "raises\n  success to {} and lowers"),
-    Num(IN_NOW, "1.09", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "lowers collisions to {}; the full"),
-    Num(IN_NOW, "0.65", NAV_NOW, _nav("full", "collisions"), f2, "collisions, {} per episode, at 28.1%"),
-    Num(IN_NOW, "28.1%", NAV_NOW, _nav("full", "success"), pct(1), "per episode, at {} success"),
-    Num(IN_NOW, "0.22–1.08", NAV_NOW, "methods/full/overall/collisions/ci", span(".2f", "–"),
+    Num(IN18, "19", NAV18_EVAL, "routes", d, "the fixed suite `v0`, {} routes:", derive=len),
+    Num(IN18, "3", NAV18_EVAL, "repeats", d, "* **Repeats:** {} per route"),
+    Num(IN18, "57", NAV18_EVAL, "methods/nomad/overall/n", d, "so {} episodes per row"),
+    Num(IN18, "57", NAV18_EVAL, "methods/nomad/overall/n", d, "## The table (overall, {} episodes per row)"),
+    Num(IN18, "27", NAV18_EVAL, "methods/nomad/by_group/open/n", d, "By route group (open: {} episodes; indoor: 30)"),
+    Num(IN18, "30", NAV18_EVAL, "methods/nomad/by_group/indoor/n", d, "By route group (open: 27 episodes; indoor: {})"),
+    Num(IN18, "300", NAV18_EVAL, "settings/max_episode_steps", d, "10 collisions, or {} steps"),
+    Num(IN18, "4", NAV18_EVAL, "settings/num_candidates", d, "* **Sampler:** K = {} candidates"),
+    Num(IN18, "4", NAV18_EVAL, "settings/num_inference_steps", d, "DDIM with {} steps"),
+    Num(IN18, "0.35", NAV18_EVAL, "settings/clearance_margin", fx("g"), "DepthClearanceGuidance(camera, margin={})"),
+    Num(IN18, "0.5", NAV18_EVAL, "settings/detour_weight", fx("g"), "plus `{} * DetourLoss()`"),
+    Num(IN18, "0.5", NAV18_EVAL, "settings/gamma", fx("g"), "The step size is γ = {}, and"),
+    Num(IN18, "26.3%", NAV18_EVAL, _nav("nomad", "success"), pct(1), "it reaches {} success with 1.39"),
+    Num(IN18, "1.39", NAV18_EVAL, _nav("nomad", "collisions"), f2, "success with {} collisions per episode"),
+    Num(IN18, "3.5%", NAV, _nav("nomad", "success"), pct(1), "against {} / 4.72 for v1"),
+    Num(IN18, "4.72", NAV, _nav("nomad", "collisions"), f2, "against 3.5% / {} for v1"),
+    Num(IN18, "21.1%", NAV18_EVAL, _nav("vint", "success"), pct(1), "windows reaches {} / 0.74 here"),
+    Num(IN18, "0.74", NAV18_EVAL, _nav("vint", "collisions"), f2, "windows reaches 21.1% / {} here"),
+    Num(IN18, "36.8%", NAV, _nav("vint", "success"), pct(1), "trained on every frame, reached {} on the same"),
+    Num(IN18, "33.3%", NAV18_EVAL, _nav("nomad+fpg", "success"), pct(1), "raises\n  success to {} and lowers"),
+    Num(IN18, "1.09", NAV18_EVAL, _nav("nomad+fpg", "collisions"), f2, "lowers collisions to {}; the full"),
+    Num(IN18, "0.65", NAV18_EVAL, _nav("full", "collisions"), f2, "collisions, {} per episode, at 28.1%"),
+    Num(IN18, "28.1%", NAV18_EVAL, _nav("full", "success"), pct(1), "per episode, at {} success"),
+    Num(IN18, "0.22–1.08", NAV18_EVAL, "methods/full/overall/collisions/ci", span(".2f", "–"),
         "intervals of `full` ({}) and"),
-    Num(IN_NOW, "0.93–1.84", NAV_NOW, "methods/nomad/overall/collisions/ci", span(".2f", "–"), "and `nomad` ({})"),
-    Num(IN_NOW, "26.3%", NAV_NOW, _nav("nomad", "success"), pct(1), "Success >= 50% (measured {})"),
-    Num(IN_NOW, "21.1%", NAV_NOW, _nav("vint", "success"), pct(1), "(met against the retrained one, {};"),
-    Num(IN_NOW, "36.8%", NAV, _nav("vint", "success"), pct(1), "not against v1's {}); collisions"),
-    Num(IN_NOW, "1.39", NAV_NOW, _nav("nomad", "collisions"), f2, "per episode (measured {}; the"),
-    Num(IN_NOW, "0.65", NAV_NOW, _nav("full", "collisions"), f2, "the `full` row reaches {})."),
-    Num(IN_NOW, "12.5", NAV_NOW, "methods/expert/overall/path_length_successful/mean", f1, "the expert's ({} m)"),
-    Num(IN_NOW, "12.9–14.3", NAV_NOW, "methods", span(".1f", "–"), "for every row ({} m)",
+    Num(IN18, "0.93–1.84", NAV18_EVAL, "methods/nomad/overall/collisions/ci", span(".2f", "–"), "and `nomad` ({})"),
+    Num(IN18, "26.3%", NAV18_EVAL, _nav("nomad", "success"), pct(1), "Success >= 50% (measured {})"),
+    Num(IN18, "21.1%", NAV18_EVAL, _nav("vint", "success"), pct(1), "(met against the retrained one, {};"),
+    Num(IN18, "36.8%", NAV, _nav("vint", "success"), pct(1), "not against v1's {}); collisions"),
+    Num(IN18, "1.39", NAV18_EVAL, _nav("nomad", "collisions"), f2, "per episode (measured {}; the"),
+    Num(IN18, "0.65", NAV18_EVAL, _nav("full", "collisions"), f2, "the `full` row reaches {})."),
+    Num(IN18, "12.5", NAV18_EVAL, "methods/expert/overall/path_length_successful/mean", f1, "the expert's ({} m)"),
+    Num(IN18, "12.9–14.3", NAV18_EVAL, "methods", span(".1f", "–"), "for every row ({} m)",
         derive=lambda ms: [v["overall"]["path_length_successful"]["mean"] for k, v in ms.items() if k != "expert"]),
-    Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
-    Num(IN_NOW, "3.1", NAVLAT_NOW, "encode_ms", f1, "Encoding\ntakes {} ms;"),
-    Num(IN_NOW, "72.8", NAVLAT_NOW, "rows", f1, "FPG-OPS at 4 steps ({} ms)", derive=lambda r: lat(r, "fpg-ops", 4)),
-    Num(IN_NOW, "76.5", NAVLAT_NOW, "rows", f1, "NoMaD at 10 steps ({} ms)", derive=lambda r: lat(r, "nomad", 10)),
-    Num(IN_NOW, "2.27", NAVLAT_NOW, "rows", f2, "FPG-OPS costs {}x (10 steps)",
+    Num(IN18, "15", NAV18_LAT, "repeats", d, "median of {} rounds, with the rows interleaved"),
+    Num(IN18, "3.1", NAV18_LAT, "encode_ms", f1, "Encoding\ntakes {} ms;"),
+    Num(IN18, "72.8", NAV18_LAT, "rows", f1, "FPG-OPS at 4 steps ({} ms)", derive=lambda r: lat(r, "fpg-ops", 4)),
+    Num(IN18, "76.5", NAV18_LAT, "rows", f1, "NoMaD at 10 steps ({} ms)", derive=lambda r: lat(r, "nomad", 10)),
+    Num(IN18, "2.27", NAV18_LAT, "rows", f2, "FPG-OPS costs {}x (10 steps)",
         derive=lambda r: lat(r, "fpg-ops", 10) / lat(r, "nomad", 10)),
-    Num(IN_NOW, "2.08", NAVLAT_NOW, "rows", f2, "and {}x (4 steps) of unguided",
+    Num(IN18, "2.08", NAV18_LAT, "rows", f2, "and {}x (4 steps) of unguided",
         derive=lambda r: lat(r, "fpg-ops", 4) / lat(r, "nomad", 4)),
-    Num(IN_NOW, "1.20", NAVLAT_NOW, "rows", f2, "  {}x / 1.18x without it",
+    Num(IN18, "1.20", NAV18_LAT, "rows", f2, "  {}x / 1.18x without it",
         derive=lambda r: lat(r, "fpg-ops-no-tfds", 10) / lat(r, "nomad", 10)),
-    Num(IN_NOW, "1.18", NAVLAT_NOW, "rows", f2, "  1.20x / {}x without it",
+    Num(IN18, "1.18", NAV18_LAT, "rows", f2, "  1.20x / {}x without it",
         derive=lambda r: lat(r, "fpg-ops-no-tfds", 4) / lat(r, "nomad", 4)),
-    Num(IN_NOW, "554", NAVLAT_NOW, "rows", f0, "VJP-Fisher costs {} ms at 10 steps",
+    Num(IN18, "554", NAV18_LAT, "rows", f0, "VJP-Fisher costs {} ms at 10 steps",
         derive=lambda r: lat(r, "vjp-fisher", 10)),
-    Num(IN_NOW, "3.2", NAVLAT_NOW, "rows", f1, "at 10 steps, {}x FPG-OPS.",
+    Num(IN18, "3.2", NAV18_LAT, "rows", f1, "at 10 steps, {}x FPG-OPS.",
         derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
-    Num(IN_NOW, "66.2", NAVLAT_NOW, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
-    Num(IN_NOW, "284", RENDER, "render/0/fps", f0, "single process: **{}** frames/s\n(indoor-0)"),
-    Num(IN_NOW, "260", RENDER, "render/1/fps", f0, "and **{}** frames/s (open-0)"),
-    Num(IN_NOW, "indoor-0", RENDER, "render/0/scene_id", str, "frames/s\n({}) and"),
-    Num(IN_NOW, "open-0", RENDER, "render/1/scene_id", str, "frames/s ({}). The target"),
+    Num(IN18, "66.2", NAV18_LAT, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
+    Num(IN18, "284", RENDER, "render/0/fps", f0, "single process: **{}** frames/s\n(indoor-0)"),
+    Num(IN18, "260", RENDER, "render/1/fps", f0, "and **{}** frames/s (open-0)"),
+    Num(IN18, "indoor-0", RENDER, "render/0/scene_id", str, "frames/s\n({}) and"),
+    Num(IN18, "open-0", RENDER, "render/1/scene_id", str, "frames/s ({}). The target"),
     Num(IN, "73", NAV, "methods", f0, "The eight rows took {} minutes",
         derive=lambda m: sum(r["wall_time_s"] for r in m.values()) / 60),
     # ---- docs/envs/imagenav.md
@@ -889,7 +917,16 @@ NUMBERS: list[Num] = [
     Num(PI, "cpu (x86_64)", NAVLAT_NOW, "device", str, "the evaluation's guidance on the guided rows: {},"),
     Num(PI, "2", NAVLAT_NOW, "torch_threads", d, "{} torch threads, median of 15 rounds"),
     Num(PI, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds with the rows interleaved"),
-    Num(PI, "3.1", NAVLAT_NOW, "encode_ms", f1, "plus the transformer) takes {} ms and is included"),
+    Num(PI, "3.0", NAVLAT_NOW, "encode_ms", f1, "plus the transformer) takes {} ms and is included"),
+    Num(PI, "6", NAV_DIAG, "elapsed_s", f0, "same command re-run, {} minutes)", derive=lambda s: s / 60),
+    Num(PI, "0.063", NAV18_DIAG, "offline/training/diffusion DDIM-4/ade/mean", f3, "further (DDIM-4\n{} to 0.048)"),
+    Num(PI, "0.048", NAV_DIAG, "offline/training/diffusion DDIM-4/ade/mean", f3, "(DDIM-4\n0.063 to {})"),
+    Num(PI, "0.106", NAV18_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean", f3, "on held-out frames ({} to 0.102)"),
+    Num(PI, "0.102", NAV_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean", f3, "(0.106 to {}): the gap"),
+    Num(PI, "0.188 / 1.69", NAV18_DIAG, "closed_loop/nomad, published (DDIM-4, waypoint 2, learned)",
+        lambda row: f"{row['success']['mean']:.3f} / {row['collisions']['mean']:.2f}", "row goes from {} to"),
+    Num(PI, "0.312 / 0.88", NAV_DIAG, "closed_loop/nomad, published (DDIM-4, waypoint 2, learned)",
+        lambda row: f"{row['success']['mean']:.3f} / {row['collisions']['mean']:.2f}", "to {}, the same direction"),
     # ---- docs/fisher_normal.md (fisher_normal.json: tools/measure_fisher_normal.py; bench_latency_fisher.json)
     Num(FNP, "4", FN, "models/nomad/cosines/_states/candidates", same(d), "K = {} candidates, every reverse step",
         derive=lambda *v: v, more=tuple(f"{FN}:models/{m}/cosines/_states/candidates" for m in FN_MODELS[1:])),
@@ -899,7 +936,7 @@ NUMBERS: list[Num] = [
         more=(f"{FN}:models/pusht/cosines/_states/steps", f"{FN}:models/maze2d/cosines/_states/steps")),
     Num(FNP, "0.895", FN, "models/pusht/cosines/hutchinson-16/median", f3, "hutchinson-16 reaches only {} there"),
     Num(FNP, "0.973", FN, "models/pusht/cosines/subspace-8/median", f3, "and subspace-8 {})"),
-    Num(FNP, "0.121–0.228", FN, "models", span(".3f", "–"), "direction on any model ({} against",
+    Num(FNP, "0.121–0.275", FN, "models", span(".3f", "–"), "direction on any model ({} against",
         derive=lambda ms: _fn(ms, "cosines", "ops (fpg-ops)", "median")),
     Num(FNP, "0.094–0.170", FN, "models", span(".3f", "–"), "against {} for a\nrandom direction",
         derive=lambda ms: _fn(ms, "cosines", "random direction", "median")),
@@ -916,9 +953,9 @@ NUMBERS: list[Num] = [
     Num(FNP, "2.00", FN, "models", same(f2), "the slope is {} on the three other models",
         derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_3e-4_3e-3", only=SMOOTH)),
     Num(FNP, "1.75", FN, "models/maze2d/drift/fpg (exact)/slope_3e-4_3e-3", f2, "models and {} on Maze2D"),
-    Num(FNP, "1.94–2.00", FN, "models", span(".2f", "–"), "slopes {} over\nthe whole range on every model",
+    Num(FNP, "1.94–2.01", FN, "models", span(".2f", "–"), "slopes {} over\nthe whole range on every model",
         derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_0.005_0.2")),
-    Num(FNP, "1.3–2.7%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with {} of `tg`'s drift",
+    Num(FNP, "1.3–2.2%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with {} of `tg`'s drift",
         derive=lambda ms: [100 * v for v in _fn(ms, "drift", "fpg (exact)", "drift_vs_tg_at_0.05")]),
     Num(FNP, "1.48", V3 + "fisher_normal_maze2d.json", "models/maze2d/drift/fpg (exact)/slope_0.005_0.2", f2,
         "exact-normal slope over the whole range was {}"),
@@ -926,7 +963,7 @@ NUMBERS: list[Num] = [
         derive=lambda ms: _fn(ms, "drift", "fpg-fd (exact-fd)", "slope_3e-4_3e-3", only=("pusht", "maze2d"))),
     Num(FNP, "0.90–1.46x", FN, "models", lambda v: span(".2f", "–")(v) + "x", "drifts about as much as `tg` ({};",
         derive=lambda ms: _fn(ms, "drift", "fpg-ops", "drift_vs_tg_at_0.05")),
-    Num(FNP, "0.961–0.997", FN, "models", span(".3f", "–"), "At cosine {} (subspace-8",
+    Num(FNP, "0.961–0.998", FN, "models", span(".3f", "–"), "At cosine {} (subspace-8",
         derive=lambda ms: _fn(ms, "cosines", "subspace-8", "median")),
     Num(FNP, "1.00–1.14", FN, "models", span(".2f", "–"), "still first\norder (slopes {});",
         derive=lambda ms: _fn(ms, "drift", "subspace-8", "slope_0.005_0.2") + _fn(ms, "drift", "subspace-8",
@@ -935,7 +972,7 @@ NUMBERS: list[Num] = [
         derive=lambda ms: [c["hutchinson-8"]["ms"] / c["hutchinson-1"]["ms"] for c in _fn(ms, "cost_per_estimate")]),
     Num(FNP, "16", FN, "models/nomad/cosines/_states/output_dims", same(d), "ImageNav, `D` = {}: one",
         derive=lambda *v: v, more=(f"{FN}:models/imagenav/cosines/_states/output_dims",)),
-    Num(FNP, "2.8–2.9x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "stacked pass) {} the one-probe estimate",
+    Num(FNP, "2.8–3.8x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "stacked pass) {} the one-probe estimate",
         derive=lambda ms: [c["exact"]["ms"] / c["hutchinson-1"]["ms"]
                            for c in _fn(ms, "cost_per_estimate", only=("nomad", "imagenav"))]),
     Num(FNP, "12–99", FN, "models", span(".0f", "–"), "it costs {} forward passes per",
@@ -966,7 +1003,7 @@ NUMBERS: list[Num] = [
         derive=lambda rows: bench(rows, "diffusion_policy", "fpg[hutchinson-8]", 4, "cosine_to_exact")),
     Num(FNP, "0.57", FNL, "rows", f2, "subspace-8 {}); on the shipped",
         derive=lambda rows: bench(rows, "diffusion_policy", "fpg[subspace-8]", 4, "cosine_to_exact")),
-    Num(FNP, "0.973–0.997", FN, "models", span(".3f", "–"), "checkpoints subspace-8 is {} (table above)",
+    Num(FNP, "0.973–0.998", FN, "models", span(".3f", "–"), "checkpoints subspace-8 is {} (table above)",
         derive=lambda ms: _fn(ms, "cosines", "subspace-8", "median", only=("pusht", "maze2d", "imagenav"))),
     Num(FNP, "64", FN, "models/maze2d/cosines/_states/output_dims", d, "on Maze2D (`D` = {})"),
     Num(FNP, "7x", FN, "models/maze2d/cost_per_estimate/exact/ms", lambda v: f"{v:.0f}x",
@@ -981,6 +1018,8 @@ NUMBERS: list[Num] = [
         derive=lambda ms: _fn(ms, "seconds")),
     Num(FNP, "18", FN, "models/maze2d/seconds_updates/0", f0, "ImageNav), {} s for the update"),
     Num(FNP, "366", FN, "models/maze2d/seconds_updates/1", f0, "`--models maze2d --update`, {} s)"),
+    Num(FNP, "171", FN, "models/imagenav/seconds_updates/0", f0, "`--models imagenav --update`:\n{} s for v2"),
+    Num(FNP, "171", FN, "models/imagenav/seconds_updates/1", f0, "step 18,000 and {} s for step 24,000"),
     Num(FNP, "636", FNL, "seconds", f0, "{} s for the latency rows"),
     Num(FNP, "16", FN, "models/nomad/cosines/_states/output_dims", d, "the exact normal over {} directions"),
     Num(FNP, "10", LAT, "repeats", d, "`docs/results/bench_latency.json`, with {}\nrounds"),
@@ -1023,45 +1062,182 @@ NUMBERS += [
     Num(GSP, "219", PTKO_TEST, "seconds", f0, "s, against {} s for the three rows"),
     Num(GSP, "0.835", PUSHT4, "methods/none/mean_score", f3, "none` row on the same seeds (score {} in"),
     # ---- docs/guidance_study_imagenav.md: the clearance study (validation routes), then its gamma on the suite
+    Num(GSN18, "16", NAV18_CS_VAL, "routes", d, "(16\nroutes, one episode each", derive=len),
+    Num(GSN18, "21", NAV18_CS_VAL, "seconds", f0, "one episode each; {} minutes on 2 cores", derive=lambda s: s / 60),
+    Num(GSN18, "1.69", NAV18_CS_VAL, _KO(0, "collisions"), f2, "from {} per episode unguided"),
+    Num(GSN18, "0.38", NAV18_CS_VAL, _KO(5, "collisions"), f2, "unguided to {} at 0.3 m"),
+    Num(GSN18, "0.312", NAV18_CS_VAL, _KO(5, "success"), f3, "Success does not fall with them ({} and 0.438"),
+    Num(GSN18, "0.438", NAV18_CS_VAL, _KO(6, "success"), f3, "(0.312 and {} at 0.3 m"),
+    Num(GSN18, "0.188", NAV18_CS_VAL, _KO(0, "success"), f3, "against {} unguided)"),
+    Num(GSN18, "22.1", NAV18_CS_VAL, _KO(5, "path_length"), f1, "({} m for `tg` at 0.3 m"),
+    Num(GSN18, "14.3", NAV18_CS_VAL, _KO(0, "path_length"), f1, "at 0.3 m against {} m)"),
+    Num(GSN18, "0.3", NAV18_CS_VAL, "gamma_choice/gamma", fx("g"), "**The rule picks gamma = {} m**"),
+    Num(GSN18, "0.3", NAV18_CS_TEST, "settings/gammas/0", fx("g"), "## Results on the route suite, at gamma = {} m"),
+    Num(GSN18, "0.3", NAV18_CS_TEST, "settings/gammas/0", fx("g"), "--gammas {} --repeats 3"),
+    Num(GSN18, "19", NAV18_CS_TEST, "routes", d, "({} suite routes x 3", derive=len),
+    Num(GSN18, "3", NAV18_CS_TEST, "settings/repeats", d, "suite routes x {}\nepisodes"),
+    Num(GSN18, "33", NAV18_CS_TEST, "seconds", f0, "after the choice above; {} minutes; figure",
+        derive=lambda s: s / 60),
+    Num(GSN18, "26.3%", NAV18_EVAL, _nav("nomad", "success"), pct(1), "imagenav_v2_step18000.md): {} success"),
+    Num(GSN18, "1.39", NAV18_EVAL, _nav("nomad", "collisions"), f2, "26.3% success, {} collisions per episode"),
+    Num(GSN18, "0.18", NAV18_CS_TEST, _KO(0, "collisions"), f2, "collisions on the test routes**: {} and 0.19"),
+    Num(GSN18, "0.19", NAV18_CS_TEST, _KO(1, "collisions"), f2, "0.18 and {}\n  per episode against 1.39"),
+    Num(GSN18, "1.39", NAV18_EVAL, _nav("nomad", "collisions"), f2, "per episode against {} unguided"),
+    Num(GSN18, "1.09", NAV18_EVAL, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` had {}."),
+    Num(GSN18, "0.281", NAV18_CS_TEST, _KO(0, "success"), f3, "cost success**: {} (`tg`)"),
+    Num(GSN18, "0.351", NAV18_CS_TEST, _KO(1, "success"), f3, "and {} (`fpg-ops+tg`) against"),
+    Num(GSN18, "0.263", NAV18_EVAL, _nav("nomad", "success"), f3, "against {} unguided. The paths"),
+    Num(GSN18, "24.9", NAV18_CS_TEST, _KO(0, "path_length"), f1, "longer ({} and 22.4 m"),
+    Num(GSN18, "22.4", NAV18_CS_TEST, _KO(1, "path_length"), f1, "(24.9 and {} m against"),
+    Num(GSN18, "13.0", NAV18_EVAL, _nav("nomad", "path_length"), f1, "against {} m unguided)"),
+    Num(GSN18, "0.351", NAV18_CS_TEST, _KO(1, "success"), f3, "same step length: {} against 0.281"),
+    Num(GSN18, "57", NAV18_CS_TEST, _KO(1, "n"), d, "not shown by {} episodes"),
+    # ---- docs/imagenav_results.md with the shipped checkpoint (v2, step 24,000): protocol and table
+    Num(IN_NOW, "19", NAV_NOW, "routes", d, "the fixed suite `v0`, {} routes:", derive=len),
+    Num(IN_NOW, "3", NAV_NOW, "repeats", d, "* **Repeats:** {} per route"),
+    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "so {} episodes per row"),
+    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "## The table (overall, {} episodes per row)"),
+    Num(IN_NOW, "27", NAV_NOW, "methods/nomad/by_group/open/n", d, "By route group (open: {} episodes; indoor: 30)"),
+    Num(IN_NOW, "30", NAV_NOW, "methods/nomad/by_group/indoor/n", d, "By route group (open: 27 episodes; indoor: {})"),
+    Num(IN_NOW, "300", NAV_NOW, "settings/max_episode_steps", d, "10 collisions, or {} steps"),
+    Num(IN_NOW, "4", NAV_NOW, "settings/num_candidates", d, "* **Sampler:** K = {} candidates"),
+    Num(IN_NOW, "4", NAV_NOW, "settings/num_inference_steps", d, "DDIM with {} steps"),
+    Num(IN_NOW, "0.35", NAV_NOW, "settings/clearance_margin", fx("g"), "DepthClearanceGuidance(camera, margin={})"),
+    Num(IN_NOW, "0.5", NAV_NOW, "settings/detour_weight", fx("g"), "plus `{} * DetourLoss()`"),
+    Num(IN_NOW, "0.5", NAV_NOW, "settings/gamma", fx("g"), "The step size is γ = {}, and"),
+    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "of these rows, over the same {} episodes"),
+    Num(IN_NOW, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "it reaches {} success with\n  1.16"),
+    Num(IN_NOW, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "success with\n  {} collisions per episode"),
+    Num(IN_NOW, "26.3%", NAV18_EVAL, _nav("nomad", "success"), pct(1), "Step 18,000 reached {} / 1.39"),
+    Num(IN_NOW, "1.39", NAV18_EVAL, _nav("nomad", "collisions"), f2, "reached 26.3% / {} on the same"),
+    Num(IN_NOW, "3.5%", NAV, _nav("nomad", "success"), pct(1), "and v1 {} / 4.72"),
+    Num(IN_NOW, "4.72", NAV, _nav("nomad", "collisions"), f2, "and v1 3.5% / {} ([history]"),
+    Num(IN_NOW, "0.312", NAV_CHOICE, "rows/1/success_rate", f3, "on both counts ({} against 0.250 success)"),
+    Num(IN_NOW, "0.250", NAV_CHOICE, "rows/0/success_rate", f3, "(0.312 against {} success)"),
+    Num(IN_NOW, "[0.17, 0.39]", NAV18_EVAL, "methods/nomad/overall/success/ci", lambda ci: _ci(ci, ".2f"),
+        "success interval was {})"),
+    Num(IN_NOW, "21.1%", NAV_NOW, _nav("vint", "success"), pct(1), "windows (unchanged) reaches {} / 0.74"),
+    Num(IN_NOW, "0.74", NAV_NOW, _nav("vint", "collisions"), f2, "(unchanged) reaches 21.1% / {} here"),
+    Num(IN_NOW, "36.8%", NAV, _nav("vint", "success"), pct(1), "trained on every frame,\n  reached {} on the"),
+    Num(IN_NOW, "38.6%", NAV_NOW, _nav("full", "success"), pct(1), "blending reaches {} success with 0.35"),
+    Num(IN_NOW, "0.35", NAV_NOW, _nav("full", "collisions"), f2, "success with {} collisions\n  per episode"),
+    # (success per episode is a bool: the first input is one episode's, so the perturbation test flips it)
+    Num(IN_NOW, "+0.18 [+0.02, +0.33]", NAV_NOW, "methods/full/by_route/open-0-0/success/0",
+        lambda v: f"{v[0]:+.2f} [{v[1]:+.2f}, {v[2]:+.2f}]", "it gains {} success",
+        derive=lambda _, ms: _paired(ms["full"], ms["nomad"], "success"), more=(f"{NAV_NOW}:methods",)),
+    Num(IN_NOW, "0.81 [0.36, 1.25]", NAV_NOW, "methods", lambda v: f"{-v[0]:.2f} [{-v[2]:.2f}, {-v[1]:.2f}]",
+        "cuts {} collisions per episode", derive=lambda ms: _paired(ms["full"], ms["nomad"], "collisions")),
+    Num(IN_NOW, "0.77", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "lowers collisions to {} and leaves"),
+    Num(IN_NOW, "22.8%", NAV_NOW, _nav("nomad+fpg", "success"), pct(1), "leaves success at {}; its paired"),
+    Num(IN_NOW, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "Success >= 50% (measured {})"),
+    Num(IN_NOW, "21.1%", NAV_NOW, _nav("vint", "success"), pct(1), "(tied with the retrained one, {}; not"),
+    Num(IN_NOW, "36.8%", NAV, _nav("vint", "success"), pct(1), "not against v1's {}); collisions"),
+    Num(IN_NOW, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "(measured {}; the `full` row reaches 0.35)"),
+    Num(IN_NOW, "0.35", NAV_NOW, _nav("full", "collisions"), f2, "the `full` row reaches {})."),
+    Num(IN_NOW, "12.9–16.0", NAV_NOW, "methods", span(".1f", "–"), "successful episodes are {} m against",
+        derive=lambda ms: [v["overall"]["path_length_successful"]["mean"] for k, v in ms.items() if k != "expert"]),
+    Num(IN_NOW, "12.5", NAV_NOW, "methods/expert/overall/path_length_successful/mean", f1, "the expert's {} m."),
+    Num(IN_NOW, "0.3", NAVCS_VAL, "gamma_choice/gamma", fx("g"), "--guidance-step stable --gamma {}` runs it"),
+    Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
+    Num(IN_NOW, "105", UNC_NOW, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
+    Num(IN_NOW, "589", UNC_NOW, "n_nominal_decisions", d, "windows from the {}\ndecisions"),
+    Num(IN_NOW, "0.619", UNC_NOW, "auroc/occlusion", f3, "rises under occlusion (AUROC {})"),
+    Num(IN_NOW, "0.543", UNC_NOW, "auroc/noise", f3, "a little under camera noise ({})"),
+    Num(IN_NOW, "0.466", UNC_NOW, "auroc/wrong_goal", f3, "falls under a wrong goal image ({})"),
+    Num(IN_NOW, "0.615", NAV18_UNC, "auroc/noise", f3, "Step 18,000 gave {}, 0.640 and 0.536"),
+    Num(IN_NOW, "0.640", NAV18_UNC, "auroc/occlusion", f3, "gave 0.615, {} and 0.536"),
+    Num(IN_NOW, "0.536", NAV18_UNC, "auroc/wrong_goal", f3, "0.615, 0.640 and {}\n([history]"),
+    Num(IN_NOW, "0.430", UNC, "auroc/noise", f3, "v1 {}, 0.503 and 0.471"),
+    Num(IN_NOW, "0.503", UNC, "auroc/occlusion", f3, "v1 0.430, {} and 0.471"),
+    Num(IN_NOW, "0.471", UNC, "auroc/wrong_goal", f3, "0.430, 0.503 and {}."),
+    Num(IN_NOW, "0.543", UNC_NOW, "auroc/pooled", f3, "Pooled, {}: on 5 routes"),
+    Num(IN_NOW, "3.0", NAVLAT_NOW, "encode_ms", f1, "Encoding\ntakes {} ms;"),
+    Num(IN_NOW, "76.8", NAVLAT_NOW, "rows", f1, "FPG-OPS at 4 steps ({} ms)", derive=lambda r: lat(r, "fpg-ops", 4)),
+    Num(IN_NOW, "74.9", NAVLAT_NOW, "rows", f1, "NoMaD at 10 steps ({} ms)", derive=lambda r: lat(r, "nomad", 10)),
+    Num(IN_NOW, "1.9", NAVLAT_NOW, "rows", f1, "**Not met**, by {} ms",
+        derive=lambda r: lat(r, "fpg-ops", 4) - lat(r, "nomad", 10)),
+    Num(IN_NOW, "2.48", NAVLAT_NOW, "rows", f2, "FPG-OPS costs {}x (10 steps)",
+        derive=lambda r: lat(r, "fpg-ops", 10) / lat(r, "nomad", 10)),
+    Num(IN_NOW, "2.11", NAVLAT_NOW, "rows", f2, "and {}x (4 steps) of unguided",
+        derive=lambda r: lat(r, "fpg-ops", 4) / lat(r, "nomad", 4)),
+    Num(IN_NOW, "1.28", NAVLAT_NOW, "rows", f2, "  {}x / 1.15x without it",
+        derive=lambda r: lat(r, "fpg-ops-no-tfds", 10) / lat(r, "nomad", 10)),
+    Num(IN_NOW, "1.15", NAVLAT_NOW, "rows", f2, "  1.28x / {}x without it",
+        derive=lambda r: lat(r, "fpg-ops-no-tfds", 4) / lat(r, "nomad", 4)),
+    Num(IN_NOW, "573", NAVLAT_NOW, "rows", f0, "VJP-Fisher costs {} ms at 10 steps",
+        derive=lambda r: lat(r, "vjp-fisher", 10)),
+    Num(IN_NOW, "3.1", NAVLAT_NOW, "rows", f1, "at 10 steps, {}x FPG-OPS.",
+        derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
+    Num(IN_NOW, "66.9", NAVLAT_NOW, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
+    Num(IN_NOW, "284", RENDER, "render/0/fps", f0, "single process: **{}** frames/s\n(indoor-0)"),
+    Num(IN_NOW, "260", RENDER, "render/1/fps", f0, "and **{}** frames/s (open-0)"),
+    Num(IN_NOW, "indoor-0", RENDER, "render/0/scene_id", str, "frames/s\n({}) and"),
+    Num(IN_NOW, "open-0", RENDER, "render/1/scene_id", str, "frames/s ({}). The target"),
+    Num(IN_NOW, "57", NAV_ABL_NOW, "methods/nomad+blend/overall/n", d, "Dirichlet) instead, without and with "
+        "FPG-OPS guidance. {} episodes per row"),
+    Num(IN_NOW, "+0.16", NAV_NOW, "methods/full/by_route/open-0-0/success/0", lambda v: f"{v[0]:+.2f}",
+        "raises success by {} (TFDS weights", derive=lambda _, ms: _paired(ms["full"], ms["nomad+fpg"], "success"),
+        more=(f"{NAV_NOW}:methods",)),
+    Num(IN_NOW, "+0.18", NAV_ABL_NOW, "methods/nomad+fpg+randblend/by_route/open-0-0/success/0",
+        lambda v: f"{v[0]:+.2f}", "and {} (random weights) over",
+        derive=lambda _, abl, ms: _paired(abl["nomad+fpg+randblend"], ms["nomad+fpg"], "success"),
+        more=(f"{NAV_ABL_NOW}:methods", f"{NAV_NOW}:methods")),
+    Num(IN_NOW, "−0.11 [−0.51, +0.30]", NAV_ABL_NOW, "methods/nomad+blend/by_route/open-0-0/collisions",
+        lambda v: minus("+.2f")(v[0]).lstrip("+") + f" [{minus('+.2f')(v[1])}, {minus('+.2f')(v[2])}]",
+        "(TFDS weights: {} collisions)",
+        derive=lambda _, abl, ms: _paired(abl["nomad+blend"], ms["nomad"], "collisions"),
+        more=(f"{NAV_ABL_NOW}:methods", f"{NAV_NOW}:methods")),
+    Num(IN_NOW, "13", NAV_NOW, "methods/full/wall_time_s", f0, "about {} minutes for that row at 3 repeats",
+        derive=lambda s: s / 60),
+    # ---- docs/guidance_study_imagenav.md with the shipped checkpoint (v2, step 24,000)
     Num(GSN, "16", NAVCS_VAL, "routes", d, "(16\nroutes, one episode each", derive=len),
     Num(GSN, "21", NAVCS_VAL, "seconds", f0, "one episode each; {} minutes on 2 cores", derive=lambda s: s / 60),
-    Num(GSN, "1.69", NAVCS_VAL, _KO(0, "collisions"), f2, "from {} per episode unguided"),
-    Num(GSN, "0.38", NAVCS_VAL, _KO(5, "collisions"), f2, "unguided to {} at 0.3 m"),
-    Num(GSN, "0.312", NAVCS_VAL, _KO(5, "success"), f3, "Success does not fall with them ({} and 0.438"),
-    Num(GSN, "0.438", NAVCS_VAL, _KO(6, "success"), f3, "(0.312 and {} at 0.3 m"),
-    Num(GSN, "0.188", NAVCS_VAL, _KO(0, "success"), f3, "against {} unguided)"),
-    Num(GSN, "22.1", NAVCS_VAL, _KO(5, "path_length"), f1, "({} m for `tg` at 0.3 m"),
-    Num(GSN, "14.3", NAVCS_VAL, _KO(0, "path_length"), f1, "at 0.3 m against {} m)"),
-    Num(GSN, "0.3", NAVCS_VAL, "gamma_choice/gamma", fx("g"), "**The rule picks gamma = {} m**"),
+    Num(GSN, "0.88", NAVCS_VAL, _KO(0, "collisions"), f2, "from {} per episode unguided"),
+    Num(GSN, "0.12", NAVCS_VAL, _KO(5, "collisions"), f2, "unguided to {} (`tg`) and 0.38"),
+    Num(GSN, "0.38", NAVCS_VAL, _KO(6, "collisions"), f2, "(`tg`) and {}\n  (`fpg-ops+tg`) at 0.3 m"),
+    Num(GSN, "0.500", NAVCS_VAL, _KO(5, "success"), f3, "Success does not fall with them ({} and 0.312"),
+    Num(GSN, "0.312", NAVCS_VAL, _KO(6, "success"), f3, "(0.500 and {} at 0.3 m"),
+    Num(GSN, "0.312", NAVCS_VAL, _KO(0, "success"), f3, "at 0.3 m against {} unguided)"),
+    Num(GSN, "19.7–21.9", NAVCS_VAL, "rows", span(".1f", "–"), "paths are longer ({} m against 13.4 m)",
+        derive=lambda rows: [row["path_length"] for row in rows if row["method"] != "none"]),
+    Num(GSN, "13.4", NAVCS_VAL, _KO(0, "path_length"), f1, "m against {} m): the robot"),
+    Num(GSN, "0.3", NAVCS_VAL, "gamma_choice/gamma", fx("g"), "**The rule picks gamma = {} m** again"),
+    Num(GSN, "0.500", NAVCS_VAL, _KO(5, "success"), f3, "at 0.3 m ({} against 0.312\n  success"),
+    Num(GSN, "0.312", NAVCS_VAL, _KO(6, "success"), f3, "(0.500 against {}\n  success"),
+    Num(GSN, "0.12", NAVCS_VAL, _KO(5, "collisions"), f2, "success, {} against 0.38 collisions)"),
+    Num(GSN, "0.38", NAVCS_VAL, _KO(6, "collisions"), f2, "0.12 against {} collisions)"),
     Num(GSN, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "## Results on the route suite, at gamma = {} m"),
     Num(GSN, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "--gammas {} --repeats 3"),
     Num(GSN, "19", NAVCS_TEST, "routes", d, "({} suite routes x 3", derive=len),
     Num(GSN, "3", NAVCS_TEST, "settings/repeats", d, "suite routes x {}\nepisodes"),
-    Num(GSN, "33", NAVCS_TEST, "seconds", f0, "after the choice above; {} minutes; figure", derive=lambda s: s / 60),
-    Num(GSN, "26.3%", NAV_NOW, _nav("nomad", "success"), pct(1), "imagenav_results.md): {} success"),
-    Num(GSN, "1.39", NAV_NOW, _nav("nomad", "collisions"), f2, "26.3% success, {} collisions per episode"),
-    Num(GSN, "0.18", NAVCS_TEST, _KO(0, "collisions"), f2, "collisions on the test routes**: {} and 0.19"),
-    Num(GSN, "0.19", NAVCS_TEST, _KO(1, "collisions"), f2, "0.18 and {}\n  per episode against 1.39"),
-    Num(GSN, "1.39", NAV_NOW, _nav("nomad", "collisions"), f2, "per episode against {} unguided"),
-    Num(GSN, "1.09", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` had {}."),
-    Num(GSN, "0.281", NAVCS_TEST, _KO(0, "success"), f3, "cost success**: {} (`tg`)"),
-    Num(GSN, "0.351", NAVCS_TEST, _KO(1, "success"), f3, "and {} (`fpg-ops+tg`) against"),
-    Num(GSN, "0.263", NAV_NOW, _nav("nomad", "success"), f3, "against {} unguided. The paths"),
-    Num(GSN, "24.9", NAVCS_TEST, _KO(0, "path_length"), f1, "longer ({} and 22.4 m"),
-    Num(GSN, "22.4", NAVCS_TEST, _KO(1, "path_length"), f1, "(24.9 and {} m against"),
-    Num(GSN, "13.0", NAV_NOW, _nav("nomad", "path_length"), f1, "against {} m unguided)"),
-    Num(GSN, "0.351", NAVCS_TEST, _KO(1, "success"), f3, "same step length: {} against 0.281"),
-    Num(GSN, "57", NAVCS_TEST, _KO(1, "n"), d, "not shown by {} episodes"),
+    Num(GSN, "27", NAVCS_TEST, "seconds", f0, "after the choice above; {} minutes; figure", derive=lambda s: s / 60),
+    Num(GSN, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "imagenav_results.md): {} success"),
+    Num(GSN, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "21.1% success, {} collisions per episode"),
+    Num(GSN, "0.19", NAVCS_TEST, _KO(0, "collisions"), f2, "collisions on the test routes**: {} and 0.25"),
+    Num(GSN, "0.25", NAVCS_TEST, _KO(1, "collisions"), f2, "0.19 and {}\n  per episode against 1.16"),
+    Num(GSN, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "per episode against {} unguided"),
+    Num(GSN, "0.77", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` had {}."),
+    Num(GSN, "0.351", NAVCS_TEST, "rows", same(f3), "**It does not cost success**: {} for both rows",
+        derive=lambda rows: [row["success"] for row in rows]),
+    Num(GSN, "0.211", NAV_NOW, _nav("nomad", "success"), f3, "for both rows against {} unguided"),
+    Num(GSN, "23.7", NAVCS_TEST, _KO(0, "path_length"), f1, "The paths are longer ({} and\n  23.9 m"),
+    Num(GSN, "23.9", NAVCS_TEST, _KO(1, "path_length"), f1, "(23.7 and\n  {} m against 14.8 m"),
+    Num(GSN, "14.8", NAV_NOW, _nav("nomad", "path_length"), f1, "m against {} m unguided)"),
+    Num(GSN, "0.25", NAVCS_TEST, _KO(1, "collisions"), f2, "the same success, {} against 0.19 collisions"),
+    Num(GSN, "0.19", NAVCS_TEST, _KO(0, "collisions"), f2, "0.25 against {} collisions; the"),
+    Num(GSN, "57", NAVCS_TEST, _KO(1, "n"), d, "so {} episodes show no effect"),
+    Num(GSN, "0.351", NAV18_CS_TEST, _KO(1, "success"), f3, "ahead on success instead ({} against 0.281"),
+    Num(GSN, "0.281", NAV18_CS_TEST, _KO(0, "success"), f3, "(0.351 against {},\n  [history]"),
     # ---- docs/imagenav_results.md: the TFDS uncertainty study on the v2 checkpoint
-    Num(IN_NOW, "105", UNC_NOW, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
-    Num(IN_NOW, "590", UNC_NOW, "n_nominal_decisions", d, "windows from the {}\ndecisions"),
-    Num(IN_NOW, "0.615", UNC_NOW, "auroc/noise", f3, "occlusion (AUROC {} and 0.640"),
-    Num(IN_NOW, "0.640", UNC_NOW, "auroc/occlusion", f3, "(AUROC 0.615 and {}, against"),
-    Num(IN_NOW, "0.430", UNC, "auroc/noise", f3, "against {} and\n0.503 for v1"),
-    Num(IN_NOW, "0.503", UNC, "auroc/occlusion", f3, "0.430 and\n{} for v1"),
-    Num(IN_NOW, "0.536", UNC_NOW, "auroc/wrong_goal", f3, "a wrong goal image ({})"),
-    Num(IN_NOW, "0.597", UNC_NOW, "auroc/pooled", f3, "weak detector: pooled {}, on 5"),
-    Num(README, "0.597", UNC_NOW, "auroc/pooled", f3, "a weak signal (pooled AUROC {})"),
+    Num(IN18, "105", NAV18_UNC, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
+    Num(IN18, "590", NAV18_UNC, "n_nominal_decisions", d, "windows from the {}\ndecisions"),
+    Num(IN18, "0.615", NAV18_UNC, "auroc/noise", f3, "occlusion (AUROC {} and 0.640"),
+    Num(IN18, "0.640", NAV18_UNC, "auroc/occlusion", f3, "(AUROC 0.615 and {}, against"),
+    Num(IN18, "0.430", UNC, "auroc/noise", f3, "against {} and\n0.503 for v1"),
+    Num(IN18, "0.503", UNC, "auroc/occlusion", f3, "0.430 and\n{} for v1"),
+    Num(IN18, "0.536", NAV18_UNC, "auroc/wrong_goal", f3, "a wrong goal image ({})"),
+    Num(IN18, "0.597", NAV18_UNC, "auroc/pooled", f3, "weak detector: pooled {}, on 5"),
+    Num(README, "0.543", UNC_NOW, "auroc/pooled", f3, "a weak signal (pooled\n  AUROC {})"),
 ]
 
 
@@ -1307,15 +1483,16 @@ def _nav_episodes(row: dict, key: str) -> list[float]:
     return [float(v) for route in sorted(row["by_route"]) for v in row["by_route"][route][key]]
 
 
-def imagenav_ablation_paired_now(r: Results) -> list[Block]:
+def imagenav_ablation_paired_now(r: Results, table: str = NAV_NOW, ablation: str = NAV_ABL_NOW,
+                                 pairs: Sequence[tuple[str, str]] = NAV_ABL_PAIRS) -> list[Block]:
     """Paired differences over the episodes the table's rows and the ablation's rows share (same seeds)."""
     from fpg_gym.core.stats import t_interval
 
-    rows = {**r[NAV_NOW]["methods"], **r[NAV_ABL_NOW]["methods"]}
-    assert r[NAV_NOW]["seeds"] == r[NAV_ABL_NOW]["seeds"]
+    rows = {**r[table]["methods"], **r[ablation]["methods"]}
+    assert r[table]["seeds"] == r[ablation]["seeds"]
     sign = minus("+.2f")
     lines = ["| rows | success difference [95% CI] | collisions / episode difference [95% CI] |", "|---" * 3 + "|"]
-    for first, second in NAV_ABL_PAIRS:
+    for first, second in pairs:
         cells = []
         for key in ("success", "collisions"):
             diff = [a - b for a, b in zip(_nav_episodes(rows[first], key), _nav_episodes(rows[second], key),
@@ -1355,33 +1532,37 @@ _OFFLINE = [("waypoint error of a sample (m, mean over the 8 waypoints)", "ade")
 
 
 def imagenav_diagnosis(r: Results) -> list[Block]:
-    """docs/policies_imagenav.md: the offline and closed-loop probes of the v1 and the shipped checkpoints."""
-    a, b = r[NAV_DIAG_V1], r[NAV_DIAG]
-    lines = ["| probe | v1 | shipped |", "|---|---|---|"]
+    """docs/policies_imagenav.md: the offline and closed-loop probes of v1, v2 at step 18,000 and the shipped
+    checkpoints."""
+    cols = [r[NAV_DIAG_V1], r[NAV18_DIAG], r[NAV_DIAG]]
+    lines = ["| probe | v1 | v2, step 18,000 | shipped (v2, step 24,000) |", "|---|---|---|---|"]
+
+    def row(text: str, cells: list[str]) -> None:
+        lines.append(f"| {text} | " + " | ".join(cells) + " |")
+
     for frames, label in (("held_out", "held-out"), ("training", "training")):
         for sampler in ("DDIM-4", "DDPM-10"):
             for text, key in _OFFLINE:
                 if frames == "training" and key != "ade":
                     continue
-                cells = [f"{x['offline'][frames][f'diffusion {sampler}'][key]['mean']:.3f}" for x in (a, b)]
-                lines.append(f"| {label} frames, NoMaD-style {sampler}: {text} | {cells[0]} | {cells[1]} |")
+                row(f"{label} frames, NoMaD-style {sampler}: {text}",
+                    [f"{x['offline'][frames][f'diffusion {sampler}'][key]['mean']:.3f}" for x in cols])
         for text, key in (("waypoint error of the prediction (m, mean over the 8 waypoints)", "ade"),
                           ("executed-waypoint error (m)", "exec_err")):
-            cells = [f"{x['offline'][frames]['regression'][key]['mean']:.3f}" for x in (a, b)]
-            lines.append(f"| {label} frames, ViNT-style regression: {text} | {cells[0]} | {cells[1]} |")
-        cells = [f"{x['offline'][frames]['stationary']['ade']['mean']:.3f}" for x in (a, b)]
-        lines.append(f"| {label} frames, standing still: waypoint error (m) | {cells[0]} | {cells[1]} |")
+            row(f"{label} frames, ViNT-style regression: {text}",
+                [f"{x['offline'][frames]['regression'][key]['mean']:.3f}" for x in cols])
+        row(f"{label} frames, standing still: waypoint error (m)",
+            [f"{x['offline'][frames]['stationary']['ade']['mean']:.3f}" for x in cols])
 
     def closed(x: dict, probe: str) -> str:
-        row = x["closed_loop"].get(probe)
-        if row is None:
+        found = x["closed_loop"].get(probe)
+        if found is None:
             return "not run"
-        return (f"{row['success']['mean']:.3f} {_ci(row['success']['ci'], '.2f')} / "
-                f"{row['collisions']['mean']:.2f}")
+        return (f"{found['success']['mean']:.3f} {_ci(found['success']['ci'], '.2f')} / "
+                f"{found['collisions']['mean']:.2f}")
 
-    for probe in a["closed_loop"]:
-        lines.append(f"| validation routes, {probe}: success [95% CI] / collisions per episode | {closed(a, probe)} "
-                     f"| {closed(b, probe)} |")
+    for probe in cols[0]["closed_loop"]:
+        row(f"validation routes, {probe}: success [95% CI] / collisions per episode", [closed(x, probe) for x in cols])
     return [lines]
 
 
@@ -1622,6 +1803,47 @@ def clearance_test(r: Results) -> list[Block]:
     return clearance_study(r, NAVCS_TEST)
 
 
+
+# the pages of the previous NoMaD-style checkpoint (v2, step 18,000)
+def imagenav_overall_18(r: Results) -> list[Block]:
+    return imagenav_overall(r, NAV18_EVAL)
+
+
+def imagenav_groups_18(r: Results) -> list[Block]:
+    return imagenav_groups(r, NAV18_EVAL)
+
+
+def imagenav_scenes_18(r: Results) -> list[Block]:
+    return imagenav_scenes(r, NAV18_EVAL)
+
+
+def imagenav_ablation_overall_18(r: Results) -> list[Block]:
+    return imagenav_overall(r, NAV18_ABL)
+
+
+def imagenav_ablation_groups_18(r: Results) -> list[Block]:
+    return imagenav_groups(r, NAV18_ABL)
+
+
+def imagenav_ablation_paired_18(r: Results) -> list[Block]:
+    return imagenav_ablation_paired_now(r, NAV18_EVAL, NAV18_ABL, NAV18_ABL_PAIRS)
+
+
+def imagenav_uncertainty_18(r: Results) -> list[Block]:
+    return imagenav_uncertainty(r, NAV18_UNC)
+
+
+def imagenav_latency_18(r: Results) -> list[Block]:
+    return imagenav_latency(r, NAV18_LAT)
+
+
+def clearance_study_18(r: Results) -> list[Block]:
+    return clearance_study(r, NAV18_CS_VAL)
+
+
+def clearance_test_18(r: Results) -> list[Block]:
+    return clearance_study(r, NAV18_CS_TEST)
+
 @dataclass(frozen=True)
 class Table:
     page: str
@@ -1631,6 +1853,16 @@ class Table:
 
 
 TABLES: list[Table] = [
+    Table(IN18, imagenav_overall_18, NAV18_EVAL, "methods/nomad/overall/path_length_successful/std"),
+    Table(IN18, imagenav_groups_18, NAV18_EVAL, "methods/full/by_group/indoor/spl/mean"),
+    Table(IN18, imagenav_scenes_18, NAV18_EVAL, "methods/nomad/by_scene/indoor-4/collisions/mean"),
+    Table(IN18, imagenav_ablation_overall_18, NAV18_ABL, "methods/nomad+randblend/overall/spl/ci/0"),
+    Table(IN18, imagenav_ablation_groups_18, NAV18_ABL, "methods/nomad+blend/by_group/open/spl/mean"),
+    Table(IN18, imagenav_ablation_paired_18, NAV18_ABL, "methods/nomad+fpg+randblend/by_route/open-0-0/collisions/0"),
+    Table(IN18, imagenav_uncertainty_18, NAV18_UNC, "auroc/noise"),
+    Table(IN18, imagenav_latency_18, NAV18_LAT, "rows/3/denoise_ms"),
+    Table(GSN18, clearance_study_18, NAV18_CS_VAL, "rows/5/collisions"),
+    Table(GSN18, clearance_test_18, NAV18_CS_TEST, "rows/1/success"),
     Table(M2_NOW, maze2d_checkpoint_choice, CHOICE, "rows/3/collision_rate"),
     Table(M2_NOW, maze2d_diagnosis, DIAG_NOW, "probes/DDPM-100/collision_rate"),
     Table(M2_NOW, maze2d_diagnosis, DIAG_V3, "colliding_plans/fraction_more_than_one_cell_deep"),
@@ -1663,6 +1895,7 @@ TABLES: list[Table] = [
     Table(PT, pusht_steps4, PUSHT4, "paired_difference_vs_none/fpg-ops/ci/0"),
     Table(PI, imagenav_diagnosis, NAV_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean"),
     Table(PI, imagenav_diagnosis, NAV_DIAG_V1, "closed_loop/nomad, DDPM-10/collisions/mean"),
+    Table(PI, imagenav_diagnosis, NAV18_DIAG, "offline/training/regression/ade/mean"),
     Table(IN_NOW, imagenav_overall_now, NAV_NOW, "methods/nomad/overall/path_length_successful/std"),
     Table(IN_NOW, imagenav_groups_now, NAV_NOW, "methods/full/by_group/indoor/spl/mean"),
     Table(IN_NOW, imagenav_scenes_now, NAV_NOW, "methods/nomad/by_scene/indoor-4/collisions/mean"),

@@ -29,6 +29,9 @@ def test_training_record_matches_the_model_card(name):
     record = _record(name)
     card = (builtin_path(name) / "README.md").read_text()
     assert record["collect_command"] in card and record["train_command"] in card
+    if "resume_command" in record:  # a run stopped and continued: the same command with --resume
+        assert record["resume_command"] == record["train_command"] + " --resume" and record["resume_command"] in card
+        assert sum(record["wall_time_s_by_segment"].values()) == pytest.approx(record["wall_time_s"], abs=0.2)
     assert f"{record['final_loss']:.4f}" in card
     # the run planned run_steps (its learning-rate schedule's length) and is shipped at step "steps"
     assert record["loss_history"][-1][0] == record["steps"] <= record["run_steps"] == record["train_config"]["steps"]
