@@ -308,6 +308,34 @@ def _fn(models: dict, *keys: str, only: Sequence[str] = FN_MODELS) -> list[Any]:
 SMOOTH = ("nomad", "pusht", "imagenav")  # the models whose Fisher term is smooth in the actions
 
 
+def _imagenav_protocol_numbers(page: str, table: str) -> list[Num]:
+    """The protocol figures an ImageNav results page (current or history) writes, from its table's JSON."""
+    return [
+        Num(page, "19", table, "routes", d, "the fixed suite `v0`, {} routes:", derive=len),
+        Num(page, "3", table, "repeats", d, "* **Repeats:** {} per route"),
+        Num(page, "57", table, "methods/nomad/overall/n", d, "so {} episodes per row"),
+        Num(page, "57", table, "methods/nomad/overall/n", d, "## The table (overall, {} episodes per row)"),
+        Num(page, "27", table, "methods/nomad/by_group/open/n", d, "By route group (open: {} episodes; indoor: 30)"),
+        Num(page, "30", table, "methods/nomad/by_group/indoor/n", d, "By route group (open: 27 episodes; indoor: {})"),
+        Num(page, "300", table, "settings/max_episode_steps", d, "10 collisions, or {} steps"),
+        Num(page, "4", table, "settings/num_candidates", d, "* **Sampler:** K = {} candidates"),
+        Num(page, "4", table, "settings/num_inference_steps", d, "DDIM with {} steps"),
+        Num(page, "0.35", table, "settings/clearance_margin", fx("g"), "DepthClearanceGuidance(camera, margin={})"),
+        Num(page, "0.5", table, "settings/detour_weight", fx("g"), "plus `{} * DetourLoss()`"),
+        Num(page, "0.5", table, "settings/gamma", fx("g"), "The step size is γ = {}, and"),
+    ]
+
+
+def _imagenav_render_numbers(page: str) -> list[Num]:
+    """The rendering speed an ImageNav results page quotes (``bench env --env imagenav``)."""
+    return [
+        Num(page, "284", RENDER, "render/0/fps", f0, "single process: **{}** frames/s\n(indoor-0)"),
+        Num(page, "260", RENDER, "render/1/fps", f0, "and **{}** frames/s (open-0)"),
+        Num(page, "indoor-0", RENDER, "render/0/scene_id", str, "frames/s\n({}) and"),
+        Num(page, "open-0", RENDER, "render/1/scene_id", str, "frames/s ({}). The target"),
+    ]
+
+
 NUMBERS: list[Num] = [
     # ---- README.md, "Measured so far"
     Num(README, "200", MAZE_NOW, "n_maps", d, "open loop on {} maps: collision"),
@@ -698,18 +726,7 @@ NUMBERS: list[Num] = [
         derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
     Num(IN, "84.0", NAVLAT, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
     # ---- docs/imagenav_results.md (the shipped v2 checkpoints)
-    Num(IN18, "19", NAV18_EVAL, "routes", d, "the fixed suite `v0`, {} routes:", derive=len),
-    Num(IN18, "3", NAV18_EVAL, "repeats", d, "* **Repeats:** {} per route"),
-    Num(IN18, "57", NAV18_EVAL, "methods/nomad/overall/n", d, "so {} episodes per row"),
-    Num(IN18, "57", NAV18_EVAL, "methods/nomad/overall/n", d, "## The table (overall, {} episodes per row)"),
-    Num(IN18, "27", NAV18_EVAL, "methods/nomad/by_group/open/n", d, "By route group (open: {} episodes; indoor: 30)"),
-    Num(IN18, "30", NAV18_EVAL, "methods/nomad/by_group/indoor/n", d, "By route group (open: 27 episodes; indoor: {})"),
-    Num(IN18, "300", NAV18_EVAL, "settings/max_episode_steps", d, "10 collisions, or {} steps"),
-    Num(IN18, "4", NAV18_EVAL, "settings/num_candidates", d, "* **Sampler:** K = {} candidates"),
-    Num(IN18, "4", NAV18_EVAL, "settings/num_inference_steps", d, "DDIM with {} steps"),
-    Num(IN18, "0.35", NAV18_EVAL, "settings/clearance_margin", fx("g"), "DepthClearanceGuidance(camera, margin={})"),
-    Num(IN18, "0.5", NAV18_EVAL, "settings/detour_weight", fx("g"), "plus `{} * DetourLoss()`"),
-    Num(IN18, "0.5", NAV18_EVAL, "settings/gamma", fx("g"), "The step size is γ = {}, and"),
+    *_imagenav_protocol_numbers(IN18, NAV18_EVAL),
     Num(IN18, "26.3%", NAV18_EVAL, _nav("nomad", "success"), pct(1), "it reaches {} success with 1.39"),
     Num(IN18, "1.39", NAV18_EVAL, _nav("nomad", "collisions"), f2, "success with {} collisions per episode"),
     Num(IN18, "3.5%", NAV, _nav("nomad", "success"), pct(1), "against {} / 4.72 for v1"),
@@ -749,10 +766,7 @@ NUMBERS: list[Num] = [
     Num(IN18, "3.2", NAV18_LAT, "rows", f1, "at 10 steps, {}x FPG-OPS.",
         derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
     Num(IN18, "66.2", NAV18_LAT, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
-    Num(IN18, "284", RENDER, "render/0/fps", f0, "single process: **{}** frames/s\n(indoor-0)"),
-    Num(IN18, "260", RENDER, "render/1/fps", f0, "and **{}** frames/s (open-0)"),
-    Num(IN18, "indoor-0", RENDER, "render/0/scene_id", str, "frames/s\n({}) and"),
-    Num(IN18, "open-0", RENDER, "render/1/scene_id", str, "frames/s ({}). The target"),
+    *_imagenav_render_numbers(IN18),
     Num(IN, "73", NAV, "methods", f0, "The eight rows took {} minutes",
         derive=lambda m: sum(r["wall_time_s"] for r in m.values()) / 60),
     # ---- docs/envs/imagenav.md
@@ -1093,18 +1107,7 @@ NUMBERS += [
     Num(GSN18, "0.351", NAV18_CS_TEST, _KO(1, "success"), f3, "same step length: {} against 0.281"),
     Num(GSN18, "57", NAV18_CS_TEST, _KO(1, "n"), d, "not shown by {} episodes"),
     # ---- docs/imagenav_results.md with the shipped checkpoint (v2, step 24,000): protocol and table
-    Num(IN_NOW, "19", NAV_NOW, "routes", d, "the fixed suite `v0`, {} routes:", derive=len),
-    Num(IN_NOW, "3", NAV_NOW, "repeats", d, "* **Repeats:** {} per route"),
-    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "so {} episodes per row"),
-    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "## The table (overall, {} episodes per row)"),
-    Num(IN_NOW, "27", NAV_NOW, "methods/nomad/by_group/open/n", d, "By route group (open: {} episodes; indoor: 30)"),
-    Num(IN_NOW, "30", NAV_NOW, "methods/nomad/by_group/indoor/n", d, "By route group (open: 27 episodes; indoor: {})"),
-    Num(IN_NOW, "300", NAV_NOW, "settings/max_episode_steps", d, "10 collisions, or {} steps"),
-    Num(IN_NOW, "4", NAV_NOW, "settings/num_candidates", d, "* **Sampler:** K = {} candidates"),
-    Num(IN_NOW, "4", NAV_NOW, "settings/num_inference_steps", d, "DDIM with {} steps"),
-    Num(IN_NOW, "0.35", NAV_NOW, "settings/clearance_margin", fx("g"), "DepthClearanceGuidance(camera, margin={})"),
-    Num(IN_NOW, "0.5", NAV_NOW, "settings/detour_weight", fx("g"), "plus `{} * DetourLoss()`"),
-    Num(IN_NOW, "0.5", NAV_NOW, "settings/gamma", fx("g"), "The step size is γ = {}, and"),
+    *_imagenav_protocol_numbers(IN_NOW, NAV_NOW),
     Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "of these rows, over the same {} episodes"),
     Num(IN_NOW, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "it reaches {} success with\n  1.16"),
     Num(IN_NOW, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "success with\n  {} collisions per episode"),
@@ -1169,10 +1172,7 @@ NUMBERS += [
     Num(IN_NOW, "3.1", NAVLAT_NOW, "rows", f1, "at 10 steps, {}x FPG-OPS.",
         derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
     Num(IN_NOW, "66.9", NAVLAT_NOW, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
-    Num(IN_NOW, "284", RENDER, "render/0/fps", f0, "single process: **{}** frames/s\n(indoor-0)"),
-    Num(IN_NOW, "260", RENDER, "render/1/fps", f0, "and **{}** frames/s (open-0)"),
-    Num(IN_NOW, "indoor-0", RENDER, "render/0/scene_id", str, "frames/s\n({}) and"),
-    Num(IN_NOW, "open-0", RENDER, "render/1/scene_id", str, "frames/s ({}). The target"),
+    *_imagenav_render_numbers(IN_NOW),
     Num(IN_NOW, "57", NAV_ABL_NOW, "methods/nomad+blend/overall/n", d, "Dirichlet) instead, without and with "
         "FPG-OPS guidance. {} episodes per row"),
     Num(IN_NOW, "+0.16", NAV_NOW, "methods/full/by_route/open-0-0/success/0", lambda v: f"{v[0]:+.2f}",
