@@ -250,6 +250,7 @@ PTKO_EXACT = "pusht_keep_out_study_test_exact.json"  # the exact-normal fpg+tg r
 NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
 NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
 NAV_CHOICE = "imagenav_checkpoint_choice.json"  # tools/choose_imagenav_checkpoint.py: step 18,000 vs 24,000
+NAV_STABLE_NOW = "imagenav_eval_stable.json"  # the full row with the stable step at the study's gamma
 NAV_ABL_NOW = "imagenav_ablation.json"  # the v2 ablation rows, the same episodes as the table's
 #: (row, minus row) pairs of the paired ablation table of the step-18,000 page (docs/history/imagenav_v2_step18000.md)
 NAV18_ABL_PAIRS = (("nomad+blend", "nomad"), ("nomad+randblend", "nomad"), ("nomad+blend", "nomad+randblend"),
@@ -298,6 +299,12 @@ def _paired(first: dict, second: dict, key: str) -> tuple[float, float, float]:
     diff = [a - b for a, b in zip(_nav_episodes(first, key), _nav_episodes(second, key), strict=True)]
     lo, hi = t_interval(diff)
     return sum(diff) / len(diff), lo, hi
+
+
+def _paired_text(v: tuple[float, float, float]) -> str:
+    """A paired difference as the pages write it: ``+0.18 [+0.02, +0.33]``, typographic minus."""
+    sign = minus("+.2f")
+    return f"{sign(v[0])} [{sign(v[1])}, {sign(v[2])}]"
 
 
 def _fn(models: dict, *keys: str, only: Sequence[str] = FN_MODELS) -> list[Any]:
@@ -1140,7 +1147,6 @@ NUMBERS += [
     Num(IN_NOW, "12.9–16.0", NAV_NOW, "methods", span(".1f", "–"), "successful episodes are {} m against",
         derive=lambda ms: [v["overall"]["path_length_successful"]["mean"] for k, v in ms.items() if k != "expert"]),
     Num(IN_NOW, "12.5", NAV_NOW, "methods/expert/overall/path_length_successful/mean", f1, "the expert's {} m."),
-    Num(IN_NOW, "0.3", NAVCS_VAL, "gamma_choice/gamma", fx("g"), "--guidance-step stable --gamma {}` runs it"),
     Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
     Num(IN_NOW, "105", UNC_NOW, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
     Num(IN_NOW, "589", UNC_NOW, "n_nominal_decisions", d, "windows from the {}\ndecisions"),
@@ -1187,8 +1193,28 @@ NUMBERS += [
         "(TFDS weights: {} collisions)",
         derive=lambda _, abl, ms: _paired(abl["nomad+blend"], ms["nomad"], "collisions"),
         more=(f"{NAV_ABL_NOW}:methods", f"{NAV_NOW}:methods")),
-    Num(IN_NOW, "13", NAV_NOW, "methods/full/wall_time_s", f0, "about {} minutes for that row at 3 repeats",
-        derive=lambda s: s / 60),
+    # ---- docs/imagenav_results.md: the full row with the stable step
+    Num(IN_NOW, "0.3", NAV_STABLE_NOW, "settings/gamma", fx("g"), "--guidance-step stable --gamma {} --repeats 3"),
+    Num(IN_NOW, "0.3", NAVCS_VAL, "gamma_choice/gamma", fx("g"), "gamma it chose on the validation routes ({} m"),
+    Num(IN_NOW, "0.5", NAV_NOW, "settings/gamma", fx("g"), "of the paper step at γ = {}; the same"),
+    Num(IN_NOW, "57", NAV_STABLE_NOW, "methods/full/overall/n", d, "the same {} episodes and seeds"),
+    Num(IN_NOW, "16", NAV_STABLE_NOW, "methods/full/wall_time_s", f0, "run once ({} minutes)", derive=lambda s: s / 60),
+    Num(IN_NOW, "+0.00 [−0.17, +0.17]", NAV_STABLE_NOW, "methods/full/by_route/open-0-0/success/0", _paired_text,
+        "(paper step): success {}, collisions",
+        derive=lambda _, st, ms: _paired(st["full"], ms["full"], "success"),
+        more=(f"{NAV_STABLE_NOW}:methods", f"{NAV_NOW}:methods")),
+    Num(IN_NOW, "−0.09 [−0.28, +0.11]", NAV_STABLE_NOW, "methods/full/by_route/open-0-0/collisions", _paired_text,
+        "collisions per\nepisode {}; against",
+        derive=lambda _, st, ms: _paired(st["full"], ms["full"], "collisions"),
+        more=(f"{NAV_STABLE_NOW}:methods", f"{NAV_NOW}:methods")),
+    Num(IN_NOW, "+0.18 [+0.02, +0.33]", NAV_STABLE_NOW, "methods/full/by_route/open-0-0/success/0", _paired_text,
+        "`nomad` row: success {}, collisions",
+        derive=lambda _, st, ms: _paired(st["full"], ms["nomad"], "success"),
+        more=(f"{NAV_STABLE_NOW}:methods", f"{NAV_NOW}:methods")),
+    Num(IN_NOW, "−0.89 [−1.35, −0.44]", NAV_STABLE_NOW, "methods/full/by_route/open-0-0/collisions", _paired_text,
+        "collisions {}\n(per-comparison",
+        derive=lambda _, st, ms: _paired(st["full"], ms["nomad"], "collisions"),
+        more=(f"{NAV_STABLE_NOW}:methods", f"{NAV_NOW}:methods")),
     # ---- docs/guidance_study_imagenav.md with the shipped checkpoint (v2, step 24,000)
     Num(GSN, "16", NAVCS_VAL, "routes", d, "(16\nroutes, one episode each", derive=len),
     Num(GSN, "21", NAVCS_VAL, "seconds", f0, "one episode each; {} minutes on 2 cores", derive=lambda s: s / 60),
@@ -1468,6 +1494,10 @@ def imagenav_checkpoint_choice(r: Results) -> list[Block]:
                      f"| {row['collisions']:.2f} {_ci(row['collisions_ci'], '.2f')} | {row['episodes']} "
                      f"| `{row['candidate_sha256'][:12]}` | {chosen} |")
     return [lines]
+
+
+def imagenav_stable_now(r: Results) -> list[Block]:
+    return imagenav_overall(r, NAV_STABLE_NOW)
 
 
 def imagenav_ablation_overall_now(r: Results) -> list[Block]:
@@ -1853,6 +1883,7 @@ class Table:
 
 
 TABLES: list[Table] = [
+    Table(IN_NOW, imagenav_stable_now, NAV_STABLE_NOW, "methods/full/overall/collisions/ci/1"),
     Table(IN18, imagenav_overall_18, NAV18_EVAL, "methods/nomad/overall/path_length_successful/std"),
     Table(IN18, imagenav_groups_18, NAV18_EVAL, "methods/full/by_group/indoor/spl/mean"),
     Table(IN18, imagenav_scenes_18, NAV18_EVAL, "methods/nomad/by_scene/indoor-4/collisions/mean"),
