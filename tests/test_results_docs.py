@@ -207,6 +207,7 @@ MAZE_STABLE_EXACT50 = "maze2d_eval_stable_exact50.json"  # the same, an earlier 
 M2_NOW = "docs/maze2d_results.md"
 SB3_NOW = "sb3_comparison_maze2d.json"
 STUDY_NOW = "maze2d_guidance_study_validation.json"
+RESID_NOW = "maze2d_guidance_residuals.json"
 GS_NOW = "docs/guidance_study.md"
 MAZE = V3 + "maze2d_eval.json"  # [open_loop, closed_loop (50 maps)]
 CL200 = V3 + "maze2d_closed_loop_200.json"
@@ -525,6 +526,23 @@ NUMBERS: list[Num] = [
     Num(GS_NOW, "0.156", STUDY_NOW, "open_loop/7/collision_rate", f3, "**gamma = 0.3** ({}, path 1.69"),
     Num(GS_NOW, "1.69", STUDY_NOW, "open_loop/7/path_length", f2, "(0.156, path {}\n  against 1.51"),
     Num(GS_NOW, "1.51", STUDY_NOW, "open_loop/0/path_length", f2, "against {} unguided)"),
+    Num(GS_NOW, "512", RESID_NOW, "n_maps", str, "on {} other validation maps"),
+    Num(GS_NOW, "901,000-901,511", RESID_NOW, "map_seeds/0", str, "(seeds {}), with",
+        derive=lambda a, b: f"{a:,}-{b:,}", more=(f"{RESID_NOW}:map_seeds/1",)),
+    Num(GS_NOW, "12.6", RESID_NOW, "colliding_candidates/segment_cells_median", f1, "(median {} cells, where"),
+    Num(GS_NOW, "5.8", RESID_NOW, "segments/expert_max_cells", f1, "the expert's longest is {})"),
+    Num(GS_NOW, "0.165-0.168", RESID_NOW, "probes/gamma 1/candidate_collision_rate", str, "where it is ({}), and",
+        derive=lambda *v: f"{min(v):.3f}-{max(v):.3f}",
+        more=tuple(f"{RESID_NOW}:probes/{k}/candidate_collision_rate"
+                   for k in ("gamma 3", "margin 0.1", "16 loss points per segment"))),
+    Num(GS_NOW, "98%", RESID_NOW, "colliding_candidates/fraction_unguided_same_noise_collides", pct(0),
+        "(0.165-0.168), and {} of these"),
+    Num(GS_NOW, "0.205", RESID_NOW, "rows/tg/collision_rate", f3, "collides on {} of the maps"),
+    Num(GS_NOW, "0.167", RESID_NOW, "rows/tg/candidate_collision_rate", f3, "own candidates do ({})"),
+    Num(GS_NOW, "0.156", RESID_NOW, "probes/blending cluster/collision_rate", f3, "gives {} and 0.158"),
+    Num(GS_NOW, "0.158", RESID_NOW, "probes/blending best/collision_rate", f3, "0.156 and {} on these"),
+    Num(M2_NOW, "98%", RESID_NOW, "colliding_candidates/fraction_unguided_same_noise_collides", pct(0),
+        "undo ({} of them collide"),
     # ---- docs/history/maze2d_v3.md (the previous planner)
     Num(M2, "1.65", MAZE, "0/expert_path_length", f2, "mean on these maps: {}, JSON field"),
     Num(M2, "0.475", CL200, "methods/none/collision_rate", f3, "cuts collisions from {} to 0.33"),
@@ -1675,6 +1693,43 @@ def loaders(r: Results) -> list[Block]:
 
 STUDY = V3 + "maze2d_guidance_study_validation.json"
 GS = "docs/history/guidance_study_v3.md"
+def maze2d_guidance_residuals(r: Results) -> list[Block]:
+    """docs/guidance_study.md: tools/diagnose_maze2d_guidance.py, where the guided plans' collisions come from."""
+    t = r[RESID_NOW]
+    rows, cc, pr = t["rows"], t["colliding_candidates"], t["probes"]
+
+    def rate(row: dict) -> str:
+        return f"{row['collision_rate']:.3f} {_ci(row['collision_rate_ci'], '.2f')}"
+
+    gamma = f"{t['gamma']:g}"
+    return [[
+        "| probe | value |", "|---|---|",
+        f"| plan collision rate, unguided / `tg` at gamma = {gamma} | {rate(rows['none'])} / {rate(rows['tg'])} |",
+        f"| candidates that collide, `tg` | {cc['n']} of {cc['of']} ({cc['n'] / cc['of']:.3f}) |",
+        f"| of those: the deepest point lies on a segment longer than 4 cells | "
+        f"{cc['fraction_segment_longer_than_4_cells']:.2f} (median segment {cc['segment_cells_median']:.1f} cells) |",
+        f"| of those: both ends of that segment are clear of the walls | "
+        f"{cc['fraction_both_segment_ends_clear']:.2f} |",
+        f"| of those: at most half a cell deep (a one-cell wall, crossed) | "
+        f"{cc['fraction_at_most_half_a_cell_deep']:.2f} |",
+        f"| of those: the unguided candidate from the same noise collides too | "
+        f"{cc['fraction_unguided_same_noise_collides']:.2f} |",
+        f"| all segments of the `tg` candidates longer than 4 cells | "
+        f"{t['segments']['tg_candidates_fraction_longer_than_4_cells']:.3f} (the expert's longest: "
+        f"{t['segments']['expert_max_cells']:.1f} cells) |",
+        f"| candidate collision rate, gamma 1 / gamma 3 | {pr['gamma 1']['candidate_collision_rate']:.3f} / "
+        f"{pr['gamma 3']['candidate_collision_rate']:.3f} |",
+        f"| candidate collision rate, margin 0.1 / 16 loss points per segment | "
+        f"{pr['margin 0.1']['candidate_collision_rate']:.3f} / "
+        f"{pr['16 loss points per segment']['candidate_collision_rate']:.3f} |",
+        f"| maps where the blended plan collides while some candidate is clear | "
+        f"{t['maps']['plan_collides_with_a_clear_candidate']:.3f} |",
+        "| plan collision rate, blended inside the heaviest DBSCAN cluster (`cluster`) / heaviest candidate "
+        "(`best`) | "
+        f"{rate(pr['blending cluster'])} / {rate(pr['blending best'])} |",
+    ]]
+
+
 def guidance_study_now(r: Results) -> list[Block]:
     return guidance_study(r, STUDY_NOW)
 
@@ -1910,6 +1965,7 @@ TABLES: list[Table] = [
     Table(M2_NOW, maze2d_closed_200_now, CL200_NOW, "methods/tg/mean_episode_steps"),
     Table(M2_NOW, sb3_sac_agents, SAC, "agents/random/path_length"),
     Table(GS_NOW, guidance_study_now, STUDY_NOW, "open_loop/3/path_length"),
+    Table(GS_NOW, maze2d_guidance_residuals, RESID_NOW, "colliding_candidates/fraction_both_segment_ends_clear"),
     Table(GSP, keep_out_study, PTKO_VAL, "rows/3/keep_out_rate"),
     Table(GSP, keep_out_test, PTKO_TEST, "rows/2/mean_score"),
     Table(GSP, keep_out_test_exact, PTKO_EXACT, "rows/0/keep_out_rate"),

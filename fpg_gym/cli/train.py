@@ -30,7 +30,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--steps", type=positive_int, default=None,
                        help="default: maze2d 20000, pusht 7000 and imagenav 24000 / regression 3000 (the shipped "
                             "runs'; builtin:maze2d is the maze2d run's step 18000, builtin:imagenav the imagenav "
-                            "run's step 18000)")
+                            "run's last step, 24000)")
     train.add_argument("--batch-size", type=positive_int, default=None, help="default: maze2d 64, pusht 256")
     train.add_argument("--lr", type=positive_float, default=None,
                        help="default: the shipped run's (maze2d, pusht 1e-3; imagenav 5e-4)")
