@@ -11,6 +11,10 @@ from fpg_gym.cli.output import plot_path, save_json, write_json
 
 __all__ = ["add_parser"]
 
+#: ``FPGConfig.blending``'s values (``fpg_gym.wrappers.blending.BLEND_MODES``, which imports torch and
+#: scikit-learn; a test keeps the two equal)
+MAZE2D_BLENDING_CHOICES = ("weighted", "first", "random", "best", "cluster", "random-weights")
+
 
 def _add_backend(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=["local", "processes", "ray"], default="local",
@@ -52,6 +56,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     evm.add_argument("--guidance-step", default=EvalSettings.guidance_step, choices=["paper", "stable"],
                      help="the step rule: paper (Algorithm 1, the published tables) or stable (gamma in "
                           "workspace units on the Tweedie estimate; see docs/sampler.md)")
+    evm.add_argument("--blending", default="weighted", choices=list(MAZE2D_BLENDING_CHOICES),
+                     help="how the K candidates become one plan: weighted (the paper's TFDS x typicality mean, "
+                          "the published tables), cluster (that mean inside the heaviest DBSCAN cluster), best, "
+                          "first, random, random-weights (see docs/sampler.md)")
     evm.add_argument("--subsamples", type=non_negative_int, default=EvalSettings.subsamples,
                      help="TSDF loss points per segment between waypoints")
     evm.add_argument("--margin", type=non_negative_float, default=EvalSettings.margin, help="TSDF clearance margin mu")
@@ -89,6 +97,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def _eval_maze2d(args: argparse.Namespace) -> int:
     from fpg_gym.tasks.maze2d.protocol import EvalSettings, format_table, plot_tables, run_maze2d_eval
+    from fpg_gym.wrappers import FPGConfig
 
     settings = EvalSettings(
         checkpoint=args.checkpoint, n_maps=args.maps, map_seed_start=args.map_seed_start,
@@ -96,6 +105,7 @@ def _eval_maze2d(args: argparse.Namespace) -> int:
         closed_loop_maps=args.closed_loop_maps, seed=args.seed, gamma=args.gamma, margin=args.margin,
         temperature=args.temperature, subsamples=args.subsamples, guidance_point=args.guidance_point,
         guidance_step=args.guidance_step,
+        sampler=None if args.blending == "weighted" else FPGConfig(blending=args.blending),
         drift_maps=args.drift_maps, cosine_maps=args.cosine_maps, batch_maps=args.num_envs,
         backend=args.backend, ray_address=args.ray_address, workers=args.workers,
     )

@@ -131,6 +131,29 @@ def test_eval_json_shape_and_figure(tiny_checkpoint, tmp_path):
         EvalSettings(methods=("fpg++",))
 
 
+def test_cli_eval_maze2d_blending(tiny_checkpoint, tmp_path):
+    """``--blending`` picks FPGConfig.blending for every row; the JSON records it; the default is the paper's."""
+    from fpg_gym.cli.eval import MAZE2D_BLENDING_CHOICES
+    from fpg_gym.cli.main import main
+    from fpg_gym.wrappers import BLEND_MODES
+
+    assert set(MAZE2D_BLENDING_CHOICES) == set(BLEND_MODES)
+    tables = {}
+    for mode in ("weighted", "cluster", "best"):
+        out = tmp_path / f"{mode}.json"
+        extra = [] if mode == "weighted" else ["--blending", mode]
+        assert main(["eval", "maze2d", "--checkpoint", str(tiny_checkpoint), "--protocol", "open_loop", "--maps", "3",
+                     "--methods", "none", "--num-envs", "3", "--drift-maps", "0", "--cosine-maps", "0",
+                     "--json", str(out), *extra]) == 0
+        tables[mode] = json.loads(out.read_text())
+        assert tables[mode]["sampler"]["blending"] == mode
+    # same candidates (same noise), different plans: the candidate rate is shared, the plan may differ
+    rates = {m: t["methods"]["none"]["candidate_collision_rate"] for m, t in tables.items()}
+    assert len(set(rates.values())) == 1
+    with pytest.raises(SystemExit):
+        main(["eval", "maze2d", "--blending", "median"])
+
+
 def test_cli_bench_and_errors(tmp_path, capsys):
     from fpg_gym.cli.main import main
 
