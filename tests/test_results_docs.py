@@ -1416,12 +1416,6 @@ def sb3_agents(r: Results, name: str = SB3) -> list[Block]:
     return [lines]
 
 
-def sb3_sac_agents(r: Results) -> list[Block]:
-    return sb3_agents(r, SAC)
-
-
-def sb3_agents_now(r: Results) -> list[Block]:
-    return sb3_agents(r, SB3_NOW)
 
 
 def pusht(r: Results, name: str = PUSHT) -> list[Block]:
@@ -1437,9 +1431,6 @@ def pusht(r: Results, name: str = PUSHT) -> list[Block]:
         paired.append(f"| `{m}` − `none` | {sign(diff['mean'])} [{sign(diff['ci'][0])}, {sign(diff['ci'][1])}] |")
     return [lines, paired]
 
-
-def pusht_steps4(r: Results) -> list[Block]:
-    return pusht(r, PUSHT4)
 
 
 def pusht_condition_choice(r: Results) -> list[Block]:
@@ -1488,16 +1479,7 @@ def imagenav_scenes(r: Results, name: str = NAV) -> list[Block]:
     return [lines]
 
 
-def imagenav_overall_now(r: Results) -> list[Block]:
-    return imagenav_overall(r, NAV_NOW)
 
-
-def imagenav_groups_now(r: Results) -> list[Block]:
-    return imagenav_groups(r, NAV_NOW)
-
-
-def imagenav_scenes_now(r: Results) -> list[Block]:
-    return imagenav_scenes(r, NAV_NOW)
 
 
 def imagenav_checkpoint_choice(r: Results) -> list[Block]:
@@ -1514,16 +1496,7 @@ def imagenav_checkpoint_choice(r: Results) -> list[Block]:
     return [lines]
 
 
-def imagenav_stable_now(r: Results) -> list[Block]:
-    return imagenav_overall(r, NAV_STABLE_NOW)
 
-
-def imagenav_ablation_overall_now(r: Results) -> list[Block]:
-    return imagenav_overall(r, NAV_ABL_NOW)
-
-
-def imagenav_ablation_groups_now(r: Results) -> list[Block]:
-    return imagenav_groups(r, NAV_ABL_NOW)
 
 
 def _nav_episodes(row: dict, key: str) -> list[float]:
@@ -1551,16 +1524,7 @@ def imagenav_ablation_paired_now(r: Results, table: str = NAV_NOW, ablation: str
     return [lines]
 
 
-def imagenav_latency_now(r: Results) -> list[Block]:
-    return imagenav_latency(r, NAVLAT_NOW)
 
-
-def imagenav_policy_speed_now(r: Results) -> list[Block]:
-    return imagenav_policy_speed(r, NAVLAT_NOW)
-
-
-def imagenav_uncertainty_now(r: Results) -> list[Block]:
-    return imagenav_uncertainty(r, UNC_NOW)
 
 
 def imagenav_uncertainty(r: Results, name: str = UNC) -> list[Block]:
@@ -1637,9 +1601,6 @@ def pointmaze(r: Results, name: str = PM) -> list[Block]:
                          f"| {length['mean']:.1f} | {walls} | {row['wall_s']:.0f} s |")
     return [lines]
 
-
-def pointmaze_now(r: Results) -> list[Block]:
-    return pointmaze(r, PM_NOW)
 
 
 def latency(r: Results) -> list[Block]:
@@ -1729,9 +1690,6 @@ def maze2d_guidance_residuals(r: Results) -> list[Block]:
         f"{rate(pr['blending cluster'])} / {rate(pr['blending best'])} |",
     ]]
 
-
-def guidance_study_now(r: Results) -> list[Block]:
-    return guidance_study(r, STUDY_NOW)
 
 
 def guidance_study(r: Results, name: str = STUDY) -> list[Block]:
@@ -1865,12 +1823,6 @@ def keep_out_study(r: Results, name: str = PTKO_VAL) -> list[Block]:
     return [lines]
 
 
-def keep_out_test(r: Results) -> list[Block]:
-    return keep_out_study(r, PTKO_TEST)
-
-
-def keep_out_test_exact(r: Results) -> list[Block]:
-    return keep_out_study(r, PTKO_EXACT)
 
 
 def clearance_study(r: Results, name: str = NAVCS_VAL) -> list[Block]:
@@ -1884,50 +1836,28 @@ def clearance_study(r: Results, name: str = NAVCS_VAL) -> list[Block]:
     return [lines]
 
 
-def clearance_test(r: Results) -> list[Block]:
-    return clearance_study(r, NAVCS_TEST)
-
 
 
 # the pages of the previous NoMaD-style checkpoint (v2, step 18,000)
-def imagenav_overall_18(r: Results) -> list[Block]:
-    return imagenav_overall(r, NAV18_EVAL)
 
 
-def imagenav_groups_18(r: Results) -> list[Block]:
-    return imagenav_groups(r, NAV18_EVAL)
 
 
-def imagenav_scenes_18(r: Results) -> list[Block]:
-    return imagenav_scenes(r, NAV18_EVAL)
 
 
-def imagenav_ablation_overall_18(r: Results) -> list[Block]:
-    return imagenav_overall(r, NAV18_ABL)
 
 
-def imagenav_ablation_groups_18(r: Results) -> list[Block]:
-    return imagenav_groups(r, NAV18_ABL)
 
 
-def imagenav_ablation_paired_18(r: Results) -> list[Block]:
-    return imagenav_ablation_paired_now(r, NAV18_EVAL, NAV18_ABL, NAV18_ABL_PAIRS)
+def bound(render: Callable[..., list[Block]], *args: Any) -> Callable[[Results], list[Block]]:
+    """``render(r, *args)`` as a one-argument renderer (one JSON's table on one page), named for the test ids."""
 
+    def rendered(r: Results) -> list[Block]:
+        return render(r, *args)
 
-def imagenav_uncertainty_18(r: Results) -> list[Block]:
-    return imagenav_uncertainty(r, NAV18_UNC)
+    rendered.__name__ = f"{render.__name__}({', '.join(Path(a).name if isinstance(a, str) else '...' for a in args)})"
+    return rendered
 
-
-def imagenav_latency_18(r: Results) -> list[Block]:
-    return imagenav_latency(r, NAV18_LAT)
-
-
-def clearance_study_18(r: Results) -> list[Block]:
-    return clearance_study(r, NAV18_CS_VAL)
-
-
-def clearance_test_18(r: Results) -> list[Block]:
-    return clearance_study(r, NAV18_CS_TEST)
 
 @dataclass(frozen=True)
 class Table:
@@ -1938,17 +1868,18 @@ class Table:
 
 
 TABLES: list[Table] = [
-    Table(IN_NOW, imagenav_stable_now, NAV_STABLE_NOW, "methods/full/overall/collisions/ci/1"),
-    Table(IN18, imagenav_overall_18, NAV18_EVAL, "methods/nomad/overall/path_length_successful/std"),
-    Table(IN18, imagenav_groups_18, NAV18_EVAL, "methods/full/by_group/indoor/spl/mean"),
-    Table(IN18, imagenav_scenes_18, NAV18_EVAL, "methods/nomad/by_scene/indoor-4/collisions/mean"),
-    Table(IN18, imagenav_ablation_overall_18, NAV18_ABL, "methods/nomad+randblend/overall/spl/ci/0"),
-    Table(IN18, imagenav_ablation_groups_18, NAV18_ABL, "methods/nomad+blend/by_group/open/spl/mean"),
-    Table(IN18, imagenav_ablation_paired_18, NAV18_ABL, "methods/nomad+fpg+randblend/by_route/open-0-0/collisions/0"),
-    Table(IN18, imagenav_uncertainty_18, NAV18_UNC, "auroc/noise"),
-    Table(IN18, imagenav_latency_18, NAV18_LAT, "rows/3/denoise_ms"),
-    Table(GSN18, clearance_study_18, NAV18_CS_VAL, "rows/5/collisions"),
-    Table(GSN18, clearance_test_18, NAV18_CS_TEST, "rows/1/success"),
+    Table(IN_NOW, bound(imagenav_overall, NAV_STABLE_NOW), NAV_STABLE_NOW, "methods/full/overall/collisions/ci/1"),
+    Table(IN18, bound(imagenav_overall, NAV18_EVAL), NAV18_EVAL, "methods/nomad/overall/path_length_successful/std"),
+    Table(IN18, bound(imagenav_groups, NAV18_EVAL), NAV18_EVAL, "methods/full/by_group/indoor/spl/mean"),
+    Table(IN18, bound(imagenav_scenes, NAV18_EVAL), NAV18_EVAL, "methods/nomad/by_scene/indoor-4/collisions/mean"),
+    Table(IN18, bound(imagenav_overall, NAV18_ABL), NAV18_ABL, "methods/nomad+randblend/overall/spl/ci/0"),
+    Table(IN18, bound(imagenav_groups, NAV18_ABL), NAV18_ABL, "methods/nomad+blend/by_group/open/spl/mean"),
+    Table(IN18, bound(imagenav_ablation_paired_now, NAV18_EVAL, NAV18_ABL, NAV18_ABL_PAIRS), NAV18_ABL,
+          "methods/nomad+fpg+randblend/by_route/open-0-0/collisions/0"),
+    Table(IN18, bound(imagenav_uncertainty, NAV18_UNC), NAV18_UNC, "auroc/noise"),
+    Table(IN18, bound(imagenav_latency, NAV18_LAT), NAV18_LAT, "rows/3/denoise_ms"),
+    Table(GSN18, bound(clearance_study, NAV18_CS_VAL), NAV18_CS_VAL, "rows/5/collisions"),
+    Table(GSN18, bound(clearance_study, NAV18_CS_TEST), NAV18_CS_TEST, "rows/1/success"),
     Table(M2_NOW, maze2d_checkpoint_choice, CHOICE, "rows/3/collision_rate"),
     Table(M2_NOW, maze2d_diagnosis, DIAG_NOW, "probes/DDPM-100/collision_rate"),
     Table(M2_NOW, maze2d_diagnosis, DIAG_V3, "colliding_plans/fraction_more_than_one_cell_deep"),
@@ -1957,51 +1888,51 @@ TABLES: list[Table] = [
     Table(M2_NOW, maze2d_stable_now, MAZE_STABLE_NOW, "methods/tg/collision_rate"),
     Table(M2_NOW, maze2d_stable_exact_now, MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/path_length"),
     Table("docs/policies_imagenav.md", imagenav_checkpoint_choice, NAV_CHOICE, "rows/1/collisions"),
-    Table(IN_NOW, imagenav_ablation_overall_now, NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
-    Table(IN_NOW, imagenav_ablation_groups_now, NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
+    Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
+    Table(IN_NOW, bound(imagenav_groups, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
     Table(IN_NOW, imagenav_ablation_paired_now, NAV_ABL_NOW,
           "methods/nomad+fpg+randblend/by_route/open-0-0/collisions/0"),
-    Table(M2_NOW, sb3_agents_now, SB3_NOW, "agents/expert/path_length"),
+    Table(M2_NOW, bound(sb3_agents, SB3_NOW), SB3_NOW, "agents/expert/path_length"),
     Table(M2_NOW, maze2d_closed_200_now, CL200_NOW, "methods/tg/mean_episode_steps"),
-    Table(M2_NOW, sb3_sac_agents, SAC, "agents/random/path_length"),
-    Table(GS_NOW, guidance_study_now, STUDY_NOW, "open_loop/3/path_length"),
+    Table(M2_NOW, bound(sb3_agents, SAC), SAC, "agents/random/path_length"),
+    Table(GS_NOW, bound(guidance_study, STUDY_NOW), STUDY_NOW, "open_loop/3/path_length"),
     Table(GS_NOW, maze2d_guidance_residuals, RESID_NOW, "colliding_candidates/fraction_both_segment_ends_clear"),
     Table(GSP, keep_out_study, PTKO_VAL, "rows/3/keep_out_rate"),
-    Table(GSP, keep_out_test, PTKO_TEST, "rows/2/mean_score"),
-    Table(GSP, keep_out_test_exact, PTKO_EXACT, "rows/0/keep_out_rate"),
+    Table(GSP, bound(keep_out_study, PTKO_TEST), PTKO_TEST, "rows/2/mean_score"),
+    Table(GSP, bound(keep_out_study, PTKO_EXACT), PTKO_EXACT, "rows/0/keep_out_rate"),
     Table(GSN, clearance_study, NAVCS_VAL, "rows/5/collisions"),
-    Table(GSN, clearance_test, NAVCS_TEST, "rows/1/success"),
+    Table(GSN, bound(clearance_study, NAVCS_TEST), NAVCS_TEST, "rows/1/success"),
     Table(M2, maze2d_open, MAZE, f"{OL}/fpg-paper/path_length"),
     Table(M2, maze2d_closed_50, MAZE, f"{C50}/tg/mean_collision_steps"),
     Table(M2, maze2d_closed_200, CL200, "methods/none/mean_episode_steps"),
     Table(M2, maze2d_algorithm1, V3 + "maze2d_eval_algorithm1.json", "methods/tg/candidate_collision_rate"),
     Table(M2, sb3_agents, SB3, "agents/random/wall_time_s"),
-    Table(M2, sb3_sac_agents, SAC, "agents/sb3-sac-her/collision_rate"),
+    Table(M2, bound(sb3_agents, SAC), SAC, "agents/sb3-sac-her/collision_rate"),
     Table(PT, pusht, PUSHT, "paired_difference_vs_none/fpg/ci/1"),
     Table(PT, pusht_condition_choice, PUSHT_VAL[4], "methods/none/mean_score"),
-    Table(PT, pusht_steps4, PUSHT4, "paired_difference_vs_none/fpg-ops/ci/0"),
+    Table(PT, bound(pusht, PUSHT4), PUSHT4, "paired_difference_vs_none/fpg-ops/ci/0"),
     Table(PI, imagenav_diagnosis, NAV_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean"),
     Table(PI, imagenav_diagnosis, NAV_DIAG_V1, "closed_loop/nomad, DDPM-10/collisions/mean"),
     Table(PI, imagenav_diagnosis, NAV18_DIAG, "offline/training/regression/ade/mean"),
-    Table(IN_NOW, imagenav_overall_now, NAV_NOW, "methods/nomad/overall/path_length_successful/std"),
-    Table(IN_NOW, imagenav_groups_now, NAV_NOW, "methods/full/by_group/indoor/spl/mean"),
-    Table(IN_NOW, imagenav_scenes_now, NAV_NOW, "methods/nomad/by_scene/indoor-4/collisions/mean"),
+    Table(IN_NOW, bound(imagenav_overall, NAV_NOW), NAV_NOW, "methods/nomad/overall/path_length_successful/std"),
+    Table(IN_NOW, bound(imagenav_groups, NAV_NOW), NAV_NOW, "methods/full/by_group/indoor/spl/mean"),
+    Table(IN_NOW, bound(imagenav_scenes, NAV_NOW), NAV_NOW, "methods/nomad/by_scene/indoor-4/collisions/mean"),
     Table(IN, imagenav_overall, NAV, "methods/vint/overall/path_length_successful/std"),
     Table(IN, imagenav_groups, NAV, "methods/full/by_group/indoor/spl/mean"),
     Table(IN, imagenav_scenes, NAV, "methods/nomad/by_scene/indoor-4/collisions/mean"),
     Table(IN, imagenav_uncertainty, UNC, "auroc/pooled"),
-    Table(IN_NOW, imagenav_uncertainty_now, UNC_NOW, "auroc/noise"),
+    Table(IN_NOW, bound(imagenav_uncertainty, UNC_NOW), UNC_NOW, "auroc/noise"),
     Table(IN, imagenav_latency, NAVLAT, "rows/3/denoise_ms"),
     Table(PMD, pointmaze, PM, f"{PM32}/finetuned none/plans_through_walls"),
-    Table(PMD, pointmaze_now, PM_NOW, f"{PM16}/builtin none/plans_through_walls"),
+    Table(PMD, bound(pointmaze, PM_NOW), PM_NOW, f"{PM16}/builtin none/plans_through_walls"),
     Table(BM, latency, LAT, "rows/12/total_ms"),
     Table(BM, latency_targets, LAT, "rows/8/ops_cosine_to_exact"),
     Table(BM, eval_throughput, EVAL, "steps_per_second/2/2-local"),
     Table(BM, loaders, LOADERS, "rows/0/ours/chunk_ms_b1"),
     Table(GS, guidance_study, STUDY, "open_loop/1/collision_rate"),
     Table(PTE, pusht_speed, PVS, "gym_pusht/ratio_per_round/2/pixels"),
-    Table(PI, imagenav_policy_speed_now, NAVLAT_NOW, "rows/7/total_ms"),
-    Table(IN_NOW, imagenav_latency_now, NAVLAT_NOW, "rows/3/denoise_ms"),
+    Table(PI, bound(imagenav_policy_speed, NAVLAT_NOW), NAVLAT_NOW, "rows/7/total_ms"),
+    Table(IN_NOW, bound(imagenav_latency, NAVLAT_NOW), NAVLAT_NOW, "rows/3/denoise_ms"),
     Table(FNP, fisher_cosines, FN, "models/maze2d/cosines/hutchinson-4/p10"),
     Table(FNP, fisher_drift, FN, "models/imagenav/drift/fpg-fd (exact-fd)/slope_3e-4_3e-3"),
     Table(FNP, fisher_cost, FN, "models/pusht/cost_per_estimate/subspace-8/ms"),
