@@ -95,6 +95,9 @@ nav:
       - ImageNav results: imagenav_results.md
       - Benchmarks: benchmarks.md
       - History:
+          - "Maze2D results, previous planner (v4)": history/maze2d_v4.md
+          - "Maze2D guidance study, previous planner (v4)": history/guidance_study_v4.md
+          - "Model card, previous planner (v4)": results/history/maze2d-v4/MODEL_CARD.md
           - "Maze2D results, previous planner (v3)": history/maze2d_v3.md
           - "Maze2D guidance study, previous planner (v3)": history/guidance_study_v3.md
           - "Model card, previous planner (v3)": results/history/maze2d-v3/MODEL_CARD.md

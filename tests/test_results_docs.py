@@ -205,6 +205,18 @@ CL200_NOW = "maze2d_closed_loop_200.json"
 MAZE_STABLE_EXACT_NOW = "maze2d_eval_stable_exact.json"  # + fpg+tg (exact normal), all 200 test maps
 MAZE_STABLE_EXACT50 = "maze2d_eval_stable_exact50.json"  # the same, an earlier run on the first 50 test maps
 M2_NOW = "docs/maze2d_results.md"
+V4 = "history/maze2d-v4/"  # the planner shipped before (v4): its results, kept as they were (docs/history/*_v4.md)
+M2_V4 = "docs/history/maze2d_v4.md"
+GS_V4 = "docs/history/guidance_study_v4.md"
+MAZE_V4, MAZE_CL_V4, MAZE_STABLE_V4 = V4 + "maze2d_eval.json", V4 + "maze2d_eval_closed_loop.json", \
+    V4 + "maze2d_eval_stable.json"
+CHOICE_V4, DIAG_V4, CL200_V4 = V4 + "maze2d_checkpoint_choice.json", V4 + "maze2d_diagnosis.json", \
+    V4 + "maze2d_closed_loop_200.json"
+MAZE_STABLE_EXACT_V4, MAZE_STABLE_EXACT50_V4 = V4 + "maze2d_eval_stable_exact.json", \
+    V4 + "maze2d_eval_stable_exact50.json"
+SB3_V4, STUDY_V4, RESID_V4 = V4 + "sb3_comparison_maze2d.json", V4 + "maze2d_guidance_study_validation.json", \
+    V4 + "maze2d_guidance_residuals.json"
+FN_V4 = V4 + "fisher_normal.json"  # its maze2d entry is v4's (the other entries are the shipped checkpoints')
 SB3_NOW = "sb3_comparison_maze2d.json"
 STUDY_NOW = "maze2d_guidance_study_validation.json"
 RESID_NOW = "maze2d_guidance_residuals.json"
@@ -1285,6 +1297,138 @@ NUMBERS += [
 ]
 
 
+#: docs/history/maze2d_v4.md and docs/history/guidance_study_v4.md: the v4 planner's pages, kept as they were
+#: (the entries of the pages before v5 replaced v4, re-pointed at the history)
+V4_NUMBERS: list[Num] = [
+    Num(M2_V4, "256", CHOICE_V4, "map_seeds/1", d, "checkpoints on {} validation maps",
+        derive=lambda last, first: last - first + 1, more=(f"{CHOICE_V4}:map_seeds/0",)),
+    Num(M2_V4, "900,300", CHOICE_V4, "map_seeds/0", fx(",d"), "(seeds {}-900,555) by"),
+    Num(M2_V4, "900,555", CHOICE_V4, "map_seeds/1", fx(",d"), "(seeds 900,300-{}) by"),
+    Num(M2_V4, "1.61", MAZE_V4, "expert_path_length", f2, "mean on these maps: {}, JSON field"),
+    Num(M2_V4, "0.265", MAZE_STABLE_V4, "methods/none/collision_rate", f3, "collisions from {} to 0.170"),
+    Num(M2_V4, "0.170", MAZE_STABLE_V4, "methods/tg/collision_rate", f3, "from 0.265 to {}, with paths"),
+    Num(M2_V4, "10%", MAZE_STABLE_V4, "methods/tg/path_length", pct(0), "with paths {} longer",
+        derive=lambda a, b: a / b - 1, more=(f"{MAZE_STABLE_V4}:methods/none/path_length",)),
+    Num(M2_V4, "1.73", MAZE_STABLE_V4, "methods/tg/path_length", f2, "({} against 1.57)"),
+    Num(M2_V4, "1.57", MAZE_STABLE_V4, "methods/none/path_length", f2, "(1.73 against {})"),
+    Num(M2_V4, "0.265", MAZE_V4, "methods/tg/collision_rate", f3, "it did not ({}, table above)"),
+    Num(M2_V4, "0.160", MAZE_STABLE_V4, "methods/fpg-ops+tg/collision_rate", f3, "FPG-OPS + TG: {}, at the same"),
+    Num(M2_V4, "0.59", MAZE_STABLE_V4, "methods/fpg-ops+tg/guidance_step_length", f2,
+        "as long as raw guidance's ({} against"),
+    Num(M2_V4, "0.59", MAZE_STABLE_V4, "methods/tg/guidance_step_length", f2, "against\n  {} workspace units"),
+    Num(M2_V4, "0.265", MAZE_V4, "methods/none/collision_rate", f3, "| 0.243 / — | {} / 0.735 |"),
+    Num(M2_V4, "0.735", MAZE_V4, "methods/none/success_rate", f3, "| 0.243 / — | 0.265 / {} |"),
+    Num(M2_V4, "[0.209, 0.330]", MAZE_V4, "methods/none/collision_rate_ci", lambda v: _ci(v, ".3f"),
+        "(the interval {} contains 0.25)"),
+    Num(M2_V4, "0.250", MAZE_V4, "methods/fpg-paper/collision_rate", f3, "| fpg-paper {}, fpg-ops 0.255 |"),
+    Num(M2_V4, "0.255", MAZE_V4, "methods/fpg-ops/collision_rate", f3, "fpg-paper 0.250, fpg-ops {} |"),
+    Num(M2_V4, "0.265", MAZE_V4, "methods/tg/collision_rate", f3, "| paper step {}, stable step 0.170 |"),
+    Num(M2_V4, "0.170", MAZE_STABLE_V4, "methods/tg/collision_rate", f3, "| paper step 0.265, stable step {} |"),
+    Num(M2_V4, "0.235", MAZE_V4, "methods/fpg-ops+tg/collision_rate", f3, "| paper step {}, stable step 0.160 |"),
+    Num(M2_V4, "0.160", MAZE_STABLE_V4, "methods/fpg-ops+tg/collision_rate", f3,
+        "| paper step 0.235, stable step {} |"),
+    Num(M2_V4, "0.160", MAZE_STABLE_V4, "methods/fpg-ops+tg/collision_rate", f3, "**not met** ({} at +10%)"),
+    Num(M2_V4, "+10%", MAZE_STABLE_V4, "methods/fpg-ops+tg/path_length", lambda v: f"{v:+.0%}",
+        "**not met** (0.160 at {})", derive=lambda a, b: a / b - 1,
+        more=(f"{MAZE_STABLE_V4}:methods/none/path_length",)),
+    Num(M2_V4, "0.160", MAZE_STABLE_V4, "methods/fpg-ops+tg/collision_rate", f3, "| stable step {} (FPG-OPS) and"),
+    Num(M2_V4, "0.170", MAZE_STABLE_V4, "methods/tg/collision_rate", f3, "(exact normal) vs {}, same path"),
+    Num(M2_V4, "0.265", MAZE_V4, "methods/none/collision_rate", f3, "it collides on {} of the test"),
+    Num(M2_V4, "0.445", MAZE, f"{OL}/none/collision_rate", f3, "maps (v3: {} on its own"),
+    Num(M2_V4, "0.265", MAZE_STABLE_V4, "methods/none/collision_rate", f3, "open loop as well ({} -> 0.170)"),
+    Num(M2_V4, "0.170", MAZE_STABLE_V4, "methods/tg/collision_rate", f3, "as well (0.265 -> {})"),
+    Num(M2_V4, "16", MAZE_V4, "fisher/drift_maps", d, "## Fisher diagnostics (from the open-loop run, {} maps)"),
+    Num(M2_V4, "0.91", MAZE_V4, "fisher/fisher_drift_relative/fpg-paper", f2, "fisher-drift)): fpg-paper {},"),
+    Num(M2_V4, "1.16", MAZE_V4, "fisher/fisher_drift_relative/fpg-ops", f2, "fpg-ops {}, tg 0.42,"),
+    Num(M2_V4, "0.42", MAZE_V4, "fisher/fisher_drift_relative/tg", f2, "fpg-ops 1.16, tg {}, fpg-ops+tg"),
+    Num(M2_V4, "0.32", MAZE_V4, "fisher/fisher_drift_relative/fpg-ops+tg", f2,
+        "tg 0.42, fpg-ops+tg {}, fpg-paper+tg"),
+    Num(M2_V4, "0.33", MAZE_V4, "fisher/fisher_drift_relative/fpg-paper+tg", f2, "fpg-paper+tg {}. As for v3"),
+    Num(M2_V4, "0.200", MAZE_V4, "fisher/ops_cosine_to_exact", f3, "grad_a I_t)| = **{}** over the reverse"),
+    Num(M2_V4, "4", MAZE_V4, "fisher/cosine_maps", d, "steps on {}\n  maps (v3: 0.136)"),
+    Num(M2_V4, "0.136", MAZE, "0/fisher/ops_cosine_to_exact", f3, "maps (v3: {}): the OPS proxy"),
+    Num(M2_V4, "212", SB3_V4, "training/train_time_s", f0, "for 500,000 steps: {} s of training"),
+    Num(M2_V4, "2000000", SB3_V4, "seeds/0", d, "(reset seeds\n{}-2000029, 256 steps;"),
+    Num(M2_V4, "2000029", SB3_V4, "seeds/1", d, "2000000-{}, 256 steps;"),
+    Num(M2_V4, "256", SB3_V4, "env_kwargs/max_episode_steps", d, "2000000-2000029, {} steps;"),
+    Num(M2_V4, "30", SB3_V4, "n_episodes", d, "all on the first {} test maps"),
+    Num(M2_V4, "0.267", SB3_V4, "agents/sb3-ppo/success_rate", f3, "success\n  {}, collision 0.033"),
+    Num(M2_V4, "0.033", SB3_V4, "agents/sb3-ppo/collision_rate", f3, "collision {}, the lowest"),
+    Num(M2_V4, "8.88", SB3_V4, "agents/sb3-ppo/path_length", f2, "Its paths are long ({})"),
+    Num(M2_V4, "0.800", SB3_V4, "agents/diffusion:none/success_rate", f3, "more often ({} unguided, 0.933"),
+    Num(M2_V4, "0.933", SB3_V4, "agents/diffusion:fpg-ops+tg/success_rate", f3, "unguided, {} with FPG-OPS"),
+    Num(M2_V4, "0.367", SB3_V4, "agents/diffusion:none/collision_rate", f3, "collides more\n  ({}, 0.133)"),
+    Num(M2_V4, "0.133", SB3_V4, "agents/diffusion:fpg-ops+tg/collision_rate", f3, "(0.367, {})."),
+    Num(M2_V4, "10,000", SAC, "training/timesteps", fx(",d"), "the sparse reward, {} steps"),
+    Num(M2_V4, "2,377", SAC, "training/train_time_s", fx(",.0f"), "steps: {} s of training"),
+    Num(M2_V4, "40", SAC, "training/train_time_s", f0, "({} min; 2 cores", derive=lambda v: v / 60),
+    Num(M2_V4, "30", SAC, "n_episodes", d, "then {} maps of the retired range"),
+    Num(M2_V4, "1,000,000", SAC, "seeds/0", fx(",d"), "retired range {}-1,000,029"),
+    Num(M2_V4, "1,000,029", SAC, "seeds/1", fx(",d"), "range 1,000,000-{} (no SAC"),
+    Num(M2_V4, "0.000", SAC, "agents/sb3-sac-her/success_rate", f3, "(success {}, collision 0.967"),
+    Num(M2_V4, "0.967", SAC, "agents/sb3-sac-her/collision_rate", f3, "collision {}, path 0.56)"),
+    Num(M2_V4, "0.56", SAC, "agents/sb3-sac-her/path_length", f2, "path {}). The local view"),
+    Num(M2_V4, "0.120", MAZE_CL_V4, "methods/fpg-ops+tg/collision_rate", f3, "collisions ({} against 0.220, with"),
+    Num(M2_V4, "0.220", MAZE_CL_V4, "methods/tg/collision_rate", f3, "(0.120 against {}, with"),
+    Num(M2_V4, "200", CL200_V4, "n_maps", d, "On all {} test maps, for those two rows"),
+    Num(M2_V4, "0.210", CL200_V4, "methods/fpg-ops+tg/collision_rate", f3, "less than raw TG ({} against 0.265)"),
+    Num(M2_V4, "0.265", CL200_V4, "methods/tg/collision_rate", f3, "(0.210 against {}) with"),
+    Num(M2_V4, "2.03", CL200_V4, "methods/fpg-ops+tg/path_length", f2, "shorter paths ({} against 2.20)"),
+    Num(M2_V4, "2.20", CL200_V4, "methods/tg/path_length", f2, "(2.03 against {}), but"),
+    Num(M2_V4, "900,200", DIAG_V4, "map_seeds/0", fx(",d"), "Validation maps {}-900,263; each probe"),
+    Num(M2_V4, "900,263", DIAG_V4, "map_seeds/1", fx(",d"), "Validation maps 900,200-{}; each probe"),
+    Num(M2_V4, "0.297", DIAG_V4, "probes/published (DDPM-10, K=4)/collision_rate", f3, "steps ({} with 10 DDPM"),
+    Num(M2_V4, "0.250", DIAG_V4, "probes/DDPM-100/collision_rate", f3, "DDPM steps, {} with 100)"),
+    Num(M2_V4, "200", MAZE_STABLE_EXACT_V4, "n_maps", d, "here), on all {} test maps, beside"),
+    Num(M2_V4, "0.175", MAZE_STABLE_EXACT_V4, "methods/fpg+tg/collision_rate", f3, "lower collisions: {}, against"),
+    Num(M2_V4, "0.170", MAZE_STABLE_EXACT_V4, "methods/tg/collision_rate", f3, "against {} for raw\nguidance"),
+    Num(M2_V4, "0.160", MAZE_STABLE_EXACT_V4, "methods/fpg-ops+tg/collision_rate", f3, "guidance and {} for FPG-OPS"),
+    Num(M2_V4, "0.60", MAZE_STABLE_EXACT_V4, "methods/fpg+tg/guidance_step_length", f2, "applied step ({} against"),
+    Num(M2_V4, "0.59", MAZE_STABLE_EXACT_V4, "methods/tg/guidance_step_length", f2, "(0.60 against {} workspace"),
+    Num(M2_V4, "50", MAZE_STABLE_EXACT50_V4, "n_maps", d, "on the first {} maps alone (`--maps 50`"),
+    Num(M2_V4, "0.120", MAZE_STABLE_EXACT50_V4, "methods/fpg+tg/collision_rate", f3, "ahead there, {} against"),
+    Num(M2_V4, "0.140", MAZE_STABLE_EXACT50_V4, "methods/tg/collision_rate", f3, "0.120 against {}; on all"),
+    Num(M2_V4, "0.175", MAZE_STABLE_EXACT_V4, "methods/fpg+tg/collision_rate", f3, "and {} (exact normal) vs"),
+    Num(M2_V4, "0.175", MAZE_STABLE_EXACT_V4, "methods/fpg+tg/collision_rate", f3, "exact Fisher normal ({} on all"),
+    Num(M2_V4, "99", FN_V4, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "`fpg` costs about {} forward"),
+    Num(M2_V4, "99", FN_V4, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "about\n{} forward passes per"),
+    Num(GS_V4, "99", FN_V4, "models/maze2d/cost_per_estimate/exact/x_forward", f0,
+        "the exact normal, about {} forward"),
+    Num(GS_V4, "1.53", STUDY_V4, "expert_path_length", f2, "expert's mean path on these\nmaps is {}."),
+    Num(GS_V4, "0.375", STUDY_V4, "open_loop/0/collision_rate", f3, "collision **{}** ["),
+    Num(GS_V4, "[0.27, 0.50]", STUDY_V4, "open_loop/0/collision_rate_ci", lambda v: _ci(v, ".2f"), "**0.375** {},"),
+    Num(GS_V4, "0.336", STUDY_V4, "open_loop/0/candidate_collision_rate", f3, "candidates {}, path 1.51"),
+    Num(GS_V4, "1.51", STUDY_V4, "open_loop/0/path_length", f2, "candidates 0.336, path {}."),
+    Num(GS_V4, "0.312", STUDY_V4, "open_loop/1/collision_rate", f3, "from {} at 0.01 to"),
+    Num(GS_V4, "0.156", STUDY_V4, "open_loop/7/collision_rate", f3, "to\n  {} at 0.3, and then"),
+    Num(GS_V4, "0.203", STUDY_V4, "open_loop/17/collision_rate", f3, "best at\n  0.02-0.05 ({})"),
+    Num(GS_V4, "0.938", STUDY_V4, "open_loop/25/collision_rate", f3, "diverges: {} at gamma = 1."),
+    Num(GS_V4, "0.266", STUDY_V4, "open_loop/20/collision_rate", f3, "damage of too large a gamma ({} against"),
+    Num(GS_V4, "0.422", STUDY_V4, "open_loop/19/collision_rate", f3, "(0.266 against {} at\n  gamma = 0.1)"),
+    Num(GS_V4, "0.156", STUDY_V4, "open_loop/7/collision_rate", f3, "**gamma = 0.3** ({}, path 1.69"),
+    Num(GS_V4, "1.69", STUDY_V4, "open_loop/7/path_length", f2, "(0.156, path {}\n  against 1.51"),
+    Num(GS_V4, "1.51", STUDY_V4, "open_loop/0/path_length", f2, "against {} unguided)"),
+    Num(GS_V4, "512", RESID_V4, "n_maps", str, "on {} other validation maps"),
+    Num(GS_V4, "901,000-901,511", RESID_V4, "map_seeds/0", str, "(seeds {}), with",
+        derive=lambda a, b: f"{a:,}-{b:,}", more=(f"{RESID_V4}:map_seeds/1",)),
+    Num(GS_V4, "12.6", RESID_V4, "colliding_candidates/segment_cells_median", f1, "(median {} cells, where"),
+    Num(GS_V4, "5.8", RESID_V4, "segments/expert_max_cells", f1, "the expert's longest is {})"),
+    Num(GS_V4, "0.165-0.168", RESID_V4, "probes/gamma 1/candidate_collision_rate", str, "where it is ({}), and",
+        derive=lambda *v: f"{min(v):.3f}-{max(v):.3f}",
+        more=tuple(f"{RESID_V4}:probes/{k}/candidate_collision_rate"
+                   for k in ("gamma 3", "margin 0.1", "16 loss points per segment"))),
+    Num(GS_V4, "98%", RESID_V4, "colliding_candidates/fraction_unguided_same_noise_collides", pct(0),
+        "(0.165-0.168), and {} of these"),
+    Num(GS_V4, "0.205", RESID_V4, "rows/tg/collision_rate", f3, "collides on {} of the maps"),
+    Num(GS_V4, "0.167", RESID_V4, "rows/tg/candidate_collision_rate", f3, "own candidates do ({})"),
+    Num(GS_V4, "0.156", RESID_V4, "probes/blending cluster/collision_rate", f3, "gives {} and 0.158"),
+    Num(GS_V4, "0.158", RESID_V4, "probes/blending best/collision_rate", f3, "0.156 and {} on these"),
+    Num(M2_V4, "98%", RESID_V4, "colliding_candidates/fraction_unguided_same_noise_collides", pct(0),
+        "undo ({} of them collide"),
+]
+NUMBERS += V4_NUMBERS
+
+
 def _choose_pusht_gamma(rows: list[dict]) -> float:
     from fpg_gym.tasks.pusht.study import choose_gamma
 
@@ -1329,26 +1473,17 @@ def maze2d_closed_50(r: Results) -> list[Block]:
     return [_maze2d_heading(t) + [""] + _maze2d(t, CLOSED_EXTRA)]
 
 
-def maze2d_open_now(r: Results) -> list[Block]:
-    """docs/maze2d_results.md: the shipped planner's open-loop table (maze2d_eval.json holds one protocol)."""
-    t = r[MAZE_NOW]
-    return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
+def maze2d_table(r: Results, name: str, extra: Sequence[tuple[str, str, str]] = OPEN_EXTRA) -> list[Block]:
+    """docs/maze2d_results.md: one protocol's table from a JSON that holds one (``eval maze2d --protocol X``)."""
+    t = r[name]
+    return [_maze2d_heading(t) + [""] + _maze2d(t, extra)]
 
 
-def maze2d_closed_now(r: Results) -> list[Block]:
-    t = r[MAZE_CL_NOW]
-    return [_maze2d_heading(t) + [""] + _maze2d(t, CLOSED_EXTRA)]
-
-
-def maze2d_stable_now(r: Results) -> list[Block]:
-    t = r[MAZE_STABLE_NOW]
-    return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
-
-
-def maze2d_diagnosis(r: Results) -> list[Block]:
-    """docs/maze2d_results.md: tools/diagnose_maze2d_planner.py on the v3 and the shipped planner."""
-    a, b = r[DIAG_V3], r[DIAG_NOW]
-    lines = ["| probe (64 validation maps unless said) | v3 planner | v4 planner (shipped) |", "|---" * 3 + "|"]
+def maze2d_diagnosis(r: Results, before: str = DIAG_V4, now: str = DIAG_NOW,
+                     labels: tuple[str, str] = ("v4 planner", "v5 planner (shipped)")) -> list[Block]:
+    """docs/maze2d_results.md: tools/diagnose_maze2d_planner.py on the previous and the shipped planner."""
+    a, b = r[before], r[now]
+    lines = [f"| probe (64 validation maps unless said) | {labels[0]} | {labels[1]} |", "|---" * 3 + "|"]
 
     def cell(row: dict) -> str:
         return f"{row['collision_rate']:.3f} {_ci(row['collision_rate_ci'], '.2f')}"
@@ -1370,26 +1505,22 @@ def maze2d_diagnosis(r: Results) -> list[Block]:
     return [lines]
 
 
-def maze2d_closed_200_now(r: Results) -> list[Block]:
-    t = r[CL200_NOW]
+def maze2d_closed_200_now(r: Results, name: str = CL200_NOW) -> list[Block]:
+    t = r[name]
     return [_maze2d_heading(t, " (the full set)"),
             _maze2d(t, CLOSED_EXTRA + [("mean steps", "mean_episode_steps", ".0f")])]
 
 
-def maze2d_stable_exact_now(r: Results) -> list[Block]:
-    """The stable step with the exact Fisher normal (fpg+tg) beside the other rows, on all 200 test maps."""
-    t = r[MAZE_STABLE_EXACT_NOW]
-    return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
-
-
-def maze2d_checkpoint_choice(r: Results) -> list[Block]:
-    t = r[CHOICE]
+def maze2d_checkpoint_choice(r: Results, name: str = CHOICE, before: tuple[str, str] = ("v4", "18000 (v4)")) \
+        -> list[Block]:
+    """The candidates' validation table; ``before`` labels the planner shipped before (``builtin:maze2d`` then)."""
+    t = r[name]
     lines = ["| candidate | training step | collision rate [95% CI] | path length | candidate collision rate |",
              "|---" * 5 + "|"]
     for row in t["rows"]:
         name = row["candidate"]
-        label = "v3 (`builtin:maze2d` before)" if name == "builtin:maze2d" else f"`{Path(name).name}`"
-        step = "13000 (v3)" if row["train_step"] is None else str(row["train_step"])
+        label = f"{before[0]} (`builtin:maze2d` before)" if name == "builtin:maze2d" else f"`{Path(name).name}`"
+        step = before[1] if row["train_step"] is None else str(row["train_step"])
         lines.append(f"| {label} | {step} | {row['collision_rate']:.3f} {_ci(row['collision_rate_ci'], '.3f')} "
                      f"| {row['path_length']:.2f} | {row['candidate_collision_rate']:.3f} |")
     return [lines]
@@ -1654,9 +1785,9 @@ def loaders(r: Results) -> list[Block]:
 
 STUDY = V3 + "maze2d_guidance_study_validation.json"
 GS = "docs/history/guidance_study_v3.md"
-def maze2d_guidance_residuals(r: Results) -> list[Block]:
+def maze2d_guidance_residuals(r: Results, name: str = RESID_NOW) -> list[Block]:
     """docs/guidance_study.md: tools/diagnose_maze2d_guidance.py, where the guided plans' collisions come from."""
-    t = r[RESID_NOW]
+    t = r[name]
     rows, cc, pr = t["rows"], t["colliding_candidates"], t["probes"]
 
     def rate(row: dict) -> str:
@@ -1882,11 +2013,11 @@ TABLES: list[Table] = [
     Table(GSN18, bound(clearance_study, NAV18_CS_TEST), NAV18_CS_TEST, "rows/1/success"),
     Table(M2_NOW, maze2d_checkpoint_choice, CHOICE, "rows/3/collision_rate"),
     Table(M2_NOW, maze2d_diagnosis, DIAG_NOW, "probes/DDPM-100/collision_rate"),
-    Table(M2_NOW, maze2d_diagnosis, DIAG_V3, "colliding_plans/fraction_more_than_one_cell_deep"),
-    Table(M2_NOW, maze2d_open_now, MAZE_NOW, "methods/fpg-ops+tg/candidate_collision_rate"),
-    Table(M2_NOW, maze2d_closed_now, MAZE_CL_NOW, "methods/tg/mean_collision_steps"),
-    Table(M2_NOW, maze2d_stable_now, MAZE_STABLE_NOW, "methods/tg/collision_rate"),
-    Table(M2_NOW, maze2d_stable_exact_now, MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/path_length"),
+    Table(M2_NOW, maze2d_diagnosis, DIAG_V4, "colliding_plans/fraction_more_than_one_cell_deep"),
+    Table(M2_NOW, bound(maze2d_table, MAZE_NOW), MAZE_NOW, "methods/fpg-ops+tg/candidate_collision_rate"),
+    Table(M2_NOW, bound(maze2d_table, MAZE_CL_NOW, CLOSED_EXTRA), MAZE_CL_NOW, "methods/tg/mean_collision_steps"),
+    Table(M2_NOW, bound(maze2d_table, MAZE_STABLE_NOW), MAZE_STABLE_NOW, "methods/tg/collision_rate"),
+    Table(M2_NOW, bound(maze2d_table, MAZE_STABLE_EXACT_NOW), MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/path_length"),
     Table("docs/policies_imagenav.md", imagenav_checkpoint_choice, NAV_CHOICE, "rows/1/collisions"),
     Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
     Table(IN_NOW, bound(imagenav_groups, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
@@ -1897,6 +2028,22 @@ TABLES: list[Table] = [
     Table(M2_NOW, bound(sb3_agents, SAC), SAC, "agents/random/path_length"),
     Table(GS_NOW, bound(guidance_study, STUDY_NOW), STUDY_NOW, "open_loop/3/path_length"),
     Table(GS_NOW, maze2d_guidance_residuals, RESID_NOW, "colliding_candidates/fraction_both_segment_ends_clear"),
+    # the v4 planner's pages (docs/history/maze2d_v4.md, docs/history/guidance_study_v4.md), kept as they were
+    Table(M2_V4, bound(maze2d_checkpoint_choice, CHOICE_V4, ("v3", "13000 (v3)")), CHOICE_V4, "rows/3/collision_rate"),
+    Table(M2_V4, bound(maze2d_diagnosis, DIAG_V3, DIAG_V4, ("v3 planner", "v4 planner (shipped)")), DIAG_V4,
+          "probes/DDPM-100/collision_rate"),
+    Table(M2_V4, bound(maze2d_diagnosis, DIAG_V3, DIAG_V4, ("v3 planner", "v4 planner (shipped)")), DIAG_V3,
+          "colliding_plans/fraction_more_than_one_cell_deep"),
+    Table(M2_V4, bound(maze2d_table, MAZE_V4), MAZE_V4, "methods/fpg-ops+tg/candidate_collision_rate"),
+    Table(M2_V4, bound(maze2d_table, MAZE_CL_V4, CLOSED_EXTRA), MAZE_CL_V4, "methods/tg/mean_collision_steps"),
+    Table(M2_V4, bound(maze2d_table, MAZE_STABLE_V4), MAZE_STABLE_V4, "methods/tg/collision_rate"),
+    Table(M2_V4, bound(maze2d_table, MAZE_STABLE_EXACT_V4), MAZE_STABLE_EXACT_V4, "methods/fpg+tg/path_length"),
+    Table(M2_V4, bound(sb3_agents, SB3_V4), SB3_V4, "agents/expert/path_length"),
+    Table(M2_V4, bound(maze2d_closed_200_now, CL200_V4), CL200_V4, "methods/tg/mean_episode_steps"),
+    Table(M2_V4, bound(sb3_agents, SAC), SAC, "agents/random/path_length"),
+    Table(GS_V4, bound(guidance_study, STUDY_V4), STUDY_V4, "open_loop/3/path_length"),
+    Table(GS_V4, bound(maze2d_guidance_residuals, RESID_V4), RESID_V4,
+          "colliding_candidates/fraction_both_segment_ends_clear"),
     Table(GSP, keep_out_study, PTKO_VAL, "rows/3/keep_out_rate"),
     Table(GSP, bound(keep_out_study, PTKO_TEST), PTKO_TEST, "rows/2/mean_score"),
     Table(GSP, bound(keep_out_study, PTKO_EXACT), PTKO_EXACT, "rows/0/keep_out_rate"),

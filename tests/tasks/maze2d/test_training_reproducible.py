@@ -26,6 +26,13 @@ def test_training_record_matches_the_model_card():
     assert f"{record['final_loss']:.4f}" in card
     assert record["loss_history"][-1][0] == record["steps"]
     assert record["data_seeds"] == [0, record["episodes"] - 1]
+    # a run resumed to a longer schedule: the card gives the resume command and each segment's wall time
+    if "resume_command" in record:
+        assert record["resume_command"] in card
+        segments = record["wall_time_s_by_segment"].values()
+        assert sum(segments) == pytest.approx(record["wall_time_s"], abs=0.2)
+        for seconds in (*segments, record["wall_time_s"]):
+            assert f"{seconds:,.0f} s" in card
 
 
 @pytest.mark.slow
