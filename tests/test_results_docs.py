@@ -203,6 +203,7 @@ DIAG_V3 = V3 + "maze2d_diagnosis.json"
 DIAG_NOW = "maze2d_diagnosis.json"
 CL200_NOW = "maze2d_closed_loop_200.json"
 MAZE_STABLE_EXACT_NOW = "maze2d_eval_stable_exact.json"  # + fpg+tg (exact normal), all 200 test maps
+MAZE_CLUSTER_NOW = "maze2d_eval_stable_cluster.json"  # the stable table blended inside the heaviest cluster
 MAZE_STABLE_EXACT50 = "maze2d_eval_stable_exact50.json"  # the same, an earlier run on the first 50 test maps
 M2_NOW = "docs/maze2d_results.md"
 V4 = "history/maze2d-v4/"  # the planner shipped before (v4): its results, kept as they were (docs/history/*_v4.md)
@@ -229,7 +230,8 @@ PUSHT = "pusht_eval.json"
 PUSHT4 = "pusht_eval_steps4.json"  # the harder condition: 4 DDPM steps, test seeds
 PUSHT_VAL = {steps: f"pusht_validation_steps{steps}.json" for steps in (10, 4, 2)}
 PM = V3 + "pointmaze_eval.json"  # the v3 planner's rows (docs/pointmaze.md's first table)
-PM_NOW = "pointmaze_eval.json"  # the same command with the v4 planner
+PM_NOW = "pointmaze_eval.json"  # the same command with the shipped (v5) planner
+PM_V4 = "history/maze2d-v4/pointmaze_eval.json"  # ... and with the v4 planner
 NAV1 = "history/imagenav-v1/"  # the v1 ImageNav checkpoints' results (docs/history/imagenav_v1.md)
 NAV = NAV1 + "imagenav_eval.json"
 UNC = NAV1 + "imagenav_uncertainty.json"
@@ -465,7 +467,34 @@ NUMBERS: list[Num] = [
     Num(M2_NOW, "0.33", MAZE_STABLE_NOW, "methods/tg/guidance_step_length", f2, "against\n  {} workspace units"),
     Num(M2_NOW, "0.098", MAZE_STABLE_NOW, "methods/tg/candidate_collision_rate", f3, "plans ({} against 0.125"),
     Num(M2_NOW, "0.125", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "(0.098 against {} for `tg`)"),
+    Num(M2_NOW, "0.115", MAZE_CLUSTER_NOW, "methods/none/collision_rate", f3, "less: unguided {}, TSDF"),
+    Num(M2_NOW, "0.080", MAZE_CLUSTER_NOW, "methods/tg/collision_rate", f3, "TSDF guidance {} and"),
+    Num(M2_NOW, "0.075", MAZE_CLUSTER_NOW, "methods/fpg-ops+tg/collision_rate", f3, "FPG-OPS + TG {}, with"),
+    Num(M2_NOW, "6%", MAZE_CLUSTER_NOW, "methods/tg/path_length", pct(0), "with paths {} longer than unguided",
+        derive=rel, more=(f"{MAZE_CLUSTER_NOW}:methods/none/path_length",)),
+    Num(M2_NOW, "1.69", MAZE_CLUSTER_NOW, "methods/tg/path_length", f2, "unguided ({} against 1.60)"),
+    Num(M2_NOW, "1.60", MAZE_CLUSTER_NOW, "methods/none/path_length", f2, "(1.69 against {}). The cluster"),
+    Num(M2_NOW, "0.098", MAZE_CLUSTER_NOW, "methods/tg/candidate_collision_rate", f3, "candidate rates\n  {} and"),
+    Num(M2_NOW, "0.099", MAZE_CLUSTER_NOW, "methods/fpg-ops+tg/candidate_collision_rate", f3, "0.098 and {});"),
     # ---- docs/guidance_study.md (the shipped planner)
+    Num(GS_NOW, "512", RESID_NOW, "n_maps", str, "on {} other validation maps"),
+    Num(GS_NOW, "901,000-901,511", RESID_NOW, "map_seeds/0", str, "(seeds {}), with",
+        derive=lambda a, b: f"{a:,}-{b:,}", more=(f"{RESID_NOW}:map_seeds/1",)),
+    Num(GS_NOW, "0.1", RESID_NOW, "gamma", fx("g"), "Past gamma = {} the collision"),
+    Num(GS_NOW, "7.3", RESID_NOW, "colliding_candidates/segment_cells_median", f1, "(median {} cells, where"),
+    Num(GS_NOW, "5.8", RESID_NOW, "segments/expert_max_cells", f1, "the expert's longest is {})"),
+    Num(GS_NOW, "0.113-0.117", RESID_NOW, "probes/gamma 1/candidate_collision_rate", str, "where it is ({}), and",
+        derive=lambda *v: f"{min(v):.3f}-{max(v):.3f}",
+        more=tuple(f"{RESID_NOW}:probes/{k}/candidate_collision_rate"
+                   for k in ("gamma 3", "margin 0.1", "16 loss points per segment"))),
+    Num(GS_NOW, "233", RESID_NOW, "colliding_candidates/fraction_unguided_same_noise_collides", str,
+        "(0.113-0.117), and {} of these 234",
+        derive=lambda f, n: f"{round(f * n)}", more=(f"{RESID_NOW}:colliding_candidates/n",)),
+    Num(GS_NOW, "234", RESID_NOW, "colliding_candidates/n", str, "and 233 of these {}\n  candidates"),
+    Num(GS_NOW, "0.152", RESID_NOW, "rows/tg/collision_rate", f3, "collides on\n  {} of the maps"),
+    Num(GS_NOW, "0.114", RESID_NOW, "rows/tg/candidate_collision_rate", f3, "own candidates do ({})"),
+    Num(GS_NOW, "0.084", RESID_NOW, "probes/blending cluster/collision_rate", str, "candidate, gives {} on\n  these",
+        derive=lambda *v: same(f3)(v), more=(f"{RESID_NOW}:probes/blending best/collision_rate",)),
     Num(GS_NOW, "99", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0,
         "the exact normal, about {} forward"),
     Num(GS_NOW, "1.53", STUDY_NOW, "expert_path_length", f2, "expert's mean path on these\nmaps is {}."),
@@ -742,12 +771,12 @@ NUMBERS: list[Num] = [
     Num("docs/envs/imagenav.md", "284", RENDER, "render/0/fps", f0, "**{} frames/s** (indoor-0)"),
     Num("docs/envs/imagenav.md", "260", RENDER, "render/1/fps", f0, "**{} frames/s** (open-0)"),
     # ---- docs/pointmaze.md
-    Num(PMD, "0.98", PM_NOW, f"{PM16}/builtin none/metrics/success/mean", f2,
+    Num(PMD, "0.98", PM_V4, f"{PM16}/builtin none/metrics/success/mean", f2,
         "reaches the goal in {} and 0.96 of"),
-    Num(PMD, "0.96", PM_NOW, f"{PM32}/builtin none/metrics/success/mean", f2, "in 0.98 and {} of the episodes"),
-    Num(PMD, "41.6", PM_NOW, f"{PM16}/builtin none/plans_through_walls_rate", pct(1, ""), "through walls ({} % and"),
-    Num(PMD, "40", PM_NOW, f"{PM16}/builtin fpg-ops+tg/metrics/success", n_of, "lowers success ({} of 50 episodes)"),
-    Num(PMD, "44.3", PM_NOW, f"{PM32}/builtin none/plans_through_walls_rate", pct(1, ""), "(41.6 % and {} %"),
+    Num(PMD, "0.96", PM_V4, f"{PM32}/builtin none/metrics/success/mean", f2, "in 0.98 and {} of the episodes"),
+    Num(PMD, "41.6", PM_V4, f"{PM16}/builtin none/plans_through_walls_rate", pct(1, ""), "through walls ({} % and"),
+    Num(PMD, "40", PM_V4, f"{PM16}/builtin fpg-ops+tg/metrics/success", n_of, "lowers success ({} of 50 episodes)"),
+    Num(PMD, "44.3", PM_V4, f"{PM32}/builtin none/plans_through_walls_rate", pct(1, ""), "(41.6 % and {} %"),
     Num(PMD, "50", PM, "conditions/replan_every=16/settings/episodes", d, "{} episodes per row, reset seeds"),
     Num(PMD, "1,000,000", PM, "conditions/replan_every=16/settings/seeds/0", fx(","),
         "reset seeds {}-1,000,049 (the same"),
@@ -1949,6 +1978,7 @@ TABLES: list[Table] = [
     Table(M2_NOW, bound(maze2d_table, MAZE_NOW), MAZE_NOW, "methods/fpg-ops+tg/candidate_collision_rate"),
     Table(M2_NOW, bound(maze2d_table, MAZE_CL_NOW, CLOSED_EXTRA), MAZE_CL_NOW, "methods/tg/mean_collision_steps"),
     Table(M2_NOW, bound(maze2d_table, MAZE_STABLE_NOW), MAZE_STABLE_NOW, "methods/tg/collision_rate"),
+    Table(M2_NOW, bound(maze2d_table, MAZE_CLUSTER_NOW), MAZE_CLUSTER_NOW, "methods/fpg-ops+tg/collision_rate"),
     Table(M2_NOW, bound(maze2d_table, MAZE_STABLE_EXACT_NOW), MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/path_length"),
     Table("docs/policies_imagenav.md", imagenav_checkpoint_choice, NAV_CHOICE, "rows/1/collisions"),
     Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
@@ -2003,7 +2033,7 @@ TABLES: list[Table] = [
     Table(IN_NOW, bound(imagenav_uncertainty, UNC_NOW), UNC_NOW, "auroc/noise"),
     Table(IN, imagenav_latency, NAVLAT, "rows/3/denoise_ms"),
     Table(PMD, pointmaze, PM, f"{PM32}/finetuned none/plans_through_walls"),
-    Table(PMD, bound(pointmaze, PM_NOW), PM_NOW, f"{PM16}/builtin none/plans_through_walls"),
+    Table(PMD, bound(pointmaze, PM_V4), PM_V4, f"{PM16}/builtin none/plans_through_walls"),
     Table(BM, latency, LAT, "rows/12/total_ms"),
     Table(BM, latency_targets, LAT, "rows/8/ops_cosine_to_exact"),
     Table(BM, eval_throughput, EVAL, "steps_per_second/2/2-local"),

@@ -38,6 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--gammas", type=float, nargs="*", default=[1.0, 3.0], help="longer steps to compare")
     parser.add_argument("--margins", type=float, nargs="*", default=[0.1], help="wider margins to compare")
     parser.add_argument("--subsamples", type=int, nargs="*", default=[16], help="more loss points to compare")
+    parser.add_argument("--figure", default=None, help="PNG: the first maps with a colliding guided candidate")
     args = parser.parse_args(argv)
 
     import numpy as np
@@ -82,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
                 out.append(None)
                 continue
             ends = bilinear_lookup(tsdf, plan[worst:worst + 2])
-            out.append({"depth_cells": float(-clear[worst].min() / cell),
+            out.append({"segment": worst, "depth_cells": float(-clear[worst].min() / cell),
                         "segment_cells": float(np.linalg.norm(plan[worst + 1] - plan[worst]) / cell),
                         "both_ends_clear": bool((ends > 0.0).all())})
         return out
@@ -143,9 +144,56 @@ def main(argv: list[str] | None = None) -> int:
         out["probes"][f"blending {mode}"] = {**row(run(("tg",), blending=mode), "tg"),
                                              "seconds": round(time.perf_counter() - t, 1)}
         print("blending", mode, out["probes"][f"blending {mode}"]["collision_rate"], flush=True)
+    if args.figure:
+        shown = [i for i in range(n_maps) if cand_hit[i].any()][:6]
+        _figure(args.figure, shown, episodes, tsdfs, plans, crossings, [args.map_seed_start + i for i in shown],
+                args.gamma)
+        out["figure"] = args.figure
     out["seconds"] = round(time.perf_counter() - started, 1)
     Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
     return 0
+
+
+def _figure(path, shown, episodes, tsdfs, plans, crossings, seeds, gamma) -> None:
+    """Each shown map: the guided candidates, the segment where a colliding one is deepest in a wall in red."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    cols = 3
+    rows = (len(shown) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.2 * rows + 0.9), squeeze=False, layout="constrained")
+    for ax in axes.flat[len(shown):]:
+        ax.axis("off")
+    for ax, i, seed in zip(axes.flat, shown, seeds, strict=False):
+        ax.imshow(np.ma.masked_where(episodes[i]["map"] == 0, episodes[i]["map"]), origin="lower",
+                  extent=(-1, 1, -1, 1), cmap="Greys", vmin=0, vmax=1)
+        ax.plot(*episodes[i]["trajectory"].T, color="0.5", ls="--", lw=1)
+        candidates = plans["tg"][i]["candidates"]
+        for cand, hit in zip(candidates, crossings(candidates, tsdfs[i]), strict=True):
+            ax.plot(cand[:, 0], cand[:, 1], ".-", color="tab:blue", lw=0.8, ms=2, alpha=0.7)
+            if hit is not None:
+                j = hit["segment"]
+                ax.plot(cand[j:j + 2, 0], cand[j:j + 2, 1], color="red", lw=2.2)
+        ax.plot(*episodes[i]["start"], "o", color="white", mec="black", ms=6)
+        ax.plot(*episodes[i]["goal"], "*", color="gold", mec="black", ms=10)
+        ax.set(xlim=(-1, 1), ylim=(-1, 1), title=f"map {seed}")
+        ax.set_xlabel("x (workspace units)", fontsize=8)
+        ax.set_ylabel("y (workspace units)", fontsize=8)
+        ax.tick_params(labelsize=7)
+    label = f"tg candidates (stable step, gamma {gamma:g})"
+    handles = [Line2D([], [], color="tab:blue", marker=".", lw=0.8, label=label),
+               Line2D([], [], color="red", lw=2.2, label="segment where a candidate is deepest in a wall"),
+               Line2D([], [], color="0.5", ls="--", lw=1, label="A* expert"),
+               Patch(facecolor="black", label="obstacle")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=8)
+    fig.suptitle("Guided Maze2D candidates that still collide (validation maps)", fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

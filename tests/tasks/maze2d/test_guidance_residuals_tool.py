@@ -21,7 +21,8 @@ def _tool():
 
 def test_probe_counts_match_the_protocols_scoring(tmp_path):
     out = tmp_path / "residuals.json"
-    assert _tool().main(["--json", str(out), "--maps", "6", "--gammas", "0.6", "--margins", "--subsamples"]) == 0
+    assert _tool().main(["--json", str(out), "--maps", "6", "--gammas", "0.6", "--margins", "--subsamples",
+                        "--figure", str(tmp_path / "fig.png")]) == 0
     result = json.loads(out.read_text())
     assert result["map_seeds"] == [901_000, 901_005] and result["n_maps"] == 6
     assert set(result["probes"]) == {"gamma 0.6", "blending cluster", "blending best"}
@@ -34,6 +35,7 @@ def test_probe_counts_match_the_protocols_scoring(tmp_path):
     for mode in ("cluster", "best"):
         assert result["probes"][f"blending {mode}"]["candidate_collision_rate"] == \
             result["rows"]["tg"]["candidate_collision_rate"]
+    assert (tmp_path / "fig.png").stat().st_size > 10_000 and result["figure"] == str(tmp_path / "fig.png")
     assert 0.0 <= result["maps"]["all_candidates_collide"] <= result["maps"]["some_candidate_collides"] <= 1.0
 
 
