@@ -230,8 +230,7 @@ PUSHT = "pusht_eval.json"
 PUSHT4 = "pusht_eval_steps4.json"  # the harder condition: 4 DDPM steps, test seeds
 PUSHT_VAL = {steps: f"pusht_validation_steps{steps}.json" for steps in (10, 4, 2)}
 PM = V3 + "pointmaze_eval.json"  # the v3 planner's rows (docs/pointmaze.md's first table)
-PM_NOW = "pointmaze_eval.json"  # the same command with the shipped (v5) planner
-PM_V4 = "history/maze2d-v4/pointmaze_eval.json"  # ... and with the v4 planner
+PM_V4 = "history/maze2d-v4/pointmaze_eval.json"  # the same command with the v4 planner (not re-run with v5)
 NAV1 = "history/imagenav-v1/"  # the v1 ImageNav checkpoints' results (docs/history/imagenav_v1.md)
 NAV = NAV1 + "imagenav_eval.json"
 UNC = NAV1 + "imagenav_uncertainty.json"
@@ -327,7 +326,6 @@ def _fn(models: dict, *keys: str, only: Sequence[str] = FN_MODELS) -> list[Any]:
     return [functools.reduce(lambda doc, k: doc[k], keys, models[m]) for m in only]
 
 
-SMOOTH = ("nomad", "pusht", "imagenav")  # the models whose Fisher term is smooth in the actions
 
 
 def _imagenav_protocol_numbers(page: str, table: str) -> list[Num]:
@@ -361,17 +359,22 @@ def _imagenav_render_numbers(page: str) -> list[Num]:
 NUMBERS: list[Num] = [
     # ---- README.md, "Measured so far"
     Num(README, "200", MAZE_NOW, "n_maps", d, "open loop on {} maps: collision"),
-    Num(README, "0.265", MAZE_NOW, "methods/none/collision_rate", f3, "maps: collision {},"),
-    Num(README, "0.735", MAZE_NOW, "methods/none/success_rate", f3, "success {}. With the stable"),
-    Num(README, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "TSDF guidance: {};"),
-    Num(README, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "guidance: {}, at the same"),
-    Num(README, "0.265", MAZE_NOW, "methods/tg/collision_rate", f3, "does not lower collisions ({})"),
-    Num(README, "0.260", MAZE_CL_NOW, "methods/none/collision_rate", f3, "none {}, TSDF guidance 0.220"),
-    Num(README, "0.220", MAZE_CL_NOW, "methods/tg/collision_rate", f3, "TSDF guidance {}, FPG-OPS"),
-    Num(README, "0.120", MAZE_CL_NOW, "methods/fpg-ops+tg/collision_rate", f3, "TSDF guidance {}; on all 200"),
+    Num(README, "0.165", MAZE_NOW, "methods/none/collision_rate", f3, "maps: collision {},"),
+    Num(README, "0.835", MAZE_NOW, "methods/none/success_rate", f3, "success {} (the v4 planner"),
+    Num(README, "0.265", MAZE_V4, "methods/none/collision_rate", f3, "(the v4 planner: {} / 0.735)"),
+    Num(README, "0.735", MAZE_V4, "methods/none/success_rate", f3, "(the v4 planner: 0.265 / {})"),
+    Num(README, "0.125", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "TSDF guidance: {};"),
+    Num(README, "0.120", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "guidance: {}, at the same"),
+    Num(README, "0.115", MAZE_CLUSTER_NOW, "methods/none/collision_rate", f3, "lowers every row: {} unguided"),
+    Num(README, "0.080", MAZE_CLUSTER_NOW, "methods/tg/collision_rate", f3, "unguided, {} with TSDF guidance"),
+    Num(README, "0.075", MAZE_CLUSTER_NOW, "methods/fpg-ops+tg/collision_rate", f3, "guidance, {} with FPG-OPS"),
+    Num(README, "0.190", MAZE_NOW, "methods/tg/collision_rate", f3, "does not lower collisions ({})"),
+    Num(README, "0.160", MAZE_CL_NOW, "methods/none/collision_rate", f3, "none {}, TSDF guidance 0.240"),
+    Num(README, "0.240", MAZE_CL_NOW, "methods/tg/collision_rate", f3, "TSDF guidance {}, FPG-OPS"),
+    Num(README, "0.160", MAZE_CL_NOW, "methods/fpg-ops+tg/collision_rate", f3, "TSDF guidance {}; on all 200"),
     Num(README, "200", CL200_NOW, "n_maps", d, "on all {} maps the two guided"),
-    Num(README, "0.265", CL200_NOW, "methods/tg/collision_rate", f3, "guided rows are\n  {} and 0.210"),
-    Num(README, "0.210", CL200_NOW, "methods/fpg-ops+tg/collision_rate", f3, "rows are\n  0.265 and {}, with"),
+    Num(README, "0.245", CL200_NOW, "methods/tg/collision_rate", f3, "guided rows are\n  {} and 0.185"),
+    Num(README, "0.185", CL200_NOW, "methods/fpg-ops+tg/collision_rate", f3, "rows are\n  0.245 and {}, with"),
     Num(README, "50", PUSHT, "n_episodes", d, "PushT, {} held-out episodes"),
     Num(README, "4", PUSHT4, "protocol/num_inference_steps", d, "With {} DDPM steps instead of 10"),
     Num(README, "0.835", PUSHT4, "methods/none/mean_score", f3, "the baseline scores {} and FPG-OPS"),
@@ -389,12 +392,12 @@ NUMBERS: list[Num] = [
     Num(README, "0.788", PTKO_TEST, _KO(2, "mean_score"), f3, "(0.054, score {})"),
     Num(README, "0.054", PTKO_EXACT, _KO(0, "keep_out_rate"), f3, "exact Fisher normal ({}, score 0.810)"),
     Num(README, "0.810", PTKO_EXACT, _KO(0, "mean_score"), f3, "normal (0.054, score {})"),
-    Num(README, "50/50", PM_NOW, f"{PM16}/finetuned none/metrics/success", same(lambda r: f"{count(r)}/{r['n']}"),
+    Num(README, "50/50", PM_V4, f"{PM16}/finetuned none/metrics/success", same(lambda r: f"{count(r)}/{r['n']}"),
         "reaches the goal in\n  {} episodes with and without FPG",
         derive=lambda *rates: rates,
-        more=(f"{PM_NOW}:{PM16}/finetuned fpg-ops+tg/metrics/success",
-              f"{PM_NOW}:{PM32}/finetuned none/metrics/success",
-              f"{PM_NOW}:{PM32}/finetuned fpg-ops+tg/metrics/success")),
+        more=(f"{PM_V4}:{PM16}/finetuned fpg-ops+tg/metrics/success",
+              f"{PM_V4}:{PM32}/finetuned none/metrics/success",
+              f"{PM_V4}:{PM32}/finetuned fpg-ops+tg/metrics/success")),
     Num(README, "19", NAV_NOW, "routes", d, "ImageNav (pybullet), {} routes x 3 repeats", derive=len),
     Num(README, "3", NAV_NOW, "repeats", d, "19 routes x {} repeats"),
     Num(README, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "NoMaD-style baseline: {} / 1.16"),
@@ -431,7 +434,6 @@ NUMBERS: list[Num] = [
         derive=lambda rows: lat(rows, "full", 4)),
     Num(README, "1.9", EVAL, "ratio_to_num_envs_1/2-processes", f1, "({}x on\n2 cores for two envs"),
     # ---- docs/maze2d_results.md: the shipped (v4) planner
-    Num(README, "0.175", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "exact Fisher normal: {}, at"),
     Num(M2_NOW, "1.61", MAZE_NOW, "expert_path_length", f2, "mean on these maps: {}, JSON field"),
     Num(M2_NOW, "0.94", MAZE_NOW, "fisher/fisher_drift_relative/fpg-paper", f2, "fpg-paper {},"),
     Num(M2_NOW, "1.27", MAZE_NOW, "fisher/fisher_drift_relative/fpg-ops", f2, "fpg-ops {}, tg"),
@@ -453,8 +455,10 @@ NUMBERS: list[Num] = [
     Num(M2_NOW, "0.172", DIAG_NOW, "probes/published (DDPM-10, K=4)/collision_rate", f3,
         "help little ({} with 10 DDPM"),
     Num(M2_NOW, "0.141", DIAG_NOW, "probes/DDPM-100/collision_rate", f3, "steps, {} with 100)"),
-    Num(M2_NOW, "0.1", MAZE_STABLE_NOW, "tsdf_guidance/gamma", fx("g"), "--guidance-step stable --gamma {} --methods none"),
-    Num(M2_NOW, "0.1", STUDY_NOW, "gamma_choice/gamma", fx("g"), "units per reverse step, on the Tweedie estimate. Gamma = {} was"),
+    Num(M2_NOW, "0.1", MAZE_STABLE_NOW, "tsdf_guidance/gamma", fx("g"),
+        "--guidance-step stable --gamma {} --methods none"),
+    Num(M2_NOW, "0.1", STUDY_NOW, "gamma_choice/gamma", fx("g"),
+        "units per reverse step, on the Tweedie estimate. Gamma = {} was"),
     Num(M2_NOW, "0.165", MAZE_STABLE_NOW, "methods/none/collision_rate", f3, "lowers open-loop collisions from {} to"),
     Num(M2_NOW, "0.125", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "from 0.165 to {}, with paths"),
     Num(M2_NOW, "6%", MAZE_STABLE_NOW, "methods/tg/path_length", pct(0), "with paths {} longer",
@@ -462,8 +466,10 @@ NUMBERS: list[Num] = [
     Num(M2_NOW, "1.68", MAZE_STABLE_NOW, "methods/tg/path_length", f2, "longer\n  ({} against 1.59)"),
     Num(M2_NOW, "1.59", MAZE_STABLE_NOW, "methods/none/path_length", f2, "(1.68 against {}). With the"),
     Num(M2_NOW, "0.190", MAZE_NOW, "methods/tg/collision_rate", f3, "it did not ({}, table above)"),
-    Num(M2_NOW, "0.120", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "FPG-OPS + TG: {}, at the same"),
-    Num(M2_NOW, "0.33", MAZE_STABLE_NOW, "methods/fpg-ops+tg/guidance_step_length", f2, "as raw guidance's ({} against"),
+    Num(M2_NOW, "0.120", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3,
+        "FPG-OPS + TG: {}, at the same"),
+    Num(M2_NOW, "0.33", MAZE_STABLE_NOW, "methods/fpg-ops+tg/guidance_step_length", f2,
+        "as raw guidance's ({} against"),
     Num(M2_NOW, "0.33", MAZE_STABLE_NOW, "methods/tg/guidance_step_length", f2, "against\n  {} workspace units"),
     Num(M2_NOW, "0.098", MAZE_STABLE_NOW, "methods/tg/candidate_collision_rate", f3, "plans ({} against 0.125"),
     Num(M2_NOW, "0.125", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "(0.098 against {} for `tg`)"),
@@ -476,6 +482,20 @@ NUMBERS: list[Num] = [
     Num(M2_NOW, "1.60", MAZE_CLUSTER_NOW, "methods/none/path_length", f2, "(1.69 against {}). The cluster"),
     Num(M2_NOW, "0.098", MAZE_CLUSTER_NOW, "methods/tg/candidate_collision_rate", f3, "candidate rates\n  {} and"),
     Num(M2_NOW, "0.099", MAZE_CLUSTER_NOW, "methods/fpg-ops+tg/candidate_collision_rate", f3, "0.098 and {});"),
+    Num(M2_NOW, "16", MAZE_NOW, "fisher/drift_maps", d, "## Fisher diagnostics (from the open-loop run, {} maps)"),
+    Num(M2_NOW, "10,000", SAC, "training/timesteps", fx(",d"), "the sparse reward, {} steps"),
+    Num(M2_NOW, "2,377", SAC, "training/train_time_s", fx(",.0f"), "steps: {} s of training"),
+    Num(M2_NOW, "40", SAC, "training/train_time_s", f0, "({} min; 2 cores", derive=lambda v: v / 60),
+    Num(M2_NOW, "30", SAC, "n_episodes", d, "then {} maps of the retired range"),
+    Num(M2_NOW, "1,000,000", SAC, "seeds/0", fx(",d"), "retired range {}-1,000,029"),
+    Num(M2_NOW, "1,000,029", SAC, "seeds/1", fx(",d"), "range 1,000,000-{} (no SAC"),
+    Num(M2_NOW, "0.000", SAC, "agents/sb3-sac-her/success_rate", f3, "(success {}, collision 0.967"),
+    Num(M2_NOW, "0.967", SAC, "agents/sb3-sac-her/collision_rate", f3, "collision {}, path 0.56)"),
+    Num(M2_NOW, "0.56", SAC, "agents/sb3-sac-her/path_length", f2, "path {}). The local view"),
+    Num(M2_NOW, "900,200", DIAG_NOW, "map_seeds/0", fx(",d"), "Validation maps {}-900,263; each probe"),
+    Num(M2_NOW, "900,263", DIAG_NOW, "map_seeds/1", fx(",d"), "Validation maps 900,200-{}; each probe"),
+    Num(M2_NOW, "101", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "`fpg` costs about {} forward"),
+    Num(M2_NOW, "101", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "about\n{} forward passes per"),
     # ---- docs/guidance_study.md (the shipped planner)
     Num(GS_NOW, "512", RESID_NOW, "n_maps", str, "on {} other validation maps"),
     Num(GS_NOW, "901,000-901,511", RESID_NOW, "map_seeds/0", str, "(seeds {}), with",
@@ -495,7 +515,7 @@ NUMBERS: list[Num] = [
     Num(GS_NOW, "0.114", RESID_NOW, "rows/tg/candidate_collision_rate", f3, "own candidates do ({})"),
     Num(GS_NOW, "0.084", RESID_NOW, "probes/blending cluster/collision_rate", str, "candidate, gives {} on\n  these",
         derive=lambda *v: same(f3)(v), more=(f"{RESID_NOW}:probes/blending best/collision_rate",)),
-    Num(GS_NOW, "99", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0,
+    Num(GS_NOW, "101", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0,
         "the exact normal, about {} forward"),
     Num(GS_NOW, "1.53", STUDY_NOW, "expert_path_length", f2, "expert's mean path on these\nmaps is {}."),
     Num(GS_NOW, "0.188", STUDY_NOW, "open_loop/0/collision_rate", f3, "collision **{}** ["),
@@ -948,9 +968,9 @@ NUMBERS: list[Num] = [
         more=(f"{FN}:models/pusht/cosines/_states/steps", f"{FN}:models/maze2d/cosines/_states/steps")),
     Num(FNP, "0.895", FN, "models/pusht/cosines/hutchinson-16/median", f3, "hutchinson-16 reaches only {} there"),
     Num(FNP, "0.973", FN, "models/pusht/cosines/subspace-8/median", f3, "and subspace-8 {})"),
-    Num(FNP, "0.121–0.275", FN, "models", span(".3f", "–"), "direction on any model ({} against",
+    Num(FNP, "0.111–0.275", FN, "models", span(".3f", "–"), "direction on any model ({} against",
         derive=lambda ms: _fn(ms, "cosines", "ops (fpg-ops)", "median")),
-    Num(FNP, "0.094–0.170", FN, "models", span(".3f", "–"), "against {} for a\nrandom direction",
+    Num(FNP, "0.087–0.170", FN, "models", span(".3f", "–"), "against {} for a\nrandom direction",
         derive=lambda ms: _fn(ms, "cosines", "random direction", "median")),
     Num(FNP, "0.046", FN, "models", same(f3), "drift relative to `tg`'s at step length {} (the grid",
         derive=lambda ms: [s[7] for s in _fn(ms, "drift", "step_lengths")]),
@@ -962,39 +982,39 @@ NUMBERS: list[Num] = [
     Num(FNP, "3", FN, "models/imagenav/drift/reverse_steps", d, "16 x {} (ImageNav", derive=len),
     Num(FNP, "4", FN, "models/maze2d/drift/rows", d, "(NoMaD-sized, PushT), {} x 3 (Maze2D)"),
     Num(FNP, "16", FN, "models/imagenav/drift/rows", d, "(Maze2D), {} x 3 (ImageNav"),
-    Num(FNP, "2.00", FN, "models", same(f2), "the slope is {} on the three other models",
-        derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_3e-4_3e-3", only=SMOOTH)),
-    Num(FNP, "1.75", FN, "models/maze2d/drift/fpg (exact)/slope_3e-4_3e-3", f2, "models and {} on Maze2D"),
-    Num(FNP, "1.94–2.01", FN, "models", span(".2f", "–"), "slopes {} over\nthe whole range on every model",
+    Num(FNP, "2.00", FN, "models", same(f2), "slope is {} on every model",
+        derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_3e-4_3e-3")),
+    Num(FNP, "1.75", FN_V4, "models/maze2d/drift/fpg (exact)/slope_3e-4_3e-3", f2, "it had been {} on Maze2D"),
+    Num(FNP, "1.95–2.01", FN, "models", span(".2f", "–"), "slopes {} over\nthe whole range on every model",
         derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_0.005_0.2")),
-    Num(FNP, "1.3–2.2%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with {} of `tg`'s drift",
+    Num(FNP, "1.3–23.0%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with {} of `tg`'s drift",
         derive=lambda ms: [100 * v for v in _fn(ms, "drift", "fpg (exact)", "drift_vs_tg_at_0.05")]),
     Num(FNP, "1.48", V3 + "fisher_normal_maze2d.json", "models/maze2d/drift/fpg (exact)/slope_0.005_0.2", f2,
         "exact-normal slope over the whole range was {}"),
-    Num(FNP, "1.00–1.73", FN, "models", span(".2f", "–"), "floor at the smallest steps ({} on",
+    Num(FNP, "1.01–1.73", FN, "models", span(".2f", "–"), "floor at the smallest steps ({} on",
         derive=lambda ms: _fn(ms, "drift", "fpg-fd (exact-fd)", "slope_3e-4_3e-3", only=("pusht", "maze2d"))),
     Num(FNP, "0.90–1.46x", FN, "models", lambda v: span(".2f", "–")(v) + "x", "drifts about as much as `tg` ({};",
         derive=lambda ms: _fn(ms, "drift", "fpg-ops", "drift_vs_tg_at_0.05")),
     Num(FNP, "0.961–0.998", FN, "models", span(".3f", "–"), "At cosine {} (subspace-8",
         derive=lambda ms: _fn(ms, "cosines", "subspace-8", "median")),
-    Num(FNP, "1.00–1.14", FN, "models", span(".2f", "–"), "still first\norder (slopes {});",
+    Num(FNP, "1.00–1.31", FN, "models", span(".2f", "–"), "still first\norder (slopes {});",
         derive=lambda ms: _fn(ms, "drift", "subspace-8", "slope_0.005_0.2") + _fn(ms, "drift", "subspace-8",
                                                                                 "slope_3e-4_3e-3")),
-    Num(FNP, "1.8–2.9x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "8 probes costs\n{} one probe",
+    Num(FNP, "1.8–2.7x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "8 probes costs\n{} one probe",
         derive=lambda ms: [c["hutchinson-8"]["ms"] / c["hutchinson-1"]["ms"] for c in _fn(ms, "cost_per_estimate")]),
     Num(FNP, "16", FN, "models/nomad/cosines/_states/output_dims", same(d), "ImageNav, `D` = {}: one",
         derive=lambda *v: v, more=(f"{FN}:models/imagenav/cosines/_states/output_dims",)),
     Num(FNP, "2.8–3.8x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "stacked pass) {} the one-probe estimate",
         derive=lambda ms: [c["exact"]["ms"] / c["hutchinson-1"]["ms"]
                            for c in _fn(ms, "cost_per_estimate", only=("nomad", "imagenav"))]),
-    Num(FNP, "12–99", FN, "models", span(".0f", "–"), "it costs {} forward passes per",
+    Num(FNP, "12–101", FN, "models", span(".0f", "–"), "it costs {} forward passes per",
         derive=lambda ms: _fn(ms, "cost_per_estimate", "exact", "x_forward")),
     Num(FNP, "64", FN, "models/maze2d/cosines/_states/output_dims", d, "with `D` (Maze2D: {}). Per decision"),
-    Num(FNP, "1.5", FN, "models/maze2d/exact_ms_by_probe_chunk/8/ms", f1, "4 rows: {} s with `probe_chunk=8`",
+    Num(FNP, "1.7", FN, "models/maze2d/exact_ms_by_probe_chunk/8/ms", f1, "4 rows: {} s with `probe_chunk=8`",
         derive=lambda v: v / 1000),
-    Num(FNP, "1.3", FN, "models/maze2d/exact_ms_by_probe_chunk/16/ms", f1, "`probe_chunk=8`, {} s with 16",
+    Num(FNP, "1.7", FN, "models/maze2d/exact_ms_by_probe_chunk/16/ms", f1, "`probe_chunk=8`, {} s with 16",
         derive=lambda v: v / 1000),
-    Num(FNP, "1.1", FN, "models/maze2d/exact_ms_by_probe_chunk/64/ms", f1, "{} s with 64;",
+    Num(FNP, "1.4", FN, "models/maze2d/exact_ms_by_probe_chunk/64/ms", f1, "{} s with 64;",
         derive=lambda v: v / 1000),
     Num(FNP, "4", FNL, "rows/0/candidates", same(d), "per decision to the unguided row's (K = {}, TFDS",
         derive=lambda first, rows: [first] + [r["candidates"] for r in rows], more=(f"{FNL}:rows",)),
@@ -1021,8 +1041,8 @@ NUMBERS: list[Num] = [
     Num(FNP, "7x", FN, "models/maze2d/cost_per_estimate/exact/ms", lambda v: f"{v:.0f}x",
         "is {} cheaper than the exact",
         derive=lambda a, b: a / b, more=(f"{FN}:models/maze2d/cost_per_estimate/subspace-8/ms",)),
-    Num(FNP, "0.997", FN, "models/maze2d/cosines/subspace-8/median", f3, "at cosine {} and first-order drift"),
-    Num(FNP, "0.12", FN, "models/maze2d/drift/subspace-8/drift_vs_tg_at_0.05", f2, "drift ({} of `tg`'s there)"),
+    Num(FNP, "0.995", FN, "models/maze2d/cosines/subspace-8/median", f3, "at cosine {} and first-order drift"),
+    Num(FNP, "0.60", FN, "models/maze2d/drift/subspace-8/drift_vs_tg_at_0.05", f2, "drift ({} of `tg`'s there)"),
     Num(FNP, "1161", FN, "models", f0, "{} s for the first",
         derive=lambda ms: sum(m["seconds"] for m in ms.values())),
     Num(FNP, "272, 282, 411 and 197", FN, "models",
@@ -1030,6 +1050,7 @@ NUMBERS: list[Num] = [
         derive=lambda ms: _fn(ms, "seconds")),
     Num(FNP, "18", FN, "models/maze2d/seconds_updates/0", f0, "ImageNav), {} s for the update"),
     Num(FNP, "366", FN, "models/maze2d/seconds_updates/1", f0, "`--models maze2d --update`, {} s)"),
+    Num(FNP, "374", FN, "models/maze2d/seconds_updates/2", f0, "(the same command, {} s)"),
     Num(FNP, "171", FN, "models/imagenav/seconds_updates/0", f0, "`--models imagenav --update`:\n{} s for v2"),
     Num(FNP, "171", FN, "models/imagenav/seconds_updates/1", f0, "step 18,000 and {} s for step 24,000"),
     Num(FNP, "636", FNL, "seconds", f0, "{} s for the latency rows"),
@@ -1471,6 +1492,37 @@ def maze2d_closed_200_now(r: Results, name: str = CL200_NOW) -> list[Block]:
     return [_maze2d_heading(t, " (the full set)"),
             _maze2d(t, CLOSED_EXTRA + [("mean steps", "mean_episode_steps", ".0f")])]
 
+
+def maze2d_against_the_paper(r: Results) -> list[Block]:
+    """docs/maze2d_results.md: the paper's Table 1 figures beside the shipped planner's, and the issues' targets."""
+    pub, st = r[MAZE_NOW]["methods"], r[MAZE_STABLE_NOW]["methods"]
+    cl, ex = r[MAZE_CLUSTER_NOW]["methods"], r[MAZE_STABLE_EXACT_NOW]["methods"]
+    none = pub["none"]
+
+    def c(row: dict) -> str:
+        return f"{row['collision_rate']:.3f}"
+
+    def longer(rows: dict, method: str) -> str:
+        return f"+{100 * (rows[method]['path_length'] / rows['none']['path_length'] - 1):.0f}%"
+
+    met = none["collision_rate"] <= 0.25 and none["success_rate"] >= 0.75
+    best = min(("tg", "fpg-ops+tg"), key=lambda m: cl[m]["collision_rate"])
+    return [[
+        "| | paper | here (open loop, 200 test maps) | target |", "|---|---|---|---|",
+        f"| Baseline collision / success | 0.243 / — | {c(none)} / {none['success_rate']:.3f} | issue 14: <= 0.25 / "
+        f">= 0.75: **{'met' if met else 'not met'}** (collision {_ci(none['collision_rate_ci'], '.3f')}) |",
+        f"| FPG collision (no loss: noise projection) | 0.170 | fpg-paper {c(pub['fpg-paper'])}, fpg-ops "
+        f"{c(pub['fpg-ops'])} | below Baseline: **not met** |",
+        f"| Baseline + TG collision | 0.071 | paper step {c(pub['tg'])}, stable step {c(st['tg'])}, stable + cluster "
+        f"blending {c(cl['tg'])} | — |",
+        f"| FPG + TG collision | 0.016 | paper step {c(pub['fpg-ops+tg'])}, stable step {c(st['fpg-ops+tg'])}, stable "
+        f"+ cluster blending {c(cl['fpg-ops+tg'])} | issue 15: best TG-family row <= 0.10 within +15% path: "
+        f"**met with cluster blending** ({c(cl[best])} {_ci(cl[best]['collision_rate_ci'], '.3f')}, path "
+        f"{longer(cl, best)}); not with the paper's blending ({c(st['fpg-ops+tg'])}) |",
+        f"| FPG + TG vs Baseline + TG | 0.016 vs 0.071 | FPG-OPS {c(st['fpg-ops+tg'])} and exact normal "
+        f"{c(ex['fpg+tg'])} vs {c(st['tg'])}; with cluster blending {c(cl['fpg-ops+tg'])} vs {c(cl['tg'])} | "
+        "at most half: **not met** |",
+    ]]
 
 def maze2d_checkpoint_choice(r: Results, name: str = CHOICE, before: tuple[str, str] = ("v4", "18000 (v4)")) \
         -> list[Block]:
@@ -1979,6 +2031,9 @@ TABLES: list[Table] = [
     Table(M2_NOW, bound(maze2d_table, MAZE_CL_NOW, CLOSED_EXTRA), MAZE_CL_NOW, "methods/tg/mean_collision_steps"),
     Table(M2_NOW, bound(maze2d_table, MAZE_STABLE_NOW), MAZE_STABLE_NOW, "methods/tg/collision_rate"),
     Table(M2_NOW, bound(maze2d_table, MAZE_CLUSTER_NOW), MAZE_CLUSTER_NOW, "methods/fpg-ops+tg/collision_rate"),
+    Table(M2_NOW, maze2d_against_the_paper, MAZE_CLUSTER_NOW, "methods/tg/collision_rate"),
+    Table(M2_NOW, maze2d_against_the_paper, MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate"),
+    Table(M2_NOW, maze2d_against_the_paper, MAZE_NOW, "methods/fpg-paper/collision_rate"),
     Table(M2_NOW, bound(maze2d_table, MAZE_STABLE_EXACT_NOW), MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/path_length"),
     Table("docs/policies_imagenav.md", imagenav_checkpoint_choice, NAV_CHOICE, "rows/1/collisions"),
     Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
