@@ -365,6 +365,7 @@ NUMBERS: list[Num] = [
     Num(README, "0.735", MAZE_V4, "methods/none/success_rate", f3, "(the v4 planner: 0.265 / {})"),
     Num(README, "0.125", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "TSDF guidance: {};"),
     Num(README, "0.120", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "guidance: {}, at the same"),
+    Num(README, "0.120", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "exact Fisher normal: {}, at"),
     Num(README, "0.115", MAZE_CLUSTER_NOW, "methods/none/collision_rate", f3, "lowers every row: {} unguided"),
     Num(README, "0.080", MAZE_CLUSTER_NOW, "methods/tg/collision_rate", f3, "unguided, {} with TSDF guidance"),
     Num(README, "0.075", MAZE_CLUSTER_NOW, "methods/fpg-ops+tg/collision_rate", f3, "guidance, {} with FPG-OPS"),
@@ -508,6 +509,34 @@ NUMBERS: list[Num] = [
         derive=lambda *v: same(f3)(v), more=(f"{SB3_NOW}:agents/diffusion:fpg-ops+tg/success_rate",)),
     Num(M2_NOW, "0.200", SB3_NOW, "agents/diffusion:none/collision_rate", f3, "collides more\n  ({} unguided"),
     Num(M2_NOW, "0.100", SB3_NOW, "agents/diffusion:fpg-ops+tg/collision_rate", f3, "unguided, {} with FPG-OPS + TG)."),
+    Num(M2_NOW, "0.120", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "exact projection gives {},"),
+    Num(M2_NOW, "0.125", MAZE_STABLE_EXACT_NOW, "methods/tg/collision_rate", f3, "against {} for raw guidance and"),
+    Num(M2_NOW, "0.120", MAZE_STABLE_EXACT_NOW, "methods/fpg-ops+tg/collision_rate", f3,
+        "guidance and\n{} for FPG-OPS"),
+    Num(M2_NOW, "0.33", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/guidance_step_length", f2, "applied step ({} against"),
+    Num(M2_NOW, "0.33", MAZE_STABLE_EXACT_NOW, "methods/tg/guidance_step_length", f2,
+        "against {} workspace units\nfor raw"),
+    Num(M2_NOW, "200", MAZE_STABLE_EXACT_NOW, "n_maps", d, "here), on all {} test maps, beside"),
+    Num(M2_NOW, "all but one", RESID_NOW, "colliding_candidates/fraction_unguided_same_noise_collides", str,
+        "undo ({} of them collide",
+        derive=lambda f, n: {0: "all", 1: "all but one"}.get(n - round(f * n), f"{n - round(f * n)} fewer"),
+        more=(f"{RESID_NOW}:colliding_candidates/n",)),
+    Num(M2_NOW, "0.160", MAZE_CL_NOW, "methods/fpg-ops+tg/collision_rate", f3, "FPG-OPS + TG at {} against"),
+    Num(M2_NOW, "0.240", MAZE_CL_NOW, "methods/tg/collision_rate", f3, "0.160 against {} for raw guidance"),
+    Num(M2_NOW, "200", CL200_NOW, "n_maps", d, "On all {} test maps, for those two rows"),
+    Num(M2_NOW, "0.185", CL200_NOW, "methods/fpg-ops+tg/collision_rate", f3, "less than raw TG ({} against 0.245)"),
+    Num(M2_NOW, "0.245", CL200_NOW, "methods/tg/collision_rate", f3, "(0.185 against {}) with"),
+    Num(M2_NOW, "2.01", CL200_NOW, "methods/fpg-ops+tg/path_length", f2, "shorter paths ({} against\n2.18)"),
+    Num(M2_NOW, "2.18", CL200_NOW, "methods/tg/path_length", f2, "(2.01 against\n{}), but"),
+    Num(M2_NOW, "0.210", CL200_V4, "methods/fpg-ops+tg/collision_rate", f3, "the same picture ({} against 0.265)"),
+    Num(M2_NOW, "0.265", CL200_V4, "methods/tg/collision_rate", f3, "(0.210 against {})."),
+    Num(M2_NOW, "0.165", MAZE_NOW, "methods/none/collision_rate", f3, "v5 collides\non {} of the test maps"),
+    Num(M2_NOW, "0.265", MAZE_V4, "methods/none/collision_rate", f3, "of the test maps (v4: {}), below"),
+    Num(M2_NOW, "0.165", MAZE_STABLE_NOW, "methods/none/collision_rate", f3, "in the open loop ({} -> 0.125)"),
+    Num(M2_NOW, "0.125", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "(0.165 -> {}), and blending"),
+    Num(M2_NOW, "0.080", MAZE_CLUSTER_NOW, "methods/tg/collision_rate", f3, "further\n({} with TSDF guidance)"),
+    Num(M2_NOW, "0.120", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3,
+        "exact Fisher normal\n({}), although"),
     # ---- docs/guidance_study.md (the shipped planner)
     Num(GS_NOW, "512", RESID_NOW, "n_maps", str, "on {} other validation maps"),
     Num(GS_NOW, "901,000-901,511", RESID_NOW, "map_seeds/0", str, "(seeds {}), with",
@@ -1289,6 +1318,11 @@ NUMBERS += [
     Num(IN18, "0.597", NAV18_UNC, "auroc/pooled", f3, "weak detector: pooled {}, on 5"),
     Num(README, "0.543", UNC_NOW, "auroc/pooled", f3, "a weak signal (pooled\n  AUROC {})"),
 ]
+
+
+#: the v4 planner's model card in its history folder, and the loss curve beside it
+NUMBERS.append(Num("docs/results/history/maze2d-v4/MODEL_CARD.md", "0.0085", V4 + "training.json", "final_loss",
+                   fx(".4f"), "at step 18,000: **{}**."))
 
 
 #: docs/history/maze2d_v4.md and docs/history/guidance_study_v4.md: the v4 planner's pages, kept as they were

@@ -51,23 +51,27 @@ def _sweep(policy, method: str, step: str, gammas: tuple[float, ...]) -> list[di
 
 @pytest.mark.parametrize("method", ["tg", "fpg-ops+tg"])
 def test_stable_step_collisions_fall_monotonically_in_gamma(builtin, method):
-    """8 validation maps x 4 candidates, gamma 0 (unguided), 0.03, 0.3, 1 (workspace units).
+    """8 validation maps x 4 candidates, gamma 0 (unguided), 0.03, 0.1, 0.3, 1 (workspace units).
 
-    What holds, and is asserted: the candidates' TSDF barrier falls strictly; the number of colliding
-    candidates and the blended plans' collision rate never rise; path length grows (the price).
-    Collision-free is not reached: a plan that crosses a thin wall between two clear waypoints is a
-    local minimum of the barrier (guidance does not reroute it), so the counts level off.
+    What holds, and is asserted: the candidates' TSDF barrier falls strictly and path length grows (the
+    price) over the whole sweep; the number of colliding candidates and the blended plans' collision rate
+    never rise while the path stays within +15% of unguided (the study's rule for "until path quality
+    degrades"), and end below the unguided count. Collision-free is not reached: a plan that crosses a thin
+    wall between two clear waypoints is a local minimum of the barrier (guidance does not reroute it), so the
+    counts level off, and past the +15% path a longer step can trade one such candidate for another.
     """
-    rows = _sweep(builtin, method, "stable", (0.0, 0.03, 0.3, 1.0))
+    rows = _sweep(builtin, method, "stable", (0.0, 0.03, 0.1, 0.3, 1.0))
     barrier = [r["barrier"] for r in rows]
-    hits = [r["colliding_candidates"] for r in rows]
-    plans = [r["collision_rate"] for r in rows]
-    assert all(b > a for a, b in zip(barrier[1:], barrier[:-1], strict=True)), rows
-    assert all(b <= a for a, b in zip(hits[:-1], hits[1:], strict=True)) and hits[-1] < hits[0], rows
-    assert all(b <= a for a, b in zip(plans[:-1], plans[1:], strict=True)), rows
     lengths = [r["path_length"] for r in rows]
+    assert all(b > a for a, b in zip(barrier[1:], barrier[:-1], strict=True)), rows
     assert all(b >= a for a, b in zip(lengths[:-1], lengths[1:], strict=True)), rows
     assert lengths[-1] < 1.5 * lengths[0], rows  # no waypoint thrown across the map
+    within = [r for r in rows if r["path_length"] <= 1.15 * lengths[0]]
+    assert len(within) >= 3, rows  # the sweep reaches into the rule's range
+    hits = [r["colliding_candidates"] for r in within]
+    plans = [r["collision_rate"] for r in within]
+    assert all(b <= a for a, b in zip(hits[:-1], hits[1:], strict=True)) and hits[-1] < hits[0], rows
+    assert all(b <= a for a, b in zip(plans[:-1], plans[1:], strict=True)), rows
 
 
 def test_paper_step_diverges_where_the_stable_step_does_not(builtin):
