@@ -203,8 +203,21 @@ DIAG_V3 = V3 + "maze2d_diagnosis.json"
 DIAG_NOW = "maze2d_diagnosis.json"
 CL200_NOW = "maze2d_closed_loop_200.json"
 MAZE_STABLE_EXACT_NOW = "maze2d_eval_stable_exact.json"  # + fpg+tg (exact normal), all 200 test maps
+MAZE_CLUSTER_NOW = "maze2d_eval_stable_cluster.json"  # the stable table blended inside the heaviest cluster
 MAZE_STABLE_EXACT50 = "maze2d_eval_stable_exact50.json"  # the same, an earlier run on the first 50 test maps
 M2_NOW = "docs/maze2d_results.md"
+V4 = "history/maze2d-v4/"  # the planner shipped before (v4): its results, kept as they were (docs/history/*_v4.md)
+M2_V4 = "docs/history/maze2d_v4.md"
+GS_V4 = "docs/history/guidance_study_v4.md"
+MAZE_V4, MAZE_CL_V4, MAZE_STABLE_V4 = V4 + "maze2d_eval.json", V4 + "maze2d_eval_closed_loop.json", \
+    V4 + "maze2d_eval_stable.json"
+CHOICE_V4, DIAG_V4, CL200_V4 = V4 + "maze2d_checkpoint_choice.json", V4 + "maze2d_diagnosis.json", \
+    V4 + "maze2d_closed_loop_200.json"
+MAZE_STABLE_EXACT_V4, MAZE_STABLE_EXACT50_V4 = V4 + "maze2d_eval_stable_exact.json", \
+    V4 + "maze2d_eval_stable_exact50.json"
+SB3_V4, STUDY_V4, RESID_V4 = V4 + "sb3_comparison_maze2d.json", V4 + "maze2d_guidance_study_validation.json", \
+    V4 + "maze2d_guidance_residuals.json"
+FN_V4 = V4 + "fisher_normal.json"  # its maze2d entry is v4's (the other entries are the shipped checkpoints')
 SB3_NOW = "sb3_comparison_maze2d.json"
 STUDY_NOW = "maze2d_guidance_study_validation.json"
 RESID_NOW = "maze2d_guidance_residuals.json"
@@ -217,7 +230,7 @@ PUSHT = "pusht_eval.json"
 PUSHT4 = "pusht_eval_steps4.json"  # the harder condition: 4 DDPM steps, test seeds
 PUSHT_VAL = {steps: f"pusht_validation_steps{steps}.json" for steps in (10, 4, 2)}
 PM = V3 + "pointmaze_eval.json"  # the v3 planner's rows (docs/pointmaze.md's first table)
-PM_NOW = "pointmaze_eval.json"  # the same command with the v4 planner
+PM_V4 = "history/maze2d-v4/pointmaze_eval.json"  # the same command with the v4 planner (not re-run with v5)
 NAV1 = "history/imagenav-v1/"  # the v1 ImageNav checkpoints' results (docs/history/imagenav_v1.md)
 NAV = NAV1 + "imagenav_eval.json"
 UNC = NAV1 + "imagenav_uncertainty.json"
@@ -313,7 +326,6 @@ def _fn(models: dict, *keys: str, only: Sequence[str] = FN_MODELS) -> list[Any]:
     return [functools.reduce(lambda doc, k: doc[k], keys, models[m]) for m in only]
 
 
-SMOOTH = ("nomad", "pusht", "imagenav")  # the models whose Fisher term is smooth in the actions
 
 
 def _imagenav_protocol_numbers(page: str, table: str) -> list[Num]:
@@ -347,17 +359,23 @@ def _imagenav_render_numbers(page: str) -> list[Num]:
 NUMBERS: list[Num] = [
     # ---- README.md, "Measured so far"
     Num(README, "200", MAZE_NOW, "n_maps", d, "open loop on {} maps: collision"),
-    Num(README, "0.265", MAZE_NOW, "methods/none/collision_rate", f3, "maps: collision {},"),
-    Num(README, "0.735", MAZE_NOW, "methods/none/success_rate", f3, "success {}. With the stable"),
-    Num(README, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "TSDF guidance: {};"),
-    Num(README, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "guidance: {}, at the same"),
-    Num(README, "0.265", MAZE_NOW, "methods/tg/collision_rate", f3, "does not lower collisions ({})"),
-    Num(README, "0.260", MAZE_CL_NOW, "methods/none/collision_rate", f3, "none {}, TSDF guidance 0.220"),
-    Num(README, "0.220", MAZE_CL_NOW, "methods/tg/collision_rate", f3, "TSDF guidance {}, FPG-OPS"),
-    Num(README, "0.120", MAZE_CL_NOW, "methods/fpg-ops+tg/collision_rate", f3, "TSDF guidance {}; on all 200"),
+    Num(README, "0.165", MAZE_NOW, "methods/none/collision_rate", f3, "maps: collision {},"),
+    Num(README, "0.835", MAZE_NOW, "methods/none/success_rate", f3, "success {} (the v4 planner"),
+    Num(README, "0.265", MAZE_V4, "methods/none/collision_rate", f3, "(the v4 planner: {} / 0.735)"),
+    Num(README, "0.735", MAZE_V4, "methods/none/success_rate", f3, "(the v4 planner: 0.265 / {})"),
+    Num(README, "0.125", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "TSDF guidance: {};"),
+    Num(README, "0.120", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "guidance: {}, at the same"),
+    Num(README, "0.120", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "exact Fisher normal: {}, at"),
+    Num(README, "0.115", MAZE_CLUSTER_NOW, "methods/none/collision_rate", f3, "lowers every row: {} unguided"),
+    Num(README, "0.080", MAZE_CLUSTER_NOW, "methods/tg/collision_rate", f3, "unguided, {} with TSDF guidance"),
+    Num(README, "0.075", MAZE_CLUSTER_NOW, "methods/fpg-ops+tg/collision_rate", f3, "guidance, {} with FPG-OPS"),
+    Num(README, "0.190", MAZE_NOW, "methods/tg/collision_rate", f3, "does not lower collisions ({})"),
+    Num(README, "0.160", MAZE_CL_NOW, "methods/none/collision_rate", f3, "none {}, TSDF guidance 0.240"),
+    Num(README, "0.240", MAZE_CL_NOW, "methods/tg/collision_rate", f3, "TSDF guidance {}, FPG-OPS"),
+    Num(README, "0.160", MAZE_CL_NOW, "methods/fpg-ops+tg/collision_rate", f3, "TSDF guidance {}; on all 200"),
     Num(README, "200", CL200_NOW, "n_maps", d, "on all {} maps the two guided"),
-    Num(README, "0.265", CL200_NOW, "methods/tg/collision_rate", f3, "guided rows are\n  {} and 0.210"),
-    Num(README, "0.210", CL200_NOW, "methods/fpg-ops+tg/collision_rate", f3, "rows are\n  0.265 and {}, with"),
+    Num(README, "0.245", CL200_NOW, "methods/tg/collision_rate", f3, "guided rows are\n  {} and 0.185"),
+    Num(README, "0.185", CL200_NOW, "methods/fpg-ops+tg/collision_rate", f3, "rows are\n  0.245 and {}, with"),
     Num(README, "50", PUSHT, "n_episodes", d, "PushT, {} held-out episodes"),
     Num(README, "4", PUSHT4, "protocol/num_inference_steps", d, "With {} DDPM steps instead of 10"),
     Num(README, "0.835", PUSHT4, "methods/none/mean_score", f3, "the baseline scores {} and FPG-OPS"),
@@ -375,12 +393,12 @@ NUMBERS: list[Num] = [
     Num(README, "0.788", PTKO_TEST, _KO(2, "mean_score"), f3, "(0.054, score {})"),
     Num(README, "0.054", PTKO_EXACT, _KO(0, "keep_out_rate"), f3, "exact Fisher normal ({}, score 0.810)"),
     Num(README, "0.810", PTKO_EXACT, _KO(0, "mean_score"), f3, "normal (0.054, score {})"),
-    Num(README, "50/50", PM_NOW, f"{PM16}/finetuned none/metrics/success", same(lambda r: f"{count(r)}/{r['n']}"),
+    Num(README, "50/50", PM_V4, f"{PM16}/finetuned none/metrics/success", same(lambda r: f"{count(r)}/{r['n']}"),
         "reaches the goal in\n  {} episodes with and without FPG",
         derive=lambda *rates: rates,
-        more=(f"{PM_NOW}:{PM16}/finetuned fpg-ops+tg/metrics/success",
-              f"{PM_NOW}:{PM32}/finetuned none/metrics/success",
-              f"{PM_NOW}:{PM32}/finetuned fpg-ops+tg/metrics/success")),
+        more=(f"{PM_V4}:{PM16}/finetuned fpg-ops+tg/metrics/success",
+              f"{PM_V4}:{PM32}/finetuned none/metrics/success",
+              f"{PM_V4}:{PM32}/finetuned fpg-ops+tg/metrics/success")),
     Num(README, "19", NAV_NOW, "routes", d, "ImageNav (pybullet), {} routes x 3 repeats", derive=len),
     Num(README, "3", NAV_NOW, "repeats", d, "19 routes x {} repeats"),
     Num(README, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "NoMaD-style baseline: {} / 1.16"),
@@ -417,65 +435,55 @@ NUMBERS: list[Num] = [
         derive=lambda rows: lat(rows, "full", 4)),
     Num(README, "1.9", EVAL, "ratio_to_num_envs_1/2-processes", f1, "({}x on\n2 cores for two envs"),
     # ---- docs/maze2d_results.md: the shipped (v4) planner
-    Num(M2_NOW, "256", CHOICE, "map_seeds/1", d, "checkpoints on {} validation maps",
-        derive=lambda last, first: last - first + 1, more=(f"{CHOICE}:map_seeds/0",)),
-    Num(M2_NOW, "900,300", CHOICE, "map_seeds/0", fx(",d"), "(seeds {}-900,555) by"),
-    Num(M2_NOW, "900,555", CHOICE, "map_seeds/1", fx(",d"), "(seeds 900,300-{}) by"),
     Num(M2_NOW, "1.61", MAZE_NOW, "expert_path_length", f2, "mean on these maps: {}, JSON field"),
-    Num(M2_NOW, "0.265", MAZE_STABLE_NOW, "methods/none/collision_rate", f3, "collisions from {} to 0.170"),
-    Num(M2_NOW, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "from 0.265 to {}, with paths"),
-    Num(M2_NOW, "10%", MAZE_STABLE_NOW, "methods/tg/path_length", pct(0), "with paths {} longer",
-        derive=lambda a, b: a / b - 1, more=(f"{MAZE_STABLE_NOW}:methods/none/path_length",)),
-    Num(M2_NOW, "1.73", MAZE_STABLE_NOW, "methods/tg/path_length", f2, "({} against 1.57)"),
-    Num(M2_NOW, "1.57", MAZE_STABLE_NOW, "methods/none/path_length", f2, "(1.73 against {})"),
-    Num(M2_NOW, "0.265", MAZE_NOW, "methods/tg/collision_rate", f3, "it did not ({}, table above)"),
-    Num(M2_NOW, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "FPG-OPS + TG: {}, at the same"),
-    Num(M2_NOW, "0.59", MAZE_STABLE_NOW, "methods/fpg-ops+tg/guidance_step_length", f2,
-        "as long as raw guidance's ({} against"),
-    Num(M2_NOW, "0.59", MAZE_STABLE_NOW, "methods/tg/guidance_step_length", f2, "against\n  {} workspace units"),
-    Num(M2_NOW, "0.265", MAZE_NOW, "methods/none/collision_rate", f3, "| 0.243 / — | {} / 0.735 |"),
-    Num(M2_NOW, "0.735", MAZE_NOW, "methods/none/success_rate", f3, "| 0.243 / — | 0.265 / {} |"),
-    Num(M2_NOW, "[0.209, 0.330]", MAZE_NOW, "methods/none/collision_rate_ci", lambda v: _ci(v, ".3f"),
-        "(the interval {} contains 0.25)"),
-    Num(M2_NOW, "0.250", MAZE_NOW, "methods/fpg-paper/collision_rate", f3, "| fpg-paper {}, fpg-ops 0.255 |"),
-    Num(M2_NOW, "0.255", MAZE_NOW, "methods/fpg-ops/collision_rate", f3, "fpg-paper 0.250, fpg-ops {} |"),
-    Num(M2_NOW, "0.265", MAZE_NOW, "methods/tg/collision_rate", f3, "| paper step {}, stable step 0.170 |"),
-    Num(M2_NOW, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "| paper step 0.265, stable step {} |"),
-    Num(M2_NOW, "0.235", MAZE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "| paper step {}, stable step 0.160 |"),
-    Num(M2_NOW, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3,
-        "| paper step 0.235, stable step {} |"),
-    Num(M2_NOW, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "**not met** ({} at +10%)"),
-    Num(M2_NOW, "+10%", MAZE_STABLE_NOW, "methods/fpg-ops+tg/path_length", lambda v: f"{v:+.0%}",
-        "**not met** (0.160 at {})", derive=lambda a, b: a / b - 1,
-        more=(f"{MAZE_STABLE_NOW}:methods/none/path_length",)),
-    Num(M2_NOW, "0.160", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3, "| stable step {} (FPG-OPS) and"),
-    Num(M2_NOW, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "(exact normal) vs {}, same path"),
-    Num(M2_NOW, "0.265", MAZE_NOW, "methods/none/collision_rate", f3, "it collides on {} of the test"),
-    Num(M2_NOW, "0.445", MAZE, f"{OL}/none/collision_rate", f3, "maps (v3: {} on its own"),
-    Num(M2_NOW, "0.265", MAZE_STABLE_NOW, "methods/none/collision_rate", f3, "open loop as well ({} -> 0.170)"),
-    Num(M2_NOW, "0.170", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "as well (0.265 -> {})"),
+    Num(M2_NOW, "0.94", MAZE_NOW, "fisher/fisher_drift_relative/fpg-paper", f2, "fpg-paper {},"),
+    Num(M2_NOW, "1.27", MAZE_NOW, "fisher/fisher_drift_relative/fpg-ops", f2, "fpg-ops {}, tg"),
+    Num(M2_NOW, "0.39", MAZE_NOW, "fisher/fisher_drift_relative/tg", f2, "tg {}, fpg-ops+tg"),
+    Num(M2_NOW, "0.32", MAZE_NOW, "fisher/fisher_drift_relative/fpg-ops+tg", f2, "fpg-ops+tg {}, fpg-paper+tg"),
+    Num(M2_NOW, "0.33", MAZE_NOW, "fisher/fisher_drift_relative/fpg-paper+tg", f2, "fpg-paper+tg {}. As before"),
+    Num(M2_NOW, "0.174", MAZE_NOW, "fisher/ops_cosine_to_exact", f3, "= **{}** over the reverse steps"),
+    Num(M2_NOW, "0.200", MAZE_V4, "fisher/ops_cosine_to_exact", f3, "maps (v4: {}): the OPS"),
+    Num(M2_NOW, "0.363", CHOICE_V4, "rows/2/collision_rate", f3, "still falling ({} at step 16,000"),
+    Num(M2_NOW, "0.324", CHOICE_V4, "rows/3/collision_rate", f3, "16,000, {} at 18,000 and 20,000"),
+    Num(M2_NOW, "0.297", DIAG_V4, "probes/published (DDPM-10, K=4)/collision_rate", f3,
+        "published protocol from {} to 0.172"),
+    Num(M2_NOW, "0.172", DIAG_NOW, "probes/published (DDPM-10, K=4)/collision_rate", f3,
+        "protocol from 0.297 to {} on these"),
+    Num(M2_NOW, "0.359", DIAG_V4, "training_maps/collision_rate", f3, "training maps from {} to 0.297"),
+    Num(M2_NOW, "0.297", DIAG_NOW, "training_maps/collision_rate", f3, "from 0.359 to {}. It still"),
+    Num(M2_NOW, "0.094", DIAG_NOW, "probes/one candidate (K=1)/collision_rate", f3, "collides on {} of these maps"),
+    Num(M2_NOW, "0.172", DIAG_NOW, "probes/published (DDPM-10, K=4)/collision_rate", f3, "plan of four on {}. The"),
+    Num(M2_NOW, "0.172", DIAG_NOW, "probes/published (DDPM-10, K=4)/collision_rate", f3,
+        "help little ({} with 10 DDPM"),
+    Num(M2_NOW, "0.141", DIAG_NOW, "probes/DDPM-100/collision_rate", f3, "steps, {} with 100)"),
+    Num(M2_NOW, "0.1", MAZE_STABLE_NOW, "tsdf_guidance/gamma", fx("g"),
+        "--guidance-step stable --gamma {} --methods none"),
+    Num(M2_NOW, "0.1", STUDY_NOW, "gamma_choice/gamma", fx("g"),
+        "units per reverse step, on the Tweedie estimate. Gamma = {} was"),
+    Num(M2_NOW, "0.165", MAZE_STABLE_NOW, "methods/none/collision_rate", f3, "lowers open-loop collisions from {} to"),
+    Num(M2_NOW, "0.125", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "from 0.165 to {}, with paths"),
+    Num(M2_NOW, "6%", MAZE_STABLE_NOW, "methods/tg/path_length", pct(0), "with paths {} longer",
+        derive=rel, more=(f"{MAZE_STABLE_NOW}:methods/none/path_length",)),
+    Num(M2_NOW, "1.68", MAZE_STABLE_NOW, "methods/tg/path_length", f2, "longer\n  ({} against 1.59)"),
+    Num(M2_NOW, "1.59", MAZE_STABLE_NOW, "methods/none/path_length", f2, "(1.68 against {}). With the"),
+    Num(M2_NOW, "0.190", MAZE_NOW, "methods/tg/collision_rate", f3, "it did not ({}, table above)"),
+    Num(M2_NOW, "0.120", MAZE_STABLE_NOW, "methods/fpg-ops+tg/collision_rate", f3,
+        "FPG-OPS + TG: {}, at the same"),
+    Num(M2_NOW, "0.33", MAZE_STABLE_NOW, "methods/fpg-ops+tg/guidance_step_length", f2,
+        "as raw guidance's ({} against"),
+    Num(M2_NOW, "0.33", MAZE_STABLE_NOW, "methods/tg/guidance_step_length", f2, "against\n  {} workspace units"),
+    Num(M2_NOW, "0.098", MAZE_STABLE_NOW, "methods/tg/candidate_collision_rate", f3, "plans ({} against 0.125"),
+    Num(M2_NOW, "0.125", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "(0.098 against {} for `tg`)"),
+    Num(M2_NOW, "0.115", MAZE_CLUSTER_NOW, "methods/none/collision_rate", f3, "less: unguided {}, TSDF"),
+    Num(M2_NOW, "0.080", MAZE_CLUSTER_NOW, "methods/tg/collision_rate", f3, "TSDF guidance {} and"),
+    Num(M2_NOW, "0.075", MAZE_CLUSTER_NOW, "methods/fpg-ops+tg/collision_rate", f3, "FPG-OPS + TG {}, with"),
+    Num(M2_NOW, "6%", MAZE_CLUSTER_NOW, "methods/tg/path_length", pct(0), "with paths {} longer than unguided",
+        derive=rel, more=(f"{MAZE_CLUSTER_NOW}:methods/none/path_length",)),
+    Num(M2_NOW, "1.69", MAZE_CLUSTER_NOW, "methods/tg/path_length", f2, "unguided ({} against 1.60)"),
+    Num(M2_NOW, "1.60", MAZE_CLUSTER_NOW, "methods/none/path_length", f2, "(1.69 against {}). The cluster"),
+    Num(M2_NOW, "0.098", MAZE_CLUSTER_NOW, "methods/tg/candidate_collision_rate", f3, "candidate rates\n  {} and"),
+    Num(M2_NOW, "0.099", MAZE_CLUSTER_NOW, "methods/fpg-ops+tg/candidate_collision_rate", f3, "0.098 and {});"),
     Num(M2_NOW, "16", MAZE_NOW, "fisher/drift_maps", d, "## Fisher diagnostics (from the open-loop run, {} maps)"),
-    Num(M2_NOW, "0.91", MAZE_NOW, "fisher/fisher_drift_relative/fpg-paper", f2, "fisher-drift)): fpg-paper {},"),
-    Num(M2_NOW, "1.16", MAZE_NOW, "fisher/fisher_drift_relative/fpg-ops", f2, "fpg-ops {}, tg 0.42,"),
-    Num(M2_NOW, "0.42", MAZE_NOW, "fisher/fisher_drift_relative/tg", f2, "fpg-ops 1.16, tg {}, fpg-ops+tg"),
-    Num(M2_NOW, "0.32", MAZE_NOW, "fisher/fisher_drift_relative/fpg-ops+tg", f2,
-        "tg 0.42, fpg-ops+tg {}, fpg-paper+tg"),
-    Num(M2_NOW, "0.33", MAZE_NOW, "fisher/fisher_drift_relative/fpg-paper+tg", f2, "fpg-paper+tg {}. As for v3"),
-    Num(M2_NOW, "0.200", MAZE_NOW, "fisher/ops_cosine_to_exact", f3, "grad_a I_t)| = **{}** over the reverse"),
-    Num(M2_NOW, "4", MAZE_NOW, "fisher/cosine_maps", d, "steps on {}\n  maps (v3: 0.136)"),
-    Num(M2_NOW, "0.136", MAZE, "0/fisher/ops_cosine_to_exact", f3, "maps (v3: {}): the OPS proxy"),
-    Num(M2_NOW, "212", SB3_NOW, "training/train_time_s", f0, "for 500,000 steps: {} s of training"),
-    Num(M2_NOW, "2000000", SB3_NOW, "seeds/0", d, "(reset seeds\n{}-2000029, 256 steps;"),
-    Num(M2_NOW, "2000029", SB3_NOW, "seeds/1", d, "2000000-{}, 256 steps;"),
-    Num(M2_NOW, "256", SB3_NOW, "env_kwargs/max_episode_steps", d, "2000000-2000029, {} steps;"),
-    Num(M2_NOW, "30", SB3_NOW, "n_episodes", d, "all on the first {} test maps"),
-    Num(M2_NOW, "0.267", SB3_NOW, "agents/sb3-ppo/success_rate", f3, "success\n  {}, collision 0.033"),
-    Num(M2_NOW, "0.033", SB3_NOW, "agents/sb3-ppo/collision_rate", f3, "collision {}, the lowest"),
-    Num(M2_NOW, "8.88", SB3_NOW, "agents/sb3-ppo/path_length", f2, "Its paths are long ({})"),
-    Num(M2_NOW, "0.800", SB3_NOW, "agents/diffusion:none/success_rate", f3, "more often ({} unguided, 0.933"),
-    Num(M2_NOW, "0.933", SB3_NOW, "agents/diffusion:fpg-ops+tg/success_rate", f3, "unguided, {} with FPG-OPS"),
-    Num(M2_NOW, "0.367", SB3_NOW, "agents/diffusion:none/collision_rate", f3, "collides more\n  ({}, 0.133)"),
-    Num(M2_NOW, "0.133", SB3_NOW, "agents/diffusion:fpg-ops+tg/collision_rate", f3, "(0.367, {})."),
     Num(M2_NOW, "10,000", SAC, "training/timesteps", fx(",d"), "the sparse reward, {} steps"),
     Num(M2_NOW, "2,377", SAC, "training/train_time_s", fx(",.0f"), "steps: {} s of training"),
     Num(M2_NOW, "40", SAC, "training/train_time_s", f0, "({} min; 2 cores", derive=lambda v: v / 60),
@@ -485,64 +493,90 @@ NUMBERS: list[Num] = [
     Num(M2_NOW, "0.000", SAC, "agents/sb3-sac-her/success_rate", f3, "(success {}, collision 0.967"),
     Num(M2_NOW, "0.967", SAC, "agents/sb3-sac-her/collision_rate", f3, "collision {}, path 0.56)"),
     Num(M2_NOW, "0.56", SAC, "agents/sb3-sac-her/path_length", f2, "path {}). The local view"),
-    Num(M2_NOW, "0.120", MAZE_CL_NOW, "methods/fpg-ops+tg/collision_rate", f3, "collisions ({} against 0.220, with"),
-    Num(M2_NOW, "0.220", MAZE_CL_NOW, "methods/tg/collision_rate", f3, "(0.120 against {}, with"),
-    Num(M2_NOW, "200", CL200_NOW, "n_maps", d, "On all {} test maps, for those two rows"),
-    Num(M2_NOW, "0.210", CL200_NOW, "methods/fpg-ops+tg/collision_rate", f3, "less than raw TG ({} against 0.265)"),
-    Num(M2_NOW, "0.265", CL200_NOW, "methods/tg/collision_rate", f3, "(0.210 against {}) with"),
-    Num(M2_NOW, "2.03", CL200_NOW, "methods/fpg-ops+tg/path_length", f2, "shorter paths ({} against 2.20)"),
-    Num(M2_NOW, "2.20", CL200_NOW, "methods/tg/path_length", f2, "(2.03 against {}), but"),
     Num(M2_NOW, "900,200", DIAG_NOW, "map_seeds/0", fx(",d"), "Validation maps {}-900,263; each probe"),
     Num(M2_NOW, "900,263", DIAG_NOW, "map_seeds/1", fx(",d"), "Validation maps 900,200-{}; each probe"),
-    Num(M2_NOW, "0.297", DIAG_NOW, "probes/published (DDPM-10, K=4)/collision_rate", f3, "steps ({} with 10 DDPM"),
-    Num(M2_NOW, "0.250", DIAG_NOW, "probes/DDPM-100/collision_rate", f3, "DDPM steps, {} with 100)"),
+    Num(M2_NOW, "101", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "`fpg` costs about {} forward"),
+    Num(M2_NOW, "101", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "about\n{} forward passes per"),
+    Num(M2_NOW, "210", SB3_NOW, "training/train_time_s", f0, "for 500,000 steps: {} s of training"),
+    Num(M2_NOW, "2000000", SB3_NOW, "seeds/0", d, "(reset seeds\n{}-2000029, 256 steps;"),
+    Num(M2_NOW, "2000029", SB3_NOW, "seeds/1", d, "2000000-{}, 256 steps;"),
+    Num(M2_NOW, "256", SB3_NOW, "env_kwargs/max_episode_steps", d, "2000000-2000029, {} steps;"),
+    Num(M2_NOW, "30", SB3_NOW, "n_episodes", d, "all on the first {} test maps"),
+    Num(M2_NOW, "0.267", SB3_NOW, "agents/sb3-ppo/success_rate", f3, "success\n  {}, collision 0.033"),
+    Num(M2_NOW, "0.033", SB3_NOW, "agents/sb3-ppo/collision_rate", f3, "collision {}, the lowest"),
+    Num(M2_NOW, "8.88", SB3_NOW, "agents/sb3-ppo/path_length", f2, "Its paths are long ({})"),
+    Num(M2_NOW, "0.933", SB3_NOW, "agents/diffusion:none/success_rate", str, "more often ({}, unguided and with",
+        derive=lambda *v: same(f3)(v), more=(f"{SB3_NOW}:agents/diffusion:fpg-ops+tg/success_rate",)),
+    Num(M2_NOW, "0.200", SB3_NOW, "agents/diffusion:none/collision_rate", f3, "collides more\n  ({} unguided"),
+    Num(M2_NOW, "0.100", SB3_NOW, "agents/diffusion:fpg-ops+tg/collision_rate", f3, "unguided, {} with FPG-OPS + TG)."),
+    Num(M2_NOW, "0.120", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "exact projection gives {},"),
+    Num(M2_NOW, "0.125", MAZE_STABLE_EXACT_NOW, "methods/tg/collision_rate", f3, "against {} for raw guidance and"),
+    Num(M2_NOW, "0.120", MAZE_STABLE_EXACT_NOW, "methods/fpg-ops+tg/collision_rate", f3,
+        "guidance and\n{} for FPG-OPS"),
+    Num(M2_NOW, "0.33", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/guidance_step_length", f2, "applied step ({} against"),
+    Num(M2_NOW, "0.33", MAZE_STABLE_EXACT_NOW, "methods/tg/guidance_step_length", f2,
+        "against {} workspace units\nfor raw"),
     Num(M2_NOW, "200", MAZE_STABLE_EXACT_NOW, "n_maps", d, "here), on all {} test maps, beside"),
-    Num(M2_NOW, "0.175", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "lower collisions: {}, against"),
-    Num(M2_NOW, "0.170", MAZE_STABLE_EXACT_NOW, "methods/tg/collision_rate", f3, "against {} for raw\nguidance"),
-    Num(M2_NOW, "0.160", MAZE_STABLE_EXACT_NOW, "methods/fpg-ops+tg/collision_rate", f3, "guidance and {} for FPG-OPS"),
-    Num(M2_NOW, "0.60", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/guidance_step_length", f2, "applied step ({} against"),
-    Num(M2_NOW, "0.59", MAZE_STABLE_EXACT_NOW, "methods/tg/guidance_step_length", f2, "(0.60 against {} workspace"),
-    Num(M2_NOW, "50", MAZE_STABLE_EXACT50, "n_maps", d, "on the first {} maps alone (`--maps 50`"),
-    Num(M2_NOW, "0.120", MAZE_STABLE_EXACT50, "methods/fpg+tg/collision_rate", f3, "ahead there, {} against"),
-    Num(M2_NOW, "0.140", MAZE_STABLE_EXACT50, "methods/tg/collision_rate", f3, "0.120 against {}; on all"),
-    Num(M2_NOW, "0.175", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "and {} (exact normal) vs"),
-    Num(M2_NOW, "0.175", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "exact Fisher normal ({} on all"),
-    Num(README, "0.175", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3, "exact Fisher normal: {}, at"),
-    Num(M2_NOW, "99", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "`fpg` costs about {} forward"),
-    Num(M2_NOW, "99", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "about\n{} forward passes per"),
+    Num(M2_NOW, "all but one", RESID_NOW, "colliding_candidates/fraction_unguided_same_noise_collides", str,
+        "undo ({} of them collide",
+        derive=lambda f, n: {0: "all", 1: "all but one"}.get(n - round(f * n), f"{n - round(f * n)} fewer"),
+        more=(f"{RESID_NOW}:colliding_candidates/n",)),
+    Num(M2_NOW, "0.160", MAZE_CL_NOW, "methods/fpg-ops+tg/collision_rate", f3, "FPG-OPS + TG at {} against"),
+    Num(M2_NOW, "0.240", MAZE_CL_NOW, "methods/tg/collision_rate", f3, "0.160 against {} for raw guidance"),
+    Num(M2_NOW, "200", CL200_NOW, "n_maps", d, "On all {} test maps, for those two rows"),
+    Num(M2_NOW, "0.185", CL200_NOW, "methods/fpg-ops+tg/collision_rate", f3, "less than raw TG ({} against 0.245)"),
+    Num(M2_NOW, "0.245", CL200_NOW, "methods/tg/collision_rate", f3, "(0.185 against {}) with"),
+    Num(M2_NOW, "2.01", CL200_NOW, "methods/fpg-ops+tg/path_length", f2, "shorter paths ({} against\n2.18)"),
+    Num(M2_NOW, "2.18", CL200_NOW, "methods/tg/path_length", f2, "(2.01 against\n{}), but"),
+    Num(M2_NOW, "0.210", CL200_V4, "methods/fpg-ops+tg/collision_rate", f3, "the same picture ({} against 0.265)"),
+    Num(M2_NOW, "0.265", CL200_V4, "methods/tg/collision_rate", f3, "(0.210 against {})."),
+    Num(M2_NOW, "0.165", MAZE_NOW, "methods/none/collision_rate", f3, "v5 collides\non {} of the test maps"),
+    Num(M2_NOW, "0.265", MAZE_V4, "methods/none/collision_rate", f3, "of the test maps (v4: {}), below"),
+    Num(M2_NOW, "0.165", MAZE_STABLE_NOW, "methods/none/collision_rate", f3, "in the open loop ({} -> 0.125)"),
+    Num(M2_NOW, "0.125", MAZE_STABLE_NOW, "methods/tg/collision_rate", f3, "(0.165 -> {}), and blending"),
+    Num(M2_NOW, "0.080", MAZE_CLUSTER_NOW, "methods/tg/collision_rate", f3, "further\n({} with TSDF guidance)"),
+    Num(M2_NOW, "0.120", MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate", f3,
+        "exact Fisher normal\n({}), although"),
     # ---- docs/guidance_study.md (the shipped planner)
-    Num(GS_NOW, "99", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "the exact normal, about {} forward"),
-    Num(GS_NOW, "1.53", STUDY_NOW, "expert_path_length", f2, "expert's mean path on these\nmaps is {}."),
-    Num(GS_NOW, "0.375", STUDY_NOW, "open_loop/0/collision_rate", f3, "collision **{}** ["),
-    Num(GS_NOW, "[0.27, 0.50]", STUDY_NOW, "open_loop/0/collision_rate_ci", lambda v: _ci(v, ".2f"), "**0.375** {},"),
-    Num(GS_NOW, "0.336", STUDY_NOW, "open_loop/0/candidate_collision_rate", f3, "candidates {}, path 1.51"),
-    Num(GS_NOW, "1.51", STUDY_NOW, "open_loop/0/path_length", f2, "candidates 0.336, path {}."),
-    Num(GS_NOW, "0.312", STUDY_NOW, "open_loop/1/collision_rate", f3, "from {} at 0.01 to"),
-    Num(GS_NOW, "0.156", STUDY_NOW, "open_loop/7/collision_rate", f3, "to\n  {} at 0.3, and then"),
-    Num(GS_NOW, "0.203", STUDY_NOW, "open_loop/17/collision_rate", f3, "best at\n  0.02-0.05 ({})"),
-    Num(GS_NOW, "0.938", STUDY_NOW, "open_loop/25/collision_rate", f3, "diverges: {} at gamma = 1."),
-    Num(GS_NOW, "0.266", STUDY_NOW, "open_loop/20/collision_rate", f3, "damage of too large a gamma ({} against"),
-    Num(GS_NOW, "0.422", STUDY_NOW, "open_loop/19/collision_rate", f3, "(0.266 against {} at\n  gamma = 0.1)"),
-    Num(GS_NOW, "0.156", STUDY_NOW, "open_loop/7/collision_rate", f3, "**gamma = 0.3** ({}, path 1.69"),
-    Num(GS_NOW, "1.69", STUDY_NOW, "open_loop/7/path_length", f2, "(0.156, path {}\n  against 1.51"),
-    Num(GS_NOW, "1.51", STUDY_NOW, "open_loop/0/path_length", f2, "against {} unguided)"),
     Num(GS_NOW, "512", RESID_NOW, "n_maps", str, "on {} other validation maps"),
     Num(GS_NOW, "901,000-901,511", RESID_NOW, "map_seeds/0", str, "(seeds {}), with",
         derive=lambda a, b: f"{a:,}-{b:,}", more=(f"{RESID_NOW}:map_seeds/1",)),
-    Num(GS_NOW, "12.6", RESID_NOW, "colliding_candidates/segment_cells_median", f1, "(median {} cells, where"),
+    Num(GS_NOW, "0.1", RESID_NOW, "gamma", fx("g"), "Past gamma = {} the collision"),
+    Num(GS_NOW, "7.3", RESID_NOW, "colliding_candidates/segment_cells_median", f1, "(median {} cells, where"),
     Num(GS_NOW, "5.8", RESID_NOW, "segments/expert_max_cells", f1, "the expert's longest is {})"),
-    Num(GS_NOW, "0.165-0.168", RESID_NOW, "probes/gamma 1/candidate_collision_rate", str, "where it is ({}), and",
+    Num(GS_NOW, "0.113-0.117", RESID_NOW, "probes/gamma 1/candidate_collision_rate", str, "where it is ({}), and",
         derive=lambda *v: f"{min(v):.3f}-{max(v):.3f}",
         more=tuple(f"{RESID_NOW}:probes/{k}/candidate_collision_rate"
                    for k in ("gamma 3", "margin 0.1", "16 loss points per segment"))),
-    Num(GS_NOW, "98%", RESID_NOW, "colliding_candidates/fraction_unguided_same_noise_collides", pct(0),
-        "(0.165-0.168), and {} of these"),
-    Num(GS_NOW, "0.205", RESID_NOW, "rows/tg/collision_rate", f3, "collides on {} of the maps"),
-    Num(GS_NOW, "0.167", RESID_NOW, "rows/tg/candidate_collision_rate", f3, "own candidates do ({})"),
-    Num(GS_NOW, "0.156", RESID_NOW, "probes/blending cluster/collision_rate", f3, "gives {} and 0.158"),
-    Num(GS_NOW, "0.158", RESID_NOW, "probes/blending best/collision_rate", f3, "0.156 and {} on these"),
-    Num(M2_NOW, "98%", RESID_NOW, "colliding_candidates/fraction_unguided_same_noise_collides", pct(0),
-        "undo ({} of them collide"),
+    Num(GS_NOW, "233", RESID_NOW, "colliding_candidates/fraction_unguided_same_noise_collides", str,
+        "(0.113-0.117), and {} of these 234",
+        derive=lambda f, n: f"{round(f * n)}", more=(f"{RESID_NOW}:colliding_candidates/n",)),
+    Num(GS_NOW, "234", RESID_NOW, "colliding_candidates/n", str, "and 233 of these {}\n  candidates"),
+    Num(GS_NOW, "0.152", RESID_NOW, "rows/tg/collision_rate", f3, "collides on\n  {} of the maps"),
+    Num(GS_NOW, "0.114", RESID_NOW, "rows/tg/candidate_collision_rate", f3, "own candidates do ({})"),
+    Num(GS_NOW, "0.084", RESID_NOW, "probes/blending cluster/collision_rate", str, "candidate, gives {} on\n  these",
+        derive=lambda *v: same(f3)(v), more=(f"{RESID_NOW}:probes/blending best/collision_rate",)),
+    Num(GS_NOW, "101", FN, "models/maze2d/cost_per_estimate/exact/x_forward", f0,
+        "the exact normal, about {} forward"),
+    Num(GS_NOW, "1.53", STUDY_NOW, "expert_path_length", f2, "expert's mean path on these\nmaps is {}."),
+    Num(GS_NOW, "0.188", STUDY_NOW, "open_loop/0/collision_rate", f3, "collision **{}** ["),
+    Num(GS_NOW, "[0.11, 0.30]", STUDY_NOW, "open_loop/0/collision_rate_ci", lambda v: _ci(v, ".2f"), "**0.188** {},"),
+    Num(GS_NOW, "0.207", STUDY_NOW, "open_loop/0/candidate_collision_rate", f3, "candidates {}, path 1.50"),
+    Num(GS_NOW, "1.50", STUDY_NOW, "open_loop/0/path_length", f2, "candidates 0.207, path {}."),
+    Num(GS_NOW, "0.172", STUDY_NOW, "open_loop/1/collision_rate", f3, "from {} at 0.01 to"),
+    Num(GS_NOW, "0.109", STUDY_NOW, "open_loop/5/collision_rate", f3, "to\n  {} at 0.1, and"),
+    Num(GS_NOW, "0.109 and 0.125", STUDY_NOW, "open_loop/5/collision_rate", str, "stay between {} while",
+        derive=lambda *v: f"{min(v):.3f} and {max(v):.3f}",
+        more=tuple(f"{STUDY_NOW}:open_loop/{i}/collision_rate" for i in (7, 9, 11))),
+    Num(GS_NOW, "0.109", STUDY_NOW, "open_loop/15/collision_rate", f3, "best at\n  0.02 ({})"),
+    Num(GS_NOW, "0.906", STUDY_NOW, "open_loop/25/collision_rate", f3, "diverges: {} at gamma = 1"),
+    Num(GS_NOW, "0.281", STUDY_NOW, "open_loop/20/collision_rate", f3, "damage of too large a gamma ({} against"),
+    Num(GS_NOW, "0.359", STUDY_NOW, "open_loop/19/collision_rate", f3, "0.281 against {} at\n  gamma = 0.1"),
+    Num(GS_NOW, "0.1", STUDY_NOW, "gamma_choice/gamma", fx("g"), "That is **gamma = {}** (0.109"),
+    Num(GS_NOW, "0.109", STUDY_NOW, "open_loop/5/collision_rate", f3, "**gamma = 0.1** ({}, path 1.61"),
+    Num(GS_NOW, "1.61", STUDY_NOW, "open_loop/5/path_length", f2, "(0.109, path {} against 1.50"),
+    Num(GS_NOW, "1.50", STUDY_NOW, "open_loop/0/path_length", f2, "path 1.61 against {} unguided)"),
+    Num(GS_NOW, "0.3", STUDY_V4, "open_loop/7/gamma", fx("g"), "the same rule had picked {} ("),
     # ---- docs/history/maze2d_v3.md (the previous planner)
     Num(M2, "1.65", MAZE, "0/expert_path_length", f2, "mean on these maps: {}, JSON field"),
     Num(M2, "0.475", CL200, "methods/none/collision_rate", f3, "cuts collisions from {} to 0.33"),
@@ -604,14 +638,14 @@ NUMBERS: list[Num] = [
     Num(M2, "0.46", MAZE, "0/fisher/fisher_drift_relative/fpg-paper+tg", f2, "barely lowers it ({})"),
     Num(M2, "0.136", MAZE, "0/fisher/ops_cosine_to_exact", f3, "grad_a I_t)| = **{}** over the reverse"),
     Num(M2, "4", MAZE, "0/fisher/cosine_maps", d, "steps on {} maps: on this trained planner"),
-    Num(README, "212", SB3_NOW, "training/train_time_s", f0, "500k steps ({} s), then"),
+    Num(README, "210", SB3_NOW, "training/train_time_s", f0, "500k steps ({} s), then"),
     Num(README, "30", SB3_NOW, "n_episodes", d, "one table on {} held-out maps"),
     Num(README, "0.267", SB3_NOW, "agents/sb3-ppo/success_rate", f3, "fewest collisions ({} / 0.033"),
     Num(README, "0.033", SB3_NOW, "agents/sb3-ppo/collision_rate", f3, "fewest collisions (0.267 / {}"),
     Num(README, "2,000,000", SB3_NOW, "seeds/0", fx(",d"), "on test maps\n{}-2,000,029)"),
     Num(README, "2,000,029", SB3_NOW, "seeds/1", fx(",d"), "2,000,000-{});"),
-    Num(README, "0.800", SB3_NOW, "agents/diffusion:none/success_rate", f3, "more often ({} unguided, 0.933"),
-    Num(README, "0.933", SB3_NOW, "agents/diffusion:fpg-ops+tg/success_rate", f3, "unguided, {} with FPG-OPS"),
+    Num(README, "0.933", SB3_NOW, "agents/diffusion:none/success_rate", str, "more often ({}, unguided and with",
+        derive=lambda *v: same(f3)(v), more=(f"{SB3_NOW}:agents/diffusion:fpg-ops+tg/success_rate",)),
     Num(README, "40", SAC, "training/train_time_s", f0, "took {} min on a shared machine", derive=lambda v: v / 60),
     Num(M2, "500,000", SB3, "training/timesteps", fx(",d"), "for {} steps: 211 s of training"),
     Num(M2, "211", SB3, "training/train_time_s", f0, "for 500,000 steps: {} s of training"),
@@ -798,12 +832,12 @@ NUMBERS: list[Num] = [
     Num("docs/envs/imagenav.md", "284", RENDER, "render/0/fps", f0, "**{} frames/s** (indoor-0)"),
     Num("docs/envs/imagenav.md", "260", RENDER, "render/1/fps", f0, "**{} frames/s** (open-0)"),
     # ---- docs/pointmaze.md
-    Num(PMD, "0.98", PM_NOW, f"{PM16}/builtin none/metrics/success/mean", f2,
+    Num(PMD, "0.98", PM_V4, f"{PM16}/builtin none/metrics/success/mean", f2,
         "reaches the goal in {} and 0.96 of"),
-    Num(PMD, "0.96", PM_NOW, f"{PM32}/builtin none/metrics/success/mean", f2, "in 0.98 and {} of the episodes"),
-    Num(PMD, "41.6", PM_NOW, f"{PM16}/builtin none/plans_through_walls_rate", pct(1, ""), "through walls ({} % and"),
-    Num(PMD, "40", PM_NOW, f"{PM16}/builtin fpg-ops+tg/metrics/success", n_of, "lowers success ({} of 50 episodes)"),
-    Num(PMD, "44.3", PM_NOW, f"{PM32}/builtin none/plans_through_walls_rate", pct(1, ""), "(41.6 % and {} %"),
+    Num(PMD, "0.96", PM_V4, f"{PM32}/builtin none/metrics/success/mean", f2, "in 0.98 and {} of the episodes"),
+    Num(PMD, "41.6", PM_V4, f"{PM16}/builtin none/plans_through_walls_rate", pct(1, ""), "through walls ({} % and"),
+    Num(PMD, "40", PM_V4, f"{PM16}/builtin fpg-ops+tg/metrics/success", n_of, "lowers success ({} of 50 episodes)"),
+    Num(PMD, "44.3", PM_V4, f"{PM32}/builtin none/plans_through_walls_rate", pct(1, ""), "(41.6 % and {} %"),
     Num(PMD, "50", PM, "conditions/replan_every=16/settings/episodes", d, "{} episodes per row, reset seeds"),
     Num(PMD, "1,000,000", PM, "conditions/replan_every=16/settings/seeds/0", fx(","),
         "reset seeds {}-1,000,049 (the same"),
@@ -975,9 +1009,9 @@ NUMBERS: list[Num] = [
         more=(f"{FN}:models/pusht/cosines/_states/steps", f"{FN}:models/maze2d/cosines/_states/steps")),
     Num(FNP, "0.895", FN, "models/pusht/cosines/hutchinson-16/median", f3, "hutchinson-16 reaches only {} there"),
     Num(FNP, "0.973", FN, "models/pusht/cosines/subspace-8/median", f3, "and subspace-8 {})"),
-    Num(FNP, "0.121–0.275", FN, "models", span(".3f", "–"), "direction on any model ({} against",
+    Num(FNP, "0.111–0.275", FN, "models", span(".3f", "–"), "direction on any model ({} against",
         derive=lambda ms: _fn(ms, "cosines", "ops (fpg-ops)", "median")),
-    Num(FNP, "0.094–0.170", FN, "models", span(".3f", "–"), "against {} for a\nrandom direction",
+    Num(FNP, "0.087–0.170", FN, "models", span(".3f", "–"), "against {} for a\nrandom direction",
         derive=lambda ms: _fn(ms, "cosines", "random direction", "median")),
     Num(FNP, "0.046", FN, "models", same(f3), "drift relative to `tg`'s at step length {} (the grid",
         derive=lambda ms: [s[7] for s in _fn(ms, "drift", "step_lengths")]),
@@ -989,39 +1023,39 @@ NUMBERS: list[Num] = [
     Num(FNP, "3", FN, "models/imagenav/drift/reverse_steps", d, "16 x {} (ImageNav", derive=len),
     Num(FNP, "4", FN, "models/maze2d/drift/rows", d, "(NoMaD-sized, PushT), {} x 3 (Maze2D)"),
     Num(FNP, "16", FN, "models/imagenav/drift/rows", d, "(Maze2D), {} x 3 (ImageNav"),
-    Num(FNP, "2.00", FN, "models", same(f2), "the slope is {} on the three other models",
-        derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_3e-4_3e-3", only=SMOOTH)),
-    Num(FNP, "1.75", FN, "models/maze2d/drift/fpg (exact)/slope_3e-4_3e-3", f2, "models and {} on Maze2D"),
-    Num(FNP, "1.94–2.01", FN, "models", span(".2f", "–"), "slopes {} over\nthe whole range on every model",
+    Num(FNP, "2.00", FN, "models", same(f2), "slope is {} on every model",
+        derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_3e-4_3e-3")),
+    Num(FNP, "1.75", FN_V4, "models/maze2d/drift/fpg (exact)/slope_3e-4_3e-3", f2, "it had been {} on Maze2D"),
+    Num(FNP, "1.95–2.01", FN, "models", span(".2f", "–"), "slopes {} over\nthe whole range on every model",
         derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_0.005_0.2")),
-    Num(FNP, "1.3–2.2%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with {} of `tg`'s drift",
+    Num(FNP, "1.3–23.0%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with {} of `tg`'s drift",
         derive=lambda ms: [100 * v for v in _fn(ms, "drift", "fpg (exact)", "drift_vs_tg_at_0.05")]),
     Num(FNP, "1.48", V3 + "fisher_normal_maze2d.json", "models/maze2d/drift/fpg (exact)/slope_0.005_0.2", f2,
         "exact-normal slope over the whole range was {}"),
-    Num(FNP, "1.00–1.73", FN, "models", span(".2f", "–"), "floor at the smallest steps ({} on",
+    Num(FNP, "1.01–1.73", FN, "models", span(".2f", "–"), "floor at the smallest steps ({} on",
         derive=lambda ms: _fn(ms, "drift", "fpg-fd (exact-fd)", "slope_3e-4_3e-3", only=("pusht", "maze2d"))),
     Num(FNP, "0.90–1.46x", FN, "models", lambda v: span(".2f", "–")(v) + "x", "drifts about as much as `tg` ({};",
         derive=lambda ms: _fn(ms, "drift", "fpg-ops", "drift_vs_tg_at_0.05")),
     Num(FNP, "0.961–0.998", FN, "models", span(".3f", "–"), "At cosine {} (subspace-8",
         derive=lambda ms: _fn(ms, "cosines", "subspace-8", "median")),
-    Num(FNP, "1.00–1.14", FN, "models", span(".2f", "–"), "still first\norder (slopes {});",
+    Num(FNP, "1.00–1.31", FN, "models", span(".2f", "–"), "still first\norder (slopes {});",
         derive=lambda ms: _fn(ms, "drift", "subspace-8", "slope_0.005_0.2") + _fn(ms, "drift", "subspace-8",
                                                                                 "slope_3e-4_3e-3")),
-    Num(FNP, "1.8–2.9x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "8 probes costs\n{} one probe",
+    Num(FNP, "1.8–2.7x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "8 probes costs\n{} one probe",
         derive=lambda ms: [c["hutchinson-8"]["ms"] / c["hutchinson-1"]["ms"] for c in _fn(ms, "cost_per_estimate")]),
     Num(FNP, "16", FN, "models/nomad/cosines/_states/output_dims", same(d), "ImageNav, `D` = {}: one",
         derive=lambda *v: v, more=(f"{FN}:models/imagenav/cosines/_states/output_dims",)),
     Num(FNP, "2.8–3.8x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "stacked pass) {} the one-probe estimate",
         derive=lambda ms: [c["exact"]["ms"] / c["hutchinson-1"]["ms"]
                            for c in _fn(ms, "cost_per_estimate", only=("nomad", "imagenav"))]),
-    Num(FNP, "12–99", FN, "models", span(".0f", "–"), "it costs {} forward passes per",
+    Num(FNP, "12–101", FN, "models", span(".0f", "–"), "it costs {} forward passes per",
         derive=lambda ms: _fn(ms, "cost_per_estimate", "exact", "x_forward")),
     Num(FNP, "64", FN, "models/maze2d/cosines/_states/output_dims", d, "with `D` (Maze2D: {}). Per decision"),
-    Num(FNP, "1.5", FN, "models/maze2d/exact_ms_by_probe_chunk/8/ms", f1, "4 rows: {} s with `probe_chunk=8`",
+    Num(FNP, "1.7", FN, "models/maze2d/exact_ms_by_probe_chunk/8/ms", f1, "4 rows: {} s with `probe_chunk=8`",
         derive=lambda v: v / 1000),
-    Num(FNP, "1.3", FN, "models/maze2d/exact_ms_by_probe_chunk/16/ms", f1, "`probe_chunk=8`, {} s with 16",
+    Num(FNP, "1.7", FN, "models/maze2d/exact_ms_by_probe_chunk/16/ms", f1, "`probe_chunk=8`, {} s with 16",
         derive=lambda v: v / 1000),
-    Num(FNP, "1.1", FN, "models/maze2d/exact_ms_by_probe_chunk/64/ms", f1, "{} s with 64;",
+    Num(FNP, "1.4", FN, "models/maze2d/exact_ms_by_probe_chunk/64/ms", f1, "{} s with 64;",
         derive=lambda v: v / 1000),
     Num(FNP, "4", FNL, "rows/0/candidates", same(d), "per decision to the unguided row's (K = {}, TFDS",
         derive=lambda first, rows: [first] + [r["candidates"] for r in rows], more=(f"{FNL}:rows",)),
@@ -1048,8 +1082,8 @@ NUMBERS: list[Num] = [
     Num(FNP, "7x", FN, "models/maze2d/cost_per_estimate/exact/ms", lambda v: f"{v:.0f}x",
         "is {} cheaper than the exact",
         derive=lambda a, b: a / b, more=(f"{FN}:models/maze2d/cost_per_estimate/subspace-8/ms",)),
-    Num(FNP, "0.997", FN, "models/maze2d/cosines/subspace-8/median", f3, "at cosine {} and first-order drift"),
-    Num(FNP, "0.12", FN, "models/maze2d/drift/subspace-8/drift_vs_tg_at_0.05", f2, "drift ({} of `tg`'s there)"),
+    Num(FNP, "0.995", FN, "models/maze2d/cosines/subspace-8/median", f3, "at cosine {} and first-order drift"),
+    Num(FNP, "0.60", FN, "models/maze2d/drift/subspace-8/drift_vs_tg_at_0.05", f2, "drift ({} of `tg`'s there)"),
     Num(FNP, "1161", FN, "models", f0, "{} s for the first",
         derive=lambda ms: sum(m["seconds"] for m in ms.values())),
     Num(FNP, "272, 282, 411 and 197", FN, "models",
@@ -1057,6 +1091,7 @@ NUMBERS: list[Num] = [
         derive=lambda ms: _fn(ms, "seconds")),
     Num(FNP, "18", FN, "models/maze2d/seconds_updates/0", f0, "ImageNav), {} s for the update"),
     Num(FNP, "366", FN, "models/maze2d/seconds_updates/1", f0, "`--models maze2d --update`, {} s)"),
+    Num(FNP, "374", FN, "models/maze2d/seconds_updates/2", f0, "(the same command, {} s)"),
     Num(FNP, "171", FN, "models/imagenav/seconds_updates/0", f0, "`--models imagenav --update`:\n{} s for v2"),
     Num(FNP, "171", FN, "models/imagenav/seconds_updates/1", f0, "step 18,000 and {} s for step 24,000"),
     Num(FNP, "636", FNL, "seconds", f0, "{} s for the latency rows"),
@@ -1285,6 +1320,143 @@ NUMBERS += [
 ]
 
 
+#: the v4 planner's model card in its history folder, and the loss curve beside it
+NUMBERS.append(Num("docs/results/history/maze2d-v4/MODEL_CARD.md", "0.0085", V4 + "training.json", "final_loss",
+                   fx(".4f"), "at step 18,000: **{}**."))
+
+
+#: docs/history/maze2d_v4.md and docs/history/guidance_study_v4.md: the v4 planner's pages, kept as they were
+#: (the entries of the pages before v5 replaced v4, re-pointed at the history)
+V4_NUMBERS: list[Num] = [
+    Num(M2_V4, "256", CHOICE_V4, "map_seeds/1", d, "checkpoints on {} validation maps",
+        derive=lambda last, first: last - first + 1, more=(f"{CHOICE_V4}:map_seeds/0",)),
+    Num(M2_V4, "900,300", CHOICE_V4, "map_seeds/0", fx(",d"), "(seeds {}-900,555) by"),
+    Num(M2_V4, "900,555", CHOICE_V4, "map_seeds/1", fx(",d"), "(seeds 900,300-{}) by"),
+    Num(M2_V4, "1.61", MAZE_V4, "expert_path_length", f2, "mean on these maps: {}, JSON field"),
+    Num(M2_V4, "0.265", MAZE_STABLE_V4, "methods/none/collision_rate", f3, "collisions from {} to 0.170"),
+    Num(M2_V4, "0.170", MAZE_STABLE_V4, "methods/tg/collision_rate", f3, "from 0.265 to {}, with paths"),
+    Num(M2_V4, "10%", MAZE_STABLE_V4, "methods/tg/path_length", pct(0), "with paths {} longer",
+        derive=lambda a, b: a / b - 1, more=(f"{MAZE_STABLE_V4}:methods/none/path_length",)),
+    Num(M2_V4, "1.73", MAZE_STABLE_V4, "methods/tg/path_length", f2, "({} against 1.57)"),
+    Num(M2_V4, "1.57", MAZE_STABLE_V4, "methods/none/path_length", f2, "(1.73 against {})"),
+    Num(M2_V4, "0.265", MAZE_V4, "methods/tg/collision_rate", f3, "it did not ({}, table above)"),
+    Num(M2_V4, "0.160", MAZE_STABLE_V4, "methods/fpg-ops+tg/collision_rate", f3, "FPG-OPS + TG: {}, at the same"),
+    Num(M2_V4, "0.59", MAZE_STABLE_V4, "methods/fpg-ops+tg/guidance_step_length", f2,
+        "as long as raw guidance's ({} against"),
+    Num(M2_V4, "0.59", MAZE_STABLE_V4, "methods/tg/guidance_step_length", f2, "against\n  {} workspace units"),
+    Num(M2_V4, "0.265", MAZE_V4, "methods/none/collision_rate", f3, "| 0.243 / — | {} / 0.735 |"),
+    Num(M2_V4, "0.735", MAZE_V4, "methods/none/success_rate", f3, "| 0.243 / — | 0.265 / {} |"),
+    Num(M2_V4, "[0.209, 0.330]", MAZE_V4, "methods/none/collision_rate_ci", lambda v: _ci(v, ".3f"),
+        "(the interval {} contains 0.25)"),
+    Num(M2_V4, "0.250", MAZE_V4, "methods/fpg-paper/collision_rate", f3, "| fpg-paper {}, fpg-ops 0.255 |"),
+    Num(M2_V4, "0.255", MAZE_V4, "methods/fpg-ops/collision_rate", f3, "fpg-paper 0.250, fpg-ops {} |"),
+    Num(M2_V4, "0.265", MAZE_V4, "methods/tg/collision_rate", f3, "| paper step {}, stable step 0.170 |"),
+    Num(M2_V4, "0.170", MAZE_STABLE_V4, "methods/tg/collision_rate", f3, "| paper step 0.265, stable step {} |"),
+    Num(M2_V4, "0.235", MAZE_V4, "methods/fpg-ops+tg/collision_rate", f3, "| paper step {}, stable step 0.160 |"),
+    Num(M2_V4, "0.160", MAZE_STABLE_V4, "methods/fpg-ops+tg/collision_rate", f3,
+        "| paper step 0.235, stable step {} |"),
+    Num(M2_V4, "0.160", MAZE_STABLE_V4, "methods/fpg-ops+tg/collision_rate", f3, "**not met** ({} at +10%)"),
+    Num(M2_V4, "+10%", MAZE_STABLE_V4, "methods/fpg-ops+tg/path_length", lambda v: f"{v:+.0%}",
+        "**not met** (0.160 at {})", derive=lambda a, b: a / b - 1,
+        more=(f"{MAZE_STABLE_V4}:methods/none/path_length",)),
+    Num(M2_V4, "0.160", MAZE_STABLE_V4, "methods/fpg-ops+tg/collision_rate", f3, "| stable step {} (FPG-OPS) and"),
+    Num(M2_V4, "0.170", MAZE_STABLE_V4, "methods/tg/collision_rate", f3, "(exact normal) vs {}, same path"),
+    Num(M2_V4, "0.265", MAZE_V4, "methods/none/collision_rate", f3, "it collides on {} of the test"),
+    Num(M2_V4, "0.445", MAZE, f"{OL}/none/collision_rate", f3, "maps (v3: {} on its own"),
+    Num(M2_V4, "0.265", MAZE_STABLE_V4, "methods/none/collision_rate", f3, "open loop as well ({} -> 0.170)"),
+    Num(M2_V4, "0.170", MAZE_STABLE_V4, "methods/tg/collision_rate", f3, "as well (0.265 -> {})"),
+    Num(M2_V4, "16", MAZE_V4, "fisher/drift_maps", d, "## Fisher diagnostics (from the open-loop run, {} maps)"),
+    Num(M2_V4, "0.91", MAZE_V4, "fisher/fisher_drift_relative/fpg-paper", f2, "fisher-drift)): fpg-paper {},"),
+    Num(M2_V4, "1.16", MAZE_V4, "fisher/fisher_drift_relative/fpg-ops", f2, "fpg-ops {}, tg 0.42,"),
+    Num(M2_V4, "0.42", MAZE_V4, "fisher/fisher_drift_relative/tg", f2, "fpg-ops 1.16, tg {}, fpg-ops+tg"),
+    Num(M2_V4, "0.32", MAZE_V4, "fisher/fisher_drift_relative/fpg-ops+tg", f2,
+        "tg 0.42, fpg-ops+tg {}, fpg-paper+tg"),
+    Num(M2_V4, "0.33", MAZE_V4, "fisher/fisher_drift_relative/fpg-paper+tg", f2, "fpg-paper+tg {}. As for v3"),
+    Num(M2_V4, "0.200", MAZE_V4, "fisher/ops_cosine_to_exact", f3, "grad_a I_t)| = **{}** over the reverse"),
+    Num(M2_V4, "4", MAZE_V4, "fisher/cosine_maps", d, "steps on {}\n  maps (v3: 0.136)"),
+    Num(M2_V4, "0.136", MAZE, "0/fisher/ops_cosine_to_exact", f3, "maps (v3: {}): the OPS proxy"),
+    Num(M2_V4, "212", SB3_V4, "training/train_time_s", f0, "for 500,000 steps: {} s of training"),
+    Num(M2_V4, "2000000", SB3_V4, "seeds/0", d, "(reset seeds\n{}-2000029, 256 steps;"),
+    Num(M2_V4, "2000029", SB3_V4, "seeds/1", d, "2000000-{}, 256 steps;"),
+    Num(M2_V4, "256", SB3_V4, "env_kwargs/max_episode_steps", d, "2000000-2000029, {} steps;"),
+    Num(M2_V4, "30", SB3_V4, "n_episodes", d, "all on the first {} test maps"),
+    Num(M2_V4, "0.267", SB3_V4, "agents/sb3-ppo/success_rate", f3, "success\n  {}, collision 0.033"),
+    Num(M2_V4, "0.033", SB3_V4, "agents/sb3-ppo/collision_rate", f3, "collision {}, the lowest"),
+    Num(M2_V4, "8.88", SB3_V4, "agents/sb3-ppo/path_length", f2, "Its paths are long ({})"),
+    Num(M2_V4, "0.800", SB3_V4, "agents/diffusion:none/success_rate", f3, "more often ({} unguided, 0.933"),
+    Num(M2_V4, "0.933", SB3_V4, "agents/diffusion:fpg-ops+tg/success_rate", f3, "unguided, {} with FPG-OPS"),
+    Num(M2_V4, "0.367", SB3_V4, "agents/diffusion:none/collision_rate", f3, "collides more\n  ({}, 0.133)"),
+    Num(M2_V4, "0.133", SB3_V4, "agents/diffusion:fpg-ops+tg/collision_rate", f3, "(0.367, {})."),
+    Num(M2_V4, "10,000", SAC, "training/timesteps", fx(",d"), "the sparse reward, {} steps"),
+    Num(M2_V4, "2,377", SAC, "training/train_time_s", fx(",.0f"), "steps: {} s of training"),
+    Num(M2_V4, "40", SAC, "training/train_time_s", f0, "({} min; 2 cores", derive=lambda v: v / 60),
+    Num(M2_V4, "30", SAC, "n_episodes", d, "then {} maps of the retired range"),
+    Num(M2_V4, "1,000,000", SAC, "seeds/0", fx(",d"), "retired range {}-1,000,029"),
+    Num(M2_V4, "1,000,029", SAC, "seeds/1", fx(",d"), "range 1,000,000-{} (no SAC"),
+    Num(M2_V4, "0.000", SAC, "agents/sb3-sac-her/success_rate", f3, "(success {}, collision 0.967"),
+    Num(M2_V4, "0.967", SAC, "agents/sb3-sac-her/collision_rate", f3, "collision {}, path 0.56)"),
+    Num(M2_V4, "0.56", SAC, "agents/sb3-sac-her/path_length", f2, "path {}). The local view"),
+    Num(M2_V4, "0.120", MAZE_CL_V4, "methods/fpg-ops+tg/collision_rate", f3, "collisions ({} against 0.220, with"),
+    Num(M2_V4, "0.220", MAZE_CL_V4, "methods/tg/collision_rate", f3, "(0.120 against {}, with"),
+    Num(M2_V4, "200", CL200_V4, "n_maps", d, "On all {} test maps, for those two rows"),
+    Num(M2_V4, "0.210", CL200_V4, "methods/fpg-ops+tg/collision_rate", f3, "less than raw TG ({} against 0.265)"),
+    Num(M2_V4, "0.265", CL200_V4, "methods/tg/collision_rate", f3, "(0.210 against {}) with"),
+    Num(M2_V4, "2.03", CL200_V4, "methods/fpg-ops+tg/path_length", f2, "shorter paths ({} against 2.20)"),
+    Num(M2_V4, "2.20", CL200_V4, "methods/tg/path_length", f2, "(2.03 against {}), but"),
+    Num(M2_V4, "900,200", DIAG_V4, "map_seeds/0", fx(",d"), "Validation maps {}-900,263; each probe"),
+    Num(M2_V4, "900,263", DIAG_V4, "map_seeds/1", fx(",d"), "Validation maps 900,200-{}; each probe"),
+    Num(M2_V4, "0.297", DIAG_V4, "probes/published (DDPM-10, K=4)/collision_rate", f3, "steps ({} with 10 DDPM"),
+    Num(M2_V4, "0.250", DIAG_V4, "probes/DDPM-100/collision_rate", f3, "DDPM steps, {} with 100)"),
+    Num(M2_V4, "200", MAZE_STABLE_EXACT_V4, "n_maps", d, "here), on all {} test maps, beside"),
+    Num(M2_V4, "0.175", MAZE_STABLE_EXACT_V4, "methods/fpg+tg/collision_rate", f3, "lower collisions: {}, against"),
+    Num(M2_V4, "0.170", MAZE_STABLE_EXACT_V4, "methods/tg/collision_rate", f3, "against {} for raw\nguidance"),
+    Num(M2_V4, "0.160", MAZE_STABLE_EXACT_V4, "methods/fpg-ops+tg/collision_rate", f3, "guidance and {} for FPG-OPS"),
+    Num(M2_V4, "0.60", MAZE_STABLE_EXACT_V4, "methods/fpg+tg/guidance_step_length", f2, "applied step ({} against"),
+    Num(M2_V4, "0.59", MAZE_STABLE_EXACT_V4, "methods/tg/guidance_step_length", f2, "(0.60 against {} workspace"),
+    Num(M2_V4, "50", MAZE_STABLE_EXACT50_V4, "n_maps", d, "on the first {} maps alone (`--maps 50`"),
+    Num(M2_V4, "0.120", MAZE_STABLE_EXACT50_V4, "methods/fpg+tg/collision_rate", f3, "ahead there, {} against"),
+    Num(M2_V4, "0.140", MAZE_STABLE_EXACT50_V4, "methods/tg/collision_rate", f3, "0.120 against {}; on all"),
+    Num(M2_V4, "0.175", MAZE_STABLE_EXACT_V4, "methods/fpg+tg/collision_rate", f3, "and {} (exact normal) vs"),
+    Num(M2_V4, "0.175", MAZE_STABLE_EXACT_V4, "methods/fpg+tg/collision_rate", f3, "exact Fisher normal ({} on all"),
+    Num(M2_V4, "99", FN_V4, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "`fpg` costs about {} forward"),
+    Num(M2_V4, "99", FN_V4, "models/maze2d/cost_per_estimate/exact/x_forward", f0, "about\n{} forward passes per"),
+    Num(GS_V4, "99", FN_V4, "models/maze2d/cost_per_estimate/exact/x_forward", f0,
+        "the exact normal, about {} forward"),
+    Num(GS_V4, "1.53", STUDY_V4, "expert_path_length", f2, "expert's mean path on these\nmaps is {}."),
+    Num(GS_V4, "0.375", STUDY_V4, "open_loop/0/collision_rate", f3, "collision **{}** ["),
+    Num(GS_V4, "[0.27, 0.50]", STUDY_V4, "open_loop/0/collision_rate_ci", lambda v: _ci(v, ".2f"), "**0.375** {},"),
+    Num(GS_V4, "0.336", STUDY_V4, "open_loop/0/candidate_collision_rate", f3, "candidates {}, path 1.51"),
+    Num(GS_V4, "1.51", STUDY_V4, "open_loop/0/path_length", f2, "candidates 0.336, path {}."),
+    Num(GS_V4, "0.312", STUDY_V4, "open_loop/1/collision_rate", f3, "from {} at 0.01 to"),
+    Num(GS_V4, "0.156", STUDY_V4, "open_loop/7/collision_rate", f3, "to\n  {} at 0.3, and then"),
+    Num(GS_V4, "0.203", STUDY_V4, "open_loop/17/collision_rate", f3, "best at\n  0.02-0.05 ({})"),
+    Num(GS_V4, "0.938", STUDY_V4, "open_loop/25/collision_rate", f3, "diverges: {} at gamma = 1."),
+    Num(GS_V4, "0.266", STUDY_V4, "open_loop/20/collision_rate", f3, "damage of too large a gamma ({} against"),
+    Num(GS_V4, "0.422", STUDY_V4, "open_loop/19/collision_rate", f3, "(0.266 against {} at\n  gamma = 0.1)"),
+    Num(GS_V4, "0.156", STUDY_V4, "open_loop/7/collision_rate", f3, "**gamma = 0.3** ({}, path 1.69"),
+    Num(GS_V4, "1.69", STUDY_V4, "open_loop/7/path_length", f2, "(0.156, path {}\n  against 1.51"),
+    Num(GS_V4, "1.51", STUDY_V4, "open_loop/0/path_length", f2, "against {} unguided)"),
+    Num(GS_V4, "512", RESID_V4, "n_maps", str, "on {} other validation maps"),
+    Num(GS_V4, "901,000-901,511", RESID_V4, "map_seeds/0", str, "(seeds {}), with",
+        derive=lambda a, b: f"{a:,}-{b:,}", more=(f"{RESID_V4}:map_seeds/1",)),
+    Num(GS_V4, "12.6", RESID_V4, "colliding_candidates/segment_cells_median", f1, "(median {} cells, where"),
+    Num(GS_V4, "5.8", RESID_V4, "segments/expert_max_cells", f1, "the expert's longest is {})"),
+    Num(GS_V4, "0.165-0.168", RESID_V4, "probes/gamma 1/candidate_collision_rate", str, "where it is ({}), and",
+        derive=lambda *v: f"{min(v):.3f}-{max(v):.3f}",
+        more=tuple(f"{RESID_V4}:probes/{k}/candidate_collision_rate"
+                   for k in ("gamma 3", "margin 0.1", "16 loss points per segment"))),
+    Num(GS_V4, "98%", RESID_V4, "colliding_candidates/fraction_unguided_same_noise_collides", pct(0),
+        "(0.165-0.168), and {} of these"),
+    Num(GS_V4, "0.205", RESID_V4, "rows/tg/collision_rate", f3, "collides on {} of the maps"),
+    Num(GS_V4, "0.167", RESID_V4, "rows/tg/candidate_collision_rate", f3, "own candidates do ({})"),
+    Num(GS_V4, "0.156", RESID_V4, "probes/blending cluster/collision_rate", f3, "gives {} and 0.158"),
+    Num(GS_V4, "0.158", RESID_V4, "probes/blending best/collision_rate", f3, "0.156 and {} on these"),
+    Num(M2_V4, "98%", RESID_V4, "colliding_candidates/fraction_unguided_same_noise_collides", pct(0),
+        "undo ({} of them collide"),
+]
+NUMBERS += V4_NUMBERS
+
+
 def _choose_pusht_gamma(rows: list[dict]) -> float:
     from fpg_gym.tasks.pusht.study import choose_gamma
 
@@ -1329,26 +1501,17 @@ def maze2d_closed_50(r: Results) -> list[Block]:
     return [_maze2d_heading(t) + [""] + _maze2d(t, CLOSED_EXTRA)]
 
 
-def maze2d_open_now(r: Results) -> list[Block]:
-    """docs/maze2d_results.md: the shipped planner's open-loop table (maze2d_eval.json holds one protocol)."""
-    t = r[MAZE_NOW]
-    return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
+def maze2d_table(r: Results, name: str, extra: Sequence[tuple[str, str, str]] = OPEN_EXTRA) -> list[Block]:
+    """docs/maze2d_results.md: one protocol's table from a JSON that holds one (``eval maze2d --protocol X``)."""
+    t = r[name]
+    return [_maze2d_heading(t) + [""] + _maze2d(t, extra)]
 
 
-def maze2d_closed_now(r: Results) -> list[Block]:
-    t = r[MAZE_CL_NOW]
-    return [_maze2d_heading(t) + [""] + _maze2d(t, CLOSED_EXTRA)]
-
-
-def maze2d_stable_now(r: Results) -> list[Block]:
-    t = r[MAZE_STABLE_NOW]
-    return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
-
-
-def maze2d_diagnosis(r: Results) -> list[Block]:
-    """docs/maze2d_results.md: tools/diagnose_maze2d_planner.py on the v3 and the shipped planner."""
-    a, b = r[DIAG_V3], r[DIAG_NOW]
-    lines = ["| probe (64 validation maps unless said) | v3 planner | v4 planner (shipped) |", "|---" * 3 + "|"]
+def maze2d_diagnosis(r: Results, before: str = DIAG_V4, now: str = DIAG_NOW,
+                     labels: tuple[str, str] = ("v4 planner", "v5 planner (shipped)")) -> list[Block]:
+    """docs/maze2d_results.md: tools/diagnose_maze2d_planner.py on the previous and the shipped planner."""
+    a, b = r[before], r[now]
+    lines = [f"| probe (64 validation maps unless said) | {labels[0]} | {labels[1]} |", "|---" * 3 + "|"]
 
     def cell(row: dict) -> str:
         return f"{row['collision_rate']:.3f} {_ci(row['collision_rate_ci'], '.2f')}"
@@ -1370,26 +1533,53 @@ def maze2d_diagnosis(r: Results) -> list[Block]:
     return [lines]
 
 
-def maze2d_closed_200_now(r: Results) -> list[Block]:
-    t = r[CL200_NOW]
+def maze2d_closed_200_now(r: Results, name: str = CL200_NOW) -> list[Block]:
+    t = r[name]
     return [_maze2d_heading(t, " (the full set)"),
             _maze2d(t, CLOSED_EXTRA + [("mean steps", "mean_episode_steps", ".0f")])]
 
 
-def maze2d_stable_exact_now(r: Results) -> list[Block]:
-    """The stable step with the exact Fisher normal (fpg+tg) beside the other rows, on all 200 test maps."""
-    t = r[MAZE_STABLE_EXACT_NOW]
-    return [_maze2d_heading(t) + [""] + _maze2d(t, OPEN_EXTRA)]
+def maze2d_against_the_paper(r: Results) -> list[Block]:
+    """docs/maze2d_results.md: the paper's Table 1 figures beside the shipped planner's, and the issues' targets."""
+    pub, st = r[MAZE_NOW]["methods"], r[MAZE_STABLE_NOW]["methods"]
+    cl, ex = r[MAZE_CLUSTER_NOW]["methods"], r[MAZE_STABLE_EXACT_NOW]["methods"]
+    none = pub["none"]
 
+    def c(row: dict) -> str:
+        return f"{row['collision_rate']:.3f}"
 
-def maze2d_checkpoint_choice(r: Results) -> list[Block]:
-    t = r[CHOICE]
+    def longer(rows: dict, method: str) -> str:
+        return f"+{100 * (rows[method]['path_length'] / rows['none']['path_length'] - 1):.0f}%"
+
+    met = none["collision_rate"] <= 0.25 and none["success_rate"] >= 0.75
+    best = min(("tg", "fpg-ops+tg"), key=lambda m: cl[m]["collision_rate"])
+    return [[
+        "| | paper | here (open loop, 200 test maps) | target |", "|---|---|---|---|",
+        f"| Baseline collision / success | 0.243 / — | {c(none)} / {none['success_rate']:.3f} | issue 14: <= 0.25 / "
+        f">= 0.75: **{'met' if met else 'not met'}** (collision {_ci(none['collision_rate_ci'], '.3f')}) |",
+        f"| FPG collision (no loss: noise projection) | 0.170 | fpg-paper {c(pub['fpg-paper'])}, fpg-ops "
+        f"{c(pub['fpg-ops'])} | below Baseline: **not met** |",
+        f"| Baseline + TG collision | 0.071 | paper step {c(pub['tg'])}, stable step {c(st['tg'])}, stable + cluster "
+        f"blending {c(cl['tg'])} | — |",
+        f"| FPG + TG collision | 0.016 | paper step {c(pub['fpg-ops+tg'])}, stable step {c(st['fpg-ops+tg'])}, stable "
+        f"+ cluster blending {c(cl['fpg-ops+tg'])} | issue 15: best TG-family row <= 0.10 within +15% path: "
+        f"**met with cluster blending** ({c(cl[best])} {_ci(cl[best]['collision_rate_ci'], '.3f')}, path "
+        f"{longer(cl, best)}); not with the paper's blending ({c(st['fpg-ops+tg'])}) |",
+        f"| FPG + TG vs Baseline + TG | 0.016 vs 0.071 | FPG-OPS {c(st['fpg-ops+tg'])} and exact normal "
+        f"{c(ex['fpg+tg'])} vs {c(st['tg'])}; with cluster blending {c(cl['fpg-ops+tg'])} vs {c(cl['tg'])} | "
+        "at most half: **not met** |",
+    ]]
+
+def maze2d_checkpoint_choice(r: Results, name: str = CHOICE, before: tuple[str, str] = ("v4", "18000 (v4)")) \
+        -> list[Block]:
+    """The candidates' validation table; ``before`` labels the planner shipped before (``builtin:maze2d`` then)."""
+    t = r[name]
     lines = ["| candidate | training step | collision rate [95% CI] | path length | candidate collision rate |",
              "|---" * 5 + "|"]
     for row in t["rows"]:
         name = row["candidate"]
-        label = "v3 (`builtin:maze2d` before)" if name == "builtin:maze2d" else f"`{Path(name).name}`"
-        step = "13000 (v3)" if row["train_step"] is None else str(row["train_step"])
+        label = f"{before[0]} (`builtin:maze2d` before)" if name == "builtin:maze2d" else f"`{Path(name).name}`"
+        step = before[1] if row["train_step"] is None else str(row["train_step"])
         lines.append(f"| {label} | {step} | {row['collision_rate']:.3f} {_ci(row['collision_rate_ci'], '.3f')} "
                      f"| {row['path_length']:.2f} | {row['candidate_collision_rate']:.3f} |")
     return [lines]
@@ -1654,9 +1844,9 @@ def loaders(r: Results) -> list[Block]:
 
 STUDY = V3 + "maze2d_guidance_study_validation.json"
 GS = "docs/history/guidance_study_v3.md"
-def maze2d_guidance_residuals(r: Results) -> list[Block]:
+def maze2d_guidance_residuals(r: Results, name: str = RESID_NOW) -> list[Block]:
     """docs/guidance_study.md: tools/diagnose_maze2d_guidance.py, where the guided plans' collisions come from."""
-    t = r[RESID_NOW]
+    t = r[name]
     rows, cc, pr = t["rows"], t["colliding_candidates"], t["probes"]
 
     def rate(row: dict) -> str:
@@ -1882,11 +2072,15 @@ TABLES: list[Table] = [
     Table(GSN18, bound(clearance_study, NAV18_CS_TEST), NAV18_CS_TEST, "rows/1/success"),
     Table(M2_NOW, maze2d_checkpoint_choice, CHOICE, "rows/3/collision_rate"),
     Table(M2_NOW, maze2d_diagnosis, DIAG_NOW, "probes/DDPM-100/collision_rate"),
-    Table(M2_NOW, maze2d_diagnosis, DIAG_V3, "colliding_plans/fraction_more_than_one_cell_deep"),
-    Table(M2_NOW, maze2d_open_now, MAZE_NOW, "methods/fpg-ops+tg/candidate_collision_rate"),
-    Table(M2_NOW, maze2d_closed_now, MAZE_CL_NOW, "methods/tg/mean_collision_steps"),
-    Table(M2_NOW, maze2d_stable_now, MAZE_STABLE_NOW, "methods/tg/collision_rate"),
-    Table(M2_NOW, maze2d_stable_exact_now, MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/path_length"),
+    Table(M2_NOW, maze2d_diagnosis, DIAG_V4, "colliding_plans/fraction_more_than_one_cell_deep"),
+    Table(M2_NOW, bound(maze2d_table, MAZE_NOW), MAZE_NOW, "methods/fpg-ops+tg/candidate_collision_rate"),
+    Table(M2_NOW, bound(maze2d_table, MAZE_CL_NOW, CLOSED_EXTRA), MAZE_CL_NOW, "methods/tg/mean_collision_steps"),
+    Table(M2_NOW, bound(maze2d_table, MAZE_STABLE_NOW), MAZE_STABLE_NOW, "methods/tg/collision_rate"),
+    Table(M2_NOW, bound(maze2d_table, MAZE_CLUSTER_NOW), MAZE_CLUSTER_NOW, "methods/fpg-ops+tg/collision_rate"),
+    Table(M2_NOW, maze2d_against_the_paper, MAZE_CLUSTER_NOW, "methods/tg/collision_rate"),
+    Table(M2_NOW, maze2d_against_the_paper, MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/collision_rate"),
+    Table(M2_NOW, maze2d_against_the_paper, MAZE_NOW, "methods/fpg-paper/collision_rate"),
+    Table(M2_NOW, bound(maze2d_table, MAZE_STABLE_EXACT_NOW), MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/path_length"),
     Table("docs/policies_imagenav.md", imagenav_checkpoint_choice, NAV_CHOICE, "rows/1/collisions"),
     Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
     Table(IN_NOW, bound(imagenav_groups, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
@@ -1897,6 +2091,22 @@ TABLES: list[Table] = [
     Table(M2_NOW, bound(sb3_agents, SAC), SAC, "agents/random/path_length"),
     Table(GS_NOW, bound(guidance_study, STUDY_NOW), STUDY_NOW, "open_loop/3/path_length"),
     Table(GS_NOW, maze2d_guidance_residuals, RESID_NOW, "colliding_candidates/fraction_both_segment_ends_clear"),
+    # the v4 planner's pages (docs/history/maze2d_v4.md, docs/history/guidance_study_v4.md), kept as they were
+    Table(M2_V4, bound(maze2d_checkpoint_choice, CHOICE_V4, ("v3", "13000 (v3)")), CHOICE_V4, "rows/3/collision_rate"),
+    Table(M2_V4, bound(maze2d_diagnosis, DIAG_V3, DIAG_V4, ("v3 planner", "v4 planner (shipped)")), DIAG_V4,
+          "probes/DDPM-100/collision_rate"),
+    Table(M2_V4, bound(maze2d_diagnosis, DIAG_V3, DIAG_V4, ("v3 planner", "v4 planner (shipped)")), DIAG_V3,
+          "colliding_plans/fraction_more_than_one_cell_deep"),
+    Table(M2_V4, bound(maze2d_table, MAZE_V4), MAZE_V4, "methods/fpg-ops+tg/candidate_collision_rate"),
+    Table(M2_V4, bound(maze2d_table, MAZE_CL_V4, CLOSED_EXTRA), MAZE_CL_V4, "methods/tg/mean_collision_steps"),
+    Table(M2_V4, bound(maze2d_table, MAZE_STABLE_V4), MAZE_STABLE_V4, "methods/tg/collision_rate"),
+    Table(M2_V4, bound(maze2d_table, MAZE_STABLE_EXACT_V4), MAZE_STABLE_EXACT_V4, "methods/fpg+tg/path_length"),
+    Table(M2_V4, bound(sb3_agents, SB3_V4), SB3_V4, "agents/expert/path_length"),
+    Table(M2_V4, bound(maze2d_closed_200_now, CL200_V4), CL200_V4, "methods/tg/mean_episode_steps"),
+    Table(M2_V4, bound(sb3_agents, SAC), SAC, "agents/random/path_length"),
+    Table(GS_V4, bound(guidance_study, STUDY_V4), STUDY_V4, "open_loop/3/path_length"),
+    Table(GS_V4, bound(maze2d_guidance_residuals, RESID_V4), RESID_V4,
+          "colliding_candidates/fraction_both_segment_ends_clear"),
     Table(GSP, keep_out_study, PTKO_VAL, "rows/3/keep_out_rate"),
     Table(GSP, bound(keep_out_study, PTKO_TEST), PTKO_TEST, "rows/2/mean_score"),
     Table(GSP, bound(keep_out_study, PTKO_EXACT), PTKO_EXACT, "rows/0/keep_out_rate"),
@@ -1924,7 +2134,7 @@ TABLES: list[Table] = [
     Table(IN_NOW, bound(imagenav_uncertainty, UNC_NOW), UNC_NOW, "auroc/noise"),
     Table(IN, imagenav_latency, NAVLAT, "rows/3/denoise_ms"),
     Table(PMD, pointmaze, PM, f"{PM32}/finetuned none/plans_through_walls"),
-    Table(PMD, bound(pointmaze, PM_NOW), PM_NOW, f"{PM16}/builtin none/plans_through_walls"),
+    Table(PMD, bound(pointmaze, PM_V4), PM_V4, f"{PM16}/builtin none/plans_through_walls"),
     Table(BM, latency, LAT, "rows/12/total_ms"),
     Table(BM, latency_targets, LAT, "rows/8/ops_cosine_to_exact"),
     Table(BM, eval_throughput, EVAL, "steps_per_second/2/2-local"),
