@@ -1,6 +1,11 @@
-"""Shared fixtures: small random and small trained diffusion policies."""
+"""Shared fixtures: small random and small trained diffusion policies, and the scripts under ``tools/``."""
 
 from __future__ import annotations
+
+import importlib.util
+from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
 
 import pytest
 import torch
@@ -82,3 +87,17 @@ def figures(monkeypatch):
     yield captured
     for fig in captured:
         real_close(fig)
+
+
+@pytest.fixture(scope="session")
+def load_tool() -> Callable[[str], ModuleType]:
+    """``load_tool("check_imports")``: the script ``tools/check_imports.py`` as a module (tools/ is no package)."""
+
+    def load(name: str) -> ModuleType:
+        path = Path(__file__).resolve().parents[1] / "tools" / f"{name}.py"
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    return load

@@ -15,7 +15,6 @@ therefore fails this test until its results are re-run.
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import json
 import re
 import subprocess
@@ -27,14 +26,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
 KEYS = ("checkpoint", "regression_checkpoint", "policy")
-
-
-def _stamp_module():
-    path = ROOT / "tools" / "stamp_checkpoint_sha256.py"
-    spec = importlib.util.spec_from_file_location("stamp_checkpoint_sha256", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def _named_checkpoints(node: Any, found: list[tuple[str, Any, Any]]) -> list[tuple[str, Any, Any]]:
@@ -128,8 +119,8 @@ def _git(repo: Path, *args: str) -> None:
                    capture_output=True)
 
 
-def test_stamp_tool_proves_from_git_history_or_refuses(tmp_path):
-    stamp = _stamp_module()
+def test_stamp_tool_proves_from_git_history_or_refuses(tmp_path, load_tool):
+    stamp = load_tool("stamp_checkpoint_sha256")
     repo = tmp_path / "repo"
     weights = repo / "policies" / "builtin" / "tiny" / "model.safetensors"
     weights.parent.mkdir(parents=True)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -13,15 +12,8 @@ import tomllib
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _checker():
-    spec = importlib.util.spec_from_file_location("check_imports", ROOT / "tools" / "check_imports.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_the_package_keeps_the_import_rules():
-    assert _checker().violations(ROOT) == []
+def test_the_package_keeps_the_import_rules(load_tool):
+    assert load_tool("check_imports").violations(ROOT) == []
 
 
 def _write(root: Path, rel: str, text: str = "") -> None:
@@ -48,8 +40,8 @@ def broken_tree(tmp_path: Path) -> Path:
     return tmp_path
 
 
-def test_the_checker_reports_each_broken_rule(broken_tree: Path):
-    found = _checker().violations(broken_tree)
+def test_the_checker_reports_each_broken_rule(broken_tree: Path, load_tool):
+    found = load_tool("check_imports").violations(broken_tree)
     assert "fpg_gym.core.geometry -> fpg_gym.tasks.maze2d.maps: upward import (core is below tasks)" in found
     assert "fpg_gym.evaluation.runner -> fpg_gym.policies.native: evaluation never imports policies" in found
     assert "fpg_gym.tasks.pusht.env -> fpg_gym.tasks.maze2d.maps: a task never imports another task" in found

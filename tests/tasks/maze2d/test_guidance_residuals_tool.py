@@ -2,26 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[3]
 
-
-def _tool():
-    path = ROOT / "tools" / "diagnose_maze2d_guidance.py"
-    spec = importlib.util.spec_from_file_location("diagnose_maze2d_guidance", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_probe_counts_match_the_protocols_scoring(tmp_path):
+def test_probe_counts_match_the_protocols_scoring(tmp_path, load_tool):
     out = tmp_path / "residuals.json"
-    assert _tool().main(["--json", str(out), "--maps", "6", "--gammas", "0.6", "--margins", "--subsamples",
+    tool = load_tool("diagnose_maze2d_guidance")
+    assert tool.main(["--json", str(out), "--maps", "6", "--gammas", "0.6", "--margins", "--subsamples",
                         "--figure", str(tmp_path / "fig.png")]) == 0
     result = json.loads(out.read_text())
     assert result["map_seeds"] == [901_000, 901_005] and result["n_maps"] == 6
@@ -39,7 +28,8 @@ def test_probe_counts_match_the_protocols_scoring(tmp_path):
     assert 0.0 <= result["maps"]["all_candidates_collide"] <= result["maps"]["some_candidate_collides"] <= 1.0
 
 
-def test_probe_refuses_test_maps(tmp_path, capsys):
+def test_probe_refuses_test_maps(tmp_path, capsys, load_tool):
     with pytest.raises(SystemExit):
-        _tool().main(["--json", str(tmp_path / "x.json"), "--map-seed-start", "2000000", "--maps", "4"])
+        load_tool("diagnose_maze2d_guidance").main(["--json", str(tmp_path / "x.json"), "--map-seed-start", "2000000",
+                                                    "--maps", "4"])
     assert "validation maps" in capsys.readouterr().err
