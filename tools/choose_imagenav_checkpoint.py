@@ -1,4 +1,4 @@
-"""Choose an ImageNav NoMaD-style checkpoint on the validation routes, from one ``fpg-gym eval imagenav`` run each.
+"""Choose an ImageNav checkpoint on the validation routes, from one ``fpg-gym eval imagenav`` run each.
 
     fpg-gym eval imagenav --policy runs/nomad_v2/checkpoints/step_018000 --route-set validation \
         --validation-routes 16 --repeats 3 --methods nomad --json val_step_018000.json   # the same for each candidate
@@ -11,6 +11,13 @@ collisions per episode are not higher. Among several such candidates, the highes
 one listed first. Every eval must be of the ``nomad`` row on the validation routes (``--route-set validation``),
 with the same routes, repeats and seeds, because this is a choice. The JSON records each candidate with its
 sha256, the rule and the chosen sha256.
+
+``--method vint`` applies the same rule to the ViNT-style baseline: every eval must then hold a ``vint`` row, and
+the candidate is the eval's ``--regression-policy``::
+
+    fpg-gym eval imagenav --regression-policy runs/vint_v3/checkpoints/step_003000 --route-set validation \
+        --validation-routes 16 --repeats 3 --methods vint --json val_vint_step_003000.json
+    python tools/choose_imagenav_checkpoint.py --method vint --json choice.json val_vint_v2.json val_vint_*.json
 """
 
 from __future__ import annotations
@@ -25,17 +32,23 @@ RULE = ("a later candidate replaces the first (the incumbent) only if its succes
         "per episode are not higher; among such candidates the highest success, ties: the one listed first")
 
 
-def candidate_row(path: Path) -> dict:
-    """One candidate's row from its eval JSON; refuses anything but a ``nomad`` run on the validation routes."""
+METHODS = {"nomad": "checkpoint", "vint": "regression_checkpoint"}  # method row -> the settings key of its checkpoint
+
+
+def candidate_row(path: Path, method: str = "nomad") -> dict:
+    """One candidate's row from its eval JSON; refuses anything but a ``method`` run on the validation routes."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
     table = json.loads(path.read_text())
     settings = table["settings"]
     if settings.get("route_set") != "validation":
         raise ValueError(f"{path}: expected an eval on --route-set validation, got {settings.get('route_set')!r}")
-    if "nomad" not in table["methods"]:
-        raise ValueError(f"{path}: expected a 'nomad' row, got {sorted(table['methods'])}")
-    overall = table["methods"]["nomad"]["overall"]
-    step = re.search(r"step_(\d+)", str(settings["checkpoint"]))
-    return {"candidate": settings["checkpoint"], "candidate_sha256": settings["checkpoint_sha256"],
+    if method not in table["methods"]:
+        raise ValueError(f"{path}: expected a {method!r} row, got {sorted(table['methods'])}")
+    overall = table["methods"][method]["overall"]
+    key = METHODS[method]
+    step = re.search(r"step_(\d+)", str(settings[key]))
+    return {"candidate": settings[key], "candidate_sha256": settings[f"{key}_sha256"],
             "train_step": int(step.group(1)) if step else None,
             "success_rate": overall["success"]["mean"], "success_rate_ci": overall["success"]["ci"],
             "collisions": overall["collisions"]["mean"], "collisions_ci": overall["collisions"]["ci"],
@@ -64,14 +77,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("evals", nargs="+", type=Path, help="eval JSONs, the incumbent's first")
     parser.add_argument("--json", required=True, type=Path, help="output JSON (refuses to overwrite without --force)")
+    parser.add_argument("--method", choices=sorted(METHODS), default="nomad",
+                        help="the row to choose by: nomad (the diffusion checkpoint, --policy) or vint (the "
+                             "regression baseline, --regression-policy)")
     parser.add_argument("--force", action="store_true")
     args = parser.parse_args(argv)
     if args.json.exists() and not args.force:
         parser.error(f"{args.json} exists; pass --force to replace it")
-    rows = [candidate_row(path) for path in args.evals]
+    rows = [candidate_row(path, args.method) for path in args.evals]
     chosen = choose(rows)
     out = {"command": "python tools/choose_imagenav_checkpoint.py " + " ".join(sys.argv[1:] if argv is None else argv),
-           "rule": RULE, "rows": rows, "chosen": chosen["candidate"], "chosen_sha256": chosen["candidate_sha256"]}
+           "method": args.method, "rule": RULE, "rows": rows, "chosen": chosen["candidate"],
+           "chosen_sha256": chosen["candidate_sha256"]}
     args.json.write_text(json.dumps(out, indent=1) + "\n")
     print(f"chosen: {chosen['candidate']} (success {chosen['success_rate']:.3f}, "
           f"collisions {chosen['collisions']:.2f})")

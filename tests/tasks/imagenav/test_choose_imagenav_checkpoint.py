@@ -47,3 +47,33 @@ def test_the_committed_choice_follows_the_rule(load_tool):
     chosen = tool.choose(record["rows"])
     assert (chosen["candidate"], chosen["candidate_sha256"]) == (record["chosen"], record["chosen_sha256"])
     assert record["rows"][0]["train_step"] == 18000 and record["rows"][0]["episodes"] == 48
+
+
+def _eval_json(path: Path, method: str, checkpoint: str, success: float, collisions: float) -> Path:
+    """A minimal ``fpg-gym eval imagenav`` JSON with one ``method`` row on the validation routes."""
+    key = "checkpoint" if method == "nomad" else "regression_checkpoint"
+    overall = {"success": {"mean": success, "ci": [0.0, 1.0], "n": 48},
+               "collisions": {"mean": collisions, "ci": [0.0, 2.0], "n": 48}}
+    path.write_text(json.dumps({
+        "settings": {"route_set": "validation", key: checkpoint, f"{key}_sha256": checkpoint[::-1]},
+        "methods": {method: {"overall": overall}}, "routes": ["val-0"], "repeats": 3, "seeds": [0, 1]}))
+    return path
+
+
+def test_method_vint_chooses_the_regression_checkpoint(tmp_path, load_tool):
+    tool = load_tool("choose_imagenav_checkpoint")
+    evals = [_eval_json(tmp_path / "v2.json", "vint", "builtin:imagenav_vint", 0.25, 0.7),
+             _eval_json(tmp_path / "s3.json", "vint", "vint_v3/checkpoints/step_003000", 0.40, 0.5),
+             _eval_json(tmp_path / "s6.json", "vint", "vint_v3/checkpoints/step_006000", 0.45, 0.9)]
+    out = tmp_path / "choice.json"
+    assert tool.main(["--method", "vint", "--json", str(out), *map(str, evals)]) == 0
+    record = json.loads(out.read_text())
+    assert record["method"] == "vint" and record["chosen"] == "vint_v3/checkpoints/step_003000"
+    assert record["chosen_sha256"] == "vint_v3/checkpoints/step_003000"[::-1]
+    assert [row["train_step"] for row in record["rows"]] == [None, 3000, 6000]
+    with pytest.raises(ValueError, match="expected a 'nomad' row"):  # the default method reads the nomad row
+        tool.candidate_row(evals[0])
+    with pytest.raises(ValueError, match="method must be one of"):
+        tool.candidate_row(evals[0], "expert")
+    with pytest.raises(SystemExit):  # no silent overwrite
+        tool.main(["--method", "vint", "--json", str(out), *map(str, evals)])
