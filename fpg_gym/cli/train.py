@@ -10,9 +10,9 @@ from fpg_gym.cli.output import write_json
 __all__ = ["TRAIN_DEFAULTS", "add_parser", "run"]
 
 #: defaults of ``fpg-gym train``, by env (and kind): the shipped checkpoints' training settings (their model cards in
-#: policies/builtin/*/README.md). builtin:maze2d is the maze2d run's checkpoint at step 18,000 of 20,000, kept with
-#: ``--keep-every 1000`` and chosen on validation maps; builtin:imagenav is the imagenav run's (a 24,000-step
-#: schedule) checkpoint at step 18,000, kept with ``--keep-every 6000``, where the run was stopped for time.
+#: policies/builtin/*/README.md). builtin:maze2d (v5) is the maze2d run (20,000 steps) resumed with ``--steps 32000
+#: --resume`` and shipped at its step 32,000, chosen on validation maps; builtin:imagenav is the imagenav run's
+#: (a 24,000-step schedule) last checkpoint, chosen over its step 18,000 on validation routes.
 TRAIN_DEFAULTS: dict[str, dict[str, float | int]] = {
     "maze2d": {"steps": 20000, "batch_size": 64, "lr": 1e-3, "warmup_steps": 200},
     "pusht": {"steps": 7000, "batch_size": 256, "lr": 1e-3, "warmup_steps": 300, "save_every": 500},
@@ -29,8 +29,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--out", type=output_dir, required=True)
     train.add_argument("--steps", type=positive_int, default=None,
                        help="default: maze2d 20000, pusht 7000 and imagenav 24000 / regression 3000 (the shipped "
-                            "runs'; builtin:maze2d is the maze2d run's step 18000, builtin:imagenav the imagenav "
-                            "run's last step, 24000)")
+                            "runs'; builtin:maze2d is the maze2d run resumed with --steps 32000, builtin:imagenav "
+                            "the imagenav run's last step, 24000)")
     train.add_argument("--batch-size", type=positive_int, default=None, help="default: maze2d 64, pusht 256")
     train.add_argument("--lr", type=positive_float, default=None,
                        help="default: the shipped run's (maze2d, pusht 1e-3; imagenav 5e-4)")
