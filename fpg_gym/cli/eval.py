@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 from fpg_gym.cli.args import non_negative_float, non_negative_int, output_dir, output_file, positive_float, positive_int
@@ -179,6 +180,9 @@ def _add_imagenav(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentParser
     evi.add_argument("--backend", choices=["local", "processes"], default="local",
                      help="processes: agents and envs in local worker processes")
     evi.add_argument("--workers", type=positive_int, default=None)
+    evi.add_argument("--resume", action="store_true",
+                     help="continue an interrupted run of the same command: keep the rows saved in <json>.partial "
+                          "and run only the missing ones (needs --json)")
     evi.set_defaults(func=_eval_imagenav)
     return evi
 
@@ -194,14 +198,18 @@ def _num_envs(args: argparse.Namespace) -> int:
 
 
 def _eval_imagenav(args: argparse.Namespace) -> int:
+    from fpg_gym.core.journal import RowJournal
     from fpg_gym.tasks.imagenav.protocol import (
         ImageNavEvalSettings,
         format_imagenav_table,
         plot_imagenav_bars,
+        recorded_settings,
         run_imagenav_eval,
     )
     from fpg_gym.tasks.imagenav.settings import ClearanceStudySettings
 
+    if args.resume and not args.json:
+        raise ValueError("--resume continues the run saved beside --json: give --json")
     if args.guidance_substep is not None and args.guidance_step != "stable":
         raise ValueError("--guidance-substep applies only with --guidance-step stable "
                          "(the paper step has no inner steps)")
@@ -216,7 +224,14 @@ def _eval_imagenav(args: argparse.Namespace) -> int:
         seed_start=args.seed_start, num_envs=_num_envs(args), backend=args.backend, workers=args.workers,
         sampler_overrides=overrides,
     )
-    table = run_imagenav_eval(settings, video=args.video, progress=True)
+    journal = RowJournal(args.json, recorded_settings(settings), resume=args.resume) if args.json else None
+    try:
+        table = run_imagenav_eval(settings, video=args.video, progress=True, journal=journal)
+    except KeyboardInterrupt:
+        if journal is not None and journal.rows:
+            print(f"fpg-gym eval imagenav: {len(journal.rows)} finished row(s) saved in {journal.path}; the same "
+                  "command with --resume continues", file=sys.stderr)
+        raise
     bars = plot_path(args.json, "bars")
     if bars is not None:
         table["bars"] = str(plot_imagenav_bars(table, bars))
@@ -225,6 +240,8 @@ def _eval_imagenav(args: argparse.Namespace) -> int:
 
         table["figure"] = str(figure_for_settings(settings, args.figure))
     save_json(table, args.json)
+    if journal is not None:
+        journal.finish()
     print(format_imagenav_table(table))
     return 0
 

@@ -1,4 +1,4 @@
-"""Task-free helpers: grid geometry, statistics, raster drawing and replay-buffer I/O.
+"""Task-free helpers: grid geometry, statistics, raster drawing, replay-buffer I/O and the row journal of `--resume`.
 
 Nothing here imports torch, a task, the evaluation runner or the policies.
 """

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from fpg_gym.core.journal import RowJournal
 from fpg_gym.evaluation.records import EpisodeRecord, aggregate
 from fpg_gym.policies.loading import checkpoint_sha256
 from fpg_gym.tasks.imagenav.settings import ABLATION_METHODS, IMAGENAV_METHODS, TABLE_METHODS, ImageNavEvalSettings
@@ -55,6 +56,7 @@ __all__ = [
     "format_imagenav_table",
     "imagenav_agent",
     "plot_imagenav_bars",
+    "recorded_settings",
     "route_topomaps",
     "run_imagenav_eval",
 ]
@@ -230,13 +232,24 @@ def _load_policies(settings: ImageNavEvalSettings) -> dict[str, Any]:
     return policies
 
 
+def recorded_settings(settings: ImageNavEvalSettings) -> dict[str, Any]:
+    """The settings a table records (all but ``methods``), with both checkpoints' sha256: what determines a row."""
+    recorded = {k: v for k, v in asdict(settings).items() if k != "methods"}
+    recorded.update(checkpoint_sha256=checkpoint_sha256(settings.checkpoint),
+                    regression_checkpoint_sha256=checkpoint_sha256(settings.regression_checkpoint))
+    return recorded
+
+
 def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any] | None = None,
                       out_dir: str | Path | None = None, video: str | Path | None = None,
-                      progress: bool = True) -> dict[str, Any]:
+                      progress: bool = True, journal: RowJournal | None = None) -> dict[str, Any]:
     """Evaluate every row of ``settings.methods``; returns the ``eval imagenav`` JSON object.
 
     ``out_dir`` gets the bar chart ``imagenav_eval_bars.png`` (the CLI writes ``<json stem>_bars.png``);
-    ``video`` one GIF per row (first route, first repeat, local backend).
+    ``video`` one GIF per row (first route, first repeat, local backend). ``journal``
+    (:class:`~fpg_gym.core.journal.RowJournal`, made with :func:`recorded_settings`) saves each finished row, and
+    its rows from an interrupted run are kept instead of run again; the table lists them in ``resumed_methods``
+    (their ``wall_time_s`` is the first run's).
     """
     from fpg_gym.evaluation.runner import evaluate
     from fpg_gym.evaluation.workers import worker_pool
@@ -253,8 +266,13 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
     env_kwargs = {"max_episode_steps": settings.max_episode_steps}
     scene_of_route = {route: get_route(route).scene_id for route in routes}
     rows: dict[str, Any] = {}
+    resumed = [method for method in settings.methods if journal is not None and method in journal]
     with worker_pool(settings.backend, settings.workers, settings.num_envs) as pool:
         for method in settings.methods:
+            if method in resumed:
+                logger.info("%s: kept from %s", method, journal.path)
+                rows[method] = journal.rows[method]
+                continue
             start = time.perf_counter()
             agent = imagenav_agent(settings, method, policies, topomaps, Camera())
             row_kwargs = {**env_kwargs, "expert_obs": True} if IMAGENAV_METHODS[method][0] == "expert" else env_kwargs
@@ -282,19 +300,21 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
                 "wall_time_s": time.perf_counter() - start,
                 "env_steps": result.env_steps,
             }
+            if journal is not None:
+                journal.add(method, rows[method])
             if video is not None:
                 evaluate(imagenav_agent(settings, method, policies, topomaps, Camera()), ENV_ID, seeds=seeds[:1],
                          env_kwargs=row_kwargs, reset_options=options, progress=False, agent_name=method,
                          video_dir=video)
-    sha256 = {"diffusion": checkpoint_sha256(settings.checkpoint),
-              "regression": checkpoint_sha256(settings.regression_checkpoint)}
-    recorded = {k: v for k, v in asdict(settings).items() if k != "methods"}
-    recorded.update(checkpoint_sha256=sha256["diffusion"], regression_checkpoint_sha256=sha256["regression"])
+    recorded = recorded_settings(settings)
+    sha256 = {"diffusion": recorded["checkpoint_sha256"], "regression": recorded["regression_checkpoint_sha256"]}
     table: dict[str, Any] = {
         "env_id": ENV_ID, "route_suite": "v0" if all(r in list_routes() for r in routes) else "validation",
         "routes": routes, "repeats": settings.repeats, "checkpoint_sha256": sha256,
         "seeds": [seeds[0], seeds[-1]], "settings": recorded, "methods": rows,
     }
+    if resumed:
+        table["resumed_methods"] = resumed
     if out_dir is not None:
         table["bars"] = str(plot_imagenav_bars(table, Path(out_dir) / "imagenav_eval_bars.png"))
     return table

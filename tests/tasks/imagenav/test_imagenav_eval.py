@@ -294,3 +294,52 @@ def test_trajectory_figure_replays_the_tables_first_episode_of_its_route(checkpo
         episode = table["methods"][method]["by_route"][route]
         assert episode["path_length"][0] == pytest.approx(trace.path_length, rel=1e-9), (method, episode)
         assert bool(episode["success"][0]) == trace.success and episode["collisions"][0] == trace.collisions
+
+
+def test_cli_eval_resumes_an_interrupted_table(checkpoints, tmp_path, monkeypatch, capsys):
+    """Each finished row is saved to <json>.partial; --resume keeps those rows and runs only the rest, and the
+    table equals an uninterrupted run's; without --resume, or with other settings, the journal is not touched."""
+    from fpg_gym.cli.main import main
+    from fpg_gym.tasks.imagenav import protocol
+
+    common = ["eval", "imagenav", "--policy", checkpoints[0], "--regression-policy", checkpoints[1], "--routes",
+              "open-0-0", "--repeats", "1", "--max-episode-steps", "3", "--num-candidates", "2", "--steps", "2",
+              "--methods", "expert", "vint", "nomad"]
+    whole, out = tmp_path / "whole.json", tmp_path / "t.json"
+    journal = tmp_path / "t.json.partial"
+    assert main([*common, "--json", str(whole)]) == 0
+    assert not (tmp_path / "whole.json.partial").exists()  # removed once the table is written
+
+    make_agent = protocol.imagenav_agent
+
+    def interrupted(settings, method, *args, **kwargs):
+        if method == "nomad":
+            raise KeyboardInterrupt
+        return make_agent(settings, method, *args, **kwargs)
+
+    monkeypatch.setattr(protocol, "imagenav_agent", interrupted)
+    capsys.readouterr()
+    assert main([*common, "--json", str(out)]) == 130  # interrupted
+    assert f"2 finished row(s) saved in {journal}; the same command with --resume" in capsys.readouterr().err
+    monkeypatch.setattr(protocol, "imagenav_agent", make_agent)
+    assert not out.exists() and list(json.loads(journal.read_text())["rows"]) == ["expert", "vint"]
+
+    capsys.readouterr()
+    assert main([*common, "--json", str(out)]) == 2  # a journal exists: refused, and left as it was
+    assert "pass --resume to continue it" in capsys.readouterr().err
+    other = list(common)
+    other[common.index("--repeats") + 1] = "2"
+    assert main([*other, "--json", str(out), "--resume"]) == 2
+    assert "other settings (repeats: 1 in the journal, 2 now)" in capsys.readouterr().err
+    assert main([*common[:-4], "--methods", "vint", "--resume"]) == 2
+    assert "give --json" in capsys.readouterr().err
+    assert list(json.loads(journal.read_text())["rows"]) == ["expert", "vint"]
+
+    assert main([*common, "--json", str(out), "--resume"]) == 0
+    table, reference = json.loads(out.read_text()), json.loads(whole.read_text())
+    assert table["resumed_methods"] == ["expert", "vint"] and "resumed_methods" not in reference
+    assert not journal.exists()
+    for method in ("expert", "vint", "nomad"):
+        row, ref = dict(table["methods"][method]), dict(reference["methods"][method])
+        row.pop("wall_time_s"), ref.pop("wall_time_s")
+        assert row == ref, method
