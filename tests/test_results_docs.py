@@ -265,6 +265,9 @@ PTKO_EXACT = "pusht_keep_out_study_test_exact.json"  # the exact-normal fpg+tg r
 NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
 NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
 NAV_CHOICE = "imagenav_checkpoint_choice.json"  # tools/choose_imagenav_checkpoint.py: step 18,000 vs 24,000
+NAV_CHOICE_V3 = "imagenav_checkpoint_choice_v3.json"  # the v3 data probe: the shipped NoMaD-style one vs v3's
+VINT_CHOICE_V3 = "imagenav_vint_choice_v3.json"  # ... and the ViNT-style baseline (--method vint)
+NAV_V3_TRAIN = "imagenav_v3_probe_training.json"  # the v3 probe's collection and training summaries
 NAV_STABLE_NOW = "imagenav_eval_stable.json"  # the full row with the stable step at the study's gamma
 NAV_ABL_NOW = "imagenav_ablation.json"  # the v2 ablation rows, the same episodes as the table's
 #: (row, minus row) pairs of the paired ablation table of the step-18,000 page (docs/history/imagenav_v2_step18000.md)
@@ -1203,6 +1206,34 @@ NUMBERS += [
     Num(IN_NOW, "1.39", NAV18_EVAL, _nav("nomad", "collisions"), f2, "reached 26.3% / {} on the same"),
     Num(IN_NOW, "3.5%", NAV, _nav("nomad", "success"), pct(1), "and v1 {} / 4.72"),
     Num(IN_NOW, "4.72", NAV, _nav("nomad", "collisions"), f2, "and v1 3.5% / {} ([history]"),
+    # ---- docs/policies_imagenav.md: the v3 data probe
+    Num(PI, "1,183", NAV_V3_TRAIN, "data/seconds", fx(",.0f"), "The collection took {} s (2,400"),
+    Num(PI, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "took 1,183 s ({} episodes"),
+    Num(PI, "217,805", NAV_V3_TRAIN, "data/steps", fx(","), "episodes, {} frames, 2,395"),
+    Num(PI, "2,395", NAV_V3_TRAIN, "data/successes", fx(","), "frames, {} reach the goal)"),
+    Num(PI, "4,601", NAV_V3_TRAIN, "nomad/elapsed_s", fx(",.0f"), "run took {} s for 24,000 steps"),
+    Num(PI, "24,000", NAV_V3_TRAIN, "nomad/steps", fx(","), "4,601 s for {} steps on 2 cores"),
+    Num(PI, "0.0730", NAV_V3_TRAIN, "nomad/final_loss", fx(".4f"), "(final loss {}, action 0.0257)"),
+    Num(PI, "0.0257", NAV_V3_TRAIN, "nomad/final_action_loss", fx(".4f"), "0.0730, action {})"),
+    Num(PI, "1,250", NAV_V3_TRAIN, "vint/elapsed_s", fx(",.0f"), "the ViNT-style run {} s"),
+    Num(PI, "12,000", NAV_V3_TRAIN, "vint/steps", fx(","), "for {} steps (final loss 0.2219)"),
+    Num(PI, "0.2219", NAV_V3_TRAIN, "vint/final_loss", fx(".4f"), "steps (final loss {}). On the 48"),
+    Num(PI, "48", NAV_CHOICE_V3, "rows/0/episodes", d, "On the {} validation episodes:"),
+    Num(PI, "0.312", NAV_CHOICE_V3, "rows/0/success_rate", f3, "validation success from {} to 0.521"),
+    Num(PI, "0.521", NAV_CHOICE_V3, "rows/2/success_rate", f3, "from 0.312 to {} at step 24,000"),
+    Num(PI, "0.98", NAV_CHOICE_V3, "rows/0/collisions", f2, "from {} to 1.77 per episode"),
+    Num(PI, "1.77", NAV_CHOICE_V3, "rows/2/collisions", f2, "from 0.98 to {} per episode"),
+    Num(PI, "48", NAV_CHOICE_V3, "rows/2/episodes", d, "intervals overlap at {} episodes"),
+    Num(PI, "0.250", VINT_CHOICE_V3, "rows/0/success_rate", f3, "from {} /\n  0.69 to 0.750"),
+    Num(PI, "0.69", VINT_CHOICE_V3, "rows/0/collisions", f2, "0.250 /\n  {} to 0.750 / 0.25"),
+    Num(PI, "0.750", VINT_CHOICE_V3, "rows/2/success_rate", f3, "0.69 to {} / 0.25 at step"),
+    Num(PI, "0.25", VINT_CHOICE_V3, "rows/2/collisions", f2, "0.750 / {} at step 6,000"),
+    Num(PI, "6,000", VINT_CHOICE_V3, "rows/2/train_step", fx(","), "0.25 at step {} (steps"),
+    Num(PI, "0.312", NAV_CHOICE_V3, "rows/0/success_rate", f3, "baseline ({} against 0.250)"),
+    Num(PI, "0.250", VINT_CHOICE_V3, "rows/0/success_rate", f3, "baseline (0.312 against {})"),
+    Num(PI, "0.521", NAV_CHOICE_V3, "rows/2/success_rate", f3, "trails it ({} against 0.750)"),
+    Num(PI, "0.750", VINT_CHOICE_V3, "rows/2/success_rate", f3, "trails it (0.521 against {})"),
+    Num(PI, "1.77", NAV_CHOICE_V3, "rows/2/collisions", f2, "allows ({} against at most 1)"),
     Num(IN_NOW, "0.312", NAV_CHOICE, "rows/1/success_rate", f3, "on both counts ({} against 0.250 success)"),
     Num(IN_NOW, "0.250", NAV_CHOICE, "rows/0/success_rate", f3, "(0.312 against {} success)"),
     Num(IN_NOW, "[0.17, 0.39]", NAV18_EVAL, "methods/nomad/overall/success/ci", lambda ci: _ci(ci, ".2f"),
@@ -1717,6 +1748,26 @@ def imagenav_checkpoint_choice(r: Results) -> list[Block]:
 
 
 
+def imagenav_choice_v3(r: Results, name: str) -> list[Block]:
+    """docs/policies_imagenav.md, the v3 data probe: the shipped checkpoint against the v3 run's, on the
+    validation routes (one table per policy kind)."""
+    t = r[name]
+    lines = ["| checkpoint | data (episodes) | training step | success rate [95% CI] | collisions / episode [95% CI] "
+             "| episodes | sha256 | chosen |", "|---" * 8 + "|"]
+    for row in t["rows"]:
+        path = Path(row["candidate"])
+        label = (row["candidate"] if row["candidate"].startswith("builtin:")
+                 else f"{path.parent.parent.name}/{path.name}")
+        data = "2,400" if label.startswith(("nomad_v3/", "vint_v3/")) else "600"  # the v3 runs' store, or v2's
+        step = "—" if row["train_step"] is None else f"{row['train_step']:,}"
+        chosen = "yes" if row["candidate_sha256"] == t["chosen_sha256"] else "no"
+        lines.append(f"| `{label}` | {data} | {step} "
+                     f"| {row['success_rate']:.3f} {_ci(row['success_rate_ci'], '.3f')} "
+                     f"| {row['collisions']:.2f} {_ci(row['collisions_ci'], '.2f')} | {row['episodes']} "
+                     f"| `{row['candidate_sha256'][:12]}` | {chosen} |")
+    return [lines]
+
+
 def _nav_episodes(row: dict, key: str) -> list[float]:
     """One row's per-episode values, routes in name order, repeats in order."""
     return [float(v) for route in sorted(row["by_route"]) for v in row["by_route"][route][key]]
@@ -2110,6 +2161,8 @@ TABLES: list[Table] = [
     Table(M2_NOW, maze2d_against_the_paper, MAZE_NOW, "methods/fpg-paper/collision_rate"),
     Table(M2_NOW, bound(maze2d_table, MAZE_STABLE_EXACT_NOW), MAZE_STABLE_EXACT_NOW, "methods/fpg+tg/path_length"),
     Table("docs/policies_imagenav.md", imagenav_checkpoint_choice, NAV_CHOICE, "rows/1/collisions"),
+    Table(PI, bound(imagenav_choice_v3, NAV_CHOICE_V3), NAV_CHOICE_V3, "rows/2/collisions"),
+    Table(PI, bound(imagenav_choice_v3, VINT_CHOICE_V3), VINT_CHOICE_V3, "rows/2/success_rate"),
     Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
     Table(IN_NOW, bound(imagenav_groups, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
     Table(IN_NOW, imagenav_ablation_paired_now, NAV_ABL_NOW,
