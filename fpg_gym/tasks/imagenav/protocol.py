@@ -306,7 +306,8 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
                 evaluate(imagenav_agent(settings, method, policies, topomaps, Camera()), ENV_ID, seeds=seeds[:1],
                          env_kwargs=row_kwargs, reset_options=options, progress=False, agent_name=method,
                          video_dir=video)
-    recorded = recorded_settings(settings)
+    # the journal already holds these settings (the checkpoints hashed once); a plain run hashes them here
+    recorded = dict(journal.settings) if journal is not None else recorded_settings(settings)
     sha256 = {"diffusion": recorded["checkpoint_sha256"], "regression": recorded["regression_checkpoint_sha256"]}
     table: dict[str, Any] = {
         "env_id": ENV_ID, "route_suite": "v0" if all(r in list_routes() for r in routes) else "validation",
