@@ -77,6 +77,11 @@ def _shipped_sha256(source: str) -> str | None:
 HISTORY = RESULTS / "history"
 
 
+def key_of(node: dict, source: str) -> str:
+    """The key under which ``node`` names ``source`` (``checkpoint``, ``regression_checkpoint`` or ``policy``)."""
+    return next(key for key in KEYS if node.get(key) == source)
+
+
 def _history_cards(path: Path) -> dict[str, str]:
     """{checkpoint source: sha256} of the model cards (``MODEL_CARD*.md``) of the history folder holding ``path``
     (empty outside the history)."""
@@ -100,6 +105,8 @@ def test_results_record_the_shipped_checkpoint_sha256(path):
     for source, recorded, node in _named_checkpoints(json.loads(path.read_text()), []):
         if recorded is None and node.get("checkpoint_sha256", "missing") is None:
             continue  # recorded as null: the command did not load it (train-sb3 without diffusion rows)
+        if recorded is None and node.get(f"{key_of(node, source)}_sha256", "missing") is None:
+            continue  # the same for one checkpoint of several (eval imagenav without a vint row)
         assert recorded, f"{path.name}: no sha256 recorded for checkpoint {source!r}"
         card = next(((name, sha) for name, sha in cards.items() if source == name or recorded == sha), None)
         if card is not None:  # a replaced checkpoint's results

@@ -15,7 +15,8 @@ Rows (:data:`IMAGENAV_METHODS`):
 * ``nomad+blend``: unguided, TFDS uncertainty-guided blending;
 * ``full``: FPG-OPS guidance + TFDS blending (the paper's method);
 * ablation extras: ``nomad+randblend`` / ``nomad+fpg+randblend`` (blending with random weights instead of TFDS),
-  ``nomad+tg`` (the same guidance without projection).
+  ``nomad+tg`` (the same guidance without projection), ``nomad+fpg-exact`` (the same guidance projected against
+  the exact Fisher normal, sampler method ``fpg``; several times the cost of ``nomad+fpg`` per decision).
 
 Localisation (``localization``): ``"learned"`` (default, NoMaD's deployment) puts a
 :class:`fpg_gym.tasks.imagenav.topomap.TopoNavAgent` in front of every agent: it localises on the route's
@@ -233,10 +234,15 @@ def _load_policies(settings: ImageNavEvalSettings) -> dict[str, Any]:
 
 
 def recorded_settings(settings: ImageNavEvalSettings) -> dict[str, Any]:
-    """The settings a table records (all but ``methods``), with both checkpoints' sha256: what determines a row."""
+    """The settings a table records (all but ``methods``), with the sha256 of each checkpoint its rows load: what
+    determines a row. A checkpoint no row loads (the regression policy of a table without a ``vint`` row, the
+    diffusion policy of one with only ``expert`` and ``vint``) is recorded with a ``null`` sha256."""
     recorded = {k: v for k, v in asdict(settings).items() if k != "methods"}
-    recorded.update(checkpoint_sha256=checkpoint_sha256(settings.checkpoint),
-                    regression_checkpoint_sha256=checkpoint_sha256(settings.regression_checkpoint))
+    kinds = {IMAGENAV_METHODS[m][0] for m in settings.methods}
+    recorded.update(
+        checkpoint_sha256=checkpoint_sha256(settings.checkpoint) if "diffusion" in kinds else None,
+        regression_checkpoint_sha256=checkpoint_sha256(settings.regression_checkpoint) if "regression" in kinds
+        else None)
     return recorded
 
 

@@ -26,6 +26,7 @@ IMAGENAV_METHODS: dict[str, tuple[str, str, str]] = {
     "nomad+randblend": ("diffusion", "none", "random-weights"),
     "nomad+fpg+randblend": ("diffusion", "fpg-ops", "random-weights"),
     "nomad+tg": ("diffusion", "tg", "random"),
+    "nomad+fpg-exact": ("diffusion", "fpg", "random"),
 }
 TABLE_METHODS = ("vint", "nomad", "nomad+fpg", "nomad+blend", "full")
 #: FPG yes/no x blending no (random pick) / yes (TFDS) / random weights.
@@ -110,7 +111,8 @@ class UncertaintySettings:
 
 
 #: clearance-study row -> the ``eval imagenav`` row it runs (random pick among the K candidates, NoMaD's rule)
-CLEARANCE_METHODS: dict[str, str] = {"none": "nomad", "tg": "nomad+tg", "fpg-ops+tg": "nomad+fpg"}
+CLEARANCE_METHODS: dict[str, str] = {"none": "nomad", "tg": "nomad+tg", "fpg-ops+tg": "nomad+fpg",
+                                     "fpg+tg": "nomad+fpg-exact"}
 
 
 @dataclass

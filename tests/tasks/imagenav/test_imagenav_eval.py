@@ -74,6 +74,21 @@ def test_table_rows_scenes_and_seeds(checkpoints, tmp_path):
     json.dumps(table)
 
 
+def test_a_table_records_the_sha256_of_the_checkpoints_its_rows_load_only(checkpoints):
+    from fpg_gym.policies import checkpoint_sha256
+    from fpg_gym.tasks.imagenav.protocol import recorded_settings
+
+    diffusion, regression = (checkpoint_sha256(c) for c in checkpoints)
+    shas = {methods: (recorded_settings(settings(checkpoints, methods=methods))["checkpoint_sha256"],
+                      recorded_settings(settings(checkpoints, methods=methods))["regression_checkpoint_sha256"])
+            for methods in (("expert", "vint", "nomad"), ("nomad", "full"), ("expert", "vint"))}
+    assert shas == {("expert", "vint", "nomad"): (diffusion, regression), ("nomad", "full"): (diffusion, None),
+                    ("expert", "vint"): (None, regression)}
+    table = run_imagenav_eval(settings(checkpoints, methods=("nomad",), routes=ROUTES[:1], repeats=1),
+                              progress=False)
+    assert table["checkpoint_sha256"] == {"diffusion": diffusion, "regression": None}
+
+
 def test_oracle_and_learned_localisation_both_run(checkpoints):
     for localization in ("oracle", "learned"):
         table = run_imagenav_eval(settings(checkpoints, methods=("nomad",), repeats=1, localization=localization),

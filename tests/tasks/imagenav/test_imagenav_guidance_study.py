@@ -55,6 +55,17 @@ def test_study_rows_routes_and_the_stable_step(tiny_checkpoint, tmp_path):
     assert plot_clearance_pareto(study, tmp_path / "p.png").stat().st_size > 10_000
 
 
+def test_the_exact_normal_row_runs_the_same_episodes_projected_otherwise(tiny_checkpoint):
+    settings = ClearanceStudySettings(checkpoint=tiny_checkpoint, methods=("fpg-ops+tg", "fpg+tg"), gammas=(0.5,),
+                                      baseline=False, routes=1, max_episode_steps=6, num_candidates=2,
+                                      num_inference_steps=2, num_envs=1, backend="local")
+    assert settings.eval_settings(("fpg+tg",), 0.5).methods == ("nomad+fpg-exact",)
+    study = run_clearance_study(settings, progress=False)
+    rows = {r["method"]: r for r in study["rows"]}
+    assert set(rows) == {"fpg-ops+tg", "fpg+tg"} and rows["fpg+tg"]["n"] == 1
+    assert rows["fpg+tg"]["path_length"] != rows["fpg-ops+tg"]["path_length"]  # another projection, another path
+
+
 def test_settings_refuse_what_they_cannot_run():
     with pytest.raises(ValueError, match="methods must be guided rows"):
         ClearanceStudySettings(methods=("none",))
@@ -85,7 +96,7 @@ def test_cli_writes_the_study_and_refuses_other_envs_options(tiny_checkpoint, tm
                          (["--episodes", "3"], "--episodes do not apply to --env imagenav"),
                          (["--seed", "1"], "--seed do not apply to --env imagenav"),
                          (["--test", "--gammas", "0.1", "--routes", "3"], "a --test run takes the whole route suite"),
-                         (["--methods", "fpg+tg"], "methods must be guided rows")):
+                         (["--methods", "fpg-paper+tg"], "methods must be guided rows")):
         assert main(["study", "guidance", "--env", "imagenav", *bad]) == 2
         assert message in capsys.readouterr().err
     assert main(["study", "guidance", "--env", "maze2d", "--routes", "3"]) == 2

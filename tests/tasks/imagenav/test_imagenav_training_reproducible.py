@@ -2,9 +2,13 @@
 imagenav`` with the settings recorded in ``policies/builtin/imagenav*/training.json`` give the shipped runs' loss
 curves.
 
-A small budget (the warm-up steps, during which the learning rate does not depend on the run's total steps) on
-the full recorded data; the loss logged at the end must be within 10% of the shipped run's at that step. Slow
-(about 7 minutes on 2 cores: collecting the 600 episodes with images is most of it).
+A small budget (the warm-up steps, during which the learning rate does not depend on the run's total steps); the
+loss logged at the end must be within 10% of the shipped run's at that step. Both records collect with the same
+command but for the number of episodes: ``builtin:imagenav`` from 600 episodes, ``builtin:imagenav_vint`` (v3)
+from 2,400. Episode ``i`` of a collection depends only on ``i`` (its seed), so the smaller store is a prefix of
+the larger one. The test collects the smaller store only (collecting 2,400 episodes takes about 25 minutes, over
+the CI budget): the 600-episode record is checked on its full data, the 2,400-episode record on that prefix of
+its data. Slow (about 7 minutes on 2 cores: collecting the 600 episodes with images is most of it).
 """
 
 from __future__ import annotations
@@ -39,20 +43,39 @@ def test_training_record_matches_the_model_card(name):
     assert record["target_windows"] == record["train_config"]["target_windows"]
 
 
+def _collect_args(record: dict) -> list[str]:
+    """The recorded collection command without ``fpg-gym``, ``--episodes N`` and ``--out PATH``."""
+    args = record["collect_command"].split()[1:]
+    for flag in ("--episodes", "--out"):
+        at = args.index(flag)
+        del args[at:at + 2]
+    return args
+
+
+def test_the_two_records_collect_with_one_command_but_the_episode_count():
+    records = [_record(name) for name in NAMES]
+    assert _collect_args(records[0]) == _collect_args(records[1])
+    for record in records:
+        args = record["collect_command"].split()
+        assert int(args[args.index("--episodes") + 1]) == record["episodes"]
+        assert args[args.index("--seed-start") + 1] == "0"
+
+
 @pytest.fixture(scope="module")
-def store(tmp_path_factory) -> Path:
-    record = _record("imagenav")
-    assert record["collect_command"] == _record("imagenav_vint")["collect_command"]  # one store for both
+def store(tmp_path_factory) -> tuple[Path, int]:
+    """The smaller record's store, collected with its command (the output path replaced), and its episode count."""
+    record = min((_record(name) for name in NAMES), key=lambda r: r["episodes"])
     out = tmp_path_factory.mktemp("imagenav") / "imagenav_suite.zarr"
-    args = record["collect_command"].split()[1:]  # the recorded command, with the output path replaced
+    args = record["collect_command"].split()[1:]
     args[args.index("--out") + 1] = str(out)
     assert main(args) == 0
-    return out
+    return out, record["episodes"]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
-def test_collect_and_train_reproduce_the_shipped_loss_curve(store: Path, tmp_path: Path, name: str):
+def test_collect_and_train_reproduce_the_shipped_loss_curve(store: tuple[Path, int], tmp_path: Path, name: str):
+    store, episodes = store
     record = _record(name)
     settings = record["train_config"]
     check_step = settings["warmup_steps"]
@@ -61,6 +84,8 @@ def test_collect_and_train_reproduce_the_shipped_loss_curve(store: Path, tmp_pat
                  "--warmup-steps", str(settings["warmup_steps"]), "--seed", str(settings["seed"]),
                  "--target-windows", settings["target_windows"]]) == 0
     summary = json.loads((tmp_path / "run" / "train_summary.json").read_text())
-    assert summary["frames"] == record["frames"] and summary["window_frames"] == record["window_frames"]
+    assert summary["episodes"] == episodes <= record["episodes"]
+    if episodes == record["episodes"]:  # the full recorded data
+        assert summary["frames"] == record["frames"] and summary["window_frames"] == record["window_frames"]
     reference = dict((int(step), loss) for step, loss, *_ in record["loss_history"])[check_step]
     assert summary["final_loss"] == pytest.approx(reference, rel=0.10), (summary["final_loss"], reference)
