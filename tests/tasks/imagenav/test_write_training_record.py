@@ -7,10 +7,9 @@ import json
 
 import pytest
 import torch
+from test_train import config, write_store
 
 from fpg_gym.tasks.imagenav.train import train_imagenav
-
-from test_train import config, write_store
 
 
 @pytest.fixture(autouse=True)
