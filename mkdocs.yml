@@ -107,6 +107,8 @@ nav:
           - "ImageNav results, NoMaD-style v2 at step 18,000": history/imagenav_v2_step18000.md
           - "ImageNav clearance study, v2 at step 18,000": history/guidance_study_imagenav_v2_step18000.md
           - "Model card, ImageNav NoMaD-style v2 at step 18,000": results/history/imagenav-v2-step18000/MODEL_CARD_imagenav.md
+          - "ImageNav table, ViNT-style v2 baseline": history/imagenav_vint_v2.md
+          - "Model card, ImageNav ViNT-style v2": results/history/imagenav-vint-v2/MODEL_CARD_imagenav_vint.md
   - API reference:
       - fpg_gym and fpg_gym.envs: api/fpg_gym.md
       - fpg_gym.core: api/core.md

@@ -4,8 +4,9 @@
 Results of a replaced checkpoint live in ``docs/results/history/<name>/`` beside that checkpoint's model card
 (``MODEL_CARD.md``, or one ``MODEL_CARD_<name>.md`` per checkpoint where several were replaced together; each
 card's title names its checkpoint and its text gives the sha256): there the recorded
-sha256 is the card's for that checkpoint (under its builtin name or a folder holding the same weights), and the
-shipped one for every other checkpoint.
+sha256 is the card's for that checkpoint (under its builtin name or a folder holding the same weights), and for
+every other checkpoint the shipped one or a version retired later, which another history folder's card documents
+(the step-18,000 ImageNav tables ran with the v2 ViNT-style baseline, retired since).
 
 Results commands write ``checkpoint_sha256`` themselves; results from before that were stamped from git
 history by ``tools/stamp_checkpoint_sha256.py`` (tested here on a scratch repository). A retrained checkpoint
@@ -99,6 +100,12 @@ def _history_cards(path: Path) -> dict[str, str]:
     return cards
 
 
+def _retired_sha256(source: str) -> set[str]:
+    """The sha256 of every retired version of ``source`` that a history folder's model card documents."""
+    return {sha for folder in HISTORY.iterdir() if folder.is_dir()
+            for name, sha in _history_cards(folder / "x.json").items() if name == source}
+
+
 @pytest.mark.parametrize("path", sorted(RESULTS.rglob("*.json")), ids=lambda p: p.relative_to(RESULTS).as_posix())
 def test_results_record_the_shipped_checkpoint_sha256(path):
     cards = _history_cards(path)
@@ -114,6 +121,8 @@ def test_results_record_the_shipped_checkpoint_sha256(path):
             assert recorded != _shipped_sha256(card[0]), f"{path}: history of {card[0]} names the shipped weights"
             continue
         shipped = _shipped_sha256(source) or _fixture_sha256(source)
+        if cards and recorded != shipped and recorded in _retired_sha256(source):
+            continue  # history that also used another checkpoint retired since, documented in its own folder
         if shipped is not None:
             assert recorded == shipped, f"{path.name}: {source} is not the checkpoint shipped now: re-run its command"
         else:  # a run folder: documented as byte-identical to a shipped one
@@ -167,3 +176,15 @@ def test_the_checkpoint_chosen_on_validation_maps_is_the_one_shipped():
     assert choice["chosen"] == first_best["candidate"] and choice["chosen_sha256"] == first_best["candidate_sha256"]
     assert choice["chosen_sha256"] == _shipped_sha256("builtin:maze2d")
     assert 900_000 <= choice["map_seeds"][0] <= choice["map_seeds"][1] < 1_000_000  # validation maps
+
+
+#: the checkpoint choices on validation routes (tools/choose_imagenav_checkpoint.py) -> the builtin they chose for
+CHOICES = {"imagenav_checkpoint_choice.json": "imagenav", "imagenav_checkpoint_choice_v3.json": "imagenav",
+           "imagenav_vint_choice_v3.json": "imagenav_vint"}
+
+
+@pytest.mark.parametrize("name", sorted(CHOICES))
+def test_the_shipped_imagenav_checkpoints_are_the_ones_their_choices_chose(name):
+    """A choice made on the validation routes ships the very file it evaluated: its sha256 is the builtin's."""
+    choice = json.loads((RESULTS / name).read_text())
+    assert choice["chosen_sha256"] == _shipped_sha256(f"builtin:{CHOICES[name]}"), (name, choice["chosen"])

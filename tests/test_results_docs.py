@@ -286,6 +286,11 @@ NAV18_DIAG = NAV18 + "imagenav_diagnosis.json"
 NAV18_UNC = NAV18 + "imagenav_uncertainty.json"
 NAV18_LAT = NAV18 + "bench_latency_imagenav.json"
 IN18 = "docs/history/imagenav_v2_step18000.md"
+#: the previous ViNT-style baseline (v2): the table and the diagnosis as they were with it
+NAV_VINT2 = "history/imagenav-vint-v2/"
+NAV_VINT2_EVAL = NAV_VINT2 + "imagenav_eval.json"
+NAV_VINT2_DIAG = NAV_VINT2 + "imagenav_diagnosis.json"
+IN_VINT2 = "docs/history/imagenav_vint_v2.md"
 GSN18 = "docs/history/guidance_study_imagenav_v2_step18000.md"
 GSN = "docs/guidance_study_imagenav.md"
 _KO = "rows/{}/{}".format  # a row's field in a study JSON
@@ -431,9 +436,11 @@ NUMBERS: list[Num] = [
     Num(README, "0.25", NAVCS_TEST, _KO(1, "collisions"), f2, "guidance) and {} (FPG-OPS-projected)"),
     Num(README, "35.1%", NAVCS_TEST, "rows", same(pct(1)), "per episode, both at {} success",
         derive=lambda rows: [row["success"] for row in rows]),
-    Num(README, "21.1%", NAV_NOW, _nav("vint", "success"), pct(1), "windows reaches {} / 0.74 (v1's"),
-    Num(README, "0.74", NAV_NOW, _nav("vint", "collisions"), f2, "windows reaches 21.1% / {} (v1's"),
-    Num(README, "36.8%", NAV, _nav("vint", "success"), pct(1), "reached\n  {}). In the ablation"),
+    Num(README, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), "  reaches {} / 0.26, ahead of every"),
+    Num(README, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "  reaches 73.7% / {}, ahead of every"),
+    Num(README, "21.1%", NAV_VINT2_EVAL, _nav("vint", "success"), pct(1), "(v2) it reached {} / 0.74, and v1's"),
+    Num(README, "0.74", NAV_VINT2_EVAL, _nav("vint", "collisions"), f2, "(v2) it reached 21.1% / {}, and v1's"),
+    Num(README, "36.8%", NAV, _nav("vint", "success"), pct(1), "v1's reached\n  {}. In the ablation"),
     Num(IN18, "16.0", NAV18_ABL, "methods/nomad+fpg+randblend/overall/path_length_successful/mean", f1,
         "paths are longer ({} m against"),
     Num(IN18, "14.3", NAV18_EVAL, "methods/full/overall/path_length_successful/mean", f1, "m against {} m); the"),
@@ -797,6 +804,12 @@ NUMBERS: list[Num] = [
         derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
     Num(IN, "84.0", NAVLAT, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
     # ---- docs/imagenav_results.md (the shipped v2 checkpoints)
+    Num(PI, "1,183", NAV_V3_TRAIN, "data/seconds", fx(",.0f"), "the CI budget: {} s in the\nprobe's run"),
+    Num(IN_VINT2, "21.1%", NAV_VINT2_EVAL, _nav("nomad", "success"), pct(1), "policy reached {} success with 1.16"),
+    Num(IN_VINT2, "1.16", NAV_VINT2_EVAL, _nav("nomad", "collisions"), f2, "success with {} collisions per episode"),
+    Num(IN_VINT2, "21.1%", NAV_VINT2_EVAL, _nav("vint", "success"), pct(1), "the ViNT-style baseline {} with 0.74"),
+    Num(IN_VINT2, "0.74", NAV_VINT2_EVAL, _nav("vint", "collisions"), f2, "baseline 21.1% with {}: a tie"),
+    Num(IN_VINT2, "57", NAV_VINT2_EVAL, "methods/vint/overall/n", d, "19 suite routes x 3 repeats, {} episodes"),
     *_imagenav_protocol_numbers(IN18, NAV18_EVAL),
     Num(IN18, "26.3%", NAV18_EVAL, _nav("nomad", "success"), pct(1), "it reaches {} success with 1.39"),
     Num(IN18, "1.39", NAV18_EVAL, _nav("nomad", "collisions"), f2, "success with {} collisions per episode"),
@@ -1022,7 +1035,25 @@ NUMBERS: list[Num] = [
     Num(PI, "2", NAVLAT_NOW, "torch_threads", d, "{} torch threads, median of 15 rounds"),
     Num(PI, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds with the rows interleaved"),
     Num(PI, "3.0", NAVLAT_NOW, "encode_ms", f1, "plus the transformer) takes {} ms and is included"),
-    Num(PI, "6", NAV_DIAG, "elapsed_s", f0, "same command re-run, {} minutes)", derive=lambda s: s / 60),
+    Num(PI, "6", NAV_VINT2_DIAG, "elapsed_s", f0, "the same command re-run,\n{} minutes", derive=lambda s: s / 60),
+    Num(PI, "16", NAV_DIAG, "elapsed_s", f0, "`docs/results/imagenav_diagnosis.json` ({} minutes, with five",
+        derive=lambda s: s / 60),
+    Num(PI, "0.068", NAV_DIAG, "offline/held_out/regression/ade/mean", f3, "(0.068 m against 0.102 m".replace(
+        "0.068", "{}")),
+    Num(PI, "0.102", NAV_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean", f3, "against {} m with DDIM-4)"),
+    Num(PI, "0.048", NAV_DIAG, "offline/held_out/diffusion DDIM-4/min_ade/mean", f3, "best of 8 samples ({} m)"),
+    Num(PI, "0.750", NAV_DIAG, "closed_loop/vint, learned localisation/success/mean", f3,
+        "and it reaches {} success with 0.25 collisions"),
+    Num(PI, "0.25", NAV_DIAG, "closed_loop/vint, learned localisation/collisions/mean", f2,
+        "success with {} collisions per episode on the validation"),
+    Num(PI, "0.250", NAV_DIAG, "closed_loop/nomad, oracle localisation/success/mean", f3,
+        "policy reaches {} success with 0.94"),
+    Num(PI, "0.94", NAV_DIAG, "closed_loop/nomad, oracle localisation/collisions/mean", f2,
+        "success with {} collisions per episode, against"),
+    Num(PI, "0.312 / 0.88", NAV_DIAG, "closed_loop/nomad, published (DDIM-4, waypoint 2, learned)",
+        lambda v: f"{v['success']['mean']:.3f} / {v['collisions']['mean']:.2f}", "against\n  {} with learned"),
+    Num(PI, "0.688 / 0.31", NAV_DIAG, "closed_loop/vint, oracle localisation",
+        lambda v: f"{v['success']['mean']:.3f} / {v['collisions']['mean']:.2f}", "with the oracle either\n  ({})."),
     Num(PI, "0.063", NAV18_DIAG, "offline/training/diffusion DDIM-4/ade/mean", f3, "further (DDIM-4\n{} to 0.048)"),
     Num(PI, "0.048", NAV_DIAG, "offline/training/diffusion DDIM-4/ade/mean", f3, "(DDIM-4\n0.063 to {})"),
     Num(PI, "0.106", NAV18_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean", f3, "on held-out frames ({} to 0.102)"),
@@ -1238,9 +1269,17 @@ NUMBERS += [
     Num(IN_NOW, "0.250", NAV_CHOICE, "rows/0/success_rate", f3, "(0.312 against {} success)"),
     Num(IN_NOW, "[0.17, 0.39]", NAV18_EVAL, "methods/nomad/overall/success/ci", lambda ci: _ci(ci, ".2f"),
         "success interval was {})"),
-    Num(IN_NOW, "21.1%", NAV_NOW, _nav("vint", "success"), pct(1), "windows (unchanged) reaches {} / 0.74"),
-    Num(IN_NOW, "0.74", NAV_NOW, _nav("vint", "collisions"), f2, "(unchanged) reaches 21.1% / {} here"),
-    Num(IN_NOW, "36.8%", NAV, _nav("vint", "success"), pct(1), "trained on every frame,\n  reached {} on the"),
+    Num(IN_NOW, "793", NAV_NOW, "methods/nomad/wall_time_s", f0, "the re-run `nomad` row took {} s here"),
+    Num(IN_NOW, "448", NAV_VINT2_EVAL, "methods/nomad/wall_time_s", f0, "took 793 s here, against {} s there"),
+    Num(IN_NOW, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), "(v3), it reaches {} success with\n  0.26"),
+    Num(IN_NOW, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "success with\n  {} collisions per episode"),
+    Num(IN_NOW, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "NoMaD-style policy's {} / 1.16"),
+    Num(IN_NOW, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "policy's 21.1% / {}. The v2"),
+    Num(IN_NOW, "21.1%", NAV_VINT2_EVAL, _nav("vint", "success"), pct(1), "reached {} / 0.74 on these episodes"),
+    Num(IN_NOW, "0.74", NAV_VINT2_EVAL, _nav("vint", "collisions"), f2, "reached 21.1% / {} on these episodes"),
+    Num(IN_NOW, "36.8%", NAV, _nav("vint", "success"), pct(1), "trained on every frame, {}. On the"),
+    Num(IN_NOW, "0.521", NAV_CHOICE_V3, "rows/2/success_rate", f3, "2,400 episodes reached {} success"),
+    Num(IN_NOW, "0.750", VINT_CHOICE_V3, "rows/2/success_rate", f3, "against the baseline's {}, and"),
     Num(IN_NOW, "38.6%", NAV_NOW, _nav("full", "success"), pct(1), "blending reaches {} success with 0.35"),
     Num(IN_NOW, "0.35", NAV_NOW, _nav("full", "collisions"), f2, "success with {} collisions\n  per episode"),
     # (success per episode is a bool: the first input is one episode's, so the perturbation test flips it)
@@ -1252,11 +1291,10 @@ NUMBERS += [
     Num(IN_NOW, "0.77", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "lowers collisions to {} and leaves"),
     Num(IN_NOW, "22.8%", NAV_NOW, _nav("nomad+fpg", "success"), pct(1), "leaves success at {}; its paired"),
     Num(IN_NOW, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "Success >= 50% (measured {})"),
-    Num(IN_NOW, "21.1%", NAV_NOW, _nav("vint", "success"), pct(1), "(tied with the retrained one, {}; not"),
-    Num(IN_NOW, "36.8%", NAV, _nav("vint", "success"), pct(1), "not against v1's {}); collisions"),
+    Num(IN_NOW, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), ">= the ViNT-style baseline ({});"),
     Num(IN_NOW, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "(measured {}; the `full` row reaches 0.35)"),
     Num(IN_NOW, "0.35", NAV_NOW, _nav("full", "collisions"), f2, "the `full` row reaches {})."),
-    Num(IN_NOW, "12.9–16.0", NAV_NOW, "methods", span(".1f", "–"), "successful episodes are {} m against",
+    Num(IN_NOW, "12.7–16.0", NAV_NOW, "methods", span(".1f", "–"), "successful episodes are {} m against",
         derive=lambda ms: [v["overall"]["path_length_successful"]["mean"] for k, v in ms.items() if k != "expert"]),
     Num(IN_NOW, "12.5", NAV_NOW, "methods/expert/overall/path_length_successful/mean", f1, "the expert's {} m."),
     Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
@@ -1813,10 +1851,11 @@ _OFFLINE = [("waypoint error of a sample (m, mean over the 8 waypoints)", "ade")
 
 
 def imagenav_diagnosis(r: Results) -> list[Block]:
-    """docs/policies_imagenav.md: the offline and closed-loop probes of v1, v2 at step 18,000 and the shipped
-    checkpoints."""
-    cols = [r[NAV_DIAG_V1], r[NAV18_DIAG], r[NAV_DIAG]]
-    lines = ["| probe | v1 | v2, step 18,000 | shipped (v2, step 24,000) |", "|---|---|---|---|"]
+    """docs/policies_imagenav.md: the offline and closed-loop probes of v1, v2 at step 18,000, v2 at step 24,000
+    with the v2 ViNT-style baseline, and the shipped checkpoints."""
+    cols = [r[NAV_DIAG_V1], r[NAV18_DIAG], r[NAV_VINT2_DIAG], r[NAV_DIAG]]
+    lines = ["| probe | v1 | v2, step 18,000 | v2, step 24,000 (ViNT-style v2) "
+             "| shipped (v2, step 24,000; ViNT-style v3) |", "|---|---|---|---|---|"]
 
     def row(text: str, cells: list[str]) -> None:
         lines.append(f"| {text} | " + " | ".join(cells) + " |")
@@ -2139,6 +2178,10 @@ class Table:
 TABLES: list[Table] = [
     Table(IN_NOW, bound(imagenav_overall, NAV_STABLE_NOW), NAV_STABLE_NOW, "methods/full/overall/collisions/ci/1"),
     Table(IN18, bound(imagenav_overall, NAV18_EVAL), NAV18_EVAL, "methods/nomad/overall/path_length_successful/std"),
+    Table(IN_VINT2, bound(imagenav_overall, NAV_VINT2_EVAL), NAV_VINT2_EVAL, "methods/vint/overall/spl/ci/1"),
+    Table(IN_VINT2, bound(imagenav_groups, NAV_VINT2_EVAL), NAV_VINT2_EVAL, "methods/vint/by_group/indoor/spl/mean"),
+    Table(IN_VINT2, bound(imagenav_scenes, NAV_VINT2_EVAL), NAV_VINT2_EVAL,
+          "methods/vint/by_scene/indoor-3/success/mean"),
     Table(IN18, bound(imagenav_groups, NAV18_EVAL), NAV18_EVAL, "methods/full/by_group/indoor/spl/mean"),
     Table(IN18, bound(imagenav_scenes, NAV18_EVAL), NAV18_EVAL, "methods/nomad/by_scene/indoor-4/collisions/mean"),
     Table(IN18, bound(imagenav_overall, NAV18_ABL), NAV18_ABL, "methods/nomad+randblend/overall/spl/ci/0"),
@@ -2205,6 +2248,7 @@ TABLES: list[Table] = [
     Table(PI, imagenav_diagnosis, NAV_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean"),
     Table(PI, imagenav_diagnosis, NAV_DIAG_V1, "closed_loop/nomad, DDPM-10/collisions/mean"),
     Table(PI, imagenav_diagnosis, NAV18_DIAG, "offline/training/regression/ade/mean"),
+    Table(PI, imagenav_diagnosis, NAV_VINT2_DIAG, "offline/held_out/regression/exec_err/mean"),
     Table(IN_NOW, bound(imagenav_overall, NAV_NOW), NAV_NOW, "methods/nomad/overall/path_length_successful/std"),
     Table(IN_NOW, bound(imagenav_groups, NAV_NOW), NAV_NOW, "methods/full/by_group/indoor/spl/mean"),
     Table(IN_NOW, bound(imagenav_scenes, NAV_NOW), NAV_NOW, "methods/nomad/by_scene/indoor-4/collisions/mean"),
@@ -2323,6 +2367,25 @@ def test_each_number_catches_a_changed_value(num: Num) -> None:
     else:
         _perturb_all(results[json_name], path)
     assert num.problems(results), f"changing {json_name}:{path} went unnoticed by {num.page}'s {num.written!r}"
+
+
+def test_imagenav_table_rows_kept_from_the_previous_run_are_that_runs() -> None:
+    """The ViNT-style swap re-ran the table's vint row (and expert, nomad); the guided rows were kept from the
+    previous run, whose settings differ only in the regression checkpoint, which those rows do not load."""
+    now, before = load_results()[NAV_NOW], load_results()[NAV_VINT2_EVAL]
+    changed = {k for k in set(now["settings"]) | set(before["settings"])
+               if now["settings"].get(k) != before["settings"].get(k)}
+    assert changed == {"regression_checkpoint_sha256"}
+    assert now["kept_methods"] == ["nomad+fpg", "full"] and list(now["methods"]) == list(before["methods"])
+    from fpg_gym.tasks.imagenav.settings import IMAGENAV_METHODS
+
+    for method in now["kept_methods"]:
+        assert IMAGENAV_METHODS[method][0] == "diffusion", method  # loads builtin:imagenav only
+        assert now["methods"][method] == before["methods"][method], method
+    for method in ("expert", "nomad"):  # re-run, loading nothing that changed: the same episodes
+        a, b = ({k: v for k, v in t["methods"][method].items() if k != "wall_time_s"} for t in (now, before))
+        assert a == b, method
+    assert now["methods"]["vint"] != before["methods"]["vint"]
 
 
 def test_numbers_table_has_no_duplicates() -> None:

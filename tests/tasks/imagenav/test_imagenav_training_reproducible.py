@@ -6,9 +6,10 @@ A small budget (the warm-up steps, during which the learning rate does not depen
 loss logged at the end must be within 10% of the shipped run's at that step. Both records collect with the same
 command but for the number of episodes: ``builtin:imagenav`` from 600 episodes, ``builtin:imagenav_vint`` (v3)
 from 2,400. Episode ``i`` of a collection depends only on ``i`` (its seed), so the smaller store is a prefix of
-the larger one. The test collects the smaller store only (collecting 2,400 episodes takes about 25 minutes, over
-the CI budget): the 600-episode record is checked on its full data, the 2,400-episode record on that prefix of
-its data. Slow (about 7 minutes on 2 cores: collecting the 600 episodes with images is most of it).
+the larger one. The test collects the smaller store only (collecting 2,400 episodes took 20 to 45 minutes on
+the 2-core machines, most of the CI budget): the 600-episode record is checked on its full data, the
+2,400-episode record on that prefix of its data. Slow (about 7 minutes on 2 cores: collecting the 600 episodes
+with images is most of it).
 """
 
 from __future__ import annotations
