@@ -6,18 +6,9 @@ from __future__ import annotations
 import json
 
 import pytest
-import torch
-from test_train import config, write_store
+from test_train import config, one_thread, write_store  # noqa: F401  (one_thread: an autouse fixture)
 
 from fpg_gym.tasks.imagenav.train import train_imagenav
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 @pytest.fixture(scope="module")
