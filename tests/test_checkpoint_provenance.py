@@ -15,6 +15,7 @@ therefore fails this test until its results are re-run.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import re
@@ -100,10 +101,11 @@ def _history_cards(path: Path) -> dict[str, str]:
     return cards
 
 
-def _retired_sha256(source: str) -> set[str]:
+@functools.cache
+def _retired_sha256(source: str) -> frozenset[str]:
     """The sha256 of every retired version of ``source`` that a history folder's model card documents."""
-    return {sha for folder in HISTORY.iterdir() if folder.is_dir()
-            for name, sha in _history_cards(folder / "x.json").items() if name == source}
+    return frozenset(sha for folder in HISTORY.iterdir() if folder.is_dir()
+                     for name, sha in _history_cards(folder / "x.json").items() if name == source)
 
 
 @pytest.mark.parametrize("path", sorted(RESULTS.rglob("*.json")), ids=lambda p: p.relative_to(RESULTS).as_posix())

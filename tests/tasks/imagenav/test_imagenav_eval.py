@@ -79,9 +79,9 @@ def test_a_table_records_the_sha256_of_the_checkpoints_its_rows_load_only(checkp
     from fpg_gym.tasks.imagenav.protocol import recorded_settings
 
     diffusion, regression = (checkpoint_sha256(c) for c in checkpoints)
-    shas = {methods: (recorded_settings(settings(checkpoints, methods=methods))["checkpoint_sha256"],
-                      recorded_settings(settings(checkpoints, methods=methods))["regression_checkpoint_sha256"])
-            for methods in (("expert", "vint", "nomad"), ("nomad", "full"), ("expert", "vint"))}
+    recorded = {methods: recorded_settings(settings(checkpoints, methods=methods))
+                for methods in (("expert", "vint", "nomad"), ("nomad", "full"), ("expert", "vint"))}
+    shas = {methods: (r["checkpoint_sha256"], r["regression_checkpoint_sha256"]) for methods, r in recorded.items()}
     assert shas == {("expert", "vint", "nomad"): (diffusion, regression), ("nomad", "full"): (diffusion, None),
                     ("expert", "vint"): (None, regression)}
     table = run_imagenav_eval(settings(checkpoints, methods=("nomad",), routes=ROUTES[:1], repeats=1),
