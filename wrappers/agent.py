@@ -90,6 +90,7 @@ class FPGPolicyWrapper:
         self._queues: list[deque] = []
         self._env_generators: list[torch.Generator | None] = []
         self._env_rngs: list[np.random.Generator | None] = []
+        self._env_seeds: list[int | None] = []
         self._idle: set[int] = set()
         self._last_action: np.ndarray | None = None
         self.last_decisions: list[Decision] = []
@@ -103,6 +104,7 @@ class FPGPolicyWrapper:
         self._queues = [deque() for _ in range(n)]
         self._env_generators = [None] * n
         self._env_rngs = [None] * n
+        self._env_seeds = [None] * n
         self._idle = set()
         self.last_decisions = []
 
@@ -136,8 +138,14 @@ class FPGPolicyWrapper:
                              f"(call reset(n_envs) first)")
         self.reset_env(index)
         self._idle.discard(index)
-        self._env_generators[index] = torch.Generator().manual_seed(int(seed))
-        self._env_rngs[index] = np.random.default_rng(int(seed))
+        self._env_seeds[index] = int(seed)
+        self._restart_streams(index)
+
+    def _restart_streams(self, index: int) -> None:
+        """Env ``index``'s noise generator and numpy stream, (re)started from its episode seed."""
+        seed = self._env_seeds[index]
+        self._env_generators[index] = torch.Generator().manual_seed(seed)
+        self._env_rngs[index] = np.random.default_rng(seed)
 
     # ------------------------------------------------------------------ input handling
     def _to_feature_dict(self, obs: Any) -> dict[str, np.ndarray]:
@@ -262,6 +270,13 @@ class FPGPolicyWrapper:
             obs=_select(raw_obs, env_indices),
             info=[info[i] for i in env_indices] if info is not None else None,
         )
+        if self.config.noise_per == "episode":
+            unseeded = [i for i in env_indices if self._env_seeds[i] is None]
+            if unseeded:
+                raise ValueError(f"noise_per='episode' needs an episode seed for every env; envs {unseeded} have "
+                                 f"none (call seed_episode(index, seed) at each episode start)")
+            for i in env_indices:
+                self._restart_streams(i)
         generators = [self._env_generators[i] for i in env_indices]
         per_env_streams = all(g is not None for g in generators)
         result = self.sampler.sample(cond, inpainting=inpainting, context=context,

@@ -299,6 +299,12 @@ class FPGConfig:
             Rademacher probes shared by the before/after evaluations (cheaper, for big chunks).
         measure_ops_cosine: record |cos(normal used, exact normal)| at every step (costly).
         seed: seed (a non-negative int) for the sampler's own noise and probe generators (None: random).
+        noise_per: ``'decision'`` (default: every replanning draws fresh noise, probes and random picks) or
+            ``'episode'`` (:class:`~fpg_gym.wrappers.agent.FPGPolicyWrapper` restarts each env's streams from
+            its episode seed before every plan, so each decision of an episode uses the same draws: the plan
+            is then a fixed function of the observation history, and consecutive plans cannot switch between
+            modes by chance alone). ``'episode'`` needs per-episode seeds (``seed_episode``; the evaluation
+            runner sets them).
     """
 
     method: str = "fpg-ops"
@@ -330,6 +336,7 @@ class FPGConfig:
     drift_probes: int = 0
     measure_ops_cosine: bool = False
     seed: int | None = None
+    noise_per: str = "decision"
 
     def __post_init__(self) -> None:
         self.validate()
@@ -371,6 +378,7 @@ class FPGConfig:
         choice("guidance_point", ("a_t", "tweedie", "a_prev"))
         choice("guidance_step", GUIDANCE_STEPS)
         choice("blending", BLEND_MODES)
+        choice("noise_per", ("decision", "episode"))
         for name in ("num_inference_steps", "num_candidates", "dbscan_min_samples", "probe_chunk"):
             integer(name, 1)
         integer("num_probes", 1, allow_none=True)

@@ -48,6 +48,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--target-windows", default="expert", choices=["expert", "all"],
                        help="imagenav: train on frames whose next 8 actions are the expert's own (expert, the "
                             "default) or on every frame, injected-noise bursts in the targets included (all, v1)")
+    train.add_argument("--goal-mask-prob", type=float, default=None,
+                       help="imagenav: probability of hiding the goal in a training window (default: NoMaD's 0.5 "
+                            "for diffusion, 0 for regression)")
     train.set_defaults(func=run)
 
 
@@ -56,6 +59,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.resume and args.force:
         raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")
+    if args.goal_mask_prob is not None and args.env != "imagenav":
+        raise ValueError(f"--goal-mask-prob applies only to imagenav, not {args.env}")
     check_run_folder(args.out, args.resume, args.force)  # before any data is loaded
     if args.env == "imagenav":
         from fpg_gym.tasks.imagenav.train import ImageNavTrainConfig, train_imagenav
@@ -64,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
                  if getattr(args, k) is not None}
         cfg = ImageNavTrainConfig(kind=args.kind, encoder=args.encoder, seed=args.seed, overwrite=args.force,
                                   keep_every=args.keep_every, target_windows=args.target_windows,
+                                  goal_mask_prob=args.goal_mask_prob,
                                   **{**TRAIN_DEFAULTS[f"imagenav/{args.kind}"], **given})
         summary = train_imagenav(args.data, args.out, cfg, resume=args.resume, progress=True)
         write_json(summary)

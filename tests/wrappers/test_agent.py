@@ -113,3 +113,40 @@ def test_bare_array_is_refused_by_a_policy_with_several_keys():
     with pytest.raises(ValueError, match="bare ndarray"):
         agent.predict(np.zeros((2, 5), np.float32))
 
+
+
+def _decisions_on_a_fixed_observation(policy, noise_per: str, plans: int = 3) -> list[np.ndarray]:
+    """The candidates of ``plans`` consecutive decisions of one episode, all on the same observation."""
+    agent = FPGPolicyWrapper(policy, config=FPGConfig(method="none", num_candidates=3, blending="random",
+                                                      tail_steps=0, noise_per=noise_per))
+    agent.reset(1)
+    agent.seed_episode(0, 11)
+    obs = np.full((1, 3), 0.2, np.float32)
+    out = []
+    for _ in range(plans * policy.n_action_steps):
+        before = agent.decisions_made
+        agent.predict(obs)
+        if agent.decisions_made > before:
+            out.append(agent.last_decisions[0].candidates)
+    return out
+
+
+def test_noise_per_episode_repeats_the_draws_at_every_decision(policy64):
+    fresh = _decisions_on_a_fixed_observation(policy64, "decision")
+    fixed = _decisions_on_a_fixed_observation(policy64, "episode")
+    assert len(fresh) == len(fixed) == 3
+    # the default draws new noise at every plan: the same observation gives other candidates
+    assert not np.allclose(fresh[0], fresh[1])
+    # per episode: the same observation history gives the same candidates, and the first plan is the default's
+    assert np.array_equal(fixed[0], fresh[0])
+    assert all(np.array_equal(fixed[0], later) for later in fixed[1:])
+    # the K candidates of one plan still differ from each other
+    assert not np.allclose(fixed[0][0], fixed[0][1])
+
+
+def test_noise_per_episode_needs_episode_seeds(policy64):
+    agent = FPGPolicyWrapper(policy64, config=FPGConfig(method="none", num_candidates=2, noise_per="episode"))
+    with pytest.raises(ValueError, match="noise_per='episode' needs an episode seed"):
+        agent.predict(np.zeros((2, 3), np.float32))
+    with pytest.raises(ValueError, match="noise_per must be one of"):
+        FPGConfig(noise_per="step")
