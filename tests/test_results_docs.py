@@ -1847,7 +1847,9 @@ def imagenav_uncertainty(r: Results, name: str = UNC) -> list[Block]:
 _OFFLINE = [("waypoint error of a sample (m, mean over the 8 waypoints)", "ade"),
             ("best of the 8 samples (m)", "min_ade"),
             ("executed-waypoint error (m)", "exec_err"),
-            ("spread of the executed waypoint across the samples (m)", "exec_spread")]
+            ("spread of the executed waypoint across the samples (m)", "exec_spread"),
+            ("the mean of the 8 samples: waypoint error (m, mean over the 8 waypoints)", "mean_ade"),
+            ("the mean of the 8 samples: executed-waypoint error (m)", "mean_exec_err")]
 
 
 def imagenav_diagnosis(r: Results) -> list[Block]:
@@ -1865,8 +1867,9 @@ def imagenav_diagnosis(r: Results) -> list[Block]:
             for text, key in _OFFLINE:
                 if frames == "training" and key != "ade":
                     continue
+                found = [x["offline"][frames][f"diffusion {sampler}"].get(key) for x in cols]
                 row(f"{label} frames, NoMaD-style {sampler}: {text}",
-                    [f"{x['offline'][frames][f'diffusion {sampler}'][key]['mean']:.3f}" for x in cols])
+                    ["not measured" if f is None else f"{f['mean']:.3f}" for f in found])
         for text, key in (("waypoint error of the prediction (m, mean over the 8 waypoints)", "ade"),
                           ("executed-waypoint error (m)", "exec_err")):
             row(f"{label} frames, ViNT-style regression: {text}",
@@ -1881,7 +1884,8 @@ def imagenav_diagnosis(r: Results) -> list[Block]:
         return (f"{found['success']['mean']:.3f} {_ci(found['success']['ci'], '.2f')} / "
                 f"{found['collisions']['mean']:.2f}")
 
-    for probe in cols[0]["closed_loop"]:
+    probes = list(dict.fromkeys(probe for x in cols for probe in x["closed_loop"]))  # first seen, in order
+    for probe in probes:
         row(f"validation routes, {probe}: success [95% CI] / collisions per episode", [closed(x, probe) for x in cols])
     return [lines]
 

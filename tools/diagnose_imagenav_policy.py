@@ -10,11 +10,16 @@ frames ahead (unmasked, as in training), the waypoint error in metres against th
 * ``ade``: mean over the 8 waypoints of the distance to the target waypoint, averaged over the K samples;
 * ``min_ade``: the same for the best of the K samples (does the policy put mass near the expert at all?);
 * ``exec_err``: distance between the executed waypoint (``waypoint_action``) of a sample and of the target;
+* ``mean_ade`` / ``mean_exec_err``: the same for the mean of the K samples (what a blend with equal weights
+  executes: is the sample scatter the error, or the learned mean?);
 * the ViNT-style regression model's ``ade`` / ``exec_err`` and a standing-still chunk's, for scale.
 
 The same on ``--train-data`` frames (over- or under-fitting). Closed loop (``--closed-loop``): rows of
 ``fpg-gym eval imagenav`` on the validation routes ``val-0 ..`` (``--route-set validation``), each changing one
-thing: localisation (learned / oracle), sampler (DDIM-4 / DDPM-10), executed waypoint index.
+thing: localisation (learned / oracle), sampler (DDIM-4 / DDPM-10), executed waypoint index, the sampler's noise
+drawn once per episode instead of at every decision (``FPGConfig.noise_per``). With ``--reuse-closed-loop`` as
+well, only the ``--probes`` named are run and the earlier JSON's other closed-loop rows are copied (the JSON lists
+which).
 """
 
 from __future__ import annotations
@@ -34,6 +39,8 @@ PROBES: dict = {
     "nomad, oracle localisation": ({"methods": ("nomad",), "localization": "oracle"}, None),
     "nomad, DDPM-10": ({"methods": ("nomad",), "scheduler": "ddpm", "num_inference_steps": 10}, None),
     "nomad, waypoint 4": ({"methods": ("nomad",)}, 4),
+    "nomad, noise drawn once per episode": ({"methods": ("nomad",), "sampler_overrides": {"noise_per": "episode"}},
+                                            None),
 }
 SAMPLERS = {"DDIM-4": {"scheduler": "ddim", "num_inference_steps": 4},
             "DDPM-10": {"scheduler": "ddpm", "num_inference_steps": 10}}
@@ -85,9 +92,13 @@ def offline_errors(policies: dict, store: str, frames: int, num_candidates: int,
         execs = diffusion.waypoint_action(cand.reshape(-1, *cand.shape[2:])).reshape(len(t), -1, 2)
         exec_err = (execs - target_exec[:, None]).norm(dim=-1)  # (N, K)
         spread = (execs - execs.mean(1, keepdim=True)).norm(dim=-1).mean(1)
+        mean_chunk = cand.mean(1)  # (N, H, 2) the equal-weight blend of the K samples
         out[f"diffusion {name}"] = {"ade": summary(err.mean(1).numpy()), "min_ade": summary(err.min(1).values.numpy()),
                                     "exec_err": summary(exec_err.mean(1).numpy()),
-                                    "exec_spread": summary(spread.numpy())}
+                                    "exec_spread": summary(spread.numpy()),
+                                    "mean_ade": summary((mean_chunk - target).norm(dim=-1).mean(1).numpy()),
+                                    "mean_exec_err": summary((diffusion.waypoint_action(mean_chunk) - target_exec)
+                                                             .norm(dim=-1).numpy())}
     with torch.no_grad():
         deltas, _ = regression(batch.frames, batch.goal)
     positions = torch.cumsum(deltas.clamp(-1, 1).double() * pcfg.waypoint_spacing, dim=1)
@@ -130,6 +141,14 @@ def closed_loop(args: argparse.Namespace, policies: dict) -> dict:
     return rows
 
 
+def merge_closed_loop(earlier: dict, run_now: dict) -> tuple[dict, list[str]]:
+    """The earlier rows (in their order) with the rows run now added or replacing; and the names copied."""
+    copied = [name for name in earlier if name not in run_now]
+    merged = {name: run_now.get(name, earlier[name]) for name in earlier}
+    merged.update({name: row for name, row in run_now.items() if name not in merged})
+    return merged, copied
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--checkpoint", default="builtin:imagenav")
@@ -146,7 +165,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="the closed-loop probes to run (default: all)")
     parser.add_argument("--reuse-closed-loop", default=None,
                         help="copy the closed-loop rows of an earlier JSON of this tool (same checkpoints' sha256 "
-                             "required) instead of running them again; the JSON says so")
+                             "required) instead of running them again; with --closed-loop, those not named by "
+                             "--probes; the JSON says which")
     parser.add_argument("--json", required=True)
     args = parser.parse_args(argv)
 
@@ -172,12 +192,20 @@ def main(argv: list[str] | None = None) -> int:
     if args.train_data:
         result["offline"]["training"] = offline_errors(policies, args.train_data, args.frames,
                                                        args.num_candidates, 0)
-    if args.closed_loop:
-        result["closed_loop"] = closed_loop(args, policies)
-    elif args.reuse_closed_loop:
+    earlier = None
+    if args.reuse_closed_loop:
         earlier = json.loads(Path(args.reuse_closed_loop).read_text())
         if earlier["checkpoint_sha256"] != result["checkpoint_sha256"]:
             parser.error(f"{args.reuse_closed_loop} was measured on other checkpoints: {earlier['checkpoint_sha256']}")
+    if args.closed_loop:
+        run_rows = closed_loop(args, policies)
+        if earlier is None:
+            result["closed_loop"] = run_rows
+        else:
+            result["closed_loop"], copied = merge_closed_loop(earlier["closed_loop"], run_rows)
+            result["closed_loop_from"] = {"command": earlier["command"], "elapsed_s": earlier["elapsed_s"],
+                                          "copied_probes": copied}
+    elif earlier is not None:
         result["closed_loop"] = earlier["closed_loop"]
         result["closed_loop_from"] = {"command": earlier["command"], "elapsed_s": earlier["elapsed_s"]}
     result["elapsed_s"] = time.perf_counter() - start

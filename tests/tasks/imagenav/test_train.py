@@ -126,3 +126,19 @@ def test_cli_train_imagenav_and_resume(tmp_path, capsys):
     assert isinstance(load_policy(tmp_path / "run"), ImageNavRegressionPolicy)
     assert main([*argv, "--steps", "3", "--resume", "--data", str(write_store(tmp_path / "d32.zarr"))]) == 2
     assert "the policy expects 96x96 images, the store holds 32x32" in capsys.readouterr().err
+
+
+def test_cli_goal_mask_prob_reaches_the_training_config(tmp_path, capsys):
+    from fpg_gym.cli.main import main
+
+    store = write_store(tmp_path / "d96.zarr", episodes=1, length=8, size=96)
+    out = tmp_path / "run"
+    assert main(["train", "imagenav", "--data", str(store), "--out", str(out), "--batch-size", "2", "--steps", "1",
+                 "--goal-mask-prob", "0"]) == 0
+    record = json.loads((out / "train_summary.json").read_text())
+    assert record["train_config"]["goal_mask_prob"] == 0.0 and record["kind"] == "diffusion"
+    capsys.readouterr()
+    assert main(["train", "maze2d", "--data", str(store), "--out", str(tmp_path / "m"), "--goal-mask-prob", "0"]) == 2
+    assert "--goal-mask-prob applies only to imagenav, not maze2d" in capsys.readouterr().err
+    assert main(["train", "imagenav", "--data", str(store), "--out", str(tmp_path / "b"), "--goal-mask-prob", "1.5"]) == 2
+    assert "goal_mask_prob must be None or in [0, 1], got 1.5" in capsys.readouterr().err
