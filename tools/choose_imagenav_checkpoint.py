@@ -12,6 +12,12 @@ one listed first. Every eval must be of the ``nomad`` row on the validation rout
 with the same routes, repeats and seeds, because this is a choice. The JSON records each candidate with its
 sha256, the rule and the chosen sha256.
 
+``--incumbent-from CHOICE.json`` takes the incumbent's row from an earlier choice JSON of this tool (its chosen
+row, the checkpoint shipped since) instead of evaluating it again; every eval given is then a candidate::
+
+    python tools/choose_imagenav_checkpoint.py --incumbent-from docs/results/imagenav_checkpoint_choice_v3.json \
+        --json docs/results/imagenav_checkpoint_choice_v4.json val_nomad_v4_step_012000.json
+
 ``--method vint`` applies the same rule to the ViNT-style baseline: every eval must then hold a ``vint`` row, and
 the candidate is the eval's ``--regression-policy``::
 
@@ -73,9 +79,23 @@ def choose(rows: list[dict]) -> dict:
     return next(row for row in better if row["success_rate"] == best)
 
 
+def incumbent_row(choice_json: Path, method: str) -> dict:
+    """The chosen row of an earlier choice JSON of this tool (for ``method``), marked as taken from it."""
+    earlier = json.loads(choice_json.read_text())
+    if earlier.get("method") != method:
+        raise ValueError(f"{choice_json}: expected a choice by the {method!r} row, got {earlier.get('method')!r}")
+    row = next((r for r in earlier["rows"] if r["candidate_sha256"] == earlier["chosen_sha256"]), None)
+    if row is None:
+        raise ValueError(f"{choice_json}: no row has the chosen sha256 {earlier['chosen_sha256']}")
+    return {**row, "from_choice_json": choice_json.name}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("evals", nargs="+", type=Path, help="eval JSONs, the incumbent's first")
+    parser.add_argument("evals", nargs="+", type=Path,
+                        help="eval JSONs, the incumbent's first (with --incumbent-from: all candidates)")
+    parser.add_argument("--incumbent-from", type=Path, default=None,
+                        help="an earlier choice JSON of this tool: its chosen row is the incumbent")
     parser.add_argument("--json", required=True, type=Path, help="output JSON (refuses to overwrite without --force)")
     parser.add_argument("--method", choices=sorted(METHODS), default="nomad",
                         help="the row to choose by: nomad (the diffusion checkpoint, --policy) or vint (the "
@@ -85,6 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json.exists() and not args.force:
         parser.error(f"{args.json} exists; pass --force to replace it")
     rows = [candidate_row(path, args.method) for path in args.evals]
+    if args.incumbent_from is not None:
+        rows.insert(0, incumbent_row(args.incumbent_from, args.method))
     chosen = choose(rows)
     out = {"command": "python tools/choose_imagenav_checkpoint.py " + " ".join(sys.argv[1:] if argv is None else argv),
            "method": args.method, "rule": RULE, "rows": rows, "chosen": chosen["candidate"],

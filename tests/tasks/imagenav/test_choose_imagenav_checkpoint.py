@@ -77,3 +77,32 @@ def test_method_vint_chooses_the_regression_checkpoint(tmp_path, load_tool):
         tool.candidate_row(evals[0], "expert")
     with pytest.raises(SystemExit):  # no silent overwrite
         tool.main(["--method", "vint", "--json", str(out), *map(str, evals)])
+
+
+def test_the_incumbent_may_come_from_an_earlier_choice(tmp_path, load_tool):
+    tool = load_tool("choose_imagenav_checkpoint")
+    first = [_eval_json(tmp_path / "old.json", "nomad", "old", 0.25, 1.0),
+             _eval_json(tmp_path / "mid.json", "nomad", "mid", 0.30, 0.9)]
+    earlier = tmp_path / "choice_a.json"
+    assert tool.main(["--json", str(earlier), *map(str, first)]) == 0  # "mid" is chosen, so it is the incumbent now
+    worse = _eval_json(tmp_path / "new.json", "nomad", "new", 0.50, 1.2)  # more success, but more collisions
+    out = tmp_path / "choice_b.json"
+    assert tool.main(["--incumbent-from", str(earlier), "--json", str(out), str(worse)]) == 0
+    record = json.loads(out.read_text())
+    assert [row["candidate"] for row in record["rows"]] == ["mid", "new"] and record["chosen"] == "mid"
+    assert record["rows"][0]["from_choice_json"] == "choice_a.json" and "from_choice_json" not in record["rows"][1]
+    better = _eval_json(tmp_path / "better.json", "nomad", "better", 0.50, 0.5)
+    assert tool.main(["--incumbent-from", str(earlier), "--json", str(tmp_path / "c.json"), str(better)]) == 0
+    assert json.loads((tmp_path / "c.json").read_text())["chosen"] == "better"
+    with pytest.raises(ValueError, match="expected a choice by the 'vint' row"):
+        tool.incumbent_row(earlier, "vint")
+
+
+def test_the_v3_choice_names_the_shipped_incumbent(load_tool):
+    """The v3 choice kept ``builtin:imagenav``: its chosen row is the shipped checkpoint, so later probes may take
+    the incumbent from it (``--incumbent-from``)."""
+    from fpg_gym.policies import checkpoint_sha256
+
+    row = load_tool("choose_imagenav_checkpoint").incumbent_row(
+        ROOT / "docs" / "results" / "imagenav_checkpoint_choice_v3.json", "nomad")
+    assert row["candidate_sha256"] == checkpoint_sha256("builtin:imagenav") and row["episodes"] == 48
