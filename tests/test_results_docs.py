@@ -268,6 +268,8 @@ NAV_CHOICE = "imagenav_checkpoint_choice.json"  # tools/choose_imagenav_checkpoi
 NAV_CHOICE_V3 = "imagenav_checkpoint_choice_v3.json"  # the v3 data probe: the shipped NoMaD-style one vs v3's
 VINT_CHOICE_V3 = "imagenav_vint_choice_v3.json"  # ... and the ViNT-style baseline (--method vint)
 NAV_V3_TRAIN = "imagenav_v3_probe_training.json"  # the v3 probe's collection and training summaries
+NAV_CHOICE_V4 = "imagenav_checkpoint_choice_v4.json"  # the v4 probe (goal never hidden) against the shipped one
+NAV_V4_TRAIN = "imagenav_v4_probe_training.json"  # ... and its training summary
 NAV_STABLE_NOW = "imagenav_eval_stable.json"  # the full row with the stable step at the study's gamma
 NAV_ABL_NOW = "imagenav_ablation.json"  # the v2 ablation rows, the same episodes as the table's
 #: (row, minus row) pairs of the paired ablation table of the step-18,000 page (docs/history/imagenav_v2_step18000.md)
@@ -1260,6 +1262,21 @@ NUMBERS += [
     Num(PI, "12,000", NAV_V3_TRAIN, "vint/steps", fx(","), "for {} steps (final loss 0.2219)"),
     Num(PI, "0.2219", NAV_V3_TRAIN, "vint/final_loss", fx(".4f"), "steps (final loss {}). On the 48"),
     Num(PI, "48", NAV_CHOICE_V3, "rows/0/episodes", d, "On the {} validation episodes:"),
+    Num(PI, "5,130", NAV_V4_TRAIN, "nomad/elapsed_s", fx(",.0f"), "The run took {} s for 12,000 steps"),
+    Num(PI, "12,000", NAV_V4_TRAIN, "nomad/steps", fx(","), "5,130 s for {} steps on 2 cores"),
+    Num(PI, "0.0718", NAV_V4_TRAIN, "nomad/final_loss", fx(".4f"), "final loss {}, action 0.0238"),
+    Num(PI, "0.0238", NAV_V4_TRAIN, "nomad/final_action_loss", fx(".4f"), "0.0718, action {}, against"),
+    Num(PI, "0.0730", NAV_V3_TRAIN, "nomad/final_loss", fx(".4f"), "against v3's\n{} and 0.0257"),
+    Num(PI, "0.0257", NAV_V3_TRAIN, "nomad/final_action_loss", fx(".4f"), "0.0730 and {} after 24,000"),
+    Num(PI, "0", NAV_V4_TRAIN, "nomad/train_config/goal_mask_prob", f0, "--keep-every 3000 --goal-mask-prob {}\n"),
+    Num(PI, "48", NAV_CHOICE_V4, "rows/1/episodes", d, "On the {}\nvalidation episodes, beside"),
+    Num(PI, "0.521", NAV_CHOICE_V4, "rows/1/success_rate", f3, "more often than `builtin:imagenav` ({} against"),
+    Num(PI, "0.312", NAV_CHOICE_V4, "rows/0/success_rate", f3, "(0.521 against {}) but collides"),
+    Num(PI, "2.06", NAV_CHOICE_V4, "rows/1/collisions", f2, "more ({} against 0.98 per episode)"),
+    Num(PI, "0.98", NAV_CHOICE_V4, "rows/0/collisions", f2, "(2.06 against {} per episode)"),
+    Num(PI, "0.521", NAV_CHOICE_V3, "rows/2/success_rate", f3, "validation success\n  exactly ({} both)"),
+    Num(PI, "2.06", NAV_CHOICE_V4, "rows/1/collisions", f2, "collisions either ({} against v3's 1.77"),
+    Num(PI, "1.77", NAV_CHOICE_V3, "rows/2/collisions", f2, "(2.06 against v3's {}; the intervals"),
     Num(PI, "0.312", NAV_CHOICE_V3, "rows/0/success_rate", f3, "validation success from {} to 0.521"),
     Num(PI, "0.521", NAV_CHOICE_V3, "rows/2/success_rate", f3, "from 0.312 to {} at step 24,000"),
     Num(PI, "0.98", NAV_CHOICE_V3, "rows/0/collisions", f2, "from {} to 1.77 per episode"),
@@ -1816,6 +1833,24 @@ def imagenav_choice_v3(r: Results, name: str) -> list[Block]:
     return [lines]
 
 
+def imagenav_choice_v4(r: Results) -> list[Block]:
+    """docs/policies_imagenav.md, the v4 probe: the shipped checkpoint (the incumbent), v3's step 24,000 for
+    comparison (from the v3 choice) and the v4 run's candidate, on the validation routes."""
+    v3, v4 = r[NAV_CHOICE_V3], r[NAV_CHOICE_V4]
+    lines = ["| checkpoint | data (episodes) | goal hidden in training | training step | success rate [95% CI] "
+             "| collisions / episode [95% CI] | episodes | sha256 | chosen |", "|---" * 9 + "|"]
+    rows = [(v4["rows"][0], "600", "0.5", "yes" if v4["rows"][0]["candidate_sha256"] == v4["chosen_sha256"] else "no"),
+            (v3["rows"][2], "2,400", "0.5", "not a candidate (v3 probe)"),
+            (v4["rows"][1], "2,400", "0", "yes" if v4["rows"][1]["candidate_sha256"] == v4["chosen_sha256"] else "no")]
+    for row, data, hidden, chosen in rows:
+        path = Path(row["candidate"])
+        lines.append(f"| `{path.parent.parent.name}/{path.name}` | {data} | {hidden} | {row['train_step']:,} "
+                     f"| {row['success_rate']:.3f} {_ci(row['success_rate_ci'], '.3f')} "
+                     f"| {row['collisions']:.2f} {_ci(row['collisions_ci'], '.2f')} | {row['episodes']} "
+                     f"| `{row['candidate_sha256'][:12]}` | {chosen} |")
+    return [lines]
+
+
 def _nav_episodes(row: dict, key: str) -> list[float]:
     """One row's per-episode values, routes in name order, repeats in order."""
     return [float(v) for route in sorted(row["by_route"]) for v in row["by_route"][route][key]]
@@ -2220,6 +2255,7 @@ TABLES: list[Table] = [
     Table("docs/policies_imagenav.md", imagenav_checkpoint_choice, NAV_CHOICE, "rows/1/collisions"),
     Table(PI, bound(imagenav_choice_v3, NAV_CHOICE_V3), NAV_CHOICE_V3, "rows/2/collisions"),
     Table(PI, bound(imagenav_choice_v3, VINT_CHOICE_V3), VINT_CHOICE_V3, "rows/2/success_rate"),
+    Table(PI, imagenav_choice_v4, NAV_CHOICE_V4, "rows/1/collisions"),
     Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
     Table(IN_NOW, bound(imagenav_groups, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
     Table(IN_NOW, imagenav_ablation_paired_now, NAV_ABL_NOW,
