@@ -140,5 +140,6 @@ def test_cli_goal_mask_prob_reaches_the_training_config(tmp_path, capsys):
     capsys.readouterr()
     assert main(["train", "maze2d", "--data", str(store), "--out", str(tmp_path / "m"), "--goal-mask-prob", "0"]) == 2
     assert "--goal-mask-prob applies only to imagenav, not maze2d" in capsys.readouterr().err
-    assert main(["train", "imagenav", "--data", str(store), "--out", str(tmp_path / "b"), "--goal-mask-prob", "1.5"]) == 2
+    bad = ["train", "imagenav", "--data", str(store), "--out", str(tmp_path / "b"), "--goal-mask-prob", "1.5"]
+    assert main(bad) == 2
     assert "goal_mask_prob must be None or in [0, 1], got 1.5" in capsys.readouterr().err
