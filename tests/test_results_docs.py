@@ -1826,11 +1826,15 @@ def imagenav_choice_v3(r: Results, name: str) -> list[Block]:
         data = "2,400" if label.startswith(("nomad_v3/", "vint_v3/")) else "600"  # the v3 runs' store, or v2's
         step = "—" if row["train_step"] is None else f"{row['train_step']:,}"
         chosen = "yes" if row["candidate_sha256"] == t["chosen_sha256"] else "no"
-        lines.append(f"| `{label}` | {data} | {step} "
-                     f"| {row['success_rate']:.3f} {_ci(row['success_rate_ci'], '.3f')} "
-                     f"| {row['collisions']:.2f} {_ci(row['collisions_ci'], '.2f')} | {row['episodes']} "
-                     f"| `{row['candidate_sha256'][:12]}` | {chosen} |")
+        lines.append(f"| `{label}` | {data} | {step} | {_choice_cells(row, chosen)} |")
     return [lines]
+
+
+def _choice_cells(row: dict, chosen: str) -> str:
+    """A choice row's success, collisions, episodes, sha256 and chosen cells."""
+    return (f"{row['success_rate']:.3f} {_ci(row['success_rate_ci'], '.3f')} "
+            f"| {row['collisions']:.2f} {_ci(row['collisions_ci'], '.2f')} | {row['episodes']} "
+            f"| `{row['candidate_sha256'][:12]}` | {chosen}")
 
 
 def imagenav_choice_v4(r: Results) -> list[Block]:
@@ -1839,15 +1843,16 @@ def imagenav_choice_v4(r: Results) -> list[Block]:
     v3, v4 = r[NAV_CHOICE_V3], r[NAV_CHOICE_V4]
     lines = ["| checkpoint | data (episodes) | goal hidden in training | training step | success rate [95% CI] "
              "| collisions / episode [95% CI] | episodes | sha256 | chosen |", "|---" * 9 + "|"]
-    rows = [(v4["rows"][0], "600", "0.5", "yes" if v4["rows"][0]["candidate_sha256"] == v4["chosen_sha256"] else "no"),
+    def chosen(row: dict) -> str:
+        return "yes" if row["candidate_sha256"] == v4["chosen_sha256"] else "no"
+
+    rows = [(v4["rows"][0], "600", "0.5", chosen(v4["rows"][0])),
             (v3["rows"][2], "2,400", "0.5", "not a candidate (v3 probe)"),
-            (v4["rows"][1], "2,400", "0", "yes" if v4["rows"][1]["candidate_sha256"] == v4["chosen_sha256"] else "no")]
-    for row, data, hidden, chosen in rows:
+            (v4["rows"][1], "2,400", "0", chosen(v4["rows"][1]))]
+    for row, data, hidden, mark in rows:
         path = Path(row["candidate"])
         lines.append(f"| `{path.parent.parent.name}/{path.name}` | {data} | {hidden} | {row['train_step']:,} "
-                     f"| {row['success_rate']:.3f} {_ci(row['success_rate_ci'], '.3f')} "
-                     f"| {row['collisions']:.2f} {_ci(row['collisions_ci'], '.2f')} | {row['episodes']} "
-                     f"| `{row['candidate_sha256'][:12]}` | {chosen} |")
+                     f"| {_choice_cells(row, mark)} |")
     return [lines]
 
 

@@ -197,17 +197,17 @@ def main(argv: list[str] | None = None) -> int:
         earlier = json.loads(Path(args.reuse_closed_loop).read_text())
         if earlier["checkpoint_sha256"] != result["checkpoint_sha256"]:
             parser.error(f"{args.reuse_closed_loop} was measured on other checkpoints: {earlier['checkpoint_sha256']}")
-    if args.closed_loop:
-        run_rows = closed_loop(args, policies)
-        if earlier is None:
+    run_rows = closed_loop(args, policies) if args.closed_loop else None
+    if earlier is None:
+        if run_rows is not None:
             result["closed_loop"] = run_rows
-        else:
-            result["closed_loop"], copied = merge_closed_loop(earlier["closed_loop"], run_rows)
-            result["closed_loop_from"] = {"command": earlier["command"], "elapsed_s": earlier["elapsed_s"],
-                                          "copied_probes": copied}
-    elif earlier is not None:
-        result["closed_loop"] = earlier["closed_loop"]
+    else:
         result["closed_loop_from"] = {"command": earlier["command"], "elapsed_s": earlier["elapsed_s"]}
+        if run_rows is None:
+            result["closed_loop"] = earlier["closed_loop"]
+        else:
+            result["closed_loop"], result["closed_loop_from"]["copied_probes"] = merge_closed_loop(
+                earlier["closed_loop"], run_rows)
     result["elapsed_s"] = time.perf_counter() - start
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     write_json_file(result, args.json)
