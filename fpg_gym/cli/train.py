@@ -51,6 +51,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--goal-mask-prob", type=float, default=None,
                        help="imagenav: probability of hiding the goal in a training window (default: NoMaD's 0.5 "
                             "for diffusion, 0 for regression)")
+    train.add_argument("--prediction", default=None, choices=["epsilon", "sample"],
+                       help="imagenav diffusion: what the U-Net outputs, the noise (epsilon, NoMaD's, the default) "
+                            "or the clean waypoint chunk (sample)")
     train.set_defaults(func=run)
 
 
@@ -61,6 +64,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")
     if args.goal_mask_prob is not None and args.env != "imagenav":
         raise ValueError(f"--goal-mask-prob applies only to imagenav, not {args.env}")
+    if args.prediction is not None and (args.env != "imagenav" or args.kind != "diffusion"):
+        raise ValueError(f"--prediction applies only to imagenav --kind diffusion, not {args.env} --kind {args.kind}")
     check_run_folder(args.out, args.resume, args.force)  # before any data is loaded
     if args.env == "imagenav":
         from fpg_gym.tasks.imagenav.train import ImageNavTrainConfig, train_imagenav
@@ -70,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
         cfg = ImageNavTrainConfig(kind=args.kind, encoder=args.encoder, seed=args.seed, overwrite=args.force,
                                   keep_every=args.keep_every, target_windows=args.target_windows,
                                   goal_mask_prob=args.goal_mask_prob,
+                                  policy={} if args.prediction is None else {"prediction": args.prediction},
                                   **{**TRAIN_DEFAULTS[f"imagenav/{args.kind}"], **given})
         summary = train_imagenav(args.data, args.out, cfg, resume=args.resume, progress=True)
         write_json(summary)

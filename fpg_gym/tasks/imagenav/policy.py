@@ -20,7 +20,10 @@ Architecture (NoMaD's public description):
 * a temporal-distance head (MLP on C) predicting the number of env steps to the goal;
 * a :class:`~fpg_gym.policies.unet1d.ConditionalUnet1D` (down_dims 64, 128, 256, kernel 3) over
   ``horizon = 8`` waypoints with C as global FiLM condition; DDPM with 10 training steps (squaredcos_cap_v2),
-  sampled by default with DDIM in 4 steps (:meth:`ImageNavDiffusionPolicy.sampler_defaults`).
+  sampled by default with DDIM in 4 steps (:meth:`ImageNavDiffusionPolicy.sampler_defaults`). The U-Net predicts
+  the noise (``prediction = "epsilon"``, NoMaD's) or the clean chunk (``prediction = "sample"``); either way
+  :meth:`~ImageNavDiffusionPolicy.predict_eps` returns the noise prediction the sampler and FDS work on, for
+  ``"sample"`` ``eps = (x_t - sqrt(abar_t) x0_hat) / sqrt(1 - abar_t)``.
 
 Encoders (``encoder`` config field):
 
@@ -74,12 +77,15 @@ __all__ = [
     "ImageNavRegressionAgent",
     "ImageNavRegressionConfig",
     "ImageNavRegressionPolicy",
+    "PREDICTIONS",
     "SmallConvEncoder",
     "images_to_float",
     "imagenav_sampler_config",
 ]
 
 ENCODERS = ("small", "efficientnet_b0")
+#: what the U-Net of :class:`ImageNavDiffusionPolicy` outputs (``ImageNavPolicyConfig.prediction``)
+PREDICTIONS = ("epsilon", "sample")
 
 #: NoMaD's noise schedule: 10 DDPM training steps, squaredcos_cap_v2, x0 clipped to [-1, 1].
 IMAGENAV_SCHEDULER: dict = {
@@ -141,9 +147,12 @@ class ImageNavPolicyConfig(ImageNavEncoderFields):
     scheduler: dict = field(default_factory=lambda: dict(IMAGENAV_SCHEDULER))
     inference_scheduler: str = "ddim"
     num_inference_steps: int = 4
+    prediction: str = "epsilon"  # what the U-Net outputs: "epsilon" (NoMaD) or "sample" (the clean chunk)
 
     def __post_init__(self) -> None:
         self._check()
+        if self.prediction not in PREDICTIONS:
+            raise ValueError(f"prediction must be one of {PREDICTIONS}, got {self.prediction!r}")
         if self.inference_scheduler not in ("ddpm", "ddim"):
             raise ValueError(f"inference_scheduler must be 'ddpm' or 'ddim', got {self.inference_scheduler!r}")
 
@@ -484,6 +493,8 @@ class ImageNavDiffusionPolicy(_ImageNavCommon, NativePolicy):
         self.vision = ImageNavEncoder(config)
         unet_cfg = UNet1DConfig.from_dict({**config.unet, "input_dim": 2, "global_cond_dim": config.token_dim})
         self.model = ConditionalUnet1D(unet_cfg)
+        # abar_t of the training schedule, for prediction="sample" (not saved: it follows from the config)
+        self.register_buffer("alphas_cumprod", self.scheduler.alphas_cumprod.detach().clone(), persistent=False)
 
     def sampler_defaults(self) -> dict[str, Any]:
         """``FPGConfig`` settings of the policy's own sampler (NoMaD: DDIM, 4 steps)."""
@@ -514,7 +525,21 @@ class ImageNavDiffusionPolicy(_ImageNavCommon, NativePolicy):
         return self.vision(frames, goal, mask)
 
     def predict_eps(self, noisy_actions: torch.Tensor, timesteps: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
-        return self.model(noisy_actions, timesteps, global_cond=cond)
+        """The noise prediction ``(B, H, 2)`` at ``noisy_actions`` (what the sampler and FDS use).
+
+        With ``prediction = "sample"`` the U-Net's clean-chunk estimate ``x0_hat`` is turned into the noise it
+        implies, ``(x_t - sqrt(abar_t) x0_hat) / sqrt(1 - abar_t)`` (differentiable, so FDS is unchanged in form).
+        """
+        output = self.model(noisy_actions, timesteps, global_cond=cond)
+        if self.config.prediction == "epsilon":
+            return output
+        abar = self._abar(timesteps, noisy_actions)
+        return (noisy_actions - abar.sqrt() * output) / (1.0 - abar).sqrt()
+
+    def _abar(self, timesteps: torch.Tensor | int, like: torch.Tensor) -> torch.Tensor:
+        """``abar_t`` as ``(B or 1, 1, 1)`` in ``like``'s dtype and device."""
+        steps = torch.as_tensor(timesteps, device=self.alphas_cumprod.device).to(torch.long).reshape(-1)
+        return self.alphas_cumprod[steps].to(device=like.device, dtype=like.dtype).reshape(-1, 1, 1)
 
     def distance_from_cond(self, cond: torch.Tensor) -> torch.Tensor:
         """Temporal distance head on C: ``(B,)`` env steps."""

@@ -20,8 +20,9 @@ Training windows (:class:`ImageNavWindows`), for a frame ``t`` drawn uniformly f
   training), so the targets include the injected noise, which a diffusion policy learns to reproduce.
 
 Loss (NoMaD's form): ``(1 - alpha) * L_action + alpha * L_dist`` with ``alpha = distance_weight``. ``L_action`` is
-the epsilon-prediction MSE (diffusion; DDPM with 10 train steps) or, for the regression baseline, the MSE of the
-normalised cumulative waypoint positions (ViNT's). ``L_dist`` is the MSE of the distance head in env steps over
+the epsilon-prediction MSE (diffusion; DDPM with 10 train steps), the clean-chunk MSE for a diffusion policy with
+``prediction = "sample"``, or, for the regression baseline, the MSE of the normalised cumulative waypoint
+positions (ViNT's). ``L_dist`` is the MSE of the distance head in env steps over
 the samples whose goal is *not* masked. NoMaD uses ``alpha = 1e-4`` with its long GPU schedule; the default here
 is ``0.01`` so the distance head (which the topological localiser relies on) trains within a CPU budget.
 
@@ -295,7 +296,10 @@ def imagenav_loss(policy: ImageNavDiffusionPolicy | ImageNavRegressionPolicy, ba
         noise = torch.randn(actions.shape, generator=generator, dtype=actions.dtype)
         t = torch.randint(0, scheduler.config.num_train_timesteps, (actions.shape[0],), generator=generator)
         noisy = scheduler.add_noise(actions, noise, t)
-        action_loss = (policy.predict_eps(noisy, t, cond) - noise).pow(2).mean()
+        if policy.config.prediction == "sample":  # the U-Net regresses the clean chunk at every noise level
+            action_loss = (policy.model(noisy, t, global_cond=cond) - actions).pow(2).mean()
+        else:
+            action_loss = (policy.predict_eps(noisy, t, cond) - noise).pow(2).mean()
         dist_pred = policy.vision.distance(cond)
     else:
         deltas, dist_pred = policy(batch.frames, batch.goal, batch.goal_mask)
