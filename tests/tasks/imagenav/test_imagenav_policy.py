@@ -188,6 +188,55 @@ def test_predict_distance_shapes():
         policy.predict_distance(obs, nodes[:, :50])
 
 
+def test_sample_prediction_returns_the_noise_its_clean_chunk_implies():
+    """``prediction="sample"``: the U-Net outputs x0_hat; predict_eps inverts x_t = sqrt(abar) x0 + sqrt(1-abar) eps."""
+    policy = tiny_policy(prediction="sample").double()
+    assert "alphas_cumprod" not in policy.state_dict()  # follows from the config, not saved
+    noisy, cond = torch.randn(3, 8, 2, dtype=torch.float64), torch.randn(3, 32, dtype=torch.float64)
+    steps = torch.tensor([9, 4, 0])
+    with torch.no_grad():
+        clean = policy.model(noisy, steps, global_cond=cond)
+        eps = policy.predict_eps(noisy, steps, cond)
+    abar = policy.scheduler.alphas_cumprod.double()[steps].reshape(-1, 1, 1)
+    torch.testing.assert_close(abar.sqrt() * clean + (1 - abar).sqrt() * eps, noisy, rtol=0, atol=1e-10)
+    with torch.no_grad():  # one timestep for the whole batch, as the sampler passes it
+        torch.testing.assert_close(policy.predict_eps(noisy, torch.tensor(4), cond)[1], eps[1])
+    # the default still returns the U-Net's output as the noise
+    eps_policy = tiny_policy()
+    with torch.no_grad():
+        x = torch.randn(2, 8, 2)
+        c = torch.randn(2, 32)
+        assert torch.equal(eps_policy.predict_eps(x, torch.tensor([3, 3]), c),
+                           eps_policy.model(x, torch.tensor([3, 3]), global_cond=c))
+    with pytest.raises(ValueError, match=r"prediction must be one of \('epsilon', 'sample'\), got 'v'"):
+        ImageNavPolicyConfig(prediction="v")
+
+
+def test_sample_prediction_trains_on_the_clean_chunk_and_samples(tmp_path):
+    """The loss of a sample-predicting policy is the clean-chunk MSE; it saves, loads and samples like NoMaD's."""
+    store = write_store(tmp_path / "d.zarr", episodes=2, length=20)
+    windows = ImageNavWindows(load_imagenav_store(store), goal_mask_prob=0.0)
+    batch = windows.sample(8, torch.Generator().manual_seed(1))
+    policy = tiny_policy(prediction="sample")
+    generator = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        _, parts = imagenav_loss(policy, batch, generator, 0.0)
+        replay = torch.Generator().manual_seed(0)  # the same draws as the loss: noise, then timesteps
+        noise = torch.randn(batch.deltas.shape, generator=replay)
+        steps = torch.randint(0, 10, (8,), generator=replay)
+        noisy = policy.scheduler.add_noise(batch.deltas, noise, steps)
+        cond = policy.vision(batch.frames, batch.goal, batch.goal_mask)
+        expected = (policy.model(noisy, steps, global_cond=cond) - batch.deltas).pow(2).mean()
+    assert parts["action_loss"] == pytest.approx(float(expected), rel=1e-6)
+    policy.save(tmp_path / "ckpt")
+    loaded = load_policy(tmp_path / "ckpt")
+    assert loaded.config.prediction == "sample"
+    agent = FPGPolicyWrapper(loaded, None, imagenav_sampler_config(loaded, num_candidates=2, seed=0))
+    obs = random_obs(np.random.default_rng(2), n=2)
+    action, _ = agent.predict(obs)
+    assert action.shape == (2, 2) and np.isfinite(action).all()
+
+
 def test_save_load_round_trip(tmp_path):
     policy = tiny_policy(seed=5)
     policy.save(tmp_path / "ckpt")

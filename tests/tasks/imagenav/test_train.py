@@ -143,3 +143,20 @@ def test_cli_goal_mask_prob_reaches_the_training_config(tmp_path, capsys):
     bad = ["train", "imagenav", "--data", str(store), "--out", str(tmp_path / "b"), "--goal-mask-prob", "1.5"]
     assert main(bad) == 2
     assert "goal_mask_prob must be None or in [0, 1], got 1.5" in capsys.readouterr().err
+
+
+def test_cli_prediction_reaches_the_policy_config(tmp_path, capsys):
+    from fpg_gym.cli.main import main
+
+    store = write_store(tmp_path / "d96.zarr", episodes=1, length=8, size=96)
+    out = tmp_path / "run"
+    assert main(["train", "imagenav", "--data", str(store), "--out", str(out), "--batch-size", "2", "--steps", "1",
+                 "--prediction", "sample"]) == 0
+    assert load_policy(out).config.prediction == "sample"
+    assert json.loads((out / "train_summary.json").read_text())["train_config"]["policy"] == {"prediction": "sample"}
+    capsys.readouterr()
+    bad = ["train", "imagenav", "--kind", "regression", "--data", str(store), "--out", str(tmp_path / "r"),
+           "--prediction", "sample"]
+    assert main(bad) == 2
+    assert "--prediction applies only to imagenav --kind diffusion, not imagenav --kind regression" in \
+        capsys.readouterr().err
