@@ -10,7 +10,10 @@ evaluated, is this: a later candidate replaces the incumbent only if its ``nomad
 collisions per episode are not higher. Among several such candidates, the highest success wins, and on a tie the
 one listed first. Every eval must be of the ``nomad`` row on the validation routes (``--route-set validation``),
 with the same routes, repeats and seeds, because this is a choice. The JSON records each candidate with its
-sha256, the rule and the chosen sha256.
+sha256, the rule and the chosen sha256. Where the eval holds its episodes (``by_route``), a row also says where
+the collisions are, outside the rule: ``collision_episodes``, the fraction of episodes with at least one
+collision, and ``capped_episodes``, the fraction that ended at the env's collision cap (``max_collisions``,
+``collision_cap``), with the share of all collisions those hold (``collisions_in_capped``).
 
 ``--incumbent-from CHOICE.json`` takes the incumbent's row from an earlier choice JSON of this tool (its chosen
 row, the checkpoint shipped since) instead of evaluating it again; every eval given is then a candidate::
@@ -54,12 +57,35 @@ def candidate_row(path: Path, method: str = "nomad") -> dict:
     overall = table["methods"][method]["overall"]
     key = METHODS[method]
     step = re.search(r"step_(\d+)", str(settings[key]))
-    return {"candidate": settings[key], "candidate_sha256": settings[f"{key}_sha256"],
-            "train_step": int(step.group(1)) if step else None,
-            "success_rate": overall["success"]["mean"], "success_rate_ci": overall["success"]["ci"],
-            "collisions": overall["collisions"]["mean"], "collisions_ci": overall["collisions"]["ci"],
-            "episodes": overall["success"]["n"], "routes": table["routes"], "repeats": table["repeats"],
-            "seeds": table["seeds"], "eval_json": path.name}
+    row = {"candidate": settings[key], "candidate_sha256": settings[f"{key}_sha256"],
+           "train_step": int(step.group(1)) if step else None,
+           "success_rate": overall["success"]["mean"], "success_rate_ci": overall["success"]["ci"],
+           "collisions": overall["collisions"]["mean"], "collisions_ci": overall["collisions"]["ci"],
+           "episodes": overall["success"]["n"], "routes": table["routes"], "repeats": table["repeats"],
+           "seeds": table["seeds"], "eval_json": path.name}
+    if "by_route" in table["methods"][method]:
+        row.update(collision_structure(table["methods"][method]["by_route"], env_collision_cap()))
+    return row
+
+
+def collision_structure(by_route: dict, cap: int) -> dict:
+    """Where one row's collisions are: episodes with any, episodes ended at the ``cap``, and those's share of all."""
+    counts = [float(c) for route in sorted(by_route) for c in by_route[route]["collisions"]]
+    if not counts:
+        raise ValueError("expected at least one episode in by_route, got none")
+    capped = [c for c in counts if c >= cap]
+    return {"collision_cap": cap, "collision_episodes": sum(c > 0 for c in counts) / len(counts),
+            "capped_episodes": len(capped) / len(counts),
+            "collisions_in_capped": sum(capped) / sum(counts) if sum(counts) else 0.0}
+
+
+def env_collision_cap() -> int:
+    """``fpg/ImageNav-v0``'s default ``max_collisions`` (the evaluation does not change it)."""
+    import inspect
+
+    from fpg_gym.tasks.imagenav.env import ImageNavEnv
+
+    return int(inspect.signature(ImageNavEnv.__init__).parameters["max_collisions"].default)
 
 
 def choose(rows: list[dict]) -> dict:

@@ -106,3 +106,21 @@ def test_the_v3_choice_names_the_shipped_incumbent(load_tool):
     row = load_tool("choose_imagenav_checkpoint").incumbent_row(
         ROOT / "docs" / "results" / "imagenav_checkpoint_choice_v3.json", "nomad")
     assert row["candidate_sha256"] == checkpoint_sha256("builtin:imagenav") and row["episodes"] == 48
+
+
+def test_rows_say_where_the_collisions_are(tmp_path, load_tool):
+    """With the eval's episodes, a row counts episodes with a collision and those ended at the env's cap."""
+    tool = load_tool("choose_imagenav_checkpoint")
+    assert tool.env_collision_cap() == 10
+    by_route = {"val-1": {"collisions": [0.0, 10.0]}, "val-0": {"collisions": [1.0, 0.0, 12.0, 2.0]}}
+    assert tool.collision_structure(by_route, 10) == {
+        "collision_cap": 10, "collision_episodes": 4 / 6, "capped_episodes": 2 / 6, "collisions_in_capped": 22 / 25}
+    assert tool.collision_structure({"val-0": {"collisions": [0.0]}}, 10)["collisions_in_capped"] == 0.0
+    with pytest.raises(ValueError, match="at least one episode"):
+        tool.collision_structure({}, 10)
+    path = _eval_json(tmp_path / "e.json", "nomad", "x", 0.5, 2.0)
+    assert "capped_episodes" not in tool.candidate_row(path)  # an eval without its episodes: no such keys
+    table = json.loads(path.read_text())
+    table["methods"]["nomad"]["by_route"] = by_route
+    path.write_text(json.dumps(table))
+    assert tool.candidate_row(path)["capped_episodes"] == 2 / 6
