@@ -529,6 +529,9 @@ class ImageNavDiffusionPolicy(_ImageNavCommon, NativePolicy):
 
         With ``prediction = "sample"`` the U-Net's clean-chunk estimate ``x0_hat`` is turned into the noise it
         implies, ``(x_t - sqrt(abar_t) x0_hat) / sqrt(1 - abar_t)`` (differentiable, so FDS is unchanged in form).
+        The head weight ``W`` (:attr:`head_weight`) then maps the head input to ``x0_hat``, so the noise's
+        dependence on it is ``-sqrt(abar_t / (1 - abar_t)) W``: FPG-OPS' normal ``W W^T eps`` has the right direction
+        at every step (a per-step scalar away), and its lifted step ``W W^T u`` a per-step length factor.
         """
         output = self.model(noisy_actions, timesteps, global_cond=cond)
         if self.config.prediction == "epsilon":
