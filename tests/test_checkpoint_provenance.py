@@ -1,5 +1,6 @@
 """Every results JSON records the sha256 of the checkpoint it names, and that is the checkpoint shipped now
-(or, for ``bench loaders``, the committed test fixture).
+(or, for ``bench loaders``, the committed test fixture; or, for a run folder, a candidate that a committed
+checkpoint choice evaluated: a probe's checkpoint, kept outside the package).
 
 Results of a replaced checkpoint live in ``docs/results/history/<name>/`` beside that checkpoint's model card
 (``MODEL_CARD.md``, or one ``MODEL_CARD_<name>.md`` per checkpoint where several were replaced together; each
@@ -79,6 +80,18 @@ def _shipped_sha256(source: str) -> str | None:
 HISTORY = RESULTS / "history"
 
 
+@functools.cache
+def _probe_sha256() -> frozenset[str]:
+    """The sha256 of every candidate a committed checkpoint choice evaluated (``*_choice*.json`` rows).
+
+    A probe's checkpoint stays outside the package, but its choice JSON records it by sha256, so results that
+    describe it (its offline diagnosis, the chosen one's test row before it is shipped) can name it by its run
+    folder: the sha256 still ties them to the one file the choice evaluated.
+    """
+    return frozenset(row["candidate_sha256"] for path in RESULTS.glob("*_choice*.json")
+                     for row in json.loads(path.read_text()).get("rows", []) if "candidate_sha256" in row)
+
+
 def key_of(node: dict, source: str) -> str:
     """The key under which ``node`` names ``source`` (``checkpoint``, ``regression_checkpoint`` or ``policy``)."""
     return next(key for key in KEYS if node.get(key) == source)
@@ -127,9 +140,10 @@ def test_results_record_the_shipped_checkpoint_sha256(path):
             continue  # history that also used another checkpoint retired since, documented in its own folder
         if shipped is not None:
             assert recorded == shipped, f"{path.name}: {source} is not the checkpoint shipped now: re-run its command"
-        else:  # a run folder: documented as byte-identical to a shipped one
+        else:  # a run folder: byte-identical to a shipped one, or a probe's candidate that a choice evaluated
             shipped_now = {_shipped_sha256(f"builtin:{p.name}") for p in (ROOT / "policies" / "builtin").iterdir()}
-            assert recorded in shipped_now, f"{path.name}: {source!r}'s sha256 matches no shipped checkpoint"
+            assert recorded in shipped_now | _probe_sha256(), \
+                f"{path.name}: {source!r}'s sha256 matches no shipped checkpoint and no candidate of a choice JSON"
 
 
 def _git(repo: Path, *args: str) -> None:

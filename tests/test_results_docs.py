@@ -270,6 +270,12 @@ VINT_CHOICE_V3 = "imagenav_vint_choice_v3.json"  # ... and the ViNT-style baseli
 NAV_V3_TRAIN = "imagenav_v3_probe_training.json"  # the v3 probe's collection and training summaries
 NAV_CHOICE_V4 = "imagenav_checkpoint_choice_v4.json"  # the v4 probe (goal never hidden) against the shipped one
 NAV_V4_TRAIN = "imagenav_v4_probe_training.json"  # ... and its training summary
+NAV_CHOICE_V5 = "imagenav_checkpoint_choice_v5.json"  # the v5 probe (the U-Net predicts the clean chunk)
+NAV_V5_TRAIN = "imagenav_v5_probe_training.json"  # ... its training summary
+NAV_V5_NOMAD = "imagenav_eval_v5_nomad.json"  # the chosen v5 candidate's unguided row on the route suite (test)
+NAV_V5_FULL = "imagenav_eval_v5_full.json"  # ... and its full row (FPG-OPS guidance, TFDS blending)
+NAV_DIAG_V4 = "imagenav_diagnosis_v4.json"  # offline errors of v4's and v5's step 12,000 on the held-out frames
+NAV_DIAG_V5 = "imagenav_diagnosis_v5.json"
 NAV_STABLE_NOW = "imagenav_eval_stable.json"  # the full row with the stable step at the study's gamma
 NAV_ABL_NOW = "imagenav_ablation.json"  # the v2 ablation rows, the same episodes as the table's
 #: (row, minus row) pairs of the paired ablation table of the step-18,000 page (docs/history/imagenav_v2_step18000.md)
@@ -1270,6 +1276,49 @@ NUMBERS += [
     Num(PI, "0.0257", NAV_V3_TRAIN, "nomad/final_action_loss", fx(".4f"), "0.0730 and {} after 24,000"),
     Num(PI, "0", NAV_V4_TRAIN, "nomad/train_config/goal_mask_prob", f0, "--keep-every 3000 --goal-mask-prob {}\n"),
     Num(PI, "48", NAV_CHOICE_V4, "rows/1/episodes", d, "On the {}\nvalidation episodes, beside"),
+    Num(PI, "3,947", NAV_V5_TRAIN, "nomad/elapsed_s", fx(",.0f"), "The run took {} s for 12,000 steps"),
+    Num(PI, "12,000", NAV_V5_TRAIN, "nomad/steps", fx(","), "3,947 s for {} steps on 2 cores"),
+    Num(PI, "0.0639", NAV_V5_TRAIN, "nomad/final_loss", fx(".4f"), "(final loss {}, action 0.0159;"),
+    Num(PI, "0.0159", NAV_V5_TRAIN, "nomad/final_action_loss", fx(".4f"), "0.0639, action {}; the action loss"),
+    Num(PI, "0", NAV_V5_TRAIN, "nomad/train_config/goal_mask_prob", f0, "--goal-mask-prob {} --prediction sample"),
+    Num(PI, "0.000024", NAV_V5_TRAIN, "schedule/abar_last", fx(".6f"), "training step `abar` is {}, so the"),
+    Num(PI, "204", NAV_V5_TRAIN, "schedule/x0_amplification_last", fx(".0f"), "error\namplified {} times"),
+    Num(PI, "48", NAV_CHOICE_V5, "rows/1/episodes", d, "On the {} validation episodes, beside v4's"),
+    Num(PI, "0.562", NAV_CHOICE_V5, "rows/1/success_rate", f3, "`builtin:imagenav` ({} against 0.312) and"),
+    Num(PI, "0.312", NAV_CHOICE_V5, "rows/0/success_rate", f3, "(0.562 against {}) and\n  does not"),
+    Num(PI, "0.96", NAV_CHOICE_V5, "rows/1/collisions", f2, "collide more ({} against 0.98 per episode)"),
+    Num(PI, "0.98", NAV_CHOICE_V5, "rows/0/collisions", f2, "(0.96 against {} per episode), so the rule"),
+    Num(PI, "0.562", NAV_CHOICE_V5, "rows/1/success_rate", f3, "keeps v4's success ({}\n  against 0.521)"),
+    Num(PI, "0.521", NAV_CHOICE_V4, "rows/1/success_rate", f3, "(0.562\n  against {}) and halves"),
+    Num(PI, "0.96", NAV_CHOICE_V5, "rows/1/collisions", f2, "halves its collisions ({} against 2.06 per"),
+    Num(PI, "2.06", NAV_CHOICE_V4, "rows/1/collisions", f2, "(0.96 against {} per episode). Fewer"),
+    Num(PI, "0.417", NAV_CHOICE_V5, "rows/1/collision_episodes", f3, "touch a wall ({}\n  against 0.479)"),
+    Num(PI, "0.479", NAV_CHOICE_V4, "rows/1/collision_episodes", f3, "(0.417\n  against {}), and far"),
+    Num(PI, "10", NAV_CHOICE_V5, "rows/1/collision_cap", d, "collision cap of {} contacts"),
+    Num(PI, "0.042", NAV_CHOICE_V5, "rows/1/capped_episodes", f3, "contacts ({} against 0.125)"),
+    Num(PI, "0.125", NAV_CHOICE_V4, "rows/1/capped_episodes", f3, "(0.042 against {}). Those capped"),
+    Num(PI, "61%", NAV_CHOICE_V4, "rows/1/collisions_in_capped", fx(".0%"), "episodes held {} of v4's collisions"),
+    Num(PI, "0.750", VINT_CHOICE_V3, "rows/2/success_rate", f3, "baseline reaches {} on the same validation"),
+    Num(PI, "512", NAV_DIAG_V5, "offline/held_out/frames", d, "On the same {} held-out frames"),
+    Num(PI, "0.561", NAV_V5_NOMAD, _nav("nomad", "success"), f3, "It reaches {} [0.433, 0.682] success"),
+    Num(PI, "[0.433, 0.682]", NAV_V5_NOMAD, "methods/nomad/overall/success/ci", lambda v: _ci(v, ".3f"),
+        "0.561 {} success with"),
+    Num(PI, "1.47", NAV_V5_NOMAD, _nav("nomad", "collisions"), f2, "success with {} [0.70, 2.24] collisions"),
+    Num(PI, "[0.70, 2.24]", NAV_V5_NOMAD, "methods/nomad/overall/collisions/ci", lambda v: _ci(v, ".2f"),
+        "1.47 {} collisions per episode"),
+    Num(PI, "57", NAV_V5_NOMAD, "methods/nomad/overall/n", d, "per episode over {} episodes, against"),
+    Num(PI, "0.211", NAV_NOW, _nav("nomad", "success"), f3, "the shipped v2's {} / 1.16 and"),
+    Num(PI, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "v2's 0.211 / {} and the ViNT"),
+    Num(PI, "0.737", NAV_NOW, _nav("vint", "success"), f3, "baseline's {} / 0.26 on the same"),
+    Num(PI, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "0.737 / {} on the same episodes"),
+    Num(PI, "0.042", NAV_DIAG_V5, "offline/held_out/diffusion DDPM-10/mean_exec_err/mean", f3,
+        "baseline's prediction ({} m both)"),
+    Num(PI, "0.042", NAV_DIAG_V5, "offline/held_out/regression/exec_err/mean", f3, "prediction ({} m both)"),
+    Num(PI, "0.050", NAV_DIAG_V5, "offline/held_out/diffusion DDIM-4/mean_exec_err/mean", f3,
+        "closer than v4's and v2's ({} m against 0.059"),
+    Num(PI, "0.059", NAV_DIAG_V4, "offline/held_out/diffusion DDIM-4/mean_exec_err/mean", f3,
+        "(0.050 m against {}\nand 0.055)"),
+    Num(PI, "0.055", NAV_DIAG, "offline/held_out/diffusion DDIM-4/mean_exec_err/mean", f3, "0.059\nand {}). This is"),
     Num(PI, "0.521", NAV_CHOICE_V4, "rows/1/success_rate", f3, "more often than `builtin:imagenav` ({} against"),
     Num(PI, "0.312", NAV_CHOICE_V4, "rows/0/success_rate", f3, "(0.521 against {}) but collides"),
     Num(PI, "2.06", NAV_CHOICE_V4, "rows/1/collisions", f2, "more ({} against 0.98 per episode)"),
@@ -1856,6 +1905,54 @@ def imagenav_choice_v4(r: Results) -> list[Block]:
     return [lines]
 
 
+def _collision_cells(row: dict) -> str:
+    """A choice row's 'episodes with a collision' and 'ended at the cap' cells (not recorded for old evals)."""
+    if "capped_episodes" not in row:
+        return "not recorded | not recorded"
+    return f"{row['collision_episodes']:.3f} | {row['capped_episodes']:.3f} ({row['collisions_in_capped']:.0%})"
+
+
+def imagenav_choice_v5(r: Results) -> list[Block]:
+    """docs/policies_imagenav.md, the v5 probe: the shipped checkpoint (the incumbent), v4's candidate for
+    comparison (from the v4 choice) and the v5 run's candidate, on the validation routes."""
+    v4, v5 = r[NAV_CHOICE_V4], r[NAV_CHOICE_V5]
+    lines = ["| checkpoint | data (episodes) | goal hidden in training | U-Net predicts | training step "
+             "| success rate [95% CI] | collisions / episode [95% CI] | episodes with a collision "
+             "| episodes ended at the collision cap (their share of the collisions) | episodes | sha256 | chosen |",
+             "|---" * 12 + "|"]
+
+    def chosen(row: dict) -> str:
+        return "yes" if row["candidate_sha256"] == v5["chosen_sha256"] else "no"
+
+    rows = [(v5["rows"][0], "600", "0.5", "noise", chosen(v5["rows"][0])),
+            (v4["rows"][1], "2,400", "0", "noise", "not a candidate (v4 probe)"),
+            (v5["rows"][1], "2,400", "0", "clean chunk", chosen(v5["rows"][1]))]
+    for row, data, hidden, predicts, mark in rows:
+        path = Path(row["candidate"])
+        lines.append(f"| `{path.parent.parent.name}/{path.name}` | {data} | {hidden} | {predicts} "
+                     f"| {row['train_step']:,} | {row['success_rate']:.3f} {_ci(row['success_rate_ci'], '.3f')} "
+                     f"| {row['collisions']:.2f} {_ci(row['collisions_ci'], '.2f')} | {_collision_cells(row)} "
+                     f"| {row['episodes']} | `{row['candidate_sha256'][:12]}` | {mark} |")
+    return [lines]
+
+
+def imagenav_diagnosis_v5(r: Results) -> list[Block]:
+    """docs/policies_imagenav.md, the v5 probe: offline errors on the held-out frames, shipped / v4 / v5."""
+    columns = [r[NAV_DIAG]["offline"]["held_out"], r[NAV_DIAG_V4]["offline"]["held_out"],
+               r[NAV_DIAG_V5]["offline"]["held_out"]]
+    lines = ["| held-out frames, metres | shipped (v2) | v4, step 12,000 | v5, step 12,000 |", "|---" * 4 + "|"]
+    for sampler in ("DDIM-4", "DDPM-10"):
+        for key, label in (("ade", "waypoint error of a sample (mean over the 8 waypoints)"),
+                           ("exec_err", "executed-waypoint error of a sample"),
+                           ("mean_exec_err", "executed-waypoint error of the mean of the 8 samples"),
+                           ("exec_spread", "spread of the executed waypoint across the samples")):
+            cells = " | ".join(f"{c[f'diffusion {sampler}'][key]['mean']:.3f}" for c in columns)
+            lines.append(f"| NoMaD-style {sampler}: {label} | {cells} |")
+    cells = " | ".join(f"{c['regression']['exec_err']['mean']:.3f}" for c in columns)
+    lines.append(f"| ViNT-style regression (shipped, v3): executed-waypoint error | {cells} |")
+    return [lines]
+
+
 def _nav_episodes(row: dict, key: str) -> list[float]:
     """One row's per-episode values, routes in name order, repeats in order."""
     return [float(v) for route in sorted(row["by_route"]) for v in row["by_route"][route][key]]
@@ -2261,6 +2358,9 @@ TABLES: list[Table] = [
     Table(PI, bound(imagenav_choice_v3, NAV_CHOICE_V3), NAV_CHOICE_V3, "rows/2/collisions"),
     Table(PI, bound(imagenav_choice_v3, VINT_CHOICE_V3), VINT_CHOICE_V3, "rows/2/success_rate"),
     Table(PI, imagenav_choice_v4, NAV_CHOICE_V4, "rows/1/collisions"),
+    Table(PI, imagenav_choice_v5, NAV_CHOICE_V5, "rows/1/capped_episodes"),
+    Table(PI, imagenav_diagnosis_v5, NAV_DIAG_V5, "offline/held_out/diffusion DDIM-4/mean_exec_err/mean"),
+    Table(PI, imagenav_diagnosis_v5, NAV_DIAG_V4, "offline/held_out/diffusion DDPM-10/exec_err/mean"),
     Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
     Table(IN_NOW, bound(imagenav_groups, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
     Table(IN_NOW, imagenav_ablation_paired_now, NAV_ABL_NOW,

@@ -40,13 +40,19 @@ def test_refuses_an_eval_on_the_test_suite(tmp_path, load_tool):
         load_tool("choose_imagenav_checkpoint").candidate_row(path)
 
 
-def test_the_committed_choice_follows_the_rule(load_tool):
-    record = json.loads((ROOT / "docs" / "results" / "imagenav_checkpoint_choice.json").read_text())
+@pytest.mark.parametrize("name", sorted(p.name for p in (ROOT / "docs" / "results").glob("imagenav_*choice*.json")))
+def test_the_committed_choices_follow_the_rule(load_tool, name):
+    record = json.loads((ROOT / "docs" / "results" / name).read_text())
     tool = load_tool("choose_imagenav_checkpoint")
     assert record["rule"] == tool.RULE
     chosen = tool.choose(record["rows"])
     assert (chosen["candidate"], chosen["candidate_sha256"]) == (record["chosen"], record["chosen_sha256"])
-    assert record["rows"][0]["train_step"] == 18000 and record["rows"][0]["episodes"] == 48
+    assert all(row["episodes"] == 48 for row in record["rows"])
+
+
+def test_the_first_choice_compared_steps_18000_and_24000():
+    record = json.loads((ROOT / "docs" / "results" / "imagenav_checkpoint_choice.json").read_text())
+    assert [row["train_step"] for row in record["rows"]] == [18000, 24000]
 
 
 def _eval_json(path: Path, method: str, checkpoint: str, success: float, collisions: float) -> Path:
