@@ -1896,10 +1896,11 @@ def imagenav_choice_v3(r: Results, name: str) -> list[Block]:
     return [lines]
 
 
-def _choice_cells(row: dict, chosen: str) -> str:
-    """A choice row's success, collisions, episodes, sha256 and chosen cells."""
+def _choice_cells(row: dict, chosen: str, after_collisions: str | None = None) -> str:
+    """A choice row's success, collisions, (``after_collisions``,) episodes, sha256 and chosen cells."""
+    extra = "" if after_collisions is None else f" | {after_collisions}"
     return (f"{row['success_rate']:.3f} {_ci(row['success_rate_ci'], '.3f')} "
-            f"| {row['collisions']:.2f} {_ci(row['collisions_ci'], '.2f')} | {row['episodes']} "
+            f"| {row['collisions']:.2f} {_ci(row['collisions_ci'], '.2f')}{extra} | {row['episodes']} "
             f"| `{row['candidate_sha256'][:12]}` | {chosen}")
 
 
@@ -1947,9 +1948,7 @@ def imagenav_choice_v5(r: Results) -> list[Block]:
     for row, data, hidden, predicts, mark in rows:
         path = Path(row["candidate"])
         lines.append(f"| `{path.parent.parent.name}/{path.name}` | {data} | {hidden} | {predicts} "
-                     f"| {row['train_step']:,} | {row['success_rate']:.3f} {_ci(row['success_rate_ci'], '.3f')} "
-                     f"| {row['collisions']:.2f} {_ci(row['collisions_ci'], '.2f')} | {_collision_cells(row)} "
-                     f"| {row['episodes']} | `{row['candidate_sha256'][:12]}` | {mark} |")
+                     f"| {row['train_step']:,} | {_choice_cells(row, mark, _collision_cells(row))} |")
     return [lines]
 
 
