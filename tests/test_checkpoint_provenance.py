@@ -194,9 +194,11 @@ def test_the_checkpoint_chosen_on_validation_maps_is_the_one_shipped():
     assert 900_000 <= choice["map_seeds"][0] <= choice["map_seeds"][1] < 1_000_000  # validation maps
 
 
-#: the checkpoint choices on validation routes (tools/choose_imagenav_checkpoint.py) -> the builtin they chose for
-CHOICES = {"imagenav_checkpoint_choice.json": "imagenav", "imagenav_checkpoint_choice_v3.json": "imagenav",
-           "imagenav_vint_choice_v3.json": "imagenav_vint"}
+#: the latest checkpoint choice on validation routes (tools/choose_imagenav_checkpoint.py) -> the builtin it chose for
+CHOICES = {"imagenav_checkpoint_choice_v5.json": "imagenav", "imagenav_vint_choice_v3.json": "imagenav_vint"}
+#: ... and the earlier ones, whose choice a later choice replaced
+RETIRED_CHOICES = {"imagenav_checkpoint_choice.json": "imagenav", "imagenav_checkpoint_choice_v3.json": "imagenav",
+                   "imagenav_checkpoint_choice_v4.json": "imagenav"}
 
 
 @pytest.mark.parametrize("name", sorted(CHOICES))
@@ -204,3 +206,12 @@ def test_the_shipped_imagenav_checkpoints_are_the_ones_their_choices_chose(name)
     """A choice made on the validation routes ships the very file it evaluated: its sha256 is the builtin's."""
     choice = json.loads((RESULTS / name).read_text())
     assert choice["chosen_sha256"] == _shipped_sha256(f"builtin:{CHOICES[name]}"), (name, choice["chosen"])
+
+
+@pytest.mark.parametrize("name", sorted(RETIRED_CHOICES))
+def test_an_earlier_choice_chose_a_checkpoint_the_history_documents(name):
+    """A replaced choice's checkpoint is not shipped any more, and a history folder's model card keeps its sha256."""
+    choice = json.loads((RESULTS / name).read_text())
+    source = f"builtin:{RETIRED_CHOICES[name]}"
+    assert choice["chosen_sha256"] != _shipped_sha256(source), (name, "the shipped one: list it in CHOICES")
+    assert choice["chosen_sha256"] in _retired_sha256(source), (name, choice["chosen"])

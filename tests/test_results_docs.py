@@ -235,11 +235,7 @@ PM_V4 = "history/maze2d-v4/pointmaze_eval.json"  # ... and with the v4 planner
 NAV1 = "history/imagenav-v1/"  # the v1 ImageNav checkpoints' results (docs/history/imagenav_v1.md)
 NAV = NAV1 + "imagenav_eval.json"
 UNC = NAV1 + "imagenav_uncertainty.json"
-UNC_NOW = "imagenav_uncertainty.json"  # the TFDS study on the shipped (v2) checkpoint
-NAV_NOW = "imagenav_eval.json"  # the shipped (v2) ImageNav checkpoints' table
-NAVLAT_NOW = "bench_latency_imagenav.json"
 NAV_DIAG_V1 = NAV1 + "imagenav_diagnosis.json"  # tools/diagnose_imagenav_policy.py on the v1 checkpoints
-NAV_DIAG = "imagenav_diagnosis.json"  # ... and on the shipped ones
 LAT = "bench_latency.json"
 LATC = "bench_latency_contended.json"
 NAVLAT = NAV1 + "bench_latency_imagenav.json"
@@ -254,7 +250,6 @@ README = "README.md"
 M2 = "docs/history/maze2d_v3.md"
 PT = "docs/pusht_results.md"
 IN = "docs/history/imagenav_v1.md"
-IN_NOW = "docs/imagenav_results.md"
 PMD = "docs/pointmaze.md"
 BM = "docs/benchmarks.md"
 PTE = "docs/envs/pusht.md"
@@ -262,8 +257,6 @@ PI = "docs/policies_imagenav.md"
 PTKO_VAL = "pusht_keep_out_study_validation.json"  # the keep-out sweep (validation seeds)
 PTKO_TEST = "pusht_keep_out_study_test.json"  # its chosen gamma on the test seeds
 PTKO_EXACT = "pusht_keep_out_study_test_exact.json"  # the exact-normal fpg+tg row at that gamma, the same seeds
-NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
-NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
 NAV_CHOICE = "imagenav_checkpoint_choice.json"  # tools/choose_imagenav_checkpoint.py: step 18,000 vs 24,000
 NAV_CHOICE_V3 = "imagenav_checkpoint_choice_v3.json"  # the v3 data probe: the shipped NoMaD-style one vs v3's
 VINT_CHOICE_V3 = "imagenav_vint_choice_v3.json"  # ... and the ViNT-style baseline (--method vint)
@@ -276,14 +269,35 @@ NAV_V5_NOMAD = "imagenav_eval_v5_nomad.json"  # the chosen v5 candidate's unguid
 NAV_V5_FULL = "imagenav_eval_v5_full.json"  # ... and its full row (FPG-OPS guidance, TFDS blending)
 NAV_DIAG_V4 = "imagenav_diagnosis_v4.json"  # offline errors of v4's and v5's step 12,000 on the held-out frames
 NAV_DIAG_V5 = "imagenav_diagnosis_v5.json"
-NAV_STABLE_NOW = "imagenav_eval_stable.json"  # the full row with the stable step at the study's gamma
-NAV_ABL_NOW = "imagenav_ablation.json"  # the v2 ablation rows, the same episodes as the table's
 #: (row, minus row) pairs of the paired ablation table of the step-18,000 page (docs/history/imagenav_v2_step18000.md)
 NAV18_ABL_PAIRS = (("nomad+blend", "nomad"), ("nomad+randblend", "nomad"), ("nomad+blend", "nomad+randblend"),
                    ("full", "nomad+fpg+randblend"), ("nomad+fpg+randblend", "nomad+fpg"))
 #: ... and of docs/imagenav_results.md's: the table's guided rows against `nomad` first
 NAV_ABL_PAIRS = (("nomad+fpg", "nomad"), ("full", "nomad"), ("full", "nomad+fpg"), *NAV18_ABL_PAIRS)
 GSP = "docs/guidance_study_pusht.md"
+#: the NoMaD-style checkpoint shipped before (v2, step 24,000): its results and pages, kept as they were
+NAV2 = "history/imagenav-v2/"
+NAV2_EVAL = NAV2 + "imagenav_eval.json"  # its ImageNav table
+NAV2_UNC = NAV2 + "imagenav_uncertainty.json"  # the TFDS study
+NAV2_LAT = NAV2 + "bench_latency_imagenav.json"
+NAV2_DIAG = NAV2 + "imagenav_diagnosis.json"  # tools/diagnose_imagenav_policy.py
+NAV2_CS_VAL = NAV2 + "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
+NAV2_CS_TEST = NAV2 + "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
+NAV2_STABLE = NAV2 + "imagenav_eval_stable.json"  # the full row with the stable step at the study's gamma
+NAV2_ABL = NAV2 + "imagenav_ablation.json"  # the ablation rows, the same episodes as the table's
+FN_NAV2 = NAV2 + "fisher_normal.json"  # its imagenav entry is v2's (the other entries as they were then)
+IN2 = "docs/history/imagenav_v2.md"
+GSN2 = "docs/history/guidance_study_imagenav_v2.md"
+#: the shipped NoMaD-style checkpoint (v5) and the ViNT-style one (v3)
+NAV_NOW = "imagenav_eval.json"  # the ImageNav table
+NAV_ABL_NOW = "imagenav_ablation.json"  # the ablation rows, the same episodes as the table's
+NAV_STABLE_NOW = "imagenav_eval_stable.json"  # the full row with the stable step at the study's gamma
+UNC_NOW = "imagenav_uncertainty.json"  # the TFDS study
+NAVLAT_NOW = "bench_latency_imagenav.json"
+NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
+NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
+IN_NOW = "docs/imagenav_results.md"
+GSN = "docs/guidance_study_imagenav.md"
 #: the previous NoMaD-style checkpoint (v2, step 18,000): its results and pages, kept as they were
 NAV18 = "history/imagenav-v2-step18000/"
 NAV18_EVAL = NAV18 + "imagenav_eval.json"
@@ -300,7 +314,6 @@ NAV_VINT2_EVAL = NAV_VINT2 + "imagenav_eval.json"
 NAV_VINT2_DIAG = NAV_VINT2 + "imagenav_diagnosis.json"
 IN_VINT2 = "docs/history/imagenav_vint_v2.md"
 GSN18 = "docs/history/guidance_study_imagenav_v2_step18000.md"
-GSN = "docs/guidance_study_imagenav.md"
 _KO = "rows/{}/{}".format  # a row's field in a study JSON
 
 OL = "0/methods"  # maze2d_eval.json open loop
@@ -336,6 +349,30 @@ def _paired_text(v: tuple[float, float, float]) -> str:
     """A paired difference as the pages write it: ``+0.18 [+0.02, +0.33]``, typographic minus."""
     sign = minus("+.2f")
     return f"{sign(v[0])} [{sign(v[1])}, {sign(v[2])}]"
+
+
+#: (row, minus row) pairs of the paired table under docs/imagenav_results.md's main table
+NAV_TABLE_PAIRS = (("nomad+fpg", "nomad"), ("full", "nomad"), ("full", "nomad+fpg"), ("vint", "nomad"),
+                   ("vint", "full"))
+
+
+def _nav_pair(page: str, text: str, first: str, second: str, key: str, context: str, table: str = NAV_NOW,
+              second_table: str | None = None, mean_only: bool = False) -> Num:
+    """A paired difference the page writes, ``first - second`` over the same episodes (``_paired_text``, or the
+    mean alone); the second row comes from ``second_table`` when given (another run of the same episodes)."""
+    other = second_table or table
+    fmt = (lambda v: minus("+.2f")(v[0])) if mean_only else _paired_text
+    # (success per episode is a bool: the first input is one episode's, so the perturbation test flips it)
+    return Num(page, text, table, f"methods/{first}/by_route/open-0-0/{key}/0", fmt, context,
+               derive=lambda _, ms, ms2: _paired(ms[first], ms2[second], key),
+               more=(f"{table}:methods", f"{other}:methods"))
+
+
+def _capped(row: dict) -> tuple[int, int, int, int]:
+    """(episodes with a collision, episodes at the collision cap, their collisions, all collisions) of a row."""
+    episodes = _nav_episodes(row, "collisions")
+    capped = [c for c in episodes if c >= 10]
+    return sum(c > 0 for c in episodes), len(capped), int(sum(capped)), int(sum(episodes))
 
 
 def _fn(models: dict, *keys: str, only: Sequence[str] = FN_MODELS) -> list[Any]:
@@ -426,29 +463,24 @@ NUMBERS: list[Num] = [
     Num(README, "0.82", PM_NOW, f"{PM16}/builtin fpg-ops+tg/metrics/success/mean", f2, "lowers success to {}."),
     Num(README, "19", NAV_NOW, "routes", d, "ImageNav (pybullet), {} routes x 3 repeats", derive=len),
     Num(README, "3", NAV_NOW, "repeats", d, "19 routes x {} repeats"),
-    Num(README, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "NoMaD-style baseline: {} / 1.16"),
-    Num(README, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "NoMaD-style baseline: 21.1% / {}"),
-    Num(README, "26.3%", NAV18_EVAL, _nav("nomad", "success"), pct(1), "(step 18,000: {} / 1.39;"),
-    Num(README, "1.39", NAV18_EVAL, _nav("nomad", "collisions"), f2, "(step 18,000: 26.3% / {};"),
+    Num(README, "56.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "NoMaD-style baseline: {} / 1.47"),
+    Num(README, "1.47", NAV_NOW, _nav("nomad", "collisions"), f2, "NoMaD-style baseline: 56.1% / {}"),
+    Num(README, "21.1%", NAV2_EVAL, _nav("nomad", "success"), pct(1), "(v2: {} / 1.16;"),
+    Num(README, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "(v2: 21.1% / {};"),
     Num(README, "3.5%", NAV, _nav("nomad", "success"), pct(1), "; v1: {} / 4.72)"),
     Num(README, "4.72", NAV, _nav("nomad", "collisions"), f2, "; v1: 3.5% / {})"),
-    Num(README, "22.8%", NAV_NOW, _nav("nomad+fpg", "success"), pct(1), "+ FPG-OPS guidance: {} / 0.77;"),
-    Num(README, "0.77", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "+ FPG-OPS guidance: 22.8% / {};"),
-    Num(README, "38.6%", NAV_NOW, _nav("full", "success"), pct(1), "(+ TFDS blending): {} / 0.35,"),
-    Num(README, "0.35", NAV_NOW, _nav("full", "collisions"), f2, "(+ TFDS blending): 38.6% / {},"),
-    Num(README, "+0.18 [+0.02, +0.33]", NAV_NOW, "methods/full/by_route/open-0-0/success/0",
-        lambda v: f"{v[0]:+.2f} [{v[1]:+.2f}, {v[2]:+.2f}]", "0.35, {} success over the baseline",
-        derive=lambda _, ms: _paired(ms["full"], ms["nomad"], "success"), more=(f"{NAV_NOW}:methods",)),
-    Num(README, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "chosen on validation routes ({} m)"),
-    Num(README, "0.19", NAVCS_TEST, _KO(0, "collisions"), f2, "collisions fall to {}\n  (TSDF-style"),
-    Num(README, "0.25", NAVCS_TEST, _KO(1, "collisions"), f2, "guidance) and {} (FPG-OPS-projected)"),
-    Num(README, "35.1%", NAVCS_TEST, "rows", same(pct(1)), "per episode, both at {} success",
-        derive=lambda rows: [row["success"] for row in rows]),
-    Num(README, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), "  reaches {} / 0.26, ahead of every"),
-    Num(README, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "  reaches 73.7% / {}, ahead of every"),
-    Num(README, "21.1%", NAV_VINT2_EVAL, _nav("vint", "success"), pct(1), "(v2) it reached {} / 0.74, and v1's"),
-    Num(README, "0.74", NAV_VINT2_EVAL, _nav("vint", "collisions"), f2, "(v2) it reached 21.1% / {}, and v1's"),
-    Num(README, "36.8%", NAV, _nav("vint", "success"), pct(1), "v1's reached\n  {}. In the ablation"),
+    Num(README, "57.9%", NAV_NOW, _nav("nomad+fpg", "success"), pct(1), "+ FPG-OPS guidance: {} / 0.75;"),
+    Num(README, "0.75", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "+ FPG-OPS guidance: 57.9% / {};"),
+    Num(README, "70.2%", NAV_NOW, _nav("full", "success"), pct(1), "(+ TFDS blending): {} / 0.39,"),
+    Num(README, "0.39", NAV_NOW, _nav("full", "collisions"), f2, "(+ TFDS blending): 70.2% / {},"),
+    _nav_pair(README, "+0.14 [+0.00, +0.28]", "full", "nomad", "success", "0.39, {} success and"),
+    _nav_pair(README, "−1.09 [−1.78, −0.39]", "full", "nomad", "collisions", "success and {}\n    collisions"),
+    Num(README, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "trained on the same {} episodes"),
+    Num(README, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), "reaches {} / 0.26: ahead of"),
+    Num(README, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "reaches 73.7% / {}: ahead of"),
+    Num(README, "0.532", UNC_NOW, "auroc/pooled", f3, "no usable signal (pooled AUROC {})"),
+    Num(README, "108", NAVLAT_NOW, "rows", f0, "The full method takes {} ms per decision",
+        derive=lambda rows: lat(rows, "full", 4)),
     Num(IN18, "16.0", NAV18_ABL, "methods/nomad+fpg+randblend/overall/path_length_successful/mean", f1,
         "paths are longer ({} m against"),
     Num(IN18, "14.3", NAV18_EVAL, "methods/full/overall/path_length_successful/mean", f1, "m against {} m); the"),
@@ -458,8 +490,6 @@ NUMBERS: list[Num] = [
         derive=lambda a, b: b - a, more=(f"{NAV18_EVAL}:{_nav('nomad', 'collisions')}",)),
     Num(IN18, "0.70", NAV18_ABL, _nav("nomad+fpg+randblend", "collisions"), f2, "lowers them by {}. All",
         derive=lambda a, b: b - a, more=(f"{NAV18_EVAL}:{_nav('nomad+fpg', 'collisions')}",)),
-    Num(README, "67", NAVLAT_NOW, "rows", f0, "The full method takes {} ms per decision",
-        derive=lambda rows: lat(rows, "full", 4)),
     Num(README, "1.9", EVAL, "ratio_to_num_envs_1/2-processes", f1, "({}x on\n2 cores for two envs"),
     # ---- docs/maze2d_results.md: the shipped (v4) planner
     Num(M2_NOW, "1.61", MAZE_NOW, "expert_path_length", f2, "mean on these maps: {}, JSON field"),
@@ -812,7 +842,7 @@ NUMBERS: list[Num] = [
         derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
     Num(IN, "84.0", NAVLAT, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
     # ---- docs/imagenav_results.md (the shipped v2 checkpoints)
-    Num(PI, "1,183", NAV_V3_TRAIN, "data/seconds", fx(",.0f"), "the CI budget: {} s in the\nprobe's run"),
+    Num(PI, "1,183", NAV_V3_TRAIN, "data/seconds", fx(",.0f"), "budget: {} s in the probe's run"),
     Num(IN_VINT2, "21.1%", NAV_VINT2_EVAL, _nav("nomad", "success"), pct(1), "policy reached {} success with 1.16"),
     Num(IN_VINT2, "1.16", NAV_VINT2_EVAL, _nav("nomad", "collisions"), f2, "success with {} collisions per episode"),
     Num(IN_VINT2, "21.1%", NAV_VINT2_EVAL, _nav("vint", "success"), pct(1), "the ViNT-style baseline {} with 0.74"),
@@ -1026,14 +1056,14 @@ NUMBERS: list[Num] = [
     # ---- docs/envs/maze2d.md
     Num("docs/envs/maze2d.md", "121,642", ENV, "steps_per_second", fx(",.0f"), "excluding resets: {} steps/s with"),
     # ---- docs/policies_imagenav.md, the training windows and the diagnosis
-    Num(PI, "37%", NAV_DIAG, "offline/training/windows_with_injected_noise", pct(0),
+    Num(PI, "37%", NAV2_DIAG, "offline/training/windows_with_injected_noise", pct(0),
         "default collection {} of the frames have a burst step"),
-    Num(PI, "37%", NAV_DIAG, "offline/training/windows_with_injected_noise", pct(0),
+    Num(PI, "37%", NAV2_DIAG, "offline/training/windows_with_injected_noise", pct(0),
         "the targets of {} of the training frames"),
     Num(PI, "3.5%", NAV, _nav("nomad", "success"), pct(1), "checkpoint reached {} success on the route suite"),
     Num(PI, "37%", NAV, _nav("vint", "success"), pct(0), "against {} for the ViNT-style regression"),
-    Num(PI, "512", NAV_DIAG, "offline/held_out/frames", d, "Offline, on {} frames drawn once"),
-    Num(PI, "16", NAV_DIAG, "closed_loop/nomad, DDPM-10/n", d, "runs rows of `fpg-gym eval imagenav` on the {}\n"),
+    Num(PI, "512", NAV2_DIAG, "offline/held_out/frames", d, "Offline, on {} frames drawn once"),
+    Num(PI, "16", NAV2_DIAG, "closed_loop/nomad, DDPM-10/n", d, "runs rows of `fpg-gym eval imagenav` on the {}\n"),
     Num("docs/history/imagenav_v1.md", "37%", NAV_DIAG_V1, "offline/training/windows_with_injected_noise", pct(0),
         "injected noise in {} of the targets"),
     Num("docs/results/history/imagenav-v1/MODEL_CARD_imagenav.md", "37%", NAV_DIAG_V1,
@@ -1042,43 +1072,43 @@ NUMBERS: list[Num] = [
     Num(PI, "cpu (x86_64)", NAVLAT_NOW, "device", str, "the evaluation's guidance on the guided rows: {},"),
     Num(PI, "2", NAVLAT_NOW, "torch_threads", d, "{} torch threads, median of 15 rounds"),
     Num(PI, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds with the rows interleaved"),
-    Num(PI, "3.0", NAVLAT_NOW, "encode_ms", f1, "plus the transformer) takes {} ms and is included"),
+    Num(PI, "4.8", NAVLAT_NOW, "encode_ms", f1, "plus the transformer) takes {} ms and is included"),
     Num(PI, "6", NAV_VINT2_DIAG, "elapsed_s", f0, "the same command re-run,\n{} minutes", derive=lambda s: s / 60),
-    Num(PI, "8", NAV_DIAG, "elapsed_s", f0, "copies the earlier rows ({} minutes; the JSON", derive=lambda s: s / 60),
-    Num(PI, "0.055", NAV_DIAG, "offline/held_out/diffusion DDIM-4/mean_exec_err/mean", f3,
+    Num(PI, "8", NAV2_DIAG, "elapsed_s", f0, "copies the earlier rows ({} minutes; the JSON", derive=lambda s: s / 60),
+    Num(PI, "0.055", NAV2_DIAG, "offline/held_out/diffusion DDIM-4/mean_exec_err/mean", f3,
         "(executed waypoint {} m against 0.062 m"),
-    Num(PI, "0.062", NAV_DIAG, "offline/held_out/diffusion DDIM-4/exec_err/mean", f3, "against {} m with DDIM-4)"),
-    Num(PI, "0.042", NAV_DIAG, "offline/held_out/regression/exec_err/mean", f3, "regression's prediction\n  ({} m)"),
-    Num(PI, "0.125", NAV_DIAG, "closed_loop/nomad, noise drawn once per episode/success/mean", f3,
+    Num(PI, "0.062", NAV2_DIAG, "offline/held_out/diffusion DDIM-4/exec_err/mean", f3, "against {} m with DDIM-4)"),
+    Num(PI, "0.042", NAV2_DIAG, "offline/held_out/regression/exec_err/mean", f3, "regression's prediction\n  ({} m)"),
+    Num(PI, "0.125", NAV2_DIAG, "closed_loop/nomad, noise drawn once per episode/success/mean", f3,
         "not less: {} success with 1.44"),
-    Num(PI, "1.44", NAV_DIAG, "closed_loop/nomad, noise drawn once per episode/collisions/mean", f2,
+    Num(PI, "1.44", NAV2_DIAG, "closed_loop/nomad, noise drawn once per episode/collisions/mean", f2,
         "success with {} collisions per episode, against 0.312"),
-    Num(PI, "0.312 / 0.88", NAV_DIAG, "closed_loop/nomad, published (DDIM-4, waypoint 2, learned)",
+    Num(PI, "0.312 / 0.88", NAV2_DIAG, "closed_loop/nomad, published (DDIM-4, waypoint 2, learned)",
         lambda v: f"{v['success']['mean']:.3f} / {v['collisions']['mean']:.2f}", "episode, against {} (16"),
-    Num(PI, "16", NAV_DIAG, "closed_loop/nomad, noise drawn once per episode/n", d, "against 0.312 / 0.88 ({}"),
-    Num(PI, "0.068", NAV_DIAG, "offline/held_out/regression/ade/mean", f3, "(0.068 m against 0.102 m".replace(
+    Num(PI, "16", NAV2_DIAG, "closed_loop/nomad, noise drawn once per episode/n", d, "against 0.312 / 0.88 ({}"),
+    Num(PI, "0.068", NAV2_DIAG, "offline/held_out/regression/ade/mean", f3, "(0.068 m against 0.102 m".replace(
         "0.068", "{}")),
-    Num(PI, "0.102", NAV_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean", f3, "against {} m with DDIM-4)"),
-    Num(PI, "0.048", NAV_DIAG, "offline/held_out/diffusion DDIM-4/min_ade/mean", f3, "best of 8 samples ({} m)"),
-    Num(PI, "0.750", NAV_DIAG, "closed_loop/vint, learned localisation/success/mean", f3,
+    Num(PI, "0.102", NAV2_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean", f3, "against {} m with DDIM-4)"),
+    Num(PI, "0.048", NAV2_DIAG, "offline/held_out/diffusion DDIM-4/min_ade/mean", f3, "best of 8 samples ({} m)"),
+    Num(PI, "0.750", NAV2_DIAG, "closed_loop/vint, learned localisation/success/mean", f3,
         "and it reaches {} success with 0.25 collisions"),
-    Num(PI, "0.25", NAV_DIAG, "closed_loop/vint, learned localisation/collisions/mean", f2,
+    Num(PI, "0.25", NAV2_DIAG, "closed_loop/vint, learned localisation/collisions/mean", f2,
         "success with {} collisions per episode on the validation"),
-    Num(PI, "0.250", NAV_DIAG, "closed_loop/nomad, oracle localisation/success/mean", f3,
+    Num(PI, "0.250", NAV2_DIAG, "closed_loop/nomad, oracle localisation/success/mean", f3,
         "policy reaches {} success with 0.94"),
-    Num(PI, "0.94", NAV_DIAG, "closed_loop/nomad, oracle localisation/collisions/mean", f2,
+    Num(PI, "0.94", NAV2_DIAG, "closed_loop/nomad, oracle localisation/collisions/mean", f2,
         "success with {} collisions per episode, against"),
-    Num(PI, "0.312 / 0.88", NAV_DIAG, "closed_loop/nomad, published (DDIM-4, waypoint 2, learned)",
+    Num(PI, "0.312 / 0.88", NAV2_DIAG, "closed_loop/nomad, published (DDIM-4, waypoint 2, learned)",
         lambda v: f"{v['success']['mean']:.3f} / {v['collisions']['mean']:.2f}", "against\n  {} with learned"),
-    Num(PI, "0.688 / 0.31", NAV_DIAG, "closed_loop/vint, oracle localisation",
+    Num(PI, "0.688 / 0.31", NAV2_DIAG, "closed_loop/vint, oracle localisation",
         lambda v: f"{v['success']['mean']:.3f} / {v['collisions']['mean']:.2f}", "with the oracle either\n  ({})."),
     Num(PI, "0.063", NAV18_DIAG, "offline/training/diffusion DDIM-4/ade/mean", f3, "further (DDIM-4\n{} to 0.048)"),
-    Num(PI, "0.048", NAV_DIAG, "offline/training/diffusion DDIM-4/ade/mean", f3, "(DDIM-4\n0.063 to {})"),
+    Num(PI, "0.048", NAV2_DIAG, "offline/training/diffusion DDIM-4/ade/mean", f3, "(DDIM-4\n0.063 to {})"),
     Num(PI, "0.106", NAV18_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean", f3, "on held-out frames ({} to 0.102)"),
-    Num(PI, "0.102", NAV_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean", f3, "(0.106 to {}): the gap"),
+    Num(PI, "0.102", NAV2_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean", f3, "(0.106 to {}): the gap"),
     Num(PI, "0.188 / 1.69", NAV18_DIAG, "closed_loop/nomad, published (DDIM-4, waypoint 2, learned)",
         lambda row: f"{row['success']['mean']:.3f} / {row['collisions']['mean']:.2f}", "row goes from {} to"),
-    Num(PI, "0.312 / 0.88", NAV_DIAG, "closed_loop/nomad, published (DDIM-4, waypoint 2, learned)",
+    Num(PI, "0.312 / 0.88", NAV2_DIAG, "closed_loop/nomad, published (DDIM-4, waypoint 2, learned)",
         lambda row: f"{row['success']['mean']:.3f} / {row['collisions']['mean']:.2f}", "to {}, the same direction"),
     # ---- docs/fisher_normal.md (fisher_normal.json: tools/measure_fisher_normal.py; bench_latency_fisher.json)
     Num(FNP, "4", FN, "models/nomad/cosines/_states/candidates", same(d), "K = {} candidates, every reverse step",
@@ -1089,9 +1119,9 @@ NUMBERS: list[Num] = [
         more=(f"{FN}:models/pusht/cosines/_states/steps", f"{FN}:models/maze2d/cosines/_states/steps")),
     Num(FNP, "0.895", FN, "models/pusht/cosines/hutchinson-16/median", f3, "hutchinson-16 reaches only {} there"),
     Num(FNP, "0.973", FN, "models/pusht/cosines/subspace-8/median", f3, "and subspace-8 {})"),
-    Num(FNP, "0.111–0.275", FN, "models", span(".3f", "–"), "direction on any model ({} against",
+    Num(FNP, "0.111–0.226", FN, "models", span(".3f", "–"), "direction on any model ({} against",
         derive=lambda ms: _fn(ms, "cosines", "ops (fpg-ops)", "median")),
-    Num(FNP, "0.087–0.170", FN, "models", span(".3f", "–"), "against {} for a\nrandom direction",
+    Num(FNP, "0.087–0.182", FN, "models", span(".3f", "–"), "against {} for a\nrandom direction",
         derive=lambda ms: _fn(ms, "cosines", "random direction", "median")),
     Num(FNP, "0.046", FN, "models", same(f3), "drift relative to `tg`'s at step length {} (the grid",
         derive=lambda ms: [s[7] for s in _fn(ms, "drift", "step_lengths")]),
@@ -1106,9 +1136,9 @@ NUMBERS: list[Num] = [
     Num(FNP, "2.00", FN, "models", same(f2), "slope is {} on every model",
         derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_3e-4_3e-3")),
     Num(FNP, "1.75", FN_V4, "models/maze2d/drift/fpg (exact)/slope_3e-4_3e-3", f2, "it had been {} on Maze2D"),
-    Num(FNP, "1.95–2.01", FN, "models", span(".2f", "–"), "slopes {} over\nthe whole range on every model",
+    Num(FNP, "1.95–2.00", FN, "models", span(".2f", "–"), "slopes {} over\nthe whole range on every model",
         derive=lambda ms: _fn(ms, "drift", "fpg (exact)", "slope_0.005_0.2")),
-    Num(FNP, "1.3–23.0%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with {} of `tg`'s drift",
+    Num(FNP, "0.8–23.0%", FN, "models", lambda v: span(".1f", "–")(v) + "%", "with {} of `tg`'s drift",
         derive=lambda ms: [100 * v for v in _fn(ms, "drift", "fpg (exact)", "drift_vs_tg_at_0.05")]),
     Num(FNP, "1.48", V3 + "fisher_normal_maze2d.json", "models/maze2d/drift/fpg (exact)/slope_0.005_0.2", f2,
         "exact-normal slope over the whole range was {}"),
@@ -1116,7 +1146,7 @@ NUMBERS: list[Num] = [
         derive=lambda ms: _fn(ms, "drift", "fpg-fd (exact-fd)", "slope_3e-4_3e-3", only=("pusht", "maze2d"))),
     Num(FNP, "0.90–1.46x", FN, "models", lambda v: span(".2f", "–")(v) + "x", "drifts about as much as `tg` ({};",
         derive=lambda ms: _fn(ms, "drift", "fpg-ops", "drift_vs_tg_at_0.05")),
-    Num(FNP, "0.961–0.998", FN, "models", span(".3f", "–"), "At cosine {} (subspace-8",
+    Num(FNP, "0.961–0.999", FN, "models", span(".3f", "–"), "At cosine {} (subspace-8",
         derive=lambda ms: _fn(ms, "cosines", "subspace-8", "median")),
     Num(FNP, "1.00–1.31", FN, "models", span(".2f", "–"), "still first\norder (slopes {});",
         derive=lambda ms: _fn(ms, "drift", "subspace-8", "slope_0.005_0.2") + _fn(ms, "drift", "subspace-8",
@@ -1125,7 +1155,7 @@ NUMBERS: list[Num] = [
         derive=lambda ms: [c["hutchinson-8"]["ms"] / c["hutchinson-1"]["ms"] for c in _fn(ms, "cost_per_estimate")]),
     Num(FNP, "16", FN, "models/nomad/cosines/_states/output_dims", same(d), "ImageNav, `D` = {}: one",
         derive=lambda *v: v, more=(f"{FN}:models/imagenav/cosines/_states/output_dims",)),
-    Num(FNP, "2.8–3.8x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "stacked pass) {} the one-probe estimate",
+    Num(FNP, "2.3–2.8x", FN, "models", lambda v: span(".1f", "–")(v) + "x", "stacked pass) {} the one-probe estimate",
         derive=lambda ms: [c["exact"]["ms"] / c["hutchinson-1"]["ms"]
                            for c in _fn(ms, "cost_per_estimate", only=("nomad", "imagenav"))]),
     Num(FNP, "12–101", FN, "models", span(".0f", "–"), "it costs {} forward passes per",
@@ -1156,7 +1186,7 @@ NUMBERS: list[Num] = [
         derive=lambda rows: bench(rows, "diffusion_policy", "fpg[hutchinson-8]", 4, "cosine_to_exact")),
     Num(FNP, "0.57", FNL, "rows", f2, "subspace-8 {}); on the shipped",
         derive=lambda rows: bench(rows, "diffusion_policy", "fpg[subspace-8]", 4, "cosine_to_exact")),
-    Num(FNP, "0.973–0.998", FN, "models", span(".3f", "–"), "checkpoints subspace-8 is {} (table above)",
+    Num(FNP, "0.973–0.999", FN, "models", span(".3f", "–"), "checkpoints subspace-8 is {} (table above)",
         derive=lambda ms: _fn(ms, "cosines", "subspace-8", "median", only=("pusht", "maze2d", "imagenav"))),
     Num(FNP, "64", FN, "models/maze2d/cosines/_states/output_dims", d, "on Maze2D (`D` = {})"),
     Num(FNP, "7x", FN, "models/maze2d/cost_per_estimate/exact/ms", lambda v: f"{v:.0f}x",
@@ -1173,7 +1203,10 @@ NUMBERS: list[Num] = [
     Num(FNP, "366", FN, "models/maze2d/seconds_updates/1", f0, "`--models maze2d --update`, {} s)"),
     Num(FNP, "374", FN, "models/maze2d/seconds_updates/2", f0, "(the same command, {} s)"),
     Num(FNP, "171", FN, "models/imagenav/seconds_updates/0", f0, "`--models imagenav --update`:\n{} s for v2"),
-    Num(FNP, "171", FN, "models/imagenav/seconds_updates/1", f0, "step 18,000 and {} s for step 24,000"),
+    Num(FNP, "171", FN, "models/imagenav/seconds_updates/1", f0, "step 18,000, {} s for step 24,000"),
+    Num(FNP, "252", FN, "models/imagenav/seconds_updates/2", f0, "and {} s for v5, the shipped one"),
+    Num(FNP, "0.998", FN_NAV2, "models/imagenav/cosines/subspace-8/median", f3, "median cosine was {}, v5's"),
+    Num(FNP, "0.999", FN, "models/imagenav/cosines/subspace-8/median", f3, "v5's is {})."),
     Num(FNP, "636", FNL, "seconds", f0, "{} s for the latency rows"),
     Num(FNP, "16", FN, "models/nomad/cosines/_states/output_dims", d, "the exact normal over {} directions"),
     Num(FNP, "10", LAT, "repeats", d, "`docs/results/bench_latency.json`, with {}\nrounds"),
@@ -1247,14 +1280,14 @@ NUMBERS += [
     Num(GSN18, "0.351", NAV18_CS_TEST, _KO(1, "success"), f3, "same step length: {} against 0.281"),
     Num(GSN18, "57", NAV18_CS_TEST, _KO(1, "n"), d, "not shown by {} episodes"),
     # ---- docs/imagenav_results.md with the shipped checkpoint (v2, step 24,000): protocol and table
-    *_imagenav_protocol_numbers(IN_NOW, NAV_NOW),
-    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "of these rows, over the same {} episodes"),
-    Num(IN_NOW, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "it reaches {} success with\n  1.16"),
-    Num(IN_NOW, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "success with\n  {} collisions per episode"),
-    Num(IN_NOW, "26.3%", NAV18_EVAL, _nav("nomad", "success"), pct(1), "Step 18,000 reached {} / 1.39"),
-    Num(IN_NOW, "1.39", NAV18_EVAL, _nav("nomad", "collisions"), f2, "reached 26.3% / {} on the same"),
-    Num(IN_NOW, "3.5%", NAV, _nav("nomad", "success"), pct(1), "and v1 {} / 4.72"),
-    Num(IN_NOW, "4.72", NAV, _nav("nomad", "collisions"), f2, "and v1 3.5% / {} ([history]"),
+    *_imagenav_protocol_numbers(IN2, NAV2_EVAL),
+    Num(IN2, "57", NAV2_EVAL, "methods/nomad/overall/n", d, "of these rows, over the same {} episodes"),
+    Num(IN2, "21.1%", NAV2_EVAL, _nav("nomad", "success"), pct(1), "it reaches {} success with\n  1.16"),
+    Num(IN2, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "success with\n  {} collisions per episode"),
+    Num(IN2, "26.3%", NAV18_EVAL, _nav("nomad", "success"), pct(1), "Step 18,000 reached {} / 1.39"),
+    Num(IN2, "1.39", NAV18_EVAL, _nav("nomad", "collisions"), f2, "reached 26.3% / {} on the same"),
+    Num(IN2, "3.5%", NAV, _nav("nomad", "success"), pct(1), "and v1 {} / 4.72"),
+    Num(IN2, "4.72", NAV, _nav("nomad", "collisions"), f2, "and v1 3.5% / {} ([history]"),
     # ---- docs/policies_imagenav.md: the v3 data probe
     Num(PI, "1,183", NAV_V3_TRAIN, "data/seconds", fx(",.0f"), "The collection took {} s (2,400"),
     Num(PI, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "took 1,183 s ({} episodes"),
@@ -1307,10 +1340,10 @@ NUMBERS += [
     Num(PI, "[0.70, 2.24]", NAV_V5_NOMAD, "methods/nomad/overall/collisions/ci", lambda v: _ci(v, ".2f"),
         "1.47 {} collisions per episode"),
     Num(PI, "57", NAV_V5_NOMAD, "methods/nomad/overall/n", d, "per episode over {} episodes, against"),
-    Num(PI, "0.211", NAV_NOW, _nav("nomad", "success"), f3, "the shipped v2's {} / 1.16 and"),
-    Num(PI, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "v2's 0.211 / {} and the ViNT"),
-    Num(PI, "0.737", NAV_NOW, _nav("vint", "success"), f3, "baseline's {} / 0.26 on the same"),
-    Num(PI, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "0.737 / {} on the same episodes"),
+    Num(PI, "0.211", NAV2_EVAL, _nav("nomad", "success"), f3, "v2's {} / 1.16 (shipped then)"),
+    Num(PI, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "v2's 0.211 / {} (shipped then)"),
+    Num(PI, "0.737", NAV2_EVAL, _nav("vint", "success"), f3, "baseline's {} / 0.26 on the same"),
+    Num(PI, "0.26", NAV2_EVAL, _nav("vint", "collisions"), f2, "0.737 / {} on the same episodes"),
     Num(PI, "57", NAV_V5_FULL, "methods/full/overall/n", d, "run once\non the same {} episodes:"),
     Num(PI, "0.702", NAV_V5_FULL, _nav("full", "success"), f3, "It reaches {} [0.573, 0.805] success"),
     Num(PI, "[0.573, 0.805]", NAV_V5_FULL, "methods/full/overall/success/ci", lambda v: _ci(v, ".3f"),
@@ -1326,8 +1359,8 @@ NUMBERS += [
         lambda v: f"{v[0]:+.2f} [{v[1]:+.2f}, {v[2]:+.2f}]", "success and {} collisions per episode",
         derive=lambda _, full, nomad: _paired(full, nomad, "collisions"),
         more=(f"{NAV_V5_FULL}:methods/full", f"{NAV_V5_NOMAD}:methods/nomad")),
-    Num(PI, "0.737", NAV_NOW, _nav("vint", "success"), f3, "the ViNT-style baseline's {} / 0.26. Bar chart"),
-    Num(PI, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "baseline's 0.737 / {}. Bar chart"),
+    Num(PI, "0.737", NAV2_EVAL, _nav("vint", "success"), f3, "the ViNT-style baseline's {} / 0.26. Bar chart"),
+    Num(PI, "0.26", NAV2_EVAL, _nav("vint", "collisions"), f2, "baseline's 0.737 / {}. Bar chart"),
     Num(PI, "0.042", NAV_DIAG_V5, "offline/held_out/diffusion DDPM-10/mean_exec_err/mean", f3,
         "baseline's prediction ({} m both)"),
     Num(PI, "0.042", NAV_DIAG_V5, "offline/held_out/regression/exec_err/mean", f3, "prediction ({} m both)"),
@@ -1335,7 +1368,7 @@ NUMBERS += [
         "closer than v4's and v2's ({} m against 0.059"),
     Num(PI, "0.059", NAV_DIAG_V4, "offline/held_out/diffusion DDIM-4/mean_exec_err/mean", f3,
         "(0.050 m against {}\nand 0.055)"),
-    Num(PI, "0.055", NAV_DIAG, "offline/held_out/diffusion DDIM-4/mean_exec_err/mean", f3, "0.059\nand {}). This is"),
+    Num(PI, "0.055", NAV2_DIAG, "offline/held_out/diffusion DDIM-4/mean_exec_err/mean", f3, "0.059\nand {}). This is"),
     Num(PI, "0.521", NAV_CHOICE_V4, "rows/1/success_rate", f3, "more often than `builtin:imagenav` ({} against"),
     Num(PI, "0.312", NAV_CHOICE_V4, "rows/0/success_rate", f3, "(0.521 against {}) but collides"),
     Num(PI, "2.06", NAV_CHOICE_V4, "rows/1/collisions", f2, "more ({} against 0.98 per episode)"),
@@ -1358,145 +1391,145 @@ NUMBERS += [
     Num(PI, "0.521", NAV_CHOICE_V3, "rows/2/success_rate", f3, "trails it ({} against 0.750)"),
     Num(PI, "0.750", VINT_CHOICE_V3, "rows/2/success_rate", f3, "trails it (0.521 against {})"),
     Num(PI, "1.77", NAV_CHOICE_V3, "rows/2/collisions", f2, "allows ({} against at most 1)"),
-    Num(IN_NOW, "0.312", NAV_CHOICE, "rows/1/success_rate", f3, "on both counts ({} against 0.250 success)"),
-    Num(IN_NOW, "0.250", NAV_CHOICE, "rows/0/success_rate", f3, "(0.312 against {} success)"),
-    Num(IN_NOW, "[0.17, 0.39]", NAV18_EVAL, "methods/nomad/overall/success/ci", lambda ci: _ci(ci, ".2f"),
+    Num(IN2, "0.312", NAV_CHOICE, "rows/1/success_rate", f3, "on both counts ({} against 0.250 success)"),
+    Num(IN2, "0.250", NAV_CHOICE, "rows/0/success_rate", f3, "(0.312 against {} success)"),
+    Num(IN2, "[0.17, 0.39]", NAV18_EVAL, "methods/nomad/overall/success/ci", lambda ci: _ci(ci, ".2f"),
         "success interval was {})"),
-    Num(IN_NOW, "793", NAV_NOW, "methods/nomad/wall_time_s", f0, "the re-run `nomad` row took {} s here"),
-    Num(IN_NOW, "448", NAV_VINT2_EVAL, "methods/nomad/wall_time_s", f0, "took 793 s here, against {} s there"),
-    Num(IN_NOW, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), "(v3), it reaches {} success with\n  0.26"),
-    Num(IN_NOW, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "success with\n  {} collisions per episode"),
-    Num(IN_NOW, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "NoMaD-style policy's {} / 1.16"),
-    Num(IN_NOW, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "policy's 21.1% / {}. The v2"),
-    Num(IN_NOW, "21.1%", NAV_VINT2_EVAL, _nav("vint", "success"), pct(1), "reached {} / 0.74 on these episodes"),
-    Num(IN_NOW, "0.74", NAV_VINT2_EVAL, _nav("vint", "collisions"), f2, "reached 21.1% / {} on these episodes"),
-    Num(IN_NOW, "36.8%", NAV, _nav("vint", "success"), pct(1), "trained on every frame, {}. On the"),
-    Num(IN_NOW, "0.521", NAV_CHOICE_V3, "rows/2/success_rate", f3, "2,400 episodes reached {} success"),
-    Num(IN_NOW, "0.750", VINT_CHOICE_V3, "rows/2/success_rate", f3, "against the baseline's {}, and"),
-    Num(IN_NOW, "38.6%", NAV_NOW, _nav("full", "success"), pct(1), "blending reaches {} success with 0.35"),
-    Num(IN_NOW, "0.35", NAV_NOW, _nav("full", "collisions"), f2, "success with {} collisions\n  per episode"),
+    Num(IN2, "793", NAV2_EVAL, "methods/nomad/wall_time_s", f0, "the re-run `nomad` row took {} s here"),
+    Num(IN2, "448", NAV_VINT2_EVAL, "methods/nomad/wall_time_s", f0, "took 793 s here, against {} s there"),
+    Num(IN2, "73.7%", NAV2_EVAL, _nav("vint", "success"), pct(1), "(v3), it reaches {} success with\n  0.26"),
+    Num(IN2, "0.26", NAV2_EVAL, _nav("vint", "collisions"), f2, "success with\n  {} collisions per episode"),
+    Num(IN2, "21.1%", NAV2_EVAL, _nav("nomad", "success"), pct(1), "NoMaD-style policy's {} / 1.16"),
+    Num(IN2, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "policy's 21.1% / {}. The v2"),
+    Num(IN2, "21.1%", NAV_VINT2_EVAL, _nav("vint", "success"), pct(1), "reached {} / 0.74 on these episodes"),
+    Num(IN2, "0.74", NAV_VINT2_EVAL, _nav("vint", "collisions"), f2, "reached 21.1% / {} on these episodes"),
+    Num(IN2, "36.8%", NAV, _nav("vint", "success"), pct(1), "trained on every frame, {}. On the"),
+    Num(IN2, "0.521", NAV_CHOICE_V3, "rows/2/success_rate", f3, "2,400 episodes reached {} success"),
+    Num(IN2, "0.750", VINT_CHOICE_V3, "rows/2/success_rate", f3, "against the baseline's {}, and"),
+    Num(IN2, "38.6%", NAV2_EVAL, _nav("full", "success"), pct(1), "blending reaches {} success with 0.35"),
+    Num(IN2, "0.35", NAV2_EVAL, _nav("full", "collisions"), f2, "success with {} collisions\n  per episode"),
     # (success per episode is a bool: the first input is one episode's, so the perturbation test flips it)
-    Num(IN_NOW, "+0.18 [+0.02, +0.33]", NAV_NOW, "methods/full/by_route/open-0-0/success/0",
+    Num(IN2, "+0.18 [+0.02, +0.33]", NAV2_EVAL, "methods/full/by_route/open-0-0/success/0",
         lambda v: f"{v[0]:+.2f} [{v[1]:+.2f}, {v[2]:+.2f}]", "it gains {} success",
-        derive=lambda _, ms: _paired(ms["full"], ms["nomad"], "success"), more=(f"{NAV_NOW}:methods",)),
-    Num(IN_NOW, "0.81 [0.36, 1.25]", NAV_NOW, "methods", lambda v: f"{-v[0]:.2f} [{-v[2]:.2f}, {-v[1]:.2f}]",
+        derive=lambda _, ms: _paired(ms["full"], ms["nomad"], "success"), more=(f"{NAV2_EVAL}:methods",)),
+    Num(IN2, "0.81 [0.36, 1.25]", NAV2_EVAL, "methods", lambda v: f"{-v[0]:.2f} [{-v[2]:.2f}, {-v[1]:.2f}]",
         "cuts {} collisions per episode", derive=lambda ms: _paired(ms["full"], ms["nomad"], "collisions")),
-    Num(IN_NOW, "0.77", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "lowers collisions to {} and leaves"),
-    Num(IN_NOW, "22.8%", NAV_NOW, _nav("nomad+fpg", "success"), pct(1), "leaves success at {}; its paired"),
-    Num(IN_NOW, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "Success >= 50% (measured {})"),
-    Num(IN_NOW, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), ">= the ViNT-style baseline ({});"),
-    Num(IN_NOW, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "(measured {}; the `full` row reaches 0.35)"),
-    Num(IN_NOW, "0.35", NAV_NOW, _nav("full", "collisions"), f2, "the `full` row reaches {})."),
-    Num(IN_NOW, "12.7–16.0", NAV_NOW, "methods", span(".1f", "–"), "successful episodes are {} m against",
+    Num(IN2, "0.77", NAV2_EVAL, _nav("nomad+fpg", "collisions"), f2, "lowers collisions to {} and leaves"),
+    Num(IN2, "22.8%", NAV2_EVAL, _nav("nomad+fpg", "success"), pct(1), "leaves success at {}; its paired"),
+    Num(IN2, "21.1%", NAV2_EVAL, _nav("nomad", "success"), pct(1), "Success >= 50% (measured {})"),
+    Num(IN2, "73.7%", NAV2_EVAL, _nav("vint", "success"), pct(1), ">= the ViNT-style baseline ({});"),
+    Num(IN2, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "(measured {}; the `full` row reaches 0.35)"),
+    Num(IN2, "0.35", NAV2_EVAL, _nav("full", "collisions"), f2, "the `full` row reaches {})."),
+    Num(IN2, "12.7–16.0", NAV2_EVAL, "methods", span(".1f", "–"), "successful episodes are {} m against",
         derive=lambda ms: [v["overall"]["path_length_successful"]["mean"] for k, v in ms.items() if k != "expert"]),
-    Num(IN_NOW, "12.5", NAV_NOW, "methods/expert/overall/path_length_successful/mean", f1, "the expert's {} m."),
-    Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
-    Num(IN_NOW, "105", UNC_NOW, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
-    Num(IN_NOW, "589", UNC_NOW, "n_nominal_decisions", d, "windows from the {}\ndecisions"),
-    Num(IN_NOW, "0.619", UNC_NOW, "auroc/occlusion", f3, "rises under occlusion (AUROC {})"),
-    Num(IN_NOW, "0.543", UNC_NOW, "auroc/noise", f3, "a little under camera noise ({})"),
-    Num(IN_NOW, "0.466", UNC_NOW, "auroc/wrong_goal", f3, "falls under a wrong goal image ({})"),
-    Num(IN_NOW, "0.615", NAV18_UNC, "auroc/noise", f3, "Step 18,000 gave {}, 0.640 and 0.536"),
-    Num(IN_NOW, "0.640", NAV18_UNC, "auroc/occlusion", f3, "gave 0.615, {} and 0.536"),
-    Num(IN_NOW, "0.536", NAV18_UNC, "auroc/wrong_goal", f3, "0.615, 0.640 and {}\n([history]"),
-    Num(IN_NOW, "0.430", UNC, "auroc/noise", f3, "v1 {}, 0.503 and 0.471"),
-    Num(IN_NOW, "0.503", UNC, "auroc/occlusion", f3, "v1 0.430, {} and 0.471"),
-    Num(IN_NOW, "0.471", UNC, "auroc/wrong_goal", f3, "0.430, 0.503 and {}."),
-    Num(IN_NOW, "0.543", UNC_NOW, "auroc/pooled", f3, "Pooled, {}: on 5 routes"),
-    Num(IN_NOW, "3.0", NAVLAT_NOW, "encode_ms", f1, "Encoding\ntakes {} ms;"),
-    Num(IN_NOW, "76.8", NAVLAT_NOW, "rows", f1, "FPG-OPS at 4 steps ({} ms)", derive=lambda r: lat(r, "fpg-ops", 4)),
-    Num(IN_NOW, "74.9", NAVLAT_NOW, "rows", f1, "NoMaD at 10 steps ({} ms)", derive=lambda r: lat(r, "nomad", 10)),
-    Num(IN_NOW, "1.9", NAVLAT_NOW, "rows", f1, "**Not met**, by {} ms",
+    Num(IN2, "12.5", NAV2_EVAL, "methods/expert/overall/path_length_successful/mean", f1, "the expert's {} m."),
+    Num(IN2, "15", NAV2_LAT, "repeats", d, "median of {} rounds, with the rows interleaved"),
+    Num(IN2, "105", NAV2_UNC, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
+    Num(IN2, "589", NAV2_UNC, "n_nominal_decisions", d, "windows from the {}\ndecisions"),
+    Num(IN2, "0.619", NAV2_UNC, "auroc/occlusion", f3, "rises under occlusion (AUROC {})"),
+    Num(IN2, "0.543", NAV2_UNC, "auroc/noise", f3, "a little under camera noise ({})"),
+    Num(IN2, "0.466", NAV2_UNC, "auroc/wrong_goal", f3, "falls under a wrong goal image ({})"),
+    Num(IN2, "0.615", NAV18_UNC, "auroc/noise", f3, "Step 18,000 gave {}, 0.640 and 0.536"),
+    Num(IN2, "0.640", NAV18_UNC, "auroc/occlusion", f3, "gave 0.615, {} and 0.536"),
+    Num(IN2, "0.536", NAV18_UNC, "auroc/wrong_goal", f3, "0.615, 0.640 and {}\n([history]"),
+    Num(IN2, "0.430", UNC, "auroc/noise", f3, "v1 {}, 0.503 and 0.471"),
+    Num(IN2, "0.503", UNC, "auroc/occlusion", f3, "v1 0.430, {} and 0.471"),
+    Num(IN2, "0.471", UNC, "auroc/wrong_goal", f3, "0.430, 0.503 and {}."),
+    Num(IN2, "0.543", NAV2_UNC, "auroc/pooled", f3, "Pooled, {}: on 5 routes"),
+    Num(IN2, "3.0", NAV2_LAT, "encode_ms", f1, "Encoding\ntakes {} ms;"),
+    Num(IN2, "76.8", NAV2_LAT, "rows", f1, "FPG-OPS at 4 steps ({} ms)", derive=lambda r: lat(r, "fpg-ops", 4)),
+    Num(IN2, "74.9", NAV2_LAT, "rows", f1, "NoMaD at 10 steps ({} ms)", derive=lambda r: lat(r, "nomad", 10)),
+    Num(IN2, "1.9", NAV2_LAT, "rows", f1, "**Not met**, by {} ms",
         derive=lambda r: lat(r, "fpg-ops", 4) - lat(r, "nomad", 10)),
-    Num(IN_NOW, "2.48", NAVLAT_NOW, "rows", f2, "FPG-OPS costs {}x (10 steps)",
+    Num(IN2, "2.48", NAV2_LAT, "rows", f2, "FPG-OPS costs {}x (10 steps)",
         derive=lambda r: lat(r, "fpg-ops", 10) / lat(r, "nomad", 10)),
-    Num(IN_NOW, "2.11", NAVLAT_NOW, "rows", f2, "and {}x (4 steps) of unguided",
+    Num(IN2, "2.11", NAV2_LAT, "rows", f2, "and {}x (4 steps) of unguided",
         derive=lambda r: lat(r, "fpg-ops", 4) / lat(r, "nomad", 4)),
-    Num(IN_NOW, "1.28", NAVLAT_NOW, "rows", f2, "  {}x / 1.15x without it",
+    Num(IN2, "1.28", NAV2_LAT, "rows", f2, "  {}x / 1.15x without it",
         derive=lambda r: lat(r, "fpg-ops-no-tfds", 10) / lat(r, "nomad", 10)),
-    Num(IN_NOW, "1.15", NAVLAT_NOW, "rows", f2, "  1.28x / {}x without it",
+    Num(IN2, "1.15", NAV2_LAT, "rows", f2, "  1.28x / {}x without it",
         derive=lambda r: lat(r, "fpg-ops-no-tfds", 4) / lat(r, "nomad", 4)),
-    Num(IN_NOW, "573", NAVLAT_NOW, "rows", f0, "VJP-Fisher costs {} ms at 10 steps",
+    Num(IN2, "573", NAV2_LAT, "rows", f0, "VJP-Fisher costs {} ms at 10 steps",
         derive=lambda r: lat(r, "vjp-fisher", 10)),
-    Num(IN_NOW, "3.1", NAVLAT_NOW, "rows", f1, "at 10 steps, {}x FPG-OPS.",
+    Num(IN2, "3.1", NAV2_LAT, "rows", f1, "at 10 steps, {}x FPG-OPS.",
         derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
-    Num(IN_NOW, "66.9", NAVLAT_NOW, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
-    *_imagenav_render_numbers(IN_NOW),
-    Num(IN_NOW, "57", NAV_ABL_NOW, "methods/nomad+blend/overall/n", d, "Dirichlet) instead, without and with "
+    Num(IN2, "66.9", NAV2_LAT, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
+    *_imagenav_render_numbers(IN2),
+    Num(IN2, "57", NAV2_ABL, "methods/nomad+blend/overall/n", d, "Dirichlet) instead, without and with "
         "FPG-OPS guidance. {} episodes per row"),
-    Num(IN_NOW, "+0.16", NAV_NOW, "methods/full/by_route/open-0-0/success/0", lambda v: f"{v[0]:+.2f}",
+    Num(IN2, "+0.16", NAV2_EVAL, "methods/full/by_route/open-0-0/success/0", lambda v: f"{v[0]:+.2f}",
         "raises success by {} (TFDS weights", derive=lambda _, ms: _paired(ms["full"], ms["nomad+fpg"], "success"),
-        more=(f"{NAV_NOW}:methods",)),
-    Num(IN_NOW, "+0.18", NAV_ABL_NOW, "methods/nomad+fpg+randblend/by_route/open-0-0/success/0",
+        more=(f"{NAV2_EVAL}:methods",)),
+    Num(IN2, "+0.18", NAV2_ABL, "methods/nomad+fpg+randblend/by_route/open-0-0/success/0",
         lambda v: f"{v[0]:+.2f}", "and {} (random weights) over",
         derive=lambda _, abl, ms: _paired(abl["nomad+fpg+randblend"], ms["nomad+fpg"], "success"),
-        more=(f"{NAV_ABL_NOW}:methods", f"{NAV_NOW}:methods")),
-    Num(IN_NOW, "−0.11 [−0.51, +0.30]", NAV_ABL_NOW, "methods/nomad+blend/by_route/open-0-0/collisions",
+        more=(f"{NAV2_ABL}:methods", f"{NAV2_EVAL}:methods")),
+    Num(IN2, "−0.11 [−0.51, +0.30]", NAV2_ABL, "methods/nomad+blend/by_route/open-0-0/collisions",
         lambda v: minus("+.2f")(v[0]).lstrip("+") + f" [{minus('+.2f')(v[1])}, {minus('+.2f')(v[2])}]",
         "(TFDS weights: {} collisions)",
         derive=lambda _, abl, ms: _paired(abl["nomad+blend"], ms["nomad"], "collisions"),
-        more=(f"{NAV_ABL_NOW}:methods", f"{NAV_NOW}:methods")),
+        more=(f"{NAV2_ABL}:methods", f"{NAV2_EVAL}:methods")),
     # ---- docs/imagenav_results.md: the full row with the stable step
-    Num(IN_NOW, "0.3", NAV_STABLE_NOW, "settings/gamma", fx("g"), "--guidance-step stable --gamma {} --repeats 3"),
-    Num(IN_NOW, "0.3", NAVCS_VAL, "gamma_choice/gamma", fx("g"), "gamma it chose on the validation routes ({} m"),
-    Num(IN_NOW, "0.5", NAV_NOW, "settings/gamma", fx("g"), "of the paper step at γ = {}; the same"),
-    Num(IN_NOW, "57", NAV_STABLE_NOW, "methods/full/overall/n", d, "the same {} episodes and seeds"),
-    Num(IN_NOW, "16", NAV_STABLE_NOW, "methods/full/wall_time_s", f0, "run once ({} minutes)", derive=lambda s: s / 60),
-    Num(IN_NOW, "+0.00 [−0.17, +0.17]", NAV_STABLE_NOW, "methods/full/by_route/open-0-0/success/0", _paired_text,
+    Num(IN2, "0.3", NAV2_STABLE, "settings/gamma", fx("g"), "--guidance-step stable --gamma {} --repeats 3"),
+    Num(IN2, "0.3", NAV2_CS_VAL, "gamma_choice/gamma", fx("g"), "gamma it chose on the validation routes ({} m"),
+    Num(IN2, "0.5", NAV2_EVAL, "settings/gamma", fx("g"), "of the paper step at γ = {}; the same"),
+    Num(IN2, "57", NAV2_STABLE, "methods/full/overall/n", d, "the same {} episodes and seeds"),
+    Num(IN2, "16", NAV2_STABLE, "methods/full/wall_time_s", f0, "run once ({} minutes)", derive=lambda s: s / 60),
+    Num(IN2, "+0.00 [−0.17, +0.17]", NAV2_STABLE, "methods/full/by_route/open-0-0/success/0", _paired_text,
         "(paper step): success {}, collisions",
         derive=lambda _, st, ms: _paired(st["full"], ms["full"], "success"),
-        more=(f"{NAV_STABLE_NOW}:methods", f"{NAV_NOW}:methods")),
-    Num(IN_NOW, "−0.09 [−0.28, +0.11]", NAV_STABLE_NOW, "methods/full/by_route/open-0-0/collisions", _paired_text,
+        more=(f"{NAV2_STABLE}:methods", f"{NAV2_EVAL}:methods")),
+    Num(IN2, "−0.09 [−0.28, +0.11]", NAV2_STABLE, "methods/full/by_route/open-0-0/collisions", _paired_text,
         "collisions per\nepisode {}; against",
         derive=lambda _, st, ms: _paired(st["full"], ms["full"], "collisions"),
-        more=(f"{NAV_STABLE_NOW}:methods", f"{NAV_NOW}:methods")),
-    Num(IN_NOW, "+0.18 [+0.02, +0.33]", NAV_STABLE_NOW, "methods/full/by_route/open-0-0/success/0", _paired_text,
+        more=(f"{NAV2_STABLE}:methods", f"{NAV2_EVAL}:methods")),
+    Num(IN2, "+0.18 [+0.02, +0.33]", NAV2_STABLE, "methods/full/by_route/open-0-0/success/0", _paired_text,
         "`nomad` row: success {}, collisions",
         derive=lambda _, st, ms: _paired(st["full"], ms["nomad"], "success"),
-        more=(f"{NAV_STABLE_NOW}:methods", f"{NAV_NOW}:methods")),
-    Num(IN_NOW, "−0.89 [−1.35, −0.44]", NAV_STABLE_NOW, "methods/full/by_route/open-0-0/collisions", _paired_text,
+        more=(f"{NAV2_STABLE}:methods", f"{NAV2_EVAL}:methods")),
+    Num(IN2, "−0.89 [−1.35, −0.44]", NAV2_STABLE, "methods/full/by_route/open-0-0/collisions", _paired_text,
         "collisions {}\n(per-comparison",
         derive=lambda _, st, ms: _paired(st["full"], ms["nomad"], "collisions"),
-        more=(f"{NAV_STABLE_NOW}:methods", f"{NAV_NOW}:methods")),
+        more=(f"{NAV2_STABLE}:methods", f"{NAV2_EVAL}:methods")),
     # ---- docs/guidance_study_imagenav.md with the shipped checkpoint (v2, step 24,000)
-    Num(GSN, "16", NAVCS_VAL, "routes", d, "(16\nroutes, one episode each", derive=len),
-    Num(GSN, "21", NAVCS_VAL, "seconds", f0, "one episode each; {} minutes on 2 cores", derive=lambda s: s / 60),
-    Num(GSN, "0.88", NAVCS_VAL, _KO(0, "collisions"), f2, "from {} per episode unguided"),
-    Num(GSN, "0.12", NAVCS_VAL, _KO(5, "collisions"), f2, "unguided to {} (`tg`) and 0.38"),
-    Num(GSN, "0.38", NAVCS_VAL, _KO(6, "collisions"), f2, "(`tg`) and {}\n  (`fpg-ops+tg`) at 0.3 m"),
-    Num(GSN, "0.500", NAVCS_VAL, _KO(5, "success"), f3, "Success does not fall with them ({} and 0.312"),
-    Num(GSN, "0.312", NAVCS_VAL, _KO(6, "success"), f3, "(0.500 and {} at 0.3 m"),
-    Num(GSN, "0.312", NAVCS_VAL, _KO(0, "success"), f3, "at 0.3 m against {} unguided)"),
-    Num(GSN, "19.7–21.9", NAVCS_VAL, "rows", span(".1f", "–"), "paths are longer ({} m against 13.4 m)",
+    Num(GSN2, "16", NAV2_CS_VAL, "routes", d, "(16\nroutes, one episode each", derive=len),
+    Num(GSN2, "21", NAV2_CS_VAL, "seconds", f0, "one episode each; {} minutes on 2 cores", derive=lambda s: s / 60),
+    Num(GSN2, "0.88", NAV2_CS_VAL, _KO(0, "collisions"), f2, "from {} per episode unguided"),
+    Num(GSN2, "0.12", NAV2_CS_VAL, _KO(5, "collisions"), f2, "unguided to {} (`tg`) and 0.38"),
+    Num(GSN2, "0.38", NAV2_CS_VAL, _KO(6, "collisions"), f2, "(`tg`) and {}\n  (`fpg-ops+tg`) at 0.3 m"),
+    Num(GSN2, "0.500", NAV2_CS_VAL, _KO(5, "success"), f3, "Success does not fall with them ({} and 0.312"),
+    Num(GSN2, "0.312", NAV2_CS_VAL, _KO(6, "success"), f3, "(0.500 and {} at 0.3 m"),
+    Num(GSN2, "0.312", NAV2_CS_VAL, _KO(0, "success"), f3, "at 0.3 m against {} unguided)"),
+    Num(GSN2, "19.7–21.9", NAV2_CS_VAL, "rows", span(".1f", "–"), "paths are longer ({} m against 13.4 m)",
         derive=lambda rows: [row["path_length"] for row in rows if row["method"] != "none"]),
-    Num(GSN, "13.4", NAVCS_VAL, _KO(0, "path_length"), f1, "m against {} m): the robot"),
-    Num(GSN, "0.3", NAVCS_VAL, "gamma_choice/gamma", fx("g"), "**The rule picks gamma = {} m** again"),
-    Num(GSN, "0.500", NAVCS_VAL, _KO(5, "success"), f3, "at 0.3 m ({} against 0.312\n  success"),
-    Num(GSN, "0.312", NAVCS_VAL, _KO(6, "success"), f3, "(0.500 against {}\n  success"),
-    Num(GSN, "0.12", NAVCS_VAL, _KO(5, "collisions"), f2, "success, {} against 0.38 collisions)"),
-    Num(GSN, "0.38", NAVCS_VAL, _KO(6, "collisions"), f2, "0.12 against {} collisions)"),
-    Num(GSN, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "## Results on the route suite, at gamma = {} m"),
-    Num(GSN, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "--gammas {} --repeats 3"),
-    Num(GSN, "19", NAVCS_TEST, "routes", d, "({} suite routes x 3", derive=len),
-    Num(GSN, "3", NAVCS_TEST, "settings/repeats", d, "suite routes x {}\nepisodes"),
-    Num(GSN, "27", NAVCS_TEST, "seconds", f0, "after the choice above; {} minutes; figure", derive=lambda s: s / 60),
-    Num(GSN, "21.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "imagenav_results.md): {} success"),
-    Num(GSN, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "21.1% success, {} collisions per episode"),
-    Num(GSN, "0.19", NAVCS_TEST, _KO(0, "collisions"), f2, "collisions on the test routes**: {} and 0.25"),
-    Num(GSN, "0.25", NAVCS_TEST, _KO(1, "collisions"), f2, "0.19 and {}\n  per episode against 1.16"),
-    Num(GSN, "1.16", NAV_NOW, _nav("nomad", "collisions"), f2, "per episode against {} unguided"),
-    Num(GSN, "0.77", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` had {}."),
-    Num(GSN, "0.351", NAVCS_TEST, "rows", same(f3), "**It does not cost success**: {} for both rows",
+    Num(GSN2, "13.4", NAV2_CS_VAL, _KO(0, "path_length"), f1, "m against {} m): the robot"),
+    Num(GSN2, "0.3", NAV2_CS_VAL, "gamma_choice/gamma", fx("g"), "**The rule picks gamma = {} m** again"),
+    Num(GSN2, "0.500", NAV2_CS_VAL, _KO(5, "success"), f3, "at 0.3 m ({} against 0.312\n  success"),
+    Num(GSN2, "0.312", NAV2_CS_VAL, _KO(6, "success"), f3, "(0.500 against {}\n  success"),
+    Num(GSN2, "0.12", NAV2_CS_VAL, _KO(5, "collisions"), f2, "success, {} against 0.38 collisions)"),
+    Num(GSN2, "0.38", NAV2_CS_VAL, _KO(6, "collisions"), f2, "0.12 against {} collisions)"),
+    Num(GSN2, "0.3", NAV2_CS_TEST, "settings/gammas/0", fx("g"), "## Results on the route suite, at gamma = {} m"),
+    Num(GSN2, "0.3", NAV2_CS_TEST, "settings/gammas/0", fx("g"), "--gammas {} --repeats 3"),
+    Num(GSN2, "19", NAV2_CS_TEST, "routes", d, "({} suite routes x 3", derive=len),
+    Num(GSN2, "3", NAV2_CS_TEST, "settings/repeats", d, "suite routes x {}\nepisodes"),
+    Num(GSN2, "27", NAV2_CS_TEST, "seconds", f0, "after the choice above; {} minutes; figure", derive=lambda s: s / 60),
+    Num(GSN2, "21.1%", NAV2_EVAL, _nav("nomad", "success"), pct(1), "imagenav_v2.md): {} success"),
+    Num(GSN2, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "21.1% success, {} collisions per episode"),
+    Num(GSN2, "0.19", NAV2_CS_TEST, _KO(0, "collisions"), f2, "collisions on the test routes**: {} and 0.25"),
+    Num(GSN2, "0.25", NAV2_CS_TEST, _KO(1, "collisions"), f2, "0.19 and {}\n  per episode against 1.16"),
+    Num(GSN2, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "per episode against {} unguided"),
+    Num(GSN2, "0.77", NAV2_EVAL, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` had {}."),
+    Num(GSN2, "0.351", NAV2_CS_TEST, "rows", same(f3), "**It does not cost success**: {} for both rows",
         derive=lambda rows: [row["success"] for row in rows]),
-    Num(GSN, "0.211", NAV_NOW, _nav("nomad", "success"), f3, "for both rows against {} unguided"),
-    Num(GSN, "23.7", NAVCS_TEST, _KO(0, "path_length"), f1, "The paths are longer ({} and\n  23.9 m"),
-    Num(GSN, "23.9", NAVCS_TEST, _KO(1, "path_length"), f1, "(23.7 and\n  {} m against 14.8 m"),
-    Num(GSN, "14.8", NAV_NOW, _nav("nomad", "path_length"), f1, "m against {} m unguided)"),
-    Num(GSN, "0.25", NAVCS_TEST, _KO(1, "collisions"), f2, "the same success, {} against 0.19 collisions"),
-    Num(GSN, "0.19", NAVCS_TEST, _KO(0, "collisions"), f2, "0.25 against {} collisions; the"),
-    Num(GSN, "57", NAVCS_TEST, _KO(1, "n"), d, "so {} episodes show no effect"),
-    Num(GSN, "0.351", NAV18_CS_TEST, _KO(1, "success"), f3, "ahead on success instead ({} against 0.281"),
-    Num(GSN, "0.281", NAV18_CS_TEST, _KO(0, "success"), f3, "(0.351 against {},\n  [history]"),
+    Num(GSN2, "0.211", NAV2_EVAL, _nav("nomad", "success"), f3, "for both rows against {} unguided"),
+    Num(GSN2, "23.7", NAV2_CS_TEST, _KO(0, "path_length"), f1, "The paths are longer ({} and\n  23.9 m"),
+    Num(GSN2, "23.9", NAV2_CS_TEST, _KO(1, "path_length"), f1, "(23.7 and\n  {} m against 14.8 m"),
+    Num(GSN2, "14.8", NAV2_EVAL, _nav("nomad", "path_length"), f1, "m against {} m unguided)"),
+    Num(GSN2, "0.25", NAV2_CS_TEST, _KO(1, "collisions"), f2, "the same success, {} against 0.19 collisions"),
+    Num(GSN2, "0.19", NAV2_CS_TEST, _KO(0, "collisions"), f2, "0.25 against {} collisions; the"),
+    Num(GSN2, "57", NAV2_CS_TEST, _KO(1, "n"), d, "so {} episodes show no effect"),
+    Num(GSN2, "0.351", NAV18_CS_TEST, _KO(1, "success"), f3, "ahead on success instead ({} against 0.281"),
+    Num(GSN2, "0.281", NAV18_CS_TEST, _KO(0, "success"), f3, "(0.351 against {},\n  [history]"),
     # ---- docs/imagenav_results.md: the TFDS uncertainty study on the v2 checkpoint
     Num(IN18, "105", NAV18_UNC, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
     Num(IN18, "590", NAV18_UNC, "n_nominal_decisions", d, "windows from the {}\ndecisions"),
@@ -1506,13 +1539,148 @@ NUMBERS += [
     Num(IN18, "0.503", UNC, "auroc/occlusion", f3, "0.430 and\n{} for v1"),
     Num(IN18, "0.536", NAV18_UNC, "auroc/wrong_goal", f3, "a wrong goal image ({})"),
     Num(IN18, "0.597", NAV18_UNC, "auroc/pooled", f3, "weak detector: pooled {}, on 5"),
-    Num(README, "0.543", UNC_NOW, "auroc/pooled", f3, "a weak signal (pooled\n  AUROC {})"),
 ]
+
+
+
+#: docs/imagenav_results.md with the shipped checkpoints (NoMaD-style v5, ViNT-style v3)
+NAV_NOW_NUMBERS: list[Num] = [
+    *_imagenav_protocol_numbers(IN_NOW, NAV_NOW),
+    Num(IN_NOW, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "trained on the same {} collection"),
+    Num(IN_NOW, "28", NAV_NOW, "methods", f0, "({} minutes for the five)",
+        derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
+    Num(IN_NOW, "56.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "Unguided, v5 reaches {}"),
+    Num(IN_NOW, "[43.3%, 68.2%]", NAV_NOW, "methods/nomad/overall/success/ci",
+        lambda ci: f"[{100 * ci[0]:.1f}%, {100 * ci[1]:.1f}%]", "success {} with 1.47"),
+    Num(IN_NOW, "1.47", NAV_NOW, _nav("nomad", "collisions"), f2, "with {} collisions per episode [0.70"),
+    Num(IN_NOW, "[0.70, 2.24]", NAV_NOW, "methods/nomad/overall/collisions/ci", lambda ci: _ci(ci, ".2f"),
+        "collisions per episode {}. Success"),
+    Num(IN_NOW, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), "the ViNT-style baseline ({}): not met"),
+    _nav_pair(IN_NOW, "+0.18 [+0.02, +0.33]", "vint", "nomad", "success", "the baseline is ahead by {}."),
+    Num(IN_NOW, "21.1%", NAV2_EVAL, _nav("nomad", "success"), pct(1), "step 24,000 reached {} / 1.16"),
+    Num(IN_NOW, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "reached 21.1% / {} ([history]"),
+    _nav_pair(IN_NOW, "+0.35 [+0.19, +0.51]", "nomad", "nomad", "success", "paired, v5 gains {}\n  success",
+              second_table=NAV2_EVAL),
+    _nav_pair(IN_NOW, "+0.32 [−0.52, +1.16]", "nomad", "nomad", "collisions", "collisions differ by {} per",
+              second_table=NAV2_EVAL),
+    Num(IN_NOW, "25", NAV_NOW, "methods/nomad", d, "concentrated: {} of the 57", derive=lambda m: _capped(m)[0]),
+    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "25 of the {}\n  episodes"),
+    Num(IN_NOW, "4", NAV_NOW, "methods/nomad", d, "and the {} that end at the cap", derive=lambda m: _capped(m)[1]),
+    Num(IN_NOW, "10", NAV_NOW, "methods/nomad", d, "the cap of {} contacts",
+        derive=lambda m: int(min(c for c in _nav_episodes(m, "collisions") if c >= 10))),
+    Num(IN_NOW, "40", NAV_NOW, "methods/nomad", d, "hold {} of the 84", derive=lambda m: _capped(m)[2]),
+    Num(IN_NOW, "84", NAV_NOW, "methods/nomad", d, "of the {} collisions", derive=lambda m: _capped(m)[3]),
+    Num(IN_NOW, "70.2%", NAV_NOW, _nav("full", "success"), pct(1), "blending reaches {} success with 0.39"),
+    Num(IN_NOW, "0.39", NAV_NOW, _nav("full", "collisions"), f2, "success with {} collisions per episode."),
+    _nav_pair(IN_NOW, "+0.14 [+0.00, +0.28]", "full", "nomad", "success", "it gains\n  {} success"),
+    _nav_pair(IN_NOW, "−1.09 [−1.78, −0.39]", "full", "nomad", "collisions", "episode by {}; against"),
+    _nav_pair(IN_NOW, "+0.04 [−0.11, +0.18]", "vint", "full", "success", "differences are\n  {} success"),
+    _nav_pair(IN_NOW, "−0.12 [−0.47, +0.22]", "vint", "full", "collisions", "success and {} collisions, both"),
+    Num(IN_NOW, "38.6%", NAV2_EVAL, _nav("full", "success"), pct(1), "the baseline ({} against 73.7%)"),
+    Num(IN_NOW, "73.7%", NAV2_EVAL, _nav("vint", "success"), pct(1), "(38.6% against {})"),
+    Num(IN_NOW, "0.75", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` has {} collisions"),
+    Num(IN_NOW, "1.47", NAV_NOW, _nav("nomad", "collisions"), f2, "episode against {}, paired"),
+    _nav_pair(IN_NOW, "−0.72 [−1.63, +0.20]", "nomad+fpg", "nomad", "collisions", "paired {}, at the same"),
+    _nav_pair(IN_NOW, "+0.02 [−0.12, +0.15]", "nomad+fpg", "nomad", "success", "the same success ({})"),
+    _nav_pair(IN_NOW, "+0.12 [−0.02, +0.27]", "full", "nomad+fpg", "success", "blending\n  adds {} success"),
+    Num(IN_NOW, "12.7–13.4", NAV_NOW, "methods", span(".1f", "–"), "successful episodes are {} m against",
+        derive=lambda ms: [m["overall"]["path_length_successful"]["mean"] for k, m in ms.items() if k != "expert"]),
+    Num(IN_NOW, "12.5", NAV_NOW, "methods/expert/overall/path_length_successful/mean", f1, "the expert's {} m."),
+    # ---- the ablation
+    Num(IN_NOW, "57", NAV_ABL_NOW, "methods/nomad+blend/overall/n", d, "Dirichlet) instead, without and with "
+        "FPG-OPS guidance. {} episodes per row"),
+    _nav_pair(IN_NOW, "−0.04 [−0.19, +0.12]", "nomad+blend", "nomad+randblend", "success",
+              "`nomad+randblend`\n  is {} success", table=NAV_ABL_NOW),
+    _nav_pair(IN_NOW, "−0.23 [−0.88, +0.42]", "nomad+blend", "nomad+randblend", "collisions",
+              "success and {} collisions, `full`", table=NAV_ABL_NOW),
+    _nav_pair(IN_NOW, "+0.04", "full", "nomad+fpg+randblend", "success", "`nomad+fpg+randblend` {}\n  [",
+              second_table=NAV_ABL_NOW, mean_only=True),
+    Num(IN_NOW, "[−0.09, +0.16]", NAV_NOW, "methods/full/by_route/open-0-0/success/0",
+        lambda v: f"[{minus('+.2f')(v[1])}, {minus('+.2f')(v[2])}]", "+0.04\n  {} and −0.11",
+        derive=lambda _, ms, abl: _paired(ms["full"], abl["nomad+fpg+randblend"], "success"),
+        more=(f"{NAV_NOW}:methods", f"{NAV_ABL_NOW}:methods")),
+    _nav_pair(IN_NOW, "−0.11 [−0.55, +0.34]", "full", "nomad+fpg+randblend", "collisions", "and {}. The paper's",
+              second_table=NAV_ABL_NOW),
+    _nav_pair(IN_NOW, "−0.07", "nomad+blend", "nomad", "success", "blending gives {}\n  [",
+              table=NAV_ABL_NOW, second_table=NAV_NOW, mean_only=True),
+    Num(IN_NOW, "[−0.22, +0.08]", NAV_ABL_NOW, "methods/nomad+blend/by_route/open-0-0/success/0",
+        lambda v: f"[{minus('+.2f')(v[1])}, {minus('+.2f')(v[2])}]", "−0.07\n  {} success",
+        derive=lambda _, abl, ms: _paired(abl["nomad+blend"], ms["nomad"], "success"),
+        more=(f"{NAV_ABL_NOW}:methods", f"{NAV_NOW}:methods")),
+    _nav_pair(IN_NOW, "−0.67 [−1.55, +0.22]", "nomad+blend", "nomad", "collisions", "success and {} collisions against",
+              table=NAV_ABL_NOW, second_table=NAV_NOW),
+    _nav_pair(IN_NOW, "+0.09 [−0.05, +0.22]", "nomad+fpg+randblend", "nomad+fpg", "success",
+              "random-weight blending adds {} success", table=NAV_ABL_NOW, second_table=NAV_NOW),
+    Num(IN_NOW, "+0.12", NAV_NOW, "methods/full/by_route/open-0-0/success/0", lambda v: f"{v[0]:+.2f}",
+        "(TFDS weights: {}, in the table's", derive=lambda _, ms: _paired(ms["full"], ms["nomad+fpg"], "success"),
+        more=(f"{NAV_NOW}:methods",)),
+    Num(IN_NOW, "847", NAV_ABL_NOW, "methods/nomad+blend/wall_time_s", f0, "`nomad+blend` took {} s against"),
+    Num(IN_NOW, "459", NAV_ABL_NOW, "methods/nomad+randblend/wall_time_s", f0, "against {} s for `nomad+randblend`"),
+    # ---- the TFDS uncertainty study
+    Num(IN_NOW, "105", UNC_NOW, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
+    Num(IN_NOW, "589", UNC_NOW, "n_nominal_decisions", d, "windows from the {}\ndecisions"),
+    Num(IN_NOW, "0.567", UNC_NOW, "auroc/occlusion", f3, "under occlusion (AUROC {})"),
+    Num(IN_NOW, "0.499", UNC_NOW, "auroc/noise", f3, "separate camera noise ({})"),
+    Num(IN_NOW, "0.529", UNC_NOW, "auroc/wrong_goal", f3, "wrong goal image ({}) from"),
+    Num(IN_NOW, "0.543", NAV2_UNC, "auroc/noise", f3, "24,000 gave {}, 0.619 and 0.466"),
+    Num(IN_NOW, "0.619", NAV2_UNC, "auroc/occlusion", f3, "gave 0.543, {} and 0.466"),
+    Num(IN_NOW, "0.466", NAV2_UNC, "auroc/wrong_goal", f3, "0.543, 0.619 and {} ([history]"),
+    Num(IN_NOW, "0.430", UNC, "auroc/noise", f3, "v1\n{}, 0.503 and 0.471"),
+    Num(IN_NOW, "0.503", UNC, "auroc/occlusion", f3, "0.430, {} and 0.471. Pooled"),
+    Num(IN_NOW, "0.471", UNC, "auroc/wrong_goal", f3, "0.503 and {}. Pooled"),
+    Num(IN_NOW, "0.532", UNC_NOW, "auroc/pooled", f3, "Pooled, {}: on 5 routes"),
+    # ---- latency
+    Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
+    Num(IN_NOW, "4.8", NAVLAT_NOW, "encode_ms", f1, "Encoding\ntakes {} ms;"),
+    Num(IN_NOW, "118.3", NAVLAT_NOW, "rows", f1, "FPG-OPS at 4 steps ({} ms)", derive=lambda r: lat(r, "fpg-ops", 4)),
+    Num(IN_NOW, "130.9", NAVLAT_NOW, "rows", f1, "NoMaD at 10 steps ({} ms)", derive=lambda r: lat(r, "nomad", 10)),
+    Num(IN_NOW, "met", NAVLAT_NOW, "targets/fpg-ops@4 faster than nomad@10", lambda ok: "met" if ok else "not met",
+        "(130.9 ms): **{}**."),
+    Num(IN_NOW, "2.53", NAVLAT_NOW, "rows", f2, "FPG-OPS costs {}x (10 steps)",
+        derive=lambda r: lat(r, "fpg-ops", 10) / lat(r, "nomad", 10)),
+    Num(IN_NOW, "2.02", NAVLAT_NOW, "rows", f2, "and {}x (4 steps) of unguided",
+        derive=lambda r: lat(r, "fpg-ops", 4) / lat(r, "nomad", 4)),
+    Num(IN_NOW, "1.42", NAVLAT_NOW, "rows", f2, "  {}x / 1.13x without it",
+        derive=lambda r: lat(r, "fpg-ops-no-tfds", 10) / lat(r, "nomad", 10)),
+    Num(IN_NOW, "1.13", NAVLAT_NOW, "rows", f2, "  1.42x / {}x without it",
+        derive=lambda r: lat(r, "fpg-ops-no-tfds", 4) / lat(r, "nomad", 4)),
+    Num(IN_NOW, "1057", NAVLAT_NOW, "rows", f0, "VJP-Fisher costs {} ms at 10 steps",
+        derive=lambda r: lat(r, "vjp-fisher", 10)),
+    Num(IN_NOW, "3.20", NAVLAT_NOW, "rows", f2, "at 10 steps, {}x FPG-OPS.",
+        derive=lambda r: lat(r, "vjp-fisher", 10) / lat(r, "fpg-ops", 10)),
+    Num(IN_NOW, "108.3", NAVLAT_NOW, "rows", f1, "4 steps) takes **{} ms**", derive=lambda r: lat(r, "full", 4)),
+    Num(IN_NOW, "4.8", NAVLAT_NOW, "encode_ms", f1, "(encoding {} ms against 3.0 ms there"),
+    Num(IN_NOW, "3.0", NAV2_LAT, "encode_ms", f1, "against {} ms there,"),
+    *_imagenav_render_numbers(IN_NOW),
+    # ---- docs/guidance_study_imagenav.md with the shipped checkpoint (v5): the validation sweep
+    Num(GSN, "16", NAVCS_VAL, "routes", d, "(16\nroutes, one episode each", derive=len),
+    Num(GSN, "23", NAVCS_VAL, "seconds", f0, "one episode each; {} minutes on 2 cores", derive=lambda s: s / 60),
+    Num(GSN, "1.00", NAVCS_VAL, _KO(1, "collisions"), f2, "`tg` from {} per episode at 0.03 m"),
+    Num(GSN, "0.38", NAVCS_VAL, _KO(3, "collisions"), f2, "at 0.03 m to {} and 0.19"),
+    Num(GSN, "0.19", NAVCS_VAL, _KO(5, "collisions"), f2, "to 0.38 and {},\n  `fpg-ops+tg`"),
+    Num(GSN, "1.25", NAVCS_VAL, _KO(2, "collisions"), f2, "`fpg-ops+tg` from {} to 0.50"),
+    Num(GSN, "0.50", NAVCS_VAL, _KO(4, "collisions"), f2, "from 1.25 to {} and 0.00"),
+    Num(GSN, "0.00", NAVCS_VAL, _KO(6, "collisions"), f2, "to 0.50 and {}. Only"),
+    Num(GSN, "0.50", NAVCS_VAL, _KO(0, "collisions"), f2, "below the unguided row's {};"),
+    Num(GSN, "0.562–0.750", NAVCS_VAL, "rows", span(".3f", "–"), "the unguided row ({} against 0.625)",
+        derive=lambda rows: [row["success"] for row in rows[1:]]),
+    Num(GSN, "0.625", NAVCS_VAL, _KO(0, "success"), f3, "against {}). Every"),
+    Num(GSN, "11.0–15.3", NAVCS_VAL, "rows", span(".1f", "–"), "paths are longer ({} m against 10.1 m)",
+        derive=lambda rows: [row["path_length"] for row in rows[1:]]),
+    Num(GSN, "10.1", NAVCS_VAL, _KO(0, "path_length"), f1, "m against {} m): the robot"),
+    Num(GSN, "0.3", NAVCS_VAL, "gamma_choice/gamma", fx("g"), "**The rule picks gamma = {} m** again"),
+    Num(GSN, "0.00", NAVCS_VAL, _KO(6, "collisions"), f2, "at 0.3 m ({} against 0.19\n  collisions"),
+    Num(GSN, "0.19", NAVCS_VAL, _KO(5, "collisions"), f2, "(0.00 against {}\n  collisions"),
+]
+NUMBERS.extend(NAV_NOW_NUMBERS)
 
 
 #: the v4 planner's model card in its history folder, and the loss curve beside it
 NUMBERS.append(Num("docs/results/history/maze2d-v4/MODEL_CARD.md", "0.0085", V4 + "training.json", "final_loss",
                    fx(".4f"), "at step 18,000: **{}**."))
+#: ... and the v2 NoMaD-style checkpoint's (step 24,000), with its loss curve
+NUMBERS.append(Num("docs/results/history/imagenav-v2/MODEL_CARD_imagenav.md", "0.0504", NAV2 + "training.json",
+                   "final_loss", fx(".4f"), "Final losses (mean of the last 50 steps): total {}, action"))
 
 
 #: docs/history/maze2d_v4.md and docs/history/guidance_study_v4.md: the v4 planner's pages, kept as they were
@@ -1954,9 +2122,10 @@ def imagenav_choice_v5(r: Results) -> list[Block]:
 
 def imagenav_diagnosis_v5(r: Results) -> list[Block]:
     """docs/policies_imagenav.md, the v5 probe: offline errors on the held-out frames, shipped / v4 / v5."""
-    columns = [r[NAV_DIAG]["offline"]["held_out"], r[NAV_DIAG_V4]["offline"]["held_out"],
+    columns = [r[NAV2_DIAG]["offline"]["held_out"], r[NAV_DIAG_V4]["offline"]["held_out"],
                r[NAV_DIAG_V5]["offline"]["held_out"]]
-    lines = ["| held-out frames, metres | shipped (v2) | v4, step 12,000 | v5, step 12,000 |", "|---" * 4 + "|"]
+    lines = ["| held-out frames, metres | v2, step 24,000 (shipped before v5) | v4, step 12,000 | v5, step 12,000 |",
+             "|---" * 4 + "|"]
     for sampler in ("DDIM-4", "DDPM-10"):
         for key, label in (("ade", "waypoint error of a sample (mean over the 8 waypoints)"),
                            ("exec_err", "executed-waypoint error of a sample"),
@@ -1974,7 +2143,7 @@ def _nav_episodes(row: dict, key: str) -> list[float]:
     return [float(v) for route in sorted(row["by_route"]) for v in row["by_route"][route][key]]
 
 
-def imagenav_ablation_paired_now(r: Results, table: str = NAV_NOW, ablation: str = NAV_ABL_NOW,
+def imagenav_ablation_paired_now(r: Results, table: str = NAV2_EVAL, ablation: str = NAV2_ABL,
                                  pairs: Sequence[tuple[str, str]] = NAV_ABL_PAIRS) -> list[Block]:
     """Paired differences over the episodes the table's rows and the ablation's rows share (same seeds)."""
     from fpg_gym.core.stats import t_interval
@@ -2017,10 +2186,10 @@ _OFFLINE = [("waypoint error of a sample (m, mean over the 8 waypoints)", "ade")
 
 def imagenav_diagnosis(r: Results) -> list[Block]:
     """docs/policies_imagenav.md: the offline and closed-loop probes of v1, v2 at step 18,000, v2 at step 24,000
-    with the v2 ViNT-style baseline, and the shipped checkpoints."""
-    cols = [r[NAV_DIAG_V1], r[NAV18_DIAG], r[NAV_VINT2_DIAG], r[NAV_DIAG]]
+    with the v2 ViNT-style baseline, and v2 at step 24,000 with the v3 one."""
+    cols = [r[NAV_DIAG_V1], r[NAV18_DIAG], r[NAV_VINT2_DIAG], r[NAV2_DIAG]]
     lines = ["| probe | v1 | v2, step 18,000 | v2, step 24,000 (ViNT-style v2) "
-             "| shipped (v2, step 24,000; ViNT-style v3) |", "|---|---|---|---|---|"]
+             "| v2, step 24,000 (ViNT-style v3) |", "|---|---|---|---|---|"]
 
     def row(text: str, cells: list[str]) -> None:
         lines.append(f"| {text} | " + " | ".join(cells) + " |")
@@ -2300,7 +2469,7 @@ def keep_out_study(r: Results, name: str = PTKO_VAL) -> list[Block]:
 
 
 
-def clearance_study(r: Results, name: str = NAVCS_VAL) -> list[Block]:
+def clearance_study(r: Results, name: str = NAV2_CS_VAL) -> list[Block]:
     """docs/guidance_study_imagenav.md: one line per (method, gamma) of a clearance study."""
     lines = ["| method | gamma (m) | success [95% CI] | collisions / episode [95% CI] | SPL | path length (m) | n |",
              "|---" * 7 + "|"]
@@ -2343,7 +2512,19 @@ class Table:
 
 
 TABLES: list[Table] = [
-    Table(IN_NOW, bound(imagenav_overall, NAV_STABLE_NOW), NAV_STABLE_NOW, "methods/full/overall/collisions/ci/1"),
+    Table(GSN, bound(clearance_study, NAVCS_VAL), NAVCS_VAL, "rows/5/collisions"),
+    Table(IN_NOW, bound(imagenav_uncertainty, UNC_NOW), UNC_NOW, "auroc/noise"),
+    Table(IN_NOW, bound(imagenav_latency, NAVLAT_NOW), NAVLAT_NOW, "rows/3/denoise_ms"),
+    Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
+    Table(IN_NOW, bound(imagenav_groups, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
+    Table(IN_NOW, bound(imagenav_ablation_paired_now, NAV_NOW, NAV_ABL_NOW, NAV18_ABL_PAIRS), NAV_ABL_NOW,
+          "methods/nomad+fpg+randblend/by_route/open-0-0/collisions/0"),
+    Table(IN_NOW, bound(imagenav_overall, NAV_NOW), NAV_NOW, "methods/nomad/overall/path_length_successful/std"),
+    Table(IN_NOW, bound(imagenav_groups, NAV_NOW), NAV_NOW, "methods/full/by_group/indoor/spl/mean"),
+    Table(IN_NOW, bound(imagenav_scenes, NAV_NOW), NAV_NOW, "methods/nomad/by_scene/indoor-4/collisions/mean"),
+    Table(IN_NOW, bound(imagenav_ablation_paired_now, NAV_NOW, NAV_NOW, NAV_TABLE_PAIRS), NAV_NOW,
+          "methods/vint/by_route/open-0-0/collisions/0"),
+    Table(IN2, bound(imagenav_overall, NAV2_STABLE), NAV2_STABLE, "methods/full/overall/collisions/ci/1"),
     Table(IN18, bound(imagenav_overall, NAV18_EVAL), NAV18_EVAL, "methods/nomad/overall/path_length_successful/std"),
     Table(IN_VINT2, bound(imagenav_overall, NAV_VINT2_EVAL), NAV_VINT2_EVAL, "methods/vint/overall/spl/ci/1"),
     Table(IN_VINT2, bound(imagenav_groups, NAV_VINT2_EVAL), NAV_VINT2_EVAL, "methods/vint/by_group/indoor/spl/mean"),
@@ -2377,9 +2558,9 @@ TABLES: list[Table] = [
     Table(PI, imagenav_choice_v5, NAV_CHOICE_V5, "rows/1/capped_episodes"),
     Table(PI, imagenav_diagnosis_v5, NAV_DIAG_V5, "offline/held_out/diffusion DDIM-4/mean_exec_err/mean"),
     Table(PI, imagenav_diagnosis_v5, NAV_DIAG_V4, "offline/held_out/diffusion DDPM-10/exec_err/mean"),
-    Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
-    Table(IN_NOW, bound(imagenav_groups, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
-    Table(IN_NOW, imagenav_ablation_paired_now, NAV_ABL_NOW,
+    Table(IN2, bound(imagenav_overall, NAV2_ABL), NAV2_ABL, "methods/nomad+randblend/overall/spl/ci/0"),
+    Table(IN2, bound(imagenav_groups, NAV2_ABL), NAV2_ABL, "methods/nomad+blend/by_group/open/spl/mean"),
+    Table(IN2, imagenav_ablation_paired_now, NAV2_ABL,
           "methods/nomad+fpg+randblend/by_route/open-0-0/collisions/0"),
     Table(M2_NOW, bound(sb3_agents, SB3_NOW), SB3_NOW, "agents/expert/path_length"),
     Table(M2_NOW, maze2d_closed_200_now, CL200_NOW, "methods/tg/mean_episode_steps"),
@@ -2405,8 +2586,8 @@ TABLES: list[Table] = [
     Table(GSP, keep_out_study, PTKO_VAL, "rows/3/keep_out_rate"),
     Table(GSP, bound(keep_out_study, PTKO_TEST), PTKO_TEST, "rows/2/mean_score"),
     Table(GSP, bound(keep_out_study, PTKO_EXACT), PTKO_EXACT, "rows/0/keep_out_rate"),
-    Table(GSN, clearance_study, NAVCS_VAL, "rows/5/collisions"),
-    Table(GSN, bound(clearance_study, NAVCS_TEST), NAVCS_TEST, "rows/1/success"),
+    Table(GSN2, clearance_study, NAV2_CS_VAL, "rows/5/collisions"),
+    Table(GSN2, bound(clearance_study, NAV2_CS_TEST), NAV2_CS_TEST, "rows/1/success"),
     Table(M2, maze2d_open, MAZE, f"{OL}/fpg-paper/path_length"),
     Table(M2, maze2d_closed_50, MAZE, f"{C50}/tg/mean_collision_steps"),
     Table(M2, maze2d_closed_200, CL200, "methods/none/mean_episode_steps"),
@@ -2416,18 +2597,18 @@ TABLES: list[Table] = [
     Table(PT, pusht, PUSHT, "paired_difference_vs_none/fpg/ci/1"),
     Table(PT, pusht_condition_choice, PUSHT_VAL[4], "methods/none/mean_score"),
     Table(PT, bound(pusht, PUSHT4), PUSHT4, "paired_difference_vs_none/fpg-ops/ci/0"),
-    Table(PI, imagenav_diagnosis, NAV_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean"),
+    Table(PI, imagenav_diagnosis, NAV2_DIAG, "offline/held_out/diffusion DDIM-4/ade/mean"),
     Table(PI, imagenav_diagnosis, NAV_DIAG_V1, "closed_loop/nomad, DDPM-10/collisions/mean"),
     Table(PI, imagenav_diagnosis, NAV18_DIAG, "offline/training/regression/ade/mean"),
     Table(PI, imagenav_diagnosis, NAV_VINT2_DIAG, "offline/held_out/regression/exec_err/mean"),
-    Table(IN_NOW, bound(imagenav_overall, NAV_NOW), NAV_NOW, "methods/nomad/overall/path_length_successful/std"),
-    Table(IN_NOW, bound(imagenav_groups, NAV_NOW), NAV_NOW, "methods/full/by_group/indoor/spl/mean"),
-    Table(IN_NOW, bound(imagenav_scenes, NAV_NOW), NAV_NOW, "methods/nomad/by_scene/indoor-4/collisions/mean"),
+    Table(IN2, bound(imagenav_overall, NAV2_EVAL), NAV2_EVAL, "methods/nomad/overall/path_length_successful/std"),
+    Table(IN2, bound(imagenav_groups, NAV2_EVAL), NAV2_EVAL, "methods/full/by_group/indoor/spl/mean"),
+    Table(IN2, bound(imagenav_scenes, NAV2_EVAL), NAV2_EVAL, "methods/nomad/by_scene/indoor-4/collisions/mean"),
     Table(IN, imagenav_overall, NAV, "methods/vint/overall/path_length_successful/std"),
     Table(IN, imagenav_groups, NAV, "methods/full/by_group/indoor/spl/mean"),
     Table(IN, imagenav_scenes, NAV, "methods/nomad/by_scene/indoor-4/collisions/mean"),
     Table(IN, imagenav_uncertainty, UNC, "auroc/pooled"),
-    Table(IN_NOW, bound(imagenav_uncertainty, UNC_NOW), UNC_NOW, "auroc/noise"),
+    Table(IN2, bound(imagenav_uncertainty, NAV2_UNC), NAV2_UNC, "auroc/noise"),
     Table(IN, imagenav_latency, NAVLAT, "rows/3/denoise_ms"),
     Table(PMD, bound(pointmaze, PM_NOW), PM_NOW, f"{PM16}/builtin none/plans_through_walls"),
     Table(PMD, pointmaze, PM, f"{PM32}/finetuned none/plans_through_walls"),
@@ -2439,7 +2620,7 @@ TABLES: list[Table] = [
     Table(GS, guidance_study, STUDY, "open_loop/1/collision_rate"),
     Table(PTE, pusht_speed, PVS, "gym_pusht/ratio_per_round/2/pixels"),
     Table(PI, bound(imagenav_policy_speed, NAVLAT_NOW), NAVLAT_NOW, "rows/7/total_ms"),
-    Table(IN_NOW, bound(imagenav_latency, NAVLAT_NOW), NAVLAT_NOW, "rows/3/denoise_ms"),
+    Table(IN2, bound(imagenav_latency, NAV2_LAT), NAV2_LAT, "rows/3/denoise_ms"),
     Table(FNP, fisher_cosines, FN, "models/maze2d/cosines/hutchinson-4/p10"),
     Table(FNP, fisher_drift, FN, "models/imagenav/drift/fpg-fd (exact-fd)/slope_3e-4_3e-3"),
     Table(FNP, fisher_cost, FN, "models/pusht/cost_per_estimate/subspace-8/ms"),
@@ -2543,7 +2724,7 @@ def test_each_number_catches_a_changed_value(num: Num) -> None:
 def test_imagenav_table_rows_kept_from_the_previous_run_are_that_runs() -> None:
     """The ViNT-style swap re-ran the table's vint row (and expert, nomad); the guided rows were kept from the
     previous run, whose settings differ only in the regression checkpoint, which those rows do not load."""
-    now, before = load_results()[NAV_NOW], load_results()[NAV_VINT2_EVAL]
+    now, before = load_results()[NAV2_EVAL], load_results()[NAV_VINT2_EVAL]
     changed = {k for k in set(now["settings"]) | set(before["settings"])
                if now["settings"].get(k) != before["settings"].get(k)}
     assert changed == {"regression_checkpoint_sha256"}
@@ -2557,6 +2738,22 @@ def test_imagenav_table_rows_kept_from_the_previous_run_are_that_runs() -> None:
         a, b = ({k: v for k, v in t["methods"][method].items() if k != "wall_time_s"} for t in (now, before))
         assert a == b, method
     assert now["methods"]["vint"] != before["methods"]["vint"]
+
+
+def test_the_shipped_table_reproduces_the_probe_rows_of_its_checkpoint() -> None:
+    """The v5 probe ran its chosen checkpoint's nomad and full rows on the suite (from its run folder) before it
+    was shipped; the table, re-run with it as builtin:imagenav, holds the same episodes, value for value."""
+    r = load_results()
+    now = r[NAV_NOW]
+    for probe_name, method in ((NAV_V5_NOMAD, "nomad"), (NAV_V5_FULL, "full")):
+        probe = r[probe_name]
+        assert probe["checkpoint_sha256"]["diffusion"] == now["checkpoint_sha256"]["diffusion"]
+        assert probe["seeds"] == now["seeds"] and probe["routes"] == now["routes"]
+        changed = {k for k in set(now["settings"]) | set(probe["settings"])
+                   if now["settings"].get(k) != probe["settings"].get(k)}
+        assert changed <= {"checkpoint", "regression_checkpoint_sha256"}, changed  # where the same weights came from
+        a, b = ({k: v for k, v in t["methods"][method].items() if k != "wall_time_s"} for t in (now, probe))
+        assert a == b, method
 
 
 def test_numbers_table_has_no_duplicates() -> None:

@@ -104,14 +104,18 @@ def test_the_incumbent_may_come_from_an_earlier_choice(tmp_path, load_tool):
         tool.incumbent_row(earlier, "vint")
 
 
-def test_the_v3_choice_names_the_shipped_incumbent(load_tool):
-    """The v3 choice kept ``builtin:imagenav``: its chosen row is the shipped checkpoint, so later probes may take
-    the incumbent from it (``--incumbent-from``)."""
+def test_the_latest_choice_names_the_shipped_incumbent(load_tool):
+    """The v5 choice chose the checkpoint shipped as ``builtin:imagenav``: its chosen row is the shipped one, so a
+    later probe takes the incumbent from it (``--incumbent-from``); the v3 choice's chosen row (v2) is not any more."""
     from fpg_gym.policies import checkpoint_sha256
 
-    row = load_tool("choose_imagenav_checkpoint").incumbent_row(
-        ROOT / "docs" / "results" / "imagenav_checkpoint_choice_v3.json", "nomad")
+    tool = load_tool("choose_imagenav_checkpoint")
+    results = ROOT / "docs" / "results"
+    row = tool.incumbent_row(results / "imagenav_checkpoint_choice_v5.json", "nomad")
     assert row["candidate_sha256"] == checkpoint_sha256("builtin:imagenav") and row["episodes"] == 48
+    assert row["candidate"].endswith("nomad_v5/checkpoints/step_012000")
+    earlier = tool.incumbent_row(results / "imagenav_checkpoint_choice_v3.json", "nomad")
+    assert earlier["candidate_sha256"] != row["candidate_sha256"]
 
 
 def test_rows_say_where_the_collisions_are(tmp_path, load_tool):
