@@ -475,6 +475,11 @@ NUMBERS: list[Num] = [
     Num(README, "0.39", NAV_NOW, _nav("full", "collisions"), f2, "(+ TFDS blending): 70.2% / {},"),
     _nav_pair(README, "+0.14 [+0.00, +0.28]", "full", "nomad", "success", "0.39, {} success and"),
     _nav_pair(README, "−1.09 [−1.78, −0.39]", "full", "nomad", "collisions", "success and {}\n    collisions"),
+    Num(README, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "chosen on validation routes ({} m)"),
+    Num(README, "0.18", NAVCS_TEST, _KO(0, "collisions"), f2, "collisions fall to {}\n  (TSDF-style"),
+    Num(README, "0.28", NAVCS_TEST, _KO(1, "collisions"), f2, "guidance) and {} (FPG-OPS-projected)"),
+    Num(README, "59.6%", NAVCS_TEST, _KO(0, "success"), pct(1), "per episode, at {} and 52.6%"),
+    Num(README, "52.6%", NAVCS_TEST, _KO(1, "success"), pct(1), "at 59.6% and {} success"),
     Num(README, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "trained on the same {} episodes"),
     Num(README, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), "reaches {} / 0.26: ahead of"),
     Num(README, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "reaches 73.7% / {}: ahead of"),
@@ -1671,6 +1676,37 @@ NAV_NOW_NUMBERS: list[Num] = [
     Num(GSN, "0.3", NAVCS_VAL, "gamma_choice/gamma", fx("g"), "**The rule picks gamma = {} m** again"),
     Num(GSN, "0.00", NAVCS_VAL, _KO(6, "collisions"), f2, "at 0.3 m ({} against 0.19\n  collisions"),
     Num(GSN, "0.19", NAVCS_VAL, _KO(5, "collisions"), f2, "(0.00 against {}\n  collisions"),
+    # ---- ... and its test run on the suite
+    Num(GSN, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "## Results on the route suite, at gamma = {} m"),
+    Num(GSN, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "--gammas {} --repeats 3"),
+    Num(GSN, "19", NAVCS_TEST, "routes", d, "({} suite routes x 3", derive=len),
+    Num(GSN, "3", NAVCS_TEST, "settings/repeats", d, "suite routes x {}\nepisodes"),
+    Num(GSN, "45", NAVCS_TEST, "seconds", f0, "after the choice above; {} minutes, the last", derive=lambda s: s / 60),
+    Num(GSN, "56.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "imagenav_results.md): {} success"),
+    Num(GSN, "1.47", NAV_NOW, _nav("nomad", "collisions"), f2, "56.1% success, {}\ncollisions per episode"),
+    Num(GSN, "0.18", NAVCS_TEST, _KO(0, "collisions"), f2, "test routes**: {} (`tg`) and 0.28"),
+    Num(GSN, "0.28", NAVCS_TEST, _KO(1, "collisions"), f2, "and {}\n  (`fpg-ops+tg`) per episode"),
+    Num(GSN, "1.47", NAV_NOW, _nav("nomad", "collisions"), f2, "per episode against {} unguided, paired"),
+    *[Num(GSN, text, NAVCS_TEST, f"rows/{i}/by_route/open-0-0/{key}/0", _paired_text, context,
+          derive=lambda _, rows, ms, i=i, key=key, other=other: _paired(rows[i], ms[other], key) if other
+          else _paired(rows[1], rows[0], key), more=(f"{NAVCS_TEST}:rows", f"{NAV_NOW}:methods"))
+      for text, i, key, other, context in [
+          ("−1.30 [−2.07, −0.53]", 0, "collisions", "nomad", "unguided, paired {} and"),
+          ("−1.19 [−1.93, −0.45]", 1, "collisions", "nomad", "and {}.\n  With the table's"),
+          ("+0.04 [−0.10, +0.17]", 0, "success", "nomad", "unguided, paired\n  {} and"),
+          ("−0.04 [−0.17, +0.10]", 1, "success", "nomad", "and {}. The paths"),
+          ("−0.07 [−0.17, +0.03]", 1, "success", None, "step length is {}\n  success"),
+          ("+0.11 [−0.07, +0.28]", 1, "collisions", None, "success and {} collisions per episode")]],
+    Num(GSN, "0.75", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` had {}."),
+    Num(GSN, "0.596", NAVCS_TEST, _KO(0, "success"), f3, "measurably**: {} and 0.526"),
+    Num(GSN, "0.526", NAVCS_TEST, _KO(1, "success"), f3, "0.596 and {} against 0.561"),
+    Num(GSN, "0.561", NAV_NOW, _nav("nomad", "success"), f3, "against {} unguided, paired"),
+    Num(GSN, "17.1", NAVCS_TEST, _KO(0, "path_length"), f1, "The paths are longer ({} and 16.6 m"),
+    Num(GSN, "16.6", NAVCS_TEST, _KO(1, "path_length"), f1, "(17.1 and {} m against 12.8 m"),
+    Num(GSN, "12.8", NAV_NOW, _nav("nomad", "path_length"), f1, "m against {} m\n  unguided)"),
+    Num(GSN, "0.25", NAV2_CS_TEST, _KO(1, "collisions"), f2, "same success and {} against 0.19 collisions"),
+    Num(GSN, "27", NAV2_CS_TEST, "seconds", f0, "not comparable with\nv2's {}; figure", derive=lambda s: s / 60),
+    Num(GSN, "0.19", NAV2_CS_TEST, _KO(0, "collisions"), f2, "0.25 against {} collisions\n  ([history]"),
 ]
 NUMBERS.extend(NAV_NOW_NUMBERS)
 
@@ -2512,6 +2548,7 @@ class Table:
 
 
 TABLES: list[Table] = [
+    Table(GSN, bound(clearance_study, NAVCS_TEST), NAVCS_TEST, "rows/1/success"),
     Table(GSN, bound(clearance_study, NAVCS_VAL), NAVCS_VAL, "rows/5/collisions"),
     Table(IN_NOW, bound(imagenav_uncertainty, UNC_NOW), UNC_NOW, "auroc/noise"),
     Table(IN_NOW, bound(imagenav_latency, NAVLAT_NOW), NAVLAT_NOW, "rows/3/denoise_ms"),
