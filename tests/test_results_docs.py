@@ -400,6 +400,16 @@ def _imagenav_protocol_numbers(page: str, table: str) -> list[Num]:
     ]
 
 
+def _clearance_test_numbers(page: str, study: str) -> list[Num]:
+    """The settings an ImageNav clearance study page (current or history) writes of its test run, from its JSON."""
+    return [
+        Num(page, "0.3", study, "settings/gammas/0", fx("g"), "## Results on the route suite, at gamma = {} m"),
+        Num(page, "0.3", study, "settings/gammas/0", fx("g"), "--gammas {} --repeats 3"),
+        Num(page, "19", study, "routes", d, "({} suite routes x 3", derive=len),
+        Num(page, "3", study, "settings/repeats", d, "suite routes x {}\nepisodes"),
+    ]
+
+
 def _imagenav_render_numbers(page: str) -> list[Num]:
     """The rendering speed an ImageNav results page quotes (``bench env --env imagenav``)."""
     return [
@@ -1264,10 +1274,7 @@ NUMBERS += [
     Num(GSN18, "22.1", NAV18_CS_VAL, _KO(5, "path_length"), f1, "({} m for `tg` at 0.3 m"),
     Num(GSN18, "14.3", NAV18_CS_VAL, _KO(0, "path_length"), f1, "at 0.3 m against {} m)"),
     Num(GSN18, "0.3", NAV18_CS_VAL, "gamma_choice/gamma", fx("g"), "**The rule picks gamma = {} m**"),
-    Num(GSN18, "0.3", NAV18_CS_TEST, "settings/gammas/0", fx("g"), "## Results on the route suite, at gamma = {} m"),
-    Num(GSN18, "0.3", NAV18_CS_TEST, "settings/gammas/0", fx("g"), "--gammas {} --repeats 3"),
-    Num(GSN18, "19", NAV18_CS_TEST, "routes", d, "({} suite routes x 3", derive=len),
-    Num(GSN18, "3", NAV18_CS_TEST, "settings/repeats", d, "suite routes x {}\nepisodes"),
+    *_clearance_test_numbers(GSN18, NAV18_CS_TEST),
     Num(GSN18, "33", NAV18_CS_TEST, "seconds", f0, "after the choice above; {} minutes; figure",
         derive=lambda s: s / 60),
     Num(GSN18, "26.3%", NAV18_EVAL, _nav("nomad", "success"), pct(1), "imagenav_v2_step18000.md): {} success"),
@@ -1513,10 +1520,7 @@ NUMBERS += [
     Num(GSN2, "0.312", NAV2_CS_VAL, _KO(6, "success"), f3, "(0.500 against {}\n  success"),
     Num(GSN2, "0.12", NAV2_CS_VAL, _KO(5, "collisions"), f2, "success, {} against 0.38 collisions)"),
     Num(GSN2, "0.38", NAV2_CS_VAL, _KO(6, "collisions"), f2, "0.12 against {} collisions)"),
-    Num(GSN2, "0.3", NAV2_CS_TEST, "settings/gammas/0", fx("g"), "## Results on the route suite, at gamma = {} m"),
-    Num(GSN2, "0.3", NAV2_CS_TEST, "settings/gammas/0", fx("g"), "--gammas {} --repeats 3"),
-    Num(GSN2, "19", NAV2_CS_TEST, "routes", d, "({} suite routes x 3", derive=len),
-    Num(GSN2, "3", NAV2_CS_TEST, "settings/repeats", d, "suite routes x {}\nepisodes"),
+    *_clearance_test_numbers(GSN2, NAV2_CS_TEST),
     Num(GSN2, "27", NAV2_CS_TEST, "seconds", f0, "after the choice above; {} minutes; figure", derive=lambda s: s / 60),
     Num(GSN2, "21.1%", NAV2_EVAL, _nav("nomad", "success"), pct(1), "imagenav_v2.md): {} success"),
     Num(GSN2, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "21.1% success, {} collisions per episode"),
@@ -1677,10 +1681,7 @@ NAV_NOW_NUMBERS: list[Num] = [
     Num(GSN, "0.00", NAVCS_VAL, _KO(6, "collisions"), f2, "at 0.3 m ({} against 0.19\n  collisions"),
     Num(GSN, "0.19", NAVCS_VAL, _KO(5, "collisions"), f2, "(0.00 against {}\n  collisions"),
     # ---- ... and its test run on the suite
-    Num(GSN, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "## Results on the route suite, at gamma = {} m"),
-    Num(GSN, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "--gammas {} --repeats 3"),
-    Num(GSN, "19", NAVCS_TEST, "routes", d, "({} suite routes x 3", derive=len),
-    Num(GSN, "3", NAVCS_TEST, "settings/repeats", d, "suite routes x {}\nepisodes"),
+    *_clearance_test_numbers(GSN, NAVCS_TEST),
     Num(GSN, "45", NAVCS_TEST, "seconds", f0, "after the choice above; {} minutes, the last", derive=lambda s: s / 60),
     Num(GSN, "56.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "imagenav_results.md): {} success"),
     Num(GSN, "1.47", NAV_NOW, _nav("nomad", "collisions"), f2, "56.1% success, {}\ncollisions per episode"),
