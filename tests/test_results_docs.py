@@ -2180,9 +2180,9 @@ def _nav_episodes(row: dict, key: str) -> list[float]:
     return [float(v) for route in sorted(row["by_route"]) for v in row["by_route"][route][key]]
 
 
-def imagenav_ablation_paired_now(r: Results, table: str = NAV2_EVAL, ablation: str = NAV2_ABL,
-                                 pairs: Sequence[tuple[str, str]] = NAV_ABL_PAIRS) -> list[Block]:
-    """Paired differences over the episodes the table's rows and the ablation's rows share (same seeds)."""
+def imagenav_paired(r: Results, table: str, ablation: str, pairs: Sequence[tuple[str, str]]) -> list[Block]:
+    """Paired differences over the episodes an ImageNav table's rows and its ablation's rows share (same seeds);
+    ``ablation`` may be the table itself."""
     from fpg_gym.core.stats import t_interval
 
     rows = {**r[table]["methods"], **r[ablation]["methods"]}
@@ -2555,12 +2555,12 @@ TABLES: list[Table] = [
     Table(IN_NOW, bound(imagenav_latency, NAVLAT_NOW), NAVLAT_NOW, "rows/3/denoise_ms"),
     Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
     Table(IN_NOW, bound(imagenav_groups, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
-    Table(IN_NOW, bound(imagenav_ablation_paired_now, NAV_NOW, NAV_ABL_NOW, NAV18_ABL_PAIRS), NAV_ABL_NOW,
+    Table(IN_NOW, bound(imagenav_paired, NAV_NOW, NAV_ABL_NOW, NAV18_ABL_PAIRS), NAV_ABL_NOW,
           "methods/nomad+fpg+randblend/by_route/open-0-0/collisions/0"),
     Table(IN_NOW, bound(imagenav_overall, NAV_NOW), NAV_NOW, "methods/nomad/overall/path_length_successful/std"),
     Table(IN_NOW, bound(imagenav_groups, NAV_NOW), NAV_NOW, "methods/full/by_group/indoor/spl/mean"),
     Table(IN_NOW, bound(imagenav_scenes, NAV_NOW), NAV_NOW, "methods/nomad/by_scene/indoor-4/collisions/mean"),
-    Table(IN_NOW, bound(imagenav_ablation_paired_now, NAV_NOW, NAV_NOW, NAV_TABLE_PAIRS), NAV_NOW,
+    Table(IN_NOW, bound(imagenav_paired, NAV_NOW, NAV_NOW, NAV_TABLE_PAIRS), NAV_NOW,
           "methods/vint/by_route/open-0-0/collisions/0"),
     Table(IN2, bound(imagenav_overall, NAV2_STABLE), NAV2_STABLE, "methods/full/overall/collisions/ci/1"),
     Table(IN18, bound(imagenav_overall, NAV18_EVAL), NAV18_EVAL, "methods/nomad/overall/path_length_successful/std"),
@@ -2572,7 +2572,7 @@ TABLES: list[Table] = [
     Table(IN18, bound(imagenav_scenes, NAV18_EVAL), NAV18_EVAL, "methods/nomad/by_scene/indoor-4/collisions/mean"),
     Table(IN18, bound(imagenav_overall, NAV18_ABL), NAV18_ABL, "methods/nomad+randblend/overall/spl/ci/0"),
     Table(IN18, bound(imagenav_groups, NAV18_ABL), NAV18_ABL, "methods/nomad+blend/by_group/open/spl/mean"),
-    Table(IN18, bound(imagenav_ablation_paired_now, NAV18_EVAL, NAV18_ABL, NAV18_ABL_PAIRS), NAV18_ABL,
+    Table(IN18, bound(imagenav_paired, NAV18_EVAL, NAV18_ABL, NAV18_ABL_PAIRS), NAV18_ABL,
           "methods/nomad+fpg+randblend/by_route/open-0-0/collisions/0"),
     Table(IN18, bound(imagenav_uncertainty, NAV18_UNC), NAV18_UNC, "auroc/noise"),
     Table(IN18, bound(imagenav_latency, NAV18_LAT), NAV18_LAT, "rows/3/denoise_ms"),
@@ -2598,7 +2598,7 @@ TABLES: list[Table] = [
     Table(PI, imagenav_diagnosis_v5, NAV_DIAG_V4, "offline/held_out/diffusion DDPM-10/exec_err/mean"),
     Table(IN2, bound(imagenav_overall, NAV2_ABL), NAV2_ABL, "methods/nomad+randblend/overall/spl/ci/0"),
     Table(IN2, bound(imagenav_groups, NAV2_ABL), NAV2_ABL, "methods/nomad+blend/by_group/open/spl/mean"),
-    Table(IN2, imagenav_ablation_paired_now, NAV2_ABL,
+    Table(IN2, bound(imagenav_paired, NAV2_EVAL, NAV2_ABL, NAV_ABL_PAIRS), NAV2_ABL,
           "methods/nomad+fpg+randblend/by_route/open-0-0/collisions/0"),
     Table(M2_NOW, bound(sb3_agents, SB3_NOW), SB3_NOW, "agents/expert/path_length"),
     Table(M2_NOW, maze2d_closed_200_now, CL200_NOW, "methods/tg/mean_episode_steps"),
