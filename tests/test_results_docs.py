@@ -370,8 +370,13 @@ def _nav_pair(page: str, text: str, first: str, second: str, key: str, context: 
 
 def _capped(row: dict) -> tuple[int, int, int, int]:
     """(episodes with a collision, episodes at the collision cap, their collisions, all collisions) of a row."""
+    import inspect
+
+    from fpg_gym.tasks.imagenav.env import ImageNavEnv
+
+    cap = inspect.signature(ImageNavEnv.__init__).parameters["max_collisions"].default  # the eval keeps the default
     episodes = _nav_episodes(row, "collisions")
-    capped = [c for c in episodes if c >= 10]
+    capped = [c for c in episodes if c >= cap]
     return sum(c > 0 for c in episodes), len(capped), int(sum(capped)), int(sum(episodes))
 
 
