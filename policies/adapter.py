@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import torch
 from diffusers import DDIMScheduler, DDPMScheduler
+from diffusers.schedulers.scheduling_ddim import DDIMSchedulerOutput
+from diffusers.utils.torch_utils import randn_tensor
 from torch import nn
 
 ObsHistory = Mapping[str, torch.Tensor]
@@ -61,11 +63,78 @@ class Inpainting:
         return Inpainting(self.mask.repeat_interleave(k, 0), self.values.repeat_interleave(k, 0))
 
 
-def make_scheduler(config: Mapping, kind: str = "ddpm") -> DDPMScheduler | DDIMScheduler:
-    """Build a diffusers DDPM or DDIM scheduler from a checkpoint's scheduler settings."""
+#: how the S reverse steps are placed among the T training timesteps (diffusers' ``timestep_spacing``)
+TIMESTEP_SPACINGS = ("leading", "trailing", "linspace")
+
+
+class VisitedDDIMScheduler(DDIMScheduler):
+    """DDIM (eta >= 0) whose every step ends at the next timestep the sampler visits.
+
+    diffusers' ``DDIMScheduler.step`` goes from ``t`` to ``t - T // S`` (T training timesteps, S reverse
+    steps). That is the next visited timestep with ``timestep_spacing="leading"`` (visits ``0, r, 2r, ..``
+    with ``r = T // S``, from the top), but not with the other spacings unless S divides T: with T = 10,
+    S = 4 ``"trailing"`` visits 9, 7, 4, 1 while its steps land on 7, 5, 2 and the clean end, so the
+    network is asked about noise level 4 for a sample built at level 5. Here step ``i`` goes from
+    ``timesteps[i]`` to ``timesteps[i + 1]`` (the clean sample, ``final_alpha_cumprod``, after the last):
+
+        x0_hat = (x_t - sqrt(1 - abar_t) eps) / sqrt(abar_t)          (clipped like DDIM)
+        x_prev = sqrt(abar_prev) x0_hat + sqrt(1 - abar_prev - sigma^2) eps + sigma z,
+        sigma  = eta sqrt((1 - abar_prev) / (1 - abar_t) (1 - abar_t / abar_prev)),
+
+    the same operations as ``DDIMScheduler.step`` with the previous timestep replaced, so with
+    ``"leading"`` spacing both give the same samples (tested).
+    """
+
+    def previous_timestep(self, timestep: int | torch.Tensor) -> int:
+        """The timestep the step from ``timestep`` lands on (-1: the clean sample)."""
+        visited = [int(t) for t in self.timesteps]
+        index = visited.index(int(timestep))
+        return visited[index + 1] if index + 1 < len(visited) else -1
+
+    def step(self, model_output: torch.Tensor, timestep: int | torch.Tensor, sample: torch.Tensor,
+             eta: float = 0.0, use_clipped_model_output: bool = False, generator=None,
+             variance_noise: torch.Tensor | None = None, return_dict: bool = True):
+        if self.num_inference_steps is None:
+            raise ValueError("call set_timesteps(num_inference_steps) before step()")
+        if use_clipped_model_output or variance_noise is not None or self.config.thresholding \
+                or self.config.prediction_type != "epsilon":
+            raise ValueError("VisitedDDIMScheduler supports epsilon prediction with clipping only "
+                             "(no thresholding, use_clipped_model_output or variance_noise)")
+        prev_timestep = self.previous_timestep(timestep)
+        alpha_prod_t = self.alphas_cumprod[int(timestep)]
+        alpha_prod_t_prev = self.alphas_cumprod[prev_timestep] if prev_timestep >= 0 else self.final_alpha_cumprod
+        beta_prod_t = 1 - alpha_prod_t
+        pred_original_sample = (sample - beta_prod_t ** (0.5) * model_output) / alpha_prod_t ** (0.5)
+        if self.config.clip_sample:
+            pred_original_sample = pred_original_sample.clamp(-self.config.clip_sample_range,
+                                                              self.config.clip_sample_range)
+        std_dev_t = eta * self._get_variance(int(timestep), prev_timestep) ** (0.5)
+        pred_sample_direction = (1 - alpha_prod_t_prev - std_dev_t**2) ** (0.5) * model_output
+        prev_sample = alpha_prod_t_prev ** (0.5) * pred_original_sample + pred_sample_direction
+        if eta > 0:
+            noise = randn_tensor(model_output.shape, generator=generator, device=model_output.device,
+                                 dtype=model_output.dtype)
+            prev_sample = prev_sample + std_dev_t * noise
+        if not return_dict:
+            return (prev_sample, pred_original_sample)
+        return DDIMSchedulerOutput(prev_sample=prev_sample, pred_original_sample=pred_original_sample)
+
+
+def make_scheduler(config: Mapping, kind: str = "ddpm",
+                   timestep_spacing: str = "leading") -> DDPMScheduler | DDIMScheduler:
+    """Build a diffusers DDPM or DDIM scheduler from a checkpoint's scheduler settings.
+
+    ``timestep_spacing`` places the reverse steps (see :data:`TIMESTEP_SPACINGS`, diffusers' option of that
+    name): ``"leading"`` (diffusers' default, what every published table used unless it says otherwise) visits
+    ``(S - 1) r, .., r, 0`` with ``r = T // S``, so with T = 10, S = 4 it starts at timestep 6 and never at the
+    noisiest levels 7-9; ``"trailing"`` starts at ``T - 1``. DDPM follows the visited timesteps in diffusers
+    itself; DDIM with a spacing other than ``"leading"`` is :class:`VisitedDDIMScheduler`.
+    """
     unknown = set(config) - set(SCHEDULER_KEYS)
     if unknown:
         raise ValueError(f"unknown scheduler settings {sorted(unknown)}; expected {SCHEDULER_KEYS}")
+    if timestep_spacing not in TIMESTEP_SPACINGS:
+        raise ValueError(f"timestep_spacing must be one of {TIMESTEP_SPACINGS}, got {timestep_spacing!r}")
     cfg = dict(config)
     if cfg.get("prediction_type", "epsilon") != "epsilon":
         raise ValueError(
@@ -73,12 +142,13 @@ def make_scheduler(config: Mapping, kind: str = "ddpm") -> DDPMScheduler | DDIMS
             f"got {cfg['prediction_type']!r}"
         )
     if kind == "ddpm":
-        return DDPMScheduler(**cfg)
+        return DDPMScheduler(**cfg, timestep_spacing=timestep_spacing)
     if kind == "ddim":
         variance_type = cfg.pop("variance_type", "fixed_small")
         if variance_type not in ("fixed_small", "fixed_small_log"):
             raise ValueError(f"DDIM needs a fixed variance type, got {variance_type!r}")
-        return DDIMScheduler(**cfg, set_alpha_to_one=True, steps_offset=0)
+        ddim = DDIMScheduler if timestep_spacing == "leading" else VisitedDDIMScheduler
+        return ddim(**cfg, set_alpha_to_one=True, steps_offset=0, timestep_spacing=timestep_spacing)
     raise ValueError(f"scheduler kind must be 'ddpm' or 'ddim', got {kind!r}")
 
 

@@ -15,6 +15,10 @@ the collisions are, outside the rule: ``collision_episodes``, the fraction of ep
 collision, and ``capped_episodes``, the fraction that ended at the env's collision cap (``max_collisions``,
 ``collision_cap``), with the share of all collisions those hold (``collisions_in_capped``).
 
+A candidate is a checkpoint with the sampler settings of its eval (``sampler``: scheduler, steps and any
+``sampler_overrides``, e.g. ``--timestep-spacing trailing``), so the same rule also chooses between samplers of one
+checkpoint; the JSON records the chosen sampler (``chosen_sampler``).
+
 ``--incumbent-from CHOICE.json`` takes the incumbent's row from an earlier choice JSON of this tool (its chosen
 row, the checkpoint shipped since) instead of evaluating it again; every eval given is then a candidate::
 
@@ -62,7 +66,12 @@ def candidate_row(path: Path, method: str = "nomad") -> dict:
            "success_rate": overall["success"]["mean"], "success_rate_ci": overall["success"]["ci"],
            "collisions": overall["collisions"]["mean"], "collisions_ci": overall["collisions"]["ci"],
            "episodes": overall["success"]["n"], "routes": table["routes"], "repeats": table["repeats"],
-           "seeds": table["seeds"], "eval_json": path.name}
+           "seeds": table["seeds"], "eval_json": path.name,
+           "sampler": {"scheduler": settings.get("scheduler"),
+                       "num_inference_steps": settings.get("num_inference_steps"),
+                       # evals before the spacing probe recorded none: they ran diffusers' default
+                       "timestep_spacing": settings.get("timestep_spacing", "leading"),
+                       **settings.get("sampler_overrides", {})}}
     if "by_route" in table["methods"][method]:
         row.update(collision_structure(table["methods"][method]["by_route"], env_collision_cap()))
     return row
@@ -110,7 +119,9 @@ def incumbent_row(choice_json: Path, method: str) -> dict:
     earlier = json.loads(choice_json.read_text())
     if earlier.get("method") != method:
         raise ValueError(f"{choice_json}: expected a choice by the {method!r} row, got {earlier.get('method')!r}")
-    row = next((r for r in earlier["rows"] if r["candidate_sha256"] == earlier["chosen_sha256"]), None)
+    sampler = earlier.get("chosen_sampler")  # None in the choices made before rows recorded their sampler
+    row = next((r for r in earlier["rows"] if r["candidate_sha256"] == earlier["chosen_sha256"]
+                and (sampler is None or r.get("sampler") == sampler)), None)
     if row is None:
         raise ValueError(f"{choice_json}: no row has the chosen sha256 {earlier['chosen_sha256']}")
     return {**row, "from_choice_json": choice_json.name}
@@ -136,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     chosen = choose(rows)
     out = {"command": "python tools/choose_imagenav_checkpoint.py " + " ".join(sys.argv[1:] if argv is None else argv),
            "method": args.method, "rule": RULE, "rows": rows, "chosen": chosen["candidate"],
-           "chosen_sha256": chosen["candidate_sha256"]}
+           "chosen_sha256": chosen["candidate_sha256"], "chosen_sampler": chosen.get("sampler")}
     args.json.write_text(json.dumps(out, indent=1) + "\n")
     print(f"chosen: {chosen['candidate']} (success {chosen['success_rate']:.3f}, "
           f"collisions {chosen['collisions']:.2f})")

@@ -16,8 +16,10 @@ frames ahead (unmasked, as in training), the waypoint error in metres against th
 
 The same on ``--train-data`` frames (over- or under-fitting). Closed loop (``--closed-loop``): rows of
 ``fpg-gym eval imagenav`` on the validation routes ``val-0 ..`` (``--route-set validation``), each changing one
-thing: localisation (learned / oracle), sampler (DDIM-4 / DDPM-10), executed waypoint index, the sampler's noise
-drawn once per episode instead of at every decision (``FPGConfig.noise_per``). With ``--reuse-closed-loop`` as
+thing: localisation (learned / oracle), sampler (DDIM-4 / DDPM-10, DDIM-4 starting at the noisiest timestep:
+``FPGConfig.timestep_spacing="trailing"``), executed waypoint index, the sampler's noise drawn once per episode
+instead of at every decision (``FPGConfig.noise_per``). Offline, the samplers are DDIM-4 and DDPM-10 (diffusers'
+default ``"leading"`` spacing) and DDIM-4 with ``"trailing"`` spacing. With ``--reuse-closed-loop`` as
 well, only the ``--probes`` named are run and the earlier JSON's other closed-loop rows are copied (the JSON lists
 which).
 """
@@ -41,9 +43,12 @@ PROBES: dict = {
     "nomad, waypoint 4": ({"methods": ("nomad",)}, 4),
     "nomad, noise drawn once per episode": ({"methods": ("nomad",), "sampler_overrides": {"noise_per": "episode"}},
                                             None),
+    "nomad, DDIM-4 trailing spacing": ({"methods": ("nomad",), "sampler_overrides": {"timestep_spacing": "trailing"}},
+                                       None),
 }
-SAMPLERS = {"DDIM-4": {"scheduler": "ddim", "num_inference_steps": 4},
-            "DDPM-10": {"scheduler": "ddpm", "num_inference_steps": 10}}
+SAMPLERS = {"DDIM-4": {"scheduler": "ddim", "num_inference_steps": 4, "timestep_spacing": "leading"},
+            "DDPM-10": {"scheduler": "ddpm", "num_inference_steps": 10, "timestep_spacing": "leading"},
+            "DDIM-4 trailing": {"scheduler": "ddim", "num_inference_steps": 4, "timestep_spacing": "trailing"}}
 
 
 def offline_errors(policies: dict, store: str, frames: int, num_candidates: int, seed: int) -> dict:

@@ -51,7 +51,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from fpg_gym.policies.adapter import DiffusionPolicyAdapter, Inpainting, make_scheduler
+from fpg_gym.policies.adapter import (
+    TIMESTEP_SPACINGS,
+    DiffusionPolicyAdapter,
+    Inpainting,
+    VisitedDDIMScheduler,
+    make_scheduler,
+)
 from fpg_gym.wrappers.fisher import (
     fds_coefficient,
     fisher_estimate,
@@ -189,7 +195,8 @@ def _build_step_plan(scheduler, kind: str, eta: float, config: dict) -> StepPlan
         elif kind == "ddim":
             final = scheduler.final_alpha_cumprod
             for t in scheduler.timesteps:
-                prev_timestep = t - config["num_train_timesteps"] // scheduler.num_inference_steps
+                prev_timestep = (scheduler.previous_timestep(t) if isinstance(scheduler, VisitedDDIMScheduler)
+                                 else t - config["num_train_timesteps"] // scheduler.num_inference_steps)
                 alpha_prod_t = alphas_cumprod[t]
                 alpha_prod_t_prev = alphas_cumprod[prev_timestep] if prev_timestep >= 0 else final
                 beta_prod_t = 1 - alpha_prod_t
@@ -276,6 +283,11 @@ class FPGConfig:
         num_inference_steps: reverse steps (paper: 10).
         scheduler: ``'ddpm'`` or ``'ddim'`` (built from the checkpoint's settings).
         ddim_eta: DDIM's eta (0 = deterministic).
+        timestep_spacing: where the reverse steps sit among the training timesteps (diffusers' option of that
+            name, :func:`~fpg_gym.policies.adapter.make_scheduler`): ``'leading'`` (diffusers' default; with
+            10 training and 4 reverse steps it starts at timestep 6, below the noisiest levels), ``'trailing'``
+            (starts at the last training timestep) or ``'linspace'``. Every step ends at the next visited
+            timestep.
         num_candidates: K samples per observation (paper: 4).
         tail_steps: M, the TFDS tail length (paper: 4).
         tfds_weighting: ``'paper'`` (main text, ``w_t = prod_{s=t+1}^{T} rho_s^2``),
@@ -314,6 +326,7 @@ class FPGConfig:
     num_inference_steps: int = 10
     scheduler: str = "ddpm"
     ddim_eta: float = 0.0
+    timestep_spacing: str = "leading"
     num_candidates: int = 4
     tail_steps: int = 4
     tfds_weighting: str = "paper"
@@ -370,6 +383,7 @@ class FPGConfig:
 
         choice("method", METHODS)
         choice("scheduler", ("ddpm", "ddim"))
+        choice("timestep_spacing", TIMESTEP_SPACINGS)
         choice("tfds_weighting", TFDS_WEIGHTINGS)
         choice("fds_estimator", ("hutchinson", "exact"))
         choice("normal", (None, *NORMALS))
@@ -545,14 +559,14 @@ class GuidedSampler:
     # ------------------------------------------------------------------ helpers
     def make_scheduler(self):
         cfg = self.config
-        scheduler = make_scheduler(self.policy.scheduler_config, cfg.scheduler)
+        scheduler = make_scheduler(self.policy.scheduler_config, cfg.scheduler, cfg.timestep_spacing)
         scheduler.set_timesteps(cfg.num_inference_steps)
         return scheduler
 
     def _schedule(self):
         """The inference scheduler and TFDS weights, built once per setting (not per decision)."""
         cfg = self.config
-        key = (cfg.scheduler, cfg.num_inference_steps, cfg.tail_steps, cfg.tfds_weighting)
+        key = (cfg.scheduler, cfg.timestep_spacing, cfg.num_inference_steps, cfg.tail_steps, cfg.tfds_weighting)
         if self._schedule_cache is None or self._schedule_cache[0] != key:
             scheduler = self.make_scheduler()
             self._schedule_cache = (key, scheduler, tfds_weights(scheduler, cfg.tail_steps, cfg.tfds_weighting))

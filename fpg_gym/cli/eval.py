@@ -164,6 +164,10 @@ def _add_imagenav(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentParser
     evi.add_argument("--num-candidates", type=positive_int, default=d.num_candidates)
     evi.add_argument("--steps", type=positive_int, default=d.num_inference_steps, help="reverse diffusion steps")
     evi.add_argument("--scheduler", default=d.scheduler, choices=["ddim", "ddpm"])
+    evi.add_argument("--timestep-spacing", default=d.timestep_spacing, choices=["leading", "trailing", "linspace"],
+                     help="where the reverse steps sit among the training timesteps: trailing (the protocol's, "
+                          "DDIM-4 of 10 visits 9, 7, 4, 1), leading (diffusers' default, the tables before the "
+                          "spacing probe: 6, 4, 2, 0) or linspace; see docs/sampler.md")
     evi.add_argument("--gamma", type=non_negative_float, default=d.gamma,
                      help="guidance step size (with --guidance-step stable: metres per reverse step)")
     evi.add_argument("--guidance-step", default="paper", choices=["paper", "stable"],
@@ -220,7 +224,8 @@ def _eval_imagenav(args: argparse.Namespace) -> int:
         routes=tuple(args.routes) if args.routes else None, route_set=args.route_set,
         validation_routes=args.validation_routes, repeats=args.repeats, methods=tuple(args.methods),
         num_candidates=args.num_candidates, num_inference_steps=args.steps, scheduler=args.scheduler,
-        gamma=args.gamma, localization=args.localization, max_episode_steps=args.max_episode_steps,
+        timestep_spacing=args.timestep_spacing, gamma=args.gamma, localization=args.localization,
+        max_episode_steps=args.max_episode_steps,
         seed_start=args.seed_start, num_envs=_num_envs(args), backend=args.backend, workers=args.workers,
         sampler_overrides=overrides,
     )
@@ -262,6 +267,8 @@ def _add_imagenav_uncertainty(ev_sub: argparse._SubParsersAction) -> argparse.Ar
     evu.add_argument("--max-steps", type=positive_int, default=d.max_steps)
     evu.add_argument("--num-candidates", type=positive_int, default=d.num_candidates)
     evu.add_argument("--steps", type=positive_int, default=d.num_inference_steps)
+    evu.add_argument("--timestep-spacing", default=d.timestep_spacing, choices=["leading", "trailing", "linspace"],
+                     help="where the reverse steps sit among the training timesteps (as eval imagenav's)")
     evu.add_argument("--seed", type=non_negative_int, default=d.seed)
     evu.set_defaults(func=_eval_imagenav_uncertainty)
     return evu
@@ -274,7 +281,8 @@ def _eval_imagenav_uncertainty(args: argparse.Namespace) -> int:
     settings = UncertaintySettings(checkpoint=args.policy, routes=tuple(args.routes),
                                    perturbations=tuple(args.perturbations), window=tuple(args.window),
                                    max_steps=args.max_steps, num_candidates=args.num_candidates,
-                                   num_inference_steps=args.steps, seed=args.seed)
+                                   num_inference_steps=args.steps, timestep_spacing=args.timestep_spacing,
+                                   seed=args.seed)
     summary, traces = run_uncertainty_study(settings, progress=True)
     if args.json:
         summary["figure"] = str(plot_uncertainty(traces, Path(args.json).with_suffix(".png")))

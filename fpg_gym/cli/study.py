@@ -92,12 +92,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      help="worker processes (default: one per env, at most the cores)")
     nav.add_argument("--max-episode-steps", type=positive_int, default=None,
                      help=f"episode time limit (default {c.max_episode_steps}, the table's)")
+    nav.add_argument("--timestep-spacing", default=None, choices=["leading", "trailing", "linspace"],
+                     help=f"where the reverse steps sit among the training timesteps (default {c.timestep_spacing}, "
+                          "the table's; leading: the studies run before the spacing probe)")
     g.set_defaults(func=_study_guidance)
 
 
 _MAZE_ONLY = ("maps", "map_seed_start", "steps", "paper_gammas", "closed_loop_maps", "drift_maps", "num_envs")
 _PUSHT_ONLY = ("episodes", "seed_start", "keep_out")
-_IMAGENAV_ONLY = ("routes", "repeats", "workers", "max_episode_steps")
+_IMAGENAV_ONLY = ("routes", "repeats", "workers", "max_episode_steps", "timestep_spacing")
 #: per env, the options it does not take
 _REFUSED = {"maze2d": (*_PUSHT_ONLY, *_IMAGENAV_ONLY, "test", "inference_steps"),
             "pusht": (*_MAZE_ONLY, *_IMAGENAV_ONLY),

@@ -556,14 +556,18 @@ class ImageNavDiffusionPolicy(_ImageNavCommon, NativePolicy):
 def imagenav_sampler_config(policy: ImageNavDiffusionPolicy | None = None, **overrides: Any):
     """An :class:`~fpg_gym.wrappers.sampler.FPGConfig` with NoMaD's inference settings.
 
-    K = 8 candidates, the policy's scheduler (DDIM, 4 steps by default), ``tail_steps`` = all steps, blending
-    ``"first"`` (NoMaD executes its first sample); any field can be overridden, e.g. ``method="fpg-ops"``,
-    ``blending="weighted"``, ``num_inference_steps=10``.
+    K = 8 candidates, the policy's scheduler (DDIM, 4 steps by default) with ``"trailing"`` timestep spacing
+    (:data:`~fpg_gym.tasks.imagenav.settings.TIMESTEP_SPACING`: the first step at the noisiest training timestep),
+    ``tail_steps`` = all steps, blending ``"first"`` (NoMaD executes its first sample); any field can be
+    overridden, e.g. ``method="fpg-ops"``, ``blending="weighted"``, ``num_inference_steps=10``,
+    ``timestep_spacing="leading"`` (diffusers' default, the ImageNav tables before the spacing probe).
     """
+    from fpg_gym.tasks.imagenav.settings import TIMESTEP_SPACING
     from fpg_gym.wrappers.sampler import FPGConfig
 
     defaults = policy.sampler_defaults() if policy is not None else {"num_inference_steps": 4, "scheduler": "ddim"}
-    settings: dict[str, Any] = {"method": "none", "num_candidates": 8, "blending": "first", **defaults}
+    settings: dict[str, Any] = {"method": "none", "num_candidates": 8, "blending": "first",
+                                "timestep_spacing": TIMESTEP_SPACING, **defaults}
     settings.update(overrides)
     settings.setdefault("tail_steps", settings["num_inference_steps"])
     settings["tail_steps"] = min(settings["tail_steps"], settings["num_inference_steps"])

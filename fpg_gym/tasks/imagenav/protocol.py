@@ -168,7 +168,7 @@ def sampler_config(settings: ImageNavEvalSettings, method: str, policy: Any):
     return imagenav_sampler_config(policy, method=sampler_method, blending=blending,
                                    num_candidates=settings.num_candidates,
                                    num_inference_steps=settings.num_inference_steps, scheduler=settings.scheduler,
-                                   gamma=settings.gamma, **overrides)
+                                   timestep_spacing=settings.timestep_spacing, gamma=settings.gamma, **overrides)
 
 
 def imagenav_agent(settings: ImageNavEvalSettings, method: str, policies: Mapping[str, Any],

@@ -29,6 +29,10 @@ IMAGENAV_METHODS: dict[str, tuple[str, str, str]] = {
     "nomad+fpg-exact": ("diffusion", "fpg", "random"),
 }
 TABLE_METHODS = ("vint", "nomad", "nomad+fpg", "nomad+blend", "full")
+#: where NoMaD-style DDIM-4 visits the 10 training timesteps: "trailing" (9, 7, 4, 1), chosen on the validation
+#: routes over diffusers' default "leading" (6, 4, 2, 0), which never visits the noisiest levels
+#: (docs/policies_imagenav.md, "Probe: where DDIM-4 starts"; docs/sampler.md)
+TIMESTEP_SPACING = "trailing"
 #: FPG yes/no x blending no (random pick) / yes (TFDS) / random weights.
 ABLATION_METHODS = ("nomad", "nomad+blend", "nomad+randblend", "nomad+fpg", "full", "nomad+fpg+randblend")
 
@@ -47,6 +51,7 @@ class ImageNavEvalSettings:
     num_candidates: int = 4  # the paper's K (its hyperparameter table); NoMaD samples 8
     num_inference_steps: int = 4
     scheduler: str = "ddim"
+    timestep_spacing: str = TIMESTEP_SPACING
     gamma: float = 0.5
     clearance_margin: float = 0.35
     clearance_weight: float = 1.0
@@ -60,6 +65,7 @@ class ImageNavEvalSettings:
     sampler_overrides: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        _check_spacing(self.timestep_spacing)
         unknown = [m for m in self.methods if m not in IMAGENAV_METHODS]
         if unknown:
             raise ValueError(f"unknown methods {unknown}; expected some of {sorted(IMAGENAV_METHODS)}")
@@ -107,7 +113,11 @@ class UncertaintySettings:
     max_steps: int = 120
     num_candidates: int = 8
     num_inference_steps: int = 4
+    timestep_spacing: str = TIMESTEP_SPACING
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        _check_spacing(self.timestep_spacing)
 
 
 #: clearance-study row -> the ``eval imagenav`` row it runs (random pick among the K candidates, NoMaD's rule)
@@ -136,6 +146,7 @@ class ClearanceStudySettings:
     num_candidates: int = 4
     num_inference_steps: int = 4
     scheduler: str = "ddim"
+    timestep_spacing: str = TIMESTEP_SPACING
     clearance_margin: float = 0.35
     clearance_weight: float = 1.0
     detour_weight: float = 0.5
@@ -148,6 +159,7 @@ class ClearanceStudySettings:
     workers: int | None = None
 
     def __post_init__(self) -> None:
+        _check_spacing(self.timestep_spacing)
         if self.seed_range not in ("validation", "test"):
             raise ValueError(f"seed_range must be 'validation' or 'test', got {self.seed_range!r}")
         bad = [m for m in self.methods if m not in CLEARANCE_METHODS or m == "none"]
@@ -174,8 +186,16 @@ class ClearanceStudySettings:
             checkpoint=self.checkpoint, route_set="suite" if self.seed_range == "test" else "validation",
             validation_routes=self.routes, repeats=self.repeats, methods=tuple(CLEARANCE_METHODS[m] for m in methods),
             num_candidates=self.num_candidates, num_inference_steps=self.num_inference_steps,
-            scheduler=self.scheduler, gamma=gamma, clearance_margin=self.clearance_margin,
+            scheduler=self.scheduler, timestep_spacing=self.timestep_spacing, gamma=gamma,
+            clearance_margin=self.clearance_margin,
             clearance_weight=self.clearance_weight, detour_weight=self.detour_weight, localization=self.localization,
             max_episode_steps=self.max_episode_steps, seed_start=self.seed_start, num_envs=self.num_envs,
             backend=self.backend, workers=self.workers,
             sampler_overrides={"guidance_step": "stable", "guidance_substep": self.guidance_substep})
+
+
+def _check_spacing(spacing: str) -> None:
+    from fpg_gym.policies.adapter import TIMESTEP_SPACINGS
+
+    if spacing not in TIMESTEP_SPACINGS:
+        raise ValueError(f"timestep_spacing must be one of {TIMESTEP_SPACINGS}, got {spacing!r}")

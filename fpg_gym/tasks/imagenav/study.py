@@ -198,7 +198,8 @@ def _study_agent(policy: Any, settings: UncertaintySettings):
     from fpg_gym.wrappers import FPGPolicyWrapper
 
     cfg = imagenav_sampler_config(policy, method="none", blending="weighted", num_candidates=settings.num_candidates,
-                                  num_inference_steps=settings.num_inference_steps, seed=settings.seed)
+                                  num_inference_steps=settings.num_inference_steps,
+                                  timestep_spacing=settings.timestep_spacing, seed=settings.seed)
     return FPGPolicyWrapper(policy, None, cfg)
 
 

@@ -47,6 +47,7 @@ def test_the_committed_choices_follow_the_rule(load_tool, name):
     assert record["rule"] == tool.RULE
     chosen = tool.choose(record["rows"])
     assert (chosen["candidate"], chosen["candidate_sha256"]) == (record["chosen"], record["chosen_sha256"])
+    assert chosen.get("sampler") == record.get("chosen_sampler")
     assert all(row["episodes"] == 48 for row in record["rows"])
 
 
@@ -55,13 +56,15 @@ def test_the_first_choice_compared_steps_18000_and_24000():
     assert [row["train_step"] for row in record["rows"]] == [18000, 24000]
 
 
-def _eval_json(path: Path, method: str, checkpoint: str, success: float, collisions: float) -> Path:
+def _eval_json(path: Path, method: str, checkpoint: str, success: float, collisions: float,
+               sampler_overrides: dict | None = None) -> Path:
     """A minimal ``fpg-gym eval imagenav`` JSON with one ``method`` row on the validation routes."""
     key = "checkpoint" if method == "nomad" else "regression_checkpoint"
     overall = {"success": {"mean": success, "ci": [0.0, 1.0], "n": 48},
                "collisions": {"mean": collisions, "ci": [0.0, 2.0], "n": 48}}
     path.write_text(json.dumps({
-        "settings": {"route_set": "validation", key: checkpoint, f"{key}_sha256": checkpoint[::-1]},
+        "settings": {"route_set": "validation", key: checkpoint, f"{key}_sha256": checkpoint[::-1],
+                     "scheduler": "ddim", "num_inference_steps": 4, "sampler_overrides": sampler_overrides or {}},
         "methods": {method: {"overall": overall}}, "routes": ["val-0"], "repeats": 3, "seeds": [0, 1]}))
     return path
 
@@ -102,6 +105,21 @@ def test_the_incumbent_may_come_from_an_earlier_choice(tmp_path, load_tool):
     assert json.loads((tmp_path / "c.json").read_text())["chosen"] == "better"
     with pytest.raises(ValueError, match="expected a choice by the 'vint' row"):
         tool.incumbent_row(earlier, "vint")
+
+
+def test_a_candidate_is_a_checkpoint_with_its_sampler(tmp_path, load_tool):
+    """Two samplers of one checkpoint: the rule chooses between them, and a later choice takes the chosen one's row
+    as its incumbent (not the other row with the same sha256)."""
+    tool = load_tool("choose_imagenav_checkpoint")
+    evals = [_eval_json(tmp_path / "leading.json", "nomad", "v5", 0.50, 1.0),
+             _eval_json(tmp_path / "trailing.json", "nomad", "v5", 0.60, 0.8, {"timestep_spacing": "trailing"})]
+    out = tmp_path / "choice.json"
+    assert tool.main(["--json", str(out), *map(str, evals)]) == 0
+    record = json.loads(out.read_text())
+    assert record["chosen_sampler"] == {"scheduler": "ddim", "num_inference_steps": 4, "timestep_spacing": "trailing"}
+    # an eval that recorded no spacing ran diffusers' default
+    assert record["rows"][0]["sampler"] == {"scheduler": "ddim", "num_inference_steps": 4, "timestep_spacing": "leading"}
+    assert tool.incumbent_row(out, "nomad")["eval_json"] == "trailing.json"
 
 
 def test_the_latest_choice_names_the_shipped_incumbent(load_tool):

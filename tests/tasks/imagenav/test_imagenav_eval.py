@@ -221,6 +221,42 @@ def test_cli_eval_stable_guidance_step(checkpoints, tmp_path):
     assert config.guidance_step == "stable" and config.guidance_substep == 0.05
 
 
+def test_cli_eval_timestep_spacing(checkpoints, tmp_path):
+    """The protocol samples DDIM-4 with trailing spacing (chosen on the validation routes); ``--timestep-spacing
+    leading`` (diffusers' default, the tables before that choice) reaches the sampler and the JSON."""
+    from fpg_gym.cli.main import build_parser, main
+    from fpg_gym.policies import load_policy
+    from fpg_gym.policies.adapter import TIMESTEP_SPACINGS
+    from fpg_gym.tasks.imagenav.policy import imagenav_sampler_config
+    from fpg_gym.tasks.imagenav.protocol import sampler_config
+    from fpg_gym.tasks.imagenav.settings import TIMESTEP_SPACING, ClearanceStudySettings, UncertaintySettings
+
+    assert TIMESTEP_SPACING == "trailing"
+    assert build_parser().parse_args(["eval", "imagenav"]).timestep_spacing == TIMESTEP_SPACING
+    assert UncertaintySettings().timestep_spacing == ClearanceStudySettings().timestep_spacing == TIMESTEP_SPACING
+    assert ClearanceStudySettings().eval_settings(("tg",), 0.1).timestep_spacing == TIMESTEP_SPACING
+    assert imagenav_sampler_config(load_policy(checkpoints[0])).timestep_spacing == TIMESTEP_SPACING
+    parser = build_parser()
+    assert parser.parse_args(["eval", "imagenav-uncertainty"]).timestep_spacing == TIMESTEP_SPACING
+    assert parser.parse_args(["study", "guidance", "--env", "imagenav", "--timestep-spacing", "leading"]
+                             ).timestep_spacing == "leading"
+    out = tmp_path / "leading.json"
+    assert main(["eval", "imagenav", "--policy", checkpoints[0], "--regression-policy", checkpoints[1], "--routes",
+                 "open-0-0", "--repeats", "1", "--max-episode-steps", "3", "--methods", "nomad", "--steps", "2",
+                 "--timestep-spacing", "leading", "--json", str(out)]) == 0
+    recorded = json.loads(out.read_text())["settings"]
+    assert recorded["timestep_spacing"] == "leading" and recorded["sampler_overrides"] == {}
+    config = sampler_config(settings(checkpoints, timestep_spacing=recorded["timestep_spacing"]), "nomad",
+                            load_policy(checkpoints[0]))
+    assert config.timestep_spacing == "leading"
+    assert sampler_config(settings(checkpoints), "full", load_policy(checkpoints[0])).timestep_spacing == "trailing"
+    for spacing in TIMESTEP_SPACINGS:  # the CLI's choices are the library's
+        assert build_parser().parse_args(["eval", "imagenav", "--timestep-spacing", spacing]).timestep_spacing \
+            == spacing
+    with pytest.raises(ValueError, match="timestep_spacing must be one of"):
+        ImageNavEvalSettings(timestep_spacing="uniform")
+
+
 def test_cli_collect_and_train(tmp_path):
     from fpg_gym.cli.main import main
 
