@@ -103,6 +103,8 @@ def _history_cards(path: Path) -> dict[str, str]:
     if HISTORY not in path.parents:
         return {}
     folder = HISTORY / path.relative_to(HISTORY).parts[0]
+    if (folder / RETIRED_SETTING).exists():
+        return {}  # a retired setting of the shipped checkpoints (no retired weights): checked as current results
     cards = {}
     for card_file in sorted(folder.glob("MODEL_CARD*.md")):
         card = card_file.read_text(encoding="utf-8")
@@ -112,6 +114,20 @@ def _history_cards(path: Path) -> dict[str, str]:
         cards[source.group(1)] = sha.group(1)
     assert cards, f"{folder} holds no MODEL_CARD*.md"
     return cards
+
+
+#: the note of a history folder whose results used the shipped checkpoints with a setting retired since
+RETIRED_SETTING = "RETIRED_SETTING.md"
+
+
+def test_a_retired_setting_folder_names_the_shipped_checkpoint_and_no_card():
+    """Such a folder says which shipped checkpoint its results used (its sha256) and holds no model card."""
+    folders = [f for f in HISTORY.iterdir() if (f / RETIRED_SETTING).exists()]
+    assert folders  # the leading-spacing ImageNav tables
+    for folder in folders:
+        note = (folder / RETIRED_SETTING).read_text(encoding="utf-8")
+        shipped = {_shipped_sha256(f"builtin:{p.name}") for p in (ROOT / "policies" / "builtin").iterdir()}
+        assert any(sha and sha in note for sha in shipped) and not list(folder.glob("MODEL_CARD*.md")), folder
 
 
 @functools.cache

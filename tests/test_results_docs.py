@@ -289,10 +289,18 @@ FN_NAV2 = NAV2 + "fisher_normal.json"  # its imagenav entry is v2's (the other e
 IN2 = "docs/history/imagenav_v2.md"
 GSN2 = "docs/history/guidance_study_imagenav_v2.md"
 #: the shipped NoMaD-style checkpoint (v5) and the ViNT-style one (v3)
+#: ... sampled with diffusers' leading DDIM spacing (6, 4, 2, 0), before the spacing probe: history
+NAV5L = "history/imagenav-v5-leading/"
+NAV5L_EVAL = NAV5L + "imagenav_eval.json"  # the ImageNav table
+NAV5L_ABL = NAV5L + "imagenav_ablation.json"  # the ablation rows, the same episodes as the table's
+NAV5L_UNC = NAV5L + "imagenav_uncertainty.json"  # the TFDS study
+IN5L = "docs/history/imagenav_v5_leading.md"
+#: ... sampled with trailing spacing (9, 7, 4, 1), chosen on the validation routes: the current tables
 NAV_NOW = "imagenav_eval.json"  # the ImageNav table
 NAV_ABL_NOW = "imagenav_ablation.json"  # the ablation rows, the same episodes as the table's
-NAV_STABLE_NOW = "imagenav_eval_stable.json"  # the full row with the stable step at the study's gamma
 UNC_NOW = "imagenav_uncertainty.json"  # the TFDS study
+NAV_SPACING_CHOICE = "imagenav_sampler_choice_v5.json"  # leading vs trailing on the validation routes
+NAV_DIAG_SPACING = "imagenav_diagnosis_v5_spacing.json"  # offline errors of the three samplers
 NAVLAT_NOW = "bench_latency_imagenav.json"
 NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
 NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
@@ -356,7 +364,7 @@ NAV_TABLE_PAIRS = (("nomad+fpg", "nomad"), ("full", "nomad"), ("full", "nomad+fp
                    ("vint", "full"))
 
 
-def _nav_pair(page: str, text: str, first: str, second: str, key: str, context: str, table: str = NAV_NOW,
+def _nav_pair(page: str, text: str, first: str, second: str, key: str, context: str, table: str = NAV5L_EVAL,
               second_table: str | None = None, mean_only: bool = False) -> Num:
     """A paired difference the page writes, ``first - second`` over the same episodes (``_paired_text``, or the
     mean alone); the second row comes from ``second_table`` when given (another run of the same episodes)."""
@@ -478,27 +486,34 @@ NUMBERS: list[Num] = [
     Num(README, "0.82", PM_NOW, f"{PM16}/builtin fpg-ops+tg/metrics/success/mean", f2, "lowers success to {}."),
     Num(README, "19", NAV_NOW, "routes", d, "ImageNav (pybullet), {} routes x 3 repeats", derive=len),
     Num(README, "3", NAV_NOW, "repeats", d, "19 routes x {} repeats"),
-    Num(README, "56.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "NoMaD-style baseline: {} / 1.47"),
-    Num(README, "1.47", NAV_NOW, _nav("nomad", "collisions"), f2, "NoMaD-style baseline: 56.1% / {}"),
-    Num(README, "21.1%", NAV2_EVAL, _nav("nomad", "success"), pct(1), "(v2: {} / 1.16;"),
-    Num(README, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "(v2: 21.1% / {};"),
-    Num(README, "3.5%", NAV, _nav("nomad", "success"), pct(1), "; v1: {} / 4.72)"),
-    Num(README, "4.72", NAV, _nav("nomad", "collisions"), f2, "; v1: 3.5% / {})"),
-    Num(README, "57.9%", NAV_NOW, _nav("nomad+fpg", "success"), pct(1), "+ FPG-OPS guidance: {} / 0.75;"),
-    Num(README, "0.75", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "+ FPG-OPS guidance: 57.9% / {};"),
-    Num(README, "70.2%", NAV_NOW, _nav("full", "success"), pct(1), "(+ TFDS blending): {} / 0.39,"),
-    Num(README, "0.39", NAV_NOW, _nav("full", "collisions"), f2, "(+ TFDS blending): 70.2% / {},"),
-    _nav_pair(README, "+0.14 [+0.00, +0.28]", "full", "nomad", "success", "0.39, {} success and"),
-    _nav_pair(README, "−1.09 [−1.78, −0.39]", "full", "nomad", "collisions", "success and {}\n    collisions"),
-    Num(README, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "chosen on validation routes ({} m)"),
-    Num(README, "0.18", NAVCS_TEST, _KO(0, "collisions"), f2, "collisions fall to {}\n  (TSDF-style"),
+    Num(README, "61.4%", NAV_NOW, _nav("nomad", "success"), pct(1), "NoMaD-style baseline: {} / 0.91"),
+    Num(README, "0.91", NAV_NOW, _nav("nomad", "collisions"), f2, "NoMaD-style baseline: 61.4% / {}"),
+    Num(README, "56.1%", NAV5L_EVAL, _nav("nomad", "success"), pct(1), "leading spacing: {} / 1.47"),
+    Num(README, "1.47", NAV5L_EVAL, _nav("nomad", "collisions"), f2, "leading spacing: 56.1% / {}"),
+    Num(README, "21.1%", NAV2_EVAL, _nav("nomad", "success"), pct(1), "v2: {} / 1.16;"),
+    Num(README, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "v2: 21.1% / {};"),
+    Num(README, "3.5%", NAV, _nav("nomad", "success"), pct(1), "v1: {} / 4.72)"),
+    Num(README, "4.72", NAV, _nav("nomad", "collisions"), f2, "v1: 3.5% / {})"),
+    Num(README, "61.4%", NAV_NOW, _nav("nomad+fpg", "success"), pct(1), "+ FPG-OPS guidance: {} / 0.40;"),
+    Num(README, "0.40", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "+ FPG-OPS guidance: 61.4% / {};"),
+    Num(README, "68.4%", NAV_NOW, _nav("full", "success"), pct(1), "(+ TFDS blending): {} / 0.35,"),
+    Num(README, "0.35", NAV_NOW, _nav("full", "collisions"), f2, "(+ TFDS blending): 68.4% / {},"),
+    _nav_pair(README, "+0.07 [−0.06, +0.20]", "full", "nomad", "success", "0.35, {} success and", table=NAV_NOW),
+    _nav_pair(README, "−0.56 [−1.16, +0.04]", "full", "nomad", "collisions", "success and {}\n    collisions",
+              table=NAV_NOW),
+    _nav_pair(README, "+0.14 [+0.00, +0.28]", "full", "nomad", "success", "spacing\n    {} and"),
+    _nav_pair(README, "−1.09 [−1.78, −0.39]", "full", "nomad", "collisions", "[+0.00, +0.28] and {}: a better"),
+    _nav_pair(README, "+0.12 [−0.01, +0.26]", "vint", "nomad", "success", "NoMaD-style policy by {} success",
+              table=NAV_NOW),
+    Num(README, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "chosen on validation routes ({} m; leading"),
+    Num(README, "0.18", NAVCS_TEST, _KO(0, "collisions"), f2, "collisions\n  fall to {} (TSDF-style"),
     Num(README, "0.28", NAVCS_TEST, _KO(1, "collisions"), f2, "guidance) and {} (FPG-OPS-projected)"),
     Num(README, "59.6%", NAVCS_TEST, _KO(0, "success"), pct(1), "per episode, at {} and 52.6%"),
-    Num(README, "52.6%", NAVCS_TEST, _KO(1, "success"), pct(1), "at 59.6% and {} success"),
+    Num(README, "52.6%", NAVCS_TEST, _KO(1, "success"), pct(1), "at 59.6% and {}\n  success"),
     Num(README, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "trained on the same {} episodes"),
     Num(README, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), "reaches {} / 0.26: ahead of"),
     Num(README, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "reaches 73.7% / {}: ahead of"),
-    Num(README, "0.532", UNC_NOW, "auroc/pooled", f3, "no usable signal (pooled AUROC {})"),
+    Num(README, "0.499", UNC_NOW, "auroc/pooled", f3, "no usable signal (pooled AUROC {})"),
     Num(README, "108", NAVLAT_NOW, "rows", f0, "The full method takes {} ms per decision",
         derive=lambda rows: lat(rows, "full", 4)),
     Num(IN18, "16.0", NAV18_ABL, "methods/nomad+fpg+randblend/overall/path_length_successful/mean", f1,
@@ -1558,91 +1573,248 @@ NUMBERS += [
 
 
 #: docs/imagenav_results.md with the shipped checkpoints (NoMaD-style v5, ViNT-style v3)
+NAV5L_NUMBERS: list[Num] = [
+    *_imagenav_protocol_numbers(IN5L, NAV5L_EVAL),
+    Num(IN5L, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "trained on the same {} collection"),
+    Num(IN5L, "28", NAV5L_EVAL, "methods", f0, "({} minutes for the five)",
+        derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
+    Num(IN5L, "56.1%", NAV5L_EVAL, _nav("nomad", "success"), pct(1), "Unguided, v5 reaches {}"),
+    Num(IN5L, "[43.3%, 68.2%]", NAV5L_EVAL, "methods/nomad/overall/success/ci",
+        lambda ci: f"[{100 * ci[0]:.1f}%, {100 * ci[1]:.1f}%]", "success {} with 1.47"),
+    Num(IN5L, "1.47", NAV5L_EVAL, _nav("nomad", "collisions"), f2, "with {} collisions per episode [0.70"),
+    Num(IN5L, "[0.70, 2.24]", NAV5L_EVAL, "methods/nomad/overall/collisions/ci", lambda ci: _ci(ci, ".2f"),
+        "collisions per episode {}. Success"),
+    Num(IN5L, "73.7%", NAV5L_EVAL, _nav("vint", "success"), pct(1), "the ViNT-style baseline ({}): not met"),
+    _nav_pair(IN5L, "+0.18 [+0.02, +0.33]", "vint", "nomad", "success", "the baseline is ahead by {}."),
+    Num(IN5L, "21.1%", NAV2_EVAL, _nav("nomad", "success"), pct(1), "step 24,000 reached {} / 1.16"),
+    Num(IN5L, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "reached 21.1% / {} ([history]"),
+    _nav_pair(IN5L, "+0.35 [+0.19, +0.51]", "nomad", "nomad", "success", "paired, v5 gains {}\n  success",
+              second_table=NAV2_EVAL),
+    _nav_pair(IN5L, "+0.32 [−0.52, +1.16]", "nomad", "nomad", "collisions", "collisions differ by {} per",
+              second_table=NAV2_EVAL),
+    Num(IN5L, "25", NAV5L_EVAL, "methods/nomad", d, "concentrated: {} of the 57", derive=lambda m: _capped(m)[0]),
+    Num(IN5L, "57", NAV5L_EVAL, "methods/nomad/overall/n", d, "25 of the {}\n  episodes"),
+    Num(IN5L, "4", NAV5L_EVAL, "methods/nomad", d, "and the {} that end at the cap", derive=lambda m: _capped(m)[1]),
+    Num(IN5L, "10", NAV5L_EVAL, "methods/nomad", d, "the cap of {} contacts",
+        derive=lambda m: int(min(c for c in _nav_episodes(m, "collisions") if c >= 10))),
+    Num(IN5L, "40", NAV5L_EVAL, "methods/nomad", d, "hold {} of the 84", derive=lambda m: _capped(m)[2]),
+    Num(IN5L, "84", NAV5L_EVAL, "methods/nomad", d, "of the {} collisions", derive=lambda m: _capped(m)[3]),
+    Num(IN5L, "70.2%", NAV5L_EVAL, _nav("full", "success"), pct(1), "blending reaches {} success with 0.39"),
+    Num(IN5L, "0.39", NAV5L_EVAL, _nav("full", "collisions"), f2, "success with {} collisions per episode."),
+    _nav_pair(IN5L, "+0.14 [+0.00, +0.28]", "full", "nomad", "success", "it gains\n  {} success"),
+    _nav_pair(IN5L, "−1.09 [−1.78, −0.39]", "full", "nomad", "collisions", "episode by {}; against"),
+    _nav_pair(IN5L, "+0.04 [−0.11, +0.18]", "vint", "full", "success", "differences are\n  {} success"),
+    _nav_pair(IN5L, "−0.12 [−0.47, +0.22]", "vint", "full", "collisions", "success and {} collisions, both"),
+    Num(IN5L, "38.6%", NAV2_EVAL, _nav("full", "success"), pct(1), "the baseline ({} against 73.7%)"),
+    Num(IN5L, "73.7%", NAV2_EVAL, _nav("vint", "success"), pct(1), "(38.6% against {})"),
+    Num(IN5L, "0.75", NAV5L_EVAL, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` has {} collisions"),
+    Num(IN5L, "1.47", NAV5L_EVAL, _nav("nomad", "collisions"), f2, "episode against {}, paired"),
+    _nav_pair(IN5L, "−0.72 [−1.63, +0.20]", "nomad+fpg", "nomad", "collisions", "paired {}, at the same"),
+    _nav_pair(IN5L, "+0.02 [−0.12, +0.15]", "nomad+fpg", "nomad", "success", "the same success ({})"),
+    _nav_pair(IN5L, "+0.12 [−0.02, +0.27]", "full", "nomad+fpg", "success", "blending\n  adds {} success"),
+    Num(IN5L, "12.7–13.4", NAV5L_EVAL, "methods", span(".1f", "–"), "successful episodes are {} m against",
+        derive=lambda ms: [m["overall"]["path_length_successful"]["mean"] for k, m in ms.items() if k != "expert"]),
+    Num(IN5L, "12.5", NAV5L_EVAL, "methods/expert/overall/path_length_successful/mean", f1, "the expert's {} m."),
+    # ---- the ablation
+    Num(IN5L, "57", NAV5L_ABL, "methods/nomad+blend/overall/n", d, "Dirichlet) instead, without and with "
+        "FPG-OPS guidance. {} episodes per row"),
+    _nav_pair(IN5L, "−0.04 [−0.19, +0.12]", "nomad+blend", "nomad+randblend", "success",
+              "`nomad+randblend`\n  is {} success", table=NAV5L_ABL),
+    _nav_pair(IN5L, "−0.23 [−0.88, +0.42]", "nomad+blend", "nomad+randblend", "collisions",
+              "success and {} collisions, `full`", table=NAV5L_ABL),
+    _nav_pair(IN5L, "+0.04", "full", "nomad+fpg+randblend", "success", "`nomad+fpg+randblend` {}\n  [",
+              second_table=NAV5L_ABL, mean_only=True),
+    Num(IN5L, "[−0.09, +0.16]", NAV5L_EVAL, "methods/full/by_route/open-0-0/success/0",
+        lambda v: f"[{minus('+.2f')(v[1])}, {minus('+.2f')(v[2])}]", "+0.04\n  {} and −0.11",
+        derive=lambda _, ms, abl: _paired(ms["full"], abl["nomad+fpg+randblend"], "success"),
+        more=(f"{NAV5L_EVAL}:methods", f"{NAV5L_ABL}:methods")),
+    _nav_pair(IN5L, "−0.11 [−0.55, +0.34]", "full", "nomad+fpg+randblend", "collisions", "and {}. The paper's",
+              second_table=NAV5L_ABL),
+    _nav_pair(IN5L, "−0.07", "nomad+blend", "nomad", "success", "blending gives {}\n  [",
+              table=NAV5L_ABL, second_table=NAV5L_EVAL, mean_only=True),
+    Num(IN5L, "[−0.22, +0.08]", NAV5L_ABL, "methods/nomad+blend/by_route/open-0-0/success/0",
+        lambda v: f"[{minus('+.2f')(v[1])}, {minus('+.2f')(v[2])}]", "−0.07\n  {} success",
+        derive=lambda _, abl, ms: _paired(abl["nomad+blend"], ms["nomad"], "success"),
+        more=(f"{NAV5L_ABL}:methods", f"{NAV5L_EVAL}:methods")),
+    _nav_pair(IN5L, "−0.67 [−1.55, +0.22]", "nomad+blend", "nomad", "collisions", "success and {} collisions against",
+              table=NAV5L_ABL, second_table=NAV5L_EVAL),
+    _nav_pair(IN5L, "+0.09 [−0.05, +0.22]", "nomad+fpg+randblend", "nomad+fpg", "success",
+              "random-weight blending adds {} success", table=NAV5L_ABL, second_table=NAV5L_EVAL),
+    Num(IN5L, "+0.12", NAV5L_EVAL, "methods/full/by_route/open-0-0/success/0", lambda v: f"{v[0]:+.2f}",
+        "(TFDS weights: {}, in the table's", derive=lambda _, ms: _paired(ms["full"], ms["nomad+fpg"], "success"),
+        more=(f"{NAV5L_EVAL}:methods",)),
+    Num(IN5L, "847", NAV5L_ABL, "methods/nomad+blend/wall_time_s", f0, "`nomad+blend` took {} s against"),
+    Num(IN5L, "459", NAV5L_ABL, "methods/nomad+randblend/wall_time_s", f0, "against {} s for `nomad+randblend`"),
+    # ---- the TFDS uncertainty study
+    Num(IN5L, "105", NAV5L_UNC, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
+    Num(IN5L, "589", NAV5L_UNC, "n_nominal_decisions", d, "windows from the {}\ndecisions"),
+    Num(IN5L, "0.567", NAV5L_UNC, "auroc/occlusion", f3, "under occlusion (AUROC {})"),
+    Num(IN5L, "0.499", NAV5L_UNC, "auroc/noise", f3, "separate camera noise ({})"),
+    Num(IN5L, "0.529", NAV5L_UNC, "auroc/wrong_goal", f3, "wrong goal image ({}) from"),
+    Num(IN5L, "0.543", NAV2_UNC, "auroc/noise", f3, "24,000 gave {}, 0.619 and 0.466"),
+    Num(IN5L, "0.619", NAV2_UNC, "auroc/occlusion", f3, "gave 0.543, {} and 0.466"),
+    Num(IN5L, "0.466", NAV2_UNC, "auroc/wrong_goal", f3, "0.543, 0.619 and {} ([history]"),
+    Num(IN5L, "0.430", UNC, "auroc/noise", f3, "v1\n{}, 0.503 and 0.471"),
+    Num(IN5L, "0.503", UNC, "auroc/occlusion", f3, "0.430, {} and 0.471. Pooled"),
+    Num(IN5L, "0.471", UNC, "auroc/wrong_goal", f3, "0.503 and {}. Pooled"),
+    Num(IN5L, "0.532", NAV5L_UNC, "auroc/pooled", f3, "Pooled, {}: on 5 routes"),
+    # ---- docs/guidance_study_imagenav.md with the shipped checkpoint (v5): the validation sweep
+    Num(GSN, "16", NAVCS_VAL, "routes", d, "(16\nroutes, one episode each", derive=len),
+    Num(GSN, "23", NAVCS_VAL, "seconds", f0, "one episode each; {} minutes on 2 cores", derive=lambda s: s / 60),
+    Num(GSN, "1.00", NAVCS_VAL, _KO(1, "collisions"), f2, "`tg` from {} per episode at 0.03 m"),
+    Num(GSN, "0.38", NAVCS_VAL, _KO(3, "collisions"), f2, "at 0.03 m to {} and 0.19"),
+    Num(GSN, "0.19", NAVCS_VAL, _KO(5, "collisions"), f2, "to 0.38 and {},\n  `fpg-ops+tg`"),
+    Num(GSN, "1.25", NAVCS_VAL, _KO(2, "collisions"), f2, "`fpg-ops+tg` from {} to 0.50"),
+    Num(GSN, "0.50", NAVCS_VAL, _KO(4, "collisions"), f2, "from 1.25 to {} and 0.00"),
+    Num(GSN, "0.00", NAVCS_VAL, _KO(6, "collisions"), f2, "to 0.50 and {}. Only"),
+    Num(GSN, "0.50", NAVCS_VAL, _KO(0, "collisions"), f2, "below the unguided row's {};"),
+    Num(GSN, "0.562–0.750", NAVCS_VAL, "rows", span(".3f", "–"), "the unguided row ({} against 0.625)",
+        derive=lambda rows: [row["success"] for row in rows[1:]]),
+    Num(GSN, "0.625", NAVCS_VAL, _KO(0, "success"), f3, "against {}). Every"),
+    Num(GSN, "11.0–15.3", NAVCS_VAL, "rows", span(".1f", "–"), "paths are longer ({} m against 10.1 m)",
+        derive=lambda rows: [row["path_length"] for row in rows[1:]]),
+    Num(GSN, "10.1", NAVCS_VAL, _KO(0, "path_length"), f1, "m against {} m): the robot"),
+    Num(GSN, "0.3", NAVCS_VAL, "gamma_choice/gamma", fx("g"), "**The rule picks gamma = {} m** again"),
+    Num(GSN, "0.00", NAVCS_VAL, _KO(6, "collisions"), f2, "at 0.3 m ({} against 0.19\n  collisions"),
+    Num(GSN, "0.19", NAVCS_VAL, _KO(5, "collisions"), f2, "(0.00 against {}\n  collisions"),
+    # ---- ... and its test run on the suite
+    *_clearance_test_numbers(GSN, NAVCS_TEST),
+    Num(GSN, "45", NAVCS_TEST, "seconds", f0, "after the choice above; {} minutes, the last", derive=lambda s: s / 60),
+    Num(GSN, "56.1%", NAV5L_EVAL, _nav("nomad", "success"), pct(1), "imagenav_v5_leading.md):\n{} success"),
+    Num(GSN, "1.47", NAV5L_EVAL, _nav("nomad", "collisions"), f2, "56.1% success, {} collisions per episode)"),
+    Num(GSN, "0.18", NAVCS_TEST, _KO(0, "collisions"), f2, "test routes**: {} (`tg`) and 0.28"),
+    Num(GSN, "0.28", NAVCS_TEST, _KO(1, "collisions"), f2, "and {}\n  (`fpg-ops+tg`) per episode"),
+    Num(GSN, "1.47", NAV5L_EVAL, _nav("nomad", "collisions"), f2, "per episode against {} unguided, paired"),
+    *[Num(GSN, text, NAVCS_TEST, f"rows/{i}/by_route/open-0-0/{key}/0", _paired_text, context,
+          derive=lambda _, rows, ms, i=i, key=key, other=other: _paired(rows[i], ms[other], key) if other
+          else _paired(rows[1], rows[0], key), more=(f"{NAVCS_TEST}:rows", f"{NAV5L_EVAL}:methods"))
+      for text, i, key, other, context in [
+          ("−1.30 [−2.07, −0.53]", 0, "collisions", "nomad", "unguided, paired {} and"),
+          ("−1.19 [−1.93, −0.45]", 1, "collisions", "nomad", "and {}.\n  With the table's"),
+          ("+0.04 [−0.10, +0.17]", 0, "success", "nomad", "unguided, paired\n  {} and"),
+          ("−0.04 [−0.17, +0.10]", 1, "success", "nomad", "and {}. The paths"),
+          ("−0.07 [−0.17, +0.03]", 1, "success", None, "step length is {}\n  success"),
+          ("+0.11 [−0.07, +0.28]", 1, "collisions", None, "success and {} collisions per episode")]],
+    Num(GSN, "0.75", NAV5L_EVAL, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` had {}."),
+    Num(GSN, "0.596", NAVCS_TEST, _KO(0, "success"), f3, "measurably**: {} and 0.526"),
+    Num(GSN, "0.526", NAVCS_TEST, _KO(1, "success"), f3, "0.596 and {} against 0.561"),
+    Num(GSN, "0.561", NAV5L_EVAL, _nav("nomad", "success"), f3, "against {} unguided, paired"),
+    Num(GSN, "17.1", NAVCS_TEST, _KO(0, "path_length"), f1, "The paths are longer ({} and 16.6 m"),
+    Num(GSN, "16.6", NAVCS_TEST, _KO(1, "path_length"), f1, "(17.1 and {} m against 12.8 m"),
+    Num(GSN, "12.8", NAV5L_EVAL, _nav("nomad", "path_length"), f1, "m against {} m\n  unguided)"),
+    Num(GSN, "0.25", NAV2_CS_TEST, _KO(1, "collisions"), f2, "same success and {} against 0.19 collisions"),
+    Num(GSN, "27", NAV2_CS_TEST, "seconds", f0, "not comparable with\nv2's {}; figure", derive=lambda s: s / 60),
+    Num(GSN, "0.19", NAV2_CS_TEST, _KO(0, "collisions"), f2, "0.25 against {} collisions\n  ([history]"),
+]
+NUMBERS.extend(NAV5L_NUMBERS)
+
+#: docs/imagenav_results.md: the current tables (v5, trailing DDIM spacing)
 NAV_NOW_NUMBERS: list[Num] = [
     *_imagenav_protocol_numbers(IN_NOW, NAV_NOW),
     Num(IN_NOW, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "trained on the same {} collection"),
-    Num(IN_NOW, "28", NAV_NOW, "methods", f0, "({} minutes for the five)",
+    Num(IN_NOW, "35", NAV_NOW, "methods", f0, "({} minutes for the five)",
         derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
-    Num(IN_NOW, "56.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "Unguided, v5 reaches {}"),
-    Num(IN_NOW, "[43.3%, 68.2%]", NAV_NOW, "methods/nomad/overall/success/ci",
-        lambda ci: f"[{100 * ci[0]:.1f}%, {100 * ci[1]:.1f}%]", "success {} with 1.47"),
-    Num(IN_NOW, "1.47", NAV_NOW, _nav("nomad", "collisions"), f2, "with {} collisions per episode [0.70"),
-    Num(IN_NOW, "[0.70, 2.24]", NAV_NOW, "methods/nomad/overall/collisions/ci", lambda ci: _ci(ci, ".2f"),
+    Num(IN_NOW, "35", NAV_NOW, "methods", f0, "the five table rows took {} minutes",
+        derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
+    Num(IN_NOW, "61.4%", NAV_NOW, _nav("nomad", "success"), pct(1), "Unguided, v5 reaches {} success"),
+    Num(IN_NOW, "[48.4%, 72.9%]", NAV_NOW, "methods/nomad/overall/success/ci",
+        lambda ci: f"[{ci[0]:.1%}, {ci[1]:.1%}]", "61.4% success {} with"),
+    Num(IN_NOW, "0.91", NAV_NOW, _nav("nomad", "collisions"), f2, "with {} collisions per episode [0.36"),
+    Num(IN_NOW, "[0.36, 1.46]", NAV_NOW, "methods/nomad/overall/collisions/ci", lambda ci: _ci(ci, ".2f"),
         "collisions per episode {}. Success"),
     Num(IN_NOW, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), "the ViNT-style baseline ({}): not met"),
-    _nav_pair(IN_NOW, "+0.18 [+0.02, +0.33]", "vint", "nomad", "success", "the baseline is ahead by {}."),
-    Num(IN_NOW, "21.1%", NAV2_EVAL, _nav("nomad", "success"), pct(1), "step 24,000 reached {} / 1.16"),
-    Num(IN_NOW, "1.16", NAV2_EVAL, _nav("nomad", "collisions"), f2, "reached 21.1% / {} ([history]"),
-    _nav_pair(IN_NOW, "+0.35 [+0.19, +0.51]", "nomad", "nomad", "success", "paired, v5 gains {}\n  success",
-              second_table=NAV2_EVAL),
-    _nav_pair(IN_NOW, "+0.32 [−0.52, +1.16]", "nomad", "nomad", "collisions", "collisions differ by {} per",
-              second_table=NAV2_EVAL),
-    Num(IN_NOW, "25", NAV_NOW, "methods/nomad", d, "concentrated: {} of the 57", derive=lambda m: _capped(m)[0]),
-    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "25 of the {}\n  episodes"),
-    Num(IN_NOW, "4", NAV_NOW, "methods/nomad", d, "and the {} that end at the cap", derive=lambda m: _capped(m)[1]),
-    Num(IN_NOW, "10", NAV_NOW, "methods/nomad", d, "the cap of {} contacts",
+    _nav_pair(IN_NOW, "+0.12 [−0.01, +0.26]", "vint", "nomad", "success", "the baseline is ahead by\n  {}.",
+              table=NAV_NOW),
+    Num(IN_NOW, "21", NAV_NOW, "methods/nomad", d, "concentrated: {} of the 57", derive=lambda m: _capped(m)[0]),
+    Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "21 of the {} episodes"),
+    Num(IN_NOW, "2", NAV_NOW, "methods/nomad", d, "and the {} that end at the", derive=lambda m: _capped(m)[1]),
+    Num(IN_NOW, "10", NAV_NOW, "methods/nomad", d, "cap of {} contacts",
         derive=lambda m: int(min(c for c in _nav_episodes(m, "collisions") if c >= 10))),
-    Num(IN_NOW, "40", NAV_NOW, "methods/nomad", d, "hold {} of the 84", derive=lambda m: _capped(m)[2]),
-    Num(IN_NOW, "84", NAV_NOW, "methods/nomad", d, "of the {} collisions", derive=lambda m: _capped(m)[3]),
-    Num(IN_NOW, "70.2%", NAV_NOW, _nav("full", "success"), pct(1), "blending reaches {} success with 0.39"),
-    Num(IN_NOW, "0.39", NAV_NOW, _nav("full", "collisions"), f2, "success with {} collisions per episode."),
-    _nav_pair(IN_NOW, "+0.14 [+0.00, +0.28]", "full", "nomad", "success", "it gains\n  {} success"),
-    _nav_pair(IN_NOW, "−1.09 [−1.78, −0.39]", "full", "nomad", "collisions", "episode by {}; against"),
-    _nav_pair(IN_NOW, "+0.04 [−0.11, +0.18]", "vint", "full", "success", "differences are\n  {} success"),
-    _nav_pair(IN_NOW, "−0.12 [−0.47, +0.22]", "vint", "full", "collisions", "success and {} collisions, both"),
-    Num(IN_NOW, "38.6%", NAV2_EVAL, _nav("full", "success"), pct(1), "the baseline ({} against 73.7%)"),
-    Num(IN_NOW, "73.7%", NAV2_EVAL, _nav("vint", "success"), pct(1), "(38.6% against {})"),
-    Num(IN_NOW, "0.75", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` has {} collisions"),
-    Num(IN_NOW, "1.47", NAV_NOW, _nav("nomad", "collisions"), f2, "episode against {}, paired"),
-    _nav_pair(IN_NOW, "−0.72 [−1.63, +0.20]", "nomad+fpg", "nomad", "collisions", "paired {}, at the same"),
-    _nav_pair(IN_NOW, "+0.02 [−0.12, +0.15]", "nomad+fpg", "nomad", "success", "the same success ({})"),
-    _nav_pair(IN_NOW, "+0.12 [−0.02, +0.27]", "full", "nomad+fpg", "success", "blending\n  adds {} success"),
-    Num(IN_NOW, "12.7–13.4", NAV_NOW, "methods", span(".1f", "–"), "successful episodes are {} m against",
+    Num(IN_NOW, "20", NAV_NOW, "methods/nomad", d, "hold {} of the 52", derive=lambda m: _capped(m)[2]),
+    Num(IN_NOW, "52", NAV_NOW, "methods/nomad", d, "of the {} collisions", derive=lambda m: _capped(m)[3]),
+    Num(IN_NOW, "0.40", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` has {} collisions"),
+    Num(IN_NOW, "0.91", NAV_NOW, _nav("nomad", "collisions"), f2, "per episode against {}, paired"),
+    _nav_pair(IN_NOW, "−0.51 [−1.09, +0.07]", "nomad+fpg", "nomad", "collisions", "paired {}, at the same",
+              table=NAV_NOW),
+    _nav_pair(IN_NOW, "+0.00 [−0.12, +0.12]", "nomad+fpg", "nomad", "success", "success ({}). The full",
+              table=NAV_NOW),
+    Num(IN_NOW, "68.4%", NAV_NOW, _nav("full", "success"), pct(1), "reaches {} with 0.35"),
+    Num(IN_NOW, "0.35", NAV_NOW, _nav("full", "collisions"), f2, "reaches 68.4% with {}\n  collisions"),
+    _nav_pair(IN_NOW, "+0.07 [−0.06, +0.20]", "full", "nomad", "success", "collisions: {} success and",
+              table=NAV_NOW),
+    _nav_pair(IN_NOW, "−0.56 [−1.16, +0.04]", "full", "nomad", "collisions", "success and {} collisions against",
+              table=NAV_NOW),
+    _nav_pair(IN_NOW, "+0.14 [+0.00, +0.28]", "full", "nomad", "success", "the same comparison was {} and"),
+    _nav_pair(IN_NOW, "−1.09 [−1.78, −0.39]", "full", "nomad", "collisions", "[+0.00, +0.28] and {}\n  ([history]"),
+    _nav_pair(IN_NOW, "+0.05 [−0.08, +0.19]", "vint", "full", "success", "`vint` − `full` is\n  {} success",
+              table=NAV_NOW),
+    _nav_pair(IN_NOW, "−0.09 [−0.37, +0.19]", "vint", "full", "collisions", "success and {} collisions.",
+              table=NAV_NOW),
+    Num(IN_NOW, "12.7–13.1", NAV_NOW, "methods", span(".1f", "–"), "successful episodes are {} m against",
         derive=lambda ms: [m["overall"]["path_length_successful"]["mean"] for k, m in ms.items() if k != "expert"]),
     Num(IN_NOW, "12.5", NAV_NOW, "methods/expert/overall/path_length_successful/mean", f1, "the expert's {} m."),
+    # ---- the sampler change, paired with the leading-spacing table
+    _nav_pair(IN_NOW, "+0.05 [−0.08, +0.19]", "nomad", "nomad", "success", "trailing spacing changes success by {}",
+              table=NAV_NOW, second_table=NAV5L_EVAL),
+    _nav_pair(IN_NOW, "−0.56 [−1.45, +0.33]", "nomad", "nomad", "collisions", "collisions per episode by\n  {}:",
+              table=NAV_NOW, second_table=NAV5L_EVAL),
+    Num(IN_NOW, "0.562", NAV_SPACING_CHOICE, "rows/0/success_rate", f3, "validation result ({} / 0.96"),
+    Num(IN_NOW, "0.96", NAV_SPACING_CHOICE, "rows/0/collisions", f2, "(0.562 / {} to 0.646"),
+    Num(IN_NOW, "0.646", NAV_SPACING_CHOICE, "rows/1/success_rate", f3, "to {} / 0.46)"),
+    Num(IN_NOW, "0.46", NAV_SPACING_CHOICE, "rows/1/collisions", f2, "0.646 / {}), smaller"),
+    _nav_pair(IN_NOW, "−0.02 [−0.15, +0.11]", "full", "full", "success", "(`full`: {} success,",
+              table=NAV_NOW, second_table=NAV5L_EVAL),
+    _nav_pair(IN_NOW, "−0.04 [−0.47, +0.40]", "full", "full", "collisions", "success, {} collisions):",
+              table=NAV_NOW, second_table=NAV5L_EVAL),
+    _nav_pair(IN_NOW, "−0.60 [−1.11, −0.09]", "nomad+randblend", "nomad+randblend", "collisions",
+              "collides less with trailing spacing ({})", table=NAV_ABL_NOW, second_table=NAV5L_ABL),
     # ---- the ablation
-    Num(IN_NOW, "57", NAV_ABL_NOW, "methods/nomad+blend/overall/n", d, "Dirichlet) instead, without and with "
-        "FPG-OPS guidance. {} episodes per row"),
-    _nav_pair(IN_NOW, "−0.04 [−0.19, +0.12]", "nomad+blend", "nomad+randblend", "success",
+    Num(IN_NOW, "27", NAV_ABL_NOW, "methods", f0, "57 episodes per row ({} minutes for the three)",
+        derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
+    Num(IN_NOW, "27", NAV_ABL_NOW, "methods", f0, "the ablation\n  {})",
+        derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
+    _nav_pair(IN_NOW, "−0.07 [−0.18, +0.04]", "nomad+blend", "nomad+randblend", "success",
               "`nomad+randblend`\n  is {} success", table=NAV_ABL_NOW),
-    _nav_pair(IN_NOW, "−0.23 [−0.88, +0.42]", "nomad+blend", "nomad+randblend", "collisions",
+    _nav_pair(IN_NOW, "+0.18 [−0.15, +0.50]", "nomad+blend", "nomad+randblend", "collisions",
               "success and {} collisions, `full`", table=NAV_ABL_NOW),
-    _nav_pair(IN_NOW, "+0.04", "full", "nomad+fpg+randblend", "success", "`nomad+fpg+randblend` {}\n  [",
-              second_table=NAV_ABL_NOW, mean_only=True),
-    Num(IN_NOW, "[−0.09, +0.16]", NAV_NOW, "methods/full/by_route/open-0-0/success/0",
-        lambda v: f"[{minus('+.2f')(v[1])}, {minus('+.2f')(v[2])}]", "+0.04\n  {} and −0.11",
-        derive=lambda _, ms, abl: _paired(ms["full"], abl["nomad+fpg+randblend"], "success"),
-        more=(f"{NAV_NOW}:methods", f"{NAV_ABL_NOW}:methods")),
-    _nav_pair(IN_NOW, "−0.11 [−0.55, +0.34]", "full", "nomad+fpg+randblend", "collisions", "and {}. The paper's",
-              second_table=NAV_ABL_NOW),
-    _nav_pair(IN_NOW, "−0.07", "nomad+blend", "nomad", "success", "blending gives {}\n  [",
+    _nav_pair(IN_NOW, "+0.07 [−0.05, +0.19]", "full", "nomad+fpg+randblend", "success",
+              "`nomad+fpg+randblend`\n  {} and", table=NAV_NOW, second_table=NAV_ABL_NOW),
+    _nav_pair(IN_NOW, "−0.18 [−0.62, +0.26]", "full", "nomad+fpg+randblend", "collisions",
+              "+0.19] and {}. The paper's", table=NAV_NOW, second_table=NAV_ABL_NOW),
+    _nav_pair(IN_NOW, "−0.07", "nomad+blend", "nomad", "success", "TFDS-weighted blending gives {}\n  [",
               table=NAV_ABL_NOW, second_table=NAV_NOW, mean_only=True),
-    Num(IN_NOW, "[−0.22, +0.08]", NAV_ABL_NOW, "methods/nomad+blend/by_route/open-0-0/success/0",
-        lambda v: f"[{minus('+.2f')(v[1])}, {minus('+.2f')(v[2])}]", "−0.07\n  {} success",
-        derive=lambda _, abl, ms: _paired(abl["nomad+blend"], ms["nomad"], "success"),
+    Num(IN_NOW, "[−0.19, +0.05]", NAV_ABL_NOW, "methods/nomad+blend/by_route/open-0-0/success/0",
+        lambda v: f"[{minus('+.2f')(v[1])}, {minus('+.2f')(v[2])}]", "gives −0.07\n  {} success",
+        derive=lambda _, ms, ms2: _paired(ms["nomad+blend"], ms2["nomad"], "success"),
         more=(f"{NAV_ABL_NOW}:methods", f"{NAV_NOW}:methods")),
-    _nav_pair(IN_NOW, "−0.67 [−1.55, +0.22]", "nomad+blend", "nomad", "collisions", "success and {} collisions against",
+    _nav_pair(IN_NOW, "−0.30 [−0.69, +0.09]", "nomad+blend", "nomad", "collisions", "success and {} collisions, random",
               table=NAV_ABL_NOW, second_table=NAV_NOW),
-    _nav_pair(IN_NOW, "+0.09 [−0.05, +0.22]", "nomad+fpg+randblend", "nomad+fpg", "success",
-              "random-weight blending adds {} success", table=NAV_ABL_NOW, second_table=NAV_NOW),
-    Num(IN_NOW, "+0.12", NAV_NOW, "methods/full/by_route/open-0-0/success/0", lambda v: f"{v[0]:+.2f}",
-        "(TFDS weights: {}, in the table's", derive=lambda _, ms: _paired(ms["full"], ms["nomad+fpg"], "success"),
-        more=(f"{NAV_NOW}:methods",)),
-    Num(IN_NOW, "847", NAV_ABL_NOW, "methods/nomad+blend/wall_time_s", f0, "`nomad+blend` took {} s against"),
-    Num(IN_NOW, "459", NAV_ABL_NOW, "methods/nomad+randblend/wall_time_s", f0, "against {} s for `nomad+randblend`"),
+    _nav_pair(IN_NOW, "+0.00 [−0.10, +0.10]", "nomad+randblend", "nomad", "success", "random-weight blending {} and",
+              table=NAV_ABL_NOW, second_table=NAV_NOW),
+    _nav_pair(IN_NOW, "−0.47 [−0.95, +0.00]", "nomad+randblend", "nomad", "collisions", "+0.10] and\n  {} (the",
+              table=NAV_ABL_NOW, second_table=NAV_NOW),
+    _nav_pair(IN_NOW, "+0.00 [−0.13, +0.13]", "nomad+fpg+randblend", "nomad+fpg", "success",
+              "`nomad+fpg`: {} success", table=NAV_ABL_NOW, second_table=NAV_NOW),
+    _nav_pair(IN_NOW, "+0.12 [−0.28, +0.52]", "nomad+fpg+randblend", "nomad+fpg", "collisions",
+              "success, {} collisions)", table=NAV_ABL_NOW, second_table=NAV_NOW),
+    Num(IN_NOW, "844", NAV_ABL_NOW, "methods/nomad+blend/wall_time_s", f0, "`nomad+blend` took {} s against"),
+    Num(IN_NOW, "426", NAV_ABL_NOW, "methods/nomad+randblend/wall_time_s", f0, "against {} s for `nomad+randblend`"),
     # ---- the TFDS uncertainty study
     Num(IN_NOW, "105", UNC_NOW, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
-    Num(IN_NOW, "589", UNC_NOW, "n_nominal_decisions", d, "windows from the {}\ndecisions"),
-    Num(IN_NOW, "0.567", UNC_NOW, "auroc/occlusion", f3, "under occlusion (AUROC {})"),
-    Num(IN_NOW, "0.499", UNC_NOW, "auroc/noise", f3, "separate camera noise ({})"),
-    Num(IN_NOW, "0.529", UNC_NOW, "auroc/wrong_goal", f3, "wrong goal image ({}) from"),
-    Num(IN_NOW, "0.543", NAV2_UNC, "auroc/noise", f3, "24,000 gave {}, 0.619 and 0.466"),
-    Num(IN_NOW, "0.619", NAV2_UNC, "auroc/occlusion", f3, "gave 0.543, {} and 0.466"),
-    Num(IN_NOW, "0.466", NAV2_UNC, "auroc/wrong_goal", f3, "0.543, 0.619 and {} ([history]"),
-    Num(IN_NOW, "0.430", UNC, "auroc/noise", f3, "v1\n{}, 0.503 and 0.471"),
-    Num(IN_NOW, "0.503", UNC, "auroc/occlusion", f3, "0.430, {} and 0.471. Pooled"),
-    Num(IN_NOW, "0.471", UNC, "auroc/wrong_goal", f3, "0.503 and {}. Pooled"),
-    Num(IN_NOW, "0.532", UNC_NOW, "auroc/pooled", f3, "Pooled, {}: on 5 routes"),
+    Num(IN_NOW, "589", UNC_NOW, "n_nominal_decisions", d, "windows\nfrom the {} decisions"),
+    Num(IN_NOW, "0.554", UNC_NOW, "auroc/occlusion", f3, "under occlusion (AUROC {})"),
+    Num(IN_NOW, "0.468", UNC_NOW, "auroc/noise", f3, "camera noise\n({})"),
+    Num(IN_NOW, "0.474", UNC_NOW, "auroc/wrong_goal", f3, "wrong goal image ({}) from"),
+    Num(IN_NOW, "0.499", UNC_NOW, "auroc/pooled", f3, "pooled, {}. With leading"),
+    Num(IN_NOW, "0.499", NAV5L_UNC, "auroc/noise", f3, "study gave {}, 0.567 and 0.529"),
+    Num(IN_NOW, "0.567", NAV5L_UNC, "auroc/occlusion", f3, "gave 0.499, {} and 0.529"),
+    Num(IN_NOW, "0.529", NAV5L_UNC, "auroc/wrong_goal", f3, "0.567 and {} ([history]"),
+    Num(IN_NOW, "0.543", NAV2_UNC, "auroc/noise", f3, "24,000 {}, 0.619 and 0.466"),
+    Num(IN_NOW, "0.619", NAV2_UNC, "auroc/occlusion", f3, "0.543, {} and 0.466, v1"),
+    Num(IN_NOW, "0.466", NAV2_UNC, "auroc/wrong_goal", f3, "0.619 and {}, v1"),
+    Num(IN_NOW, "0.430", UNC, "auroc/noise", f3, "v1 {}, 0.503 and 0.471"),
+    Num(IN_NOW, "0.503", UNC, "auroc/occlusion", f3, "0.430, {} and 0.471."),
+    Num(IN_NOW, "0.471", UNC, "auroc/wrong_goal", f3, "0.503 and {}. On 5"),
     # ---- latency
     Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
     Num(IN_NOW, "4.8", NAVLAT_NOW, "encode_ms", f1, "Encoding\ntakes {} ms;"),
@@ -1666,55 +1838,66 @@ NAV_NOW_NUMBERS: list[Num] = [
     Num(IN_NOW, "4.8", NAVLAT_NOW, "encode_ms", f1, "(encoding {} ms against 3.0 ms there"),
     Num(IN_NOW, "3.0", NAV2_LAT, "encode_ms", f1, "against {} ms there,"),
     *_imagenav_render_numbers(IN_NOW),
-    # ---- docs/guidance_study_imagenav.md with the shipped checkpoint (v5): the validation sweep
-    Num(GSN, "16", NAVCS_VAL, "routes", d, "(16\nroutes, one episode each", derive=len),
-    Num(GSN, "23", NAVCS_VAL, "seconds", f0, "one episode each; {} minutes on 2 cores", derive=lambda s: s / 60),
-    Num(GSN, "1.00", NAVCS_VAL, _KO(1, "collisions"), f2, "`tg` from {} per episode at 0.03 m"),
-    Num(GSN, "0.38", NAVCS_VAL, _KO(3, "collisions"), f2, "at 0.03 m to {} and 0.19"),
-    Num(GSN, "0.19", NAVCS_VAL, _KO(5, "collisions"), f2, "to 0.38 and {},\n  `fpg-ops+tg`"),
-    Num(GSN, "1.25", NAVCS_VAL, _KO(2, "collisions"), f2, "`fpg-ops+tg` from {} to 0.50"),
-    Num(GSN, "0.50", NAVCS_VAL, _KO(4, "collisions"), f2, "from 1.25 to {} and 0.00"),
-    Num(GSN, "0.00", NAVCS_VAL, _KO(6, "collisions"), f2, "to 0.50 and {}. Only"),
-    Num(GSN, "0.50", NAVCS_VAL, _KO(0, "collisions"), f2, "below the unguided row's {};"),
-    Num(GSN, "0.562–0.750", NAVCS_VAL, "rows", span(".3f", "–"), "the unguided row ({} against 0.625)",
-        derive=lambda rows: [row["success"] for row in rows[1:]]),
-    Num(GSN, "0.625", NAVCS_VAL, _KO(0, "success"), f3, "against {}). Every"),
-    Num(GSN, "11.0–15.3", NAVCS_VAL, "rows", span(".1f", "–"), "paths are longer ({} m against 10.1 m)",
-        derive=lambda rows: [row["path_length"] for row in rows[1:]]),
-    Num(GSN, "10.1", NAVCS_VAL, _KO(0, "path_length"), f1, "m against {} m): the robot"),
-    Num(GSN, "0.3", NAVCS_VAL, "gamma_choice/gamma", fx("g"), "**The rule picks gamma = {} m** again"),
-    Num(GSN, "0.00", NAVCS_VAL, _KO(6, "collisions"), f2, "at 0.3 m ({} against 0.19\n  collisions"),
-    Num(GSN, "0.19", NAVCS_VAL, _KO(5, "collisions"), f2, "(0.00 against {}\n  collisions"),
-    # ---- ... and its test run on the suite
-    *_clearance_test_numbers(GSN, NAVCS_TEST),
-    Num(GSN, "45", NAVCS_TEST, "seconds", f0, "after the choice above; {} minutes, the last", derive=lambda s: s / 60),
-    Num(GSN, "56.1%", NAV_NOW, _nav("nomad", "success"), pct(1), "imagenav_results.md): {} success"),
-    Num(GSN, "1.47", NAV_NOW, _nav("nomad", "collisions"), f2, "56.1% success, {}\ncollisions per episode"),
-    Num(GSN, "0.18", NAVCS_TEST, _KO(0, "collisions"), f2, "test routes**: {} (`tg`) and 0.28"),
-    Num(GSN, "0.28", NAVCS_TEST, _KO(1, "collisions"), f2, "and {}\n  (`fpg-ops+tg`) per episode"),
-    Num(GSN, "1.47", NAV_NOW, _nav("nomad", "collisions"), f2, "per episode against {} unguided, paired"),
-    *[Num(GSN, text, NAVCS_TEST, f"rows/{i}/by_route/open-0-0/{key}/0", _paired_text, context,
-          derive=lambda _, rows, ms, i=i, key=key, other=other: _paired(rows[i], ms[other], key) if other
-          else _paired(rows[1], rows[0], key), more=(f"{NAVCS_TEST}:rows", f"{NAV_NOW}:methods"))
-      for text, i, key, other, context in [
-          ("−1.30 [−2.07, −0.53]", 0, "collisions", "nomad", "unguided, paired {} and"),
-          ("−1.19 [−1.93, −0.45]", 1, "collisions", "nomad", "and {}.\n  With the table's"),
-          ("+0.04 [−0.10, +0.17]", 0, "success", "nomad", "unguided, paired\n  {} and"),
-          ("−0.04 [−0.17, +0.10]", 1, "success", "nomad", "and {}. The paths"),
-          ("−0.07 [−0.17, +0.03]", 1, "success", None, "step length is {}\n  success"),
-          ("+0.11 [−0.07, +0.28]", 1, "collisions", None, "success and {} collisions per episode")]],
-    Num(GSN, "0.75", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` had {}."),
-    Num(GSN, "0.596", NAVCS_TEST, _KO(0, "success"), f3, "measurably**: {} and 0.526"),
-    Num(GSN, "0.526", NAVCS_TEST, _KO(1, "success"), f3, "0.596 and {} against 0.561"),
-    Num(GSN, "0.561", NAV_NOW, _nav("nomad", "success"), f3, "against {} unguided, paired"),
-    Num(GSN, "17.1", NAVCS_TEST, _KO(0, "path_length"), f1, "The paths are longer ({} and 16.6 m"),
-    Num(GSN, "16.6", NAVCS_TEST, _KO(1, "path_length"), f1, "(17.1 and {} m against 12.8 m"),
-    Num(GSN, "12.8", NAV_NOW, _nav("nomad", "path_length"), f1, "m against {} m\n  unguided)"),
-    Num(GSN, "0.25", NAV2_CS_TEST, _KO(1, "collisions"), f2, "same success and {} against 0.19 collisions"),
-    Num(GSN, "27", NAV2_CS_TEST, "seconds", f0, "not comparable with\nv2's {}; figure", derive=lambda s: s / 60),
-    Num(GSN, "0.19", NAV2_CS_TEST, _KO(0, "collisions"), f2, "0.25 against {} collisions\n  ([history]"),
 ]
 NUMBERS.extend(NAV_NOW_NUMBERS)
+
+#: docs/policies_imagenav.md, the timestep-spacing probe
+_SPACING_HELD = "offline/held_out/diffusion DDIM-4"
+NUMBERS.extend([
+    Num(PI, "37", NAV_DIAG_SPACING, "elapsed_s", f0, "the same 512 held-out frames as the diagnosis above ({} s)"),
+    Num(PI, "512", NAV_DIAG_SPACING, "offline/held_out/frames", d, "Offline, on the same {} held-out frames"),
+    Num(PI, "0.047", NAV_DIAG_SPACING, _SPACING_HELD + " trailing/exec_err/mean", f3, "DDPM-10 sample ({} m executed"),
+    Num(PI, "0.060", NAV_DIAG_SPACING, _SPACING_HELD + "/exec_err/mean", f3, "against {} m with leading spacing"),
+    Num(PI, "0.042", NAV_DIAG_SPACING, _SPACING_HELD + " trailing/mean_exec_err/mean", f3,
+        "baseline's prediction ({} m). The samples"),
+    Num(PI, "0.042", NAV_DIAG_SPACING, "offline/held_out/regression/exec_err/mean", f3,
+        "as close as the ViNT-style baseline's prediction ({} m)"),
+    Num(PI, "0.022", NAV_DIAG_SPACING, _SPACING_HELD + " trailing/exec_spread/mean", f3, "as much\n({} m against"),
+    Num(PI, "0.041", NAV_DIAG_SPACING, _SPACING_HELD + "/exec_spread/mean", f3, "(0.022 m against {} m)"),
+    Num(PI, "0.037", NAV_DIAG_SPACING, _SPACING_HELD + " trailing/min_ade/mean", f3, "further ({} m against"),
+    Num(PI, "0.033", NAV_DIAG_SPACING, _SPACING_HELD + "/min_ade/mean", f3, "(0.037 m against {} m)"),
+    Num(PI, "48", NAV_SPACING_CHOICE, "rows/1/episodes", d, "3 repeats ({} episodes)"),
+    Num(PI, "0.646", NAV_SPACING_CHOICE, "rows/1/success_rate", f3, "more often ({} against 0.562)"),
+    Num(PI, "0.562", NAV_SPACING_CHOICE, "rows/0/success_rate", f3, "(0.646 against {})"),
+    Num(PI, "0.46", NAV_SPACING_CHOICE, "rows/1/collisions", f2, "half as much\n  ({} against 0.96"),
+    Num(PI, "0.96", NAV_SPACING_CHOICE, "rows/0/collisions", f2, "(0.46 against {} per episode)"),
+    Num(PI, "0.042", NAV_SPACING_CHOICE, "rows/0/capped_episodes", f3, "collision cap ({} of them"),
+])
+
+
+def test_only_the_sampler_changed_between_the_leading_and_trailing_tables() -> None:
+    """The rows that do not sample the diffusion policy (expert, vint) are the same episode for episode, and the
+    recorded settings differ only in the spacing (and the provenance of the checkpoints)."""
+    r = load_results()
+    now, before = r[NAV_NOW], r[NAV5L_EVAL]
+    for method in ("expert", "vint"):
+        a, b = ({k: v for k, v in t["methods"][method].items() if k != "wall_time_s"} for t in (now, before))
+        assert a == b, method
+    changed = {k for k in set(now["settings"]) | set(before["settings"])
+               if now["settings"].get(k) != before["settings"].get(k)}
+    assert changed == {"timestep_spacing"} and now["settings"]["timestep_spacing"] == "trailing"
+    assert "timestep_spacing" not in before["settings"]  # recorded since the probe; before it, diffusers' leading
+    for table in (r[NAV_ABL_NOW], r[UNC_NOW]):
+        assert table["settings"]["timestep_spacing"] == "trailing"
+
+
+def test_the_spacing_probe_reproduces_the_v5_diagnosis() -> None:
+    """The spacing probe's offline run re-measured the leading DDIM-4 and DDPM-10 samplers and the regression on the
+    same frames as the v5 diagnosis: the same values, to the last digit."""
+    r = load_results()
+    now, before = r[NAV_DIAG_SPACING]["offline"]["held_out"], r[NAV_DIAG_V5]["offline"]["held_out"]
+    assert r[NAV_DIAG_SPACING]["checkpoint_sha256"] == r[NAV_DIAG_V5]["checkpoint_sha256"]
+    for key in ("diffusion DDIM-4", "diffusion DDPM-10", "regression", "stationary", "frames"):
+        assert now[key] == before[key], key
+    assert set(now) - set(before) == {"diffusion DDIM-4 trailing"}
+
+
+def test_the_spacing_choice_compared_one_checkpoint_on_the_same_episodes() -> None:
+    choice = load_results()[NAV_SPACING_CHOICE]
+    (leading, trailing) = choice["rows"]
+    assert leading["candidate_sha256"] == trailing["candidate_sha256"] == choice["chosen_sha256"]
+    assert leading["sampler"] == {**trailing["sampler"], "timestep_spacing": "leading"}
+    assert choice["chosen_sampler"]["timestep_spacing"] == "trailing"
 
 
 #: the v4 planner's model card in its history folder, and the loss curve beside it
@@ -2180,6 +2363,64 @@ def imagenav_diagnosis_v5(r: Results) -> list[Block]:
     return [lines]
 
 
+SPACING_VISITS = {"leading": "6, 4, 2, 0", "trailing": "9, 7, 4, 1"}  # DDIM-4 of NoMaD's 10 training timesteps
+
+
+def imagenav_spacing_choice(r: Results) -> list[Block]:
+    """docs/policies_imagenav.md, the spacing probe: leading (the v5 choice's row) against trailing, validation."""
+    choice = r[NAV_SPACING_CHOICE]
+    lines = ["| DDIM-4 timestep spacing | visits | success rate [95% CI] | collisions / episode [95% CI] "
+             "| episodes with a collision | episodes ended at the collision cap (their share of the collisions) "
+             "| episodes | sha256 | chosen |", "|---" * 9 + "|"]
+    for row in choice["rows"]:
+        spacing = row["sampler"]["timestep_spacing"]
+        mark = "yes" if row["sampler"] == choice["chosen_sampler"] else "no"
+        lines.append(f"| {spacing} | {SPACING_VISITS[spacing]} | {_choice_cells(row, mark, _collision_cells(row))} |")
+    return [lines]
+
+
+def imagenav_spacing_offline(r: Results) -> list[Block]:
+    """docs/policies_imagenav.md, the spacing probe: offline errors of the three samplers on the held-out frames."""
+    held = r[NAV_DIAG_SPACING]["offline"]["held_out"]
+    samplers = ("DDIM-4", "DDIM-4 trailing", "DDPM-10")
+    lines = ["| held-out frames, metres | DDIM-4, leading (6, 4, 2, 0) | DDIM-4, trailing (9, 7, 4, 1) | DDPM-10 |",
+             "|---" * 4 + "|"]
+    for key, label in (("ade", "waypoint error of a sample (mean over the 8 waypoints)"),
+                       ("min_ade", "the best of the 8 samples"),
+                       ("exec_err", "executed-waypoint error of a sample"),
+                       ("mean_exec_err", "executed-waypoint error of the mean of the 8 samples"),
+                       ("exec_spread", "spread of the executed waypoint across the samples")):
+        cells = " | ".join(f"{held[f'diffusion {name}'][key]['mean']:.3f}" for name in samplers)
+        lines.append(f"| {label} | {cells} |")
+    lines.append(f"| ViNT-style regression (shipped, v3): executed-waypoint error "
+                 f"| {held['regression']['exec_err']['mean']:.3f} | | |")
+    return [lines]
+
+
+def imagenav_spacing_paired(r: Results) -> list[Block]:
+    """docs/imagenav_results.md: each diffusion row with trailing spacing against the same row with leading spacing,
+    paired over the suite's episodes (the same seeds)."""
+    from fpg_gym.core.stats import t_interval
+
+    now = {**r[NAV_NOW]["methods"], **r[NAV_ABL_NOW]["methods"]}
+    before = {**r[NAV5L_EVAL]["methods"], **r[NAV5L_ABL]["methods"]}
+    assert r[NAV_NOW]["seeds"] == r[NAV5L_EVAL]["seeds"] == r[NAV_ABL_NOW]["seeds"] == r[NAV5L_ABL]["seeds"]
+    sign = minus("+.2f")
+    lines = ["| row | leading: SR / collisions | trailing: SR / collisions | success difference [95% CI] "
+             "| collisions / episode difference [95% CI] |", "|---" * 5 + "|"]
+    for method in (m for m in now if m not in ("expert", "vint")):
+        cells = []
+        for key in ("success", "collisions"):
+            diff = [a - b for a, b in zip(_nav_episodes(now[method], key), _nav_episodes(before[method], key),
+                                          strict=True)]
+            lo, hi = t_interval(diff)
+            cells.append(f"{sign(sum(diff) / len(diff))} [{sign(lo)}, {sign(hi)}]")
+        old, new = before[method]["overall"], now[method]["overall"]
+        lines.append(f"| {method} | {old['success']['mean']:.2f} / {old['collisions']['mean']:.2f} "
+                     f"| {new['success']['mean']:.2f} / {new['collisions']['mean']:.2f} | " + " | ".join(cells) + " |")
+    return [lines]
+
+
 def _nav_episodes(row: dict, key: str) -> list[float]:
     """One row's per-episode values, routes in name order, repeats in order."""
     return [float(v) for route in sorted(row["by_route"]) for v in row["by_route"][route][key]]
@@ -2556,8 +2797,12 @@ class Table:
 TABLES: list[Table] = [
     Table(GSN, bound(clearance_study, NAVCS_TEST), NAVCS_TEST, "rows/1/success"),
     Table(GSN, bound(clearance_study, NAVCS_VAL), NAVCS_VAL, "rows/5/collisions"),
-    Table(IN_NOW, bound(imagenav_uncertainty, UNC_NOW), UNC_NOW, "auroc/noise"),
+    Table(IN5L, bound(imagenav_uncertainty, NAV5L_UNC), NAV5L_UNC, "auroc/noise"),
     Table(IN_NOW, bound(imagenav_latency, NAVLAT_NOW), NAVLAT_NOW, "rows/3/denoise_ms"),
+    Table(PI, imagenav_spacing_choice, NAV_SPACING_CHOICE, "rows/1/collisions"),
+    Table(IN_NOW, imagenav_spacing_paired, NAV_NOW, "methods/full/by_route/open-0-0/collisions/0"),
+    Table(PI, imagenav_spacing_offline, NAV_DIAG_SPACING, "offline/held_out/diffusion DDIM-4 trailing/exec_err/mean"),
+    Table(IN_NOW, bound(imagenav_uncertainty, UNC_NOW), UNC_NOW, "auroc/noise"),
     Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
     Table(IN_NOW, bound(imagenav_groups, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
     Table(IN_NOW, bound(imagenav_paired, NAV_NOW, NAV_ABL_NOW, NAV18_ABL_PAIRS), NAV_ABL_NOW,
@@ -2566,6 +2811,15 @@ TABLES: list[Table] = [
     Table(IN_NOW, bound(imagenav_groups, NAV_NOW), NAV_NOW, "methods/full/by_group/indoor/spl/mean"),
     Table(IN_NOW, bound(imagenav_scenes, NAV_NOW), NAV_NOW, "methods/nomad/by_scene/indoor-4/collisions/mean"),
     Table(IN_NOW, bound(imagenav_paired, NAV_NOW, NAV_NOW, NAV_TABLE_PAIRS), NAV_NOW,
+          "methods/vint/by_route/open-0-0/collisions/0"),
+    Table(IN5L, bound(imagenav_overall, NAV5L_ABL), NAV5L_ABL, "methods/nomad+randblend/overall/spl/ci/0"),
+    Table(IN5L, bound(imagenav_groups, NAV5L_ABL), NAV5L_ABL, "methods/nomad+blend/by_group/open/spl/mean"),
+    Table(IN5L, bound(imagenav_paired, NAV5L_EVAL, NAV5L_ABL, NAV18_ABL_PAIRS), NAV5L_ABL,
+          "methods/nomad+fpg+randblend/by_route/open-0-0/collisions/0"),
+    Table(IN5L, bound(imagenav_overall, NAV5L_EVAL), NAV5L_EVAL, "methods/nomad/overall/path_length_successful/std"),
+    Table(IN5L, bound(imagenav_groups, NAV5L_EVAL), NAV5L_EVAL, "methods/full/by_group/indoor/spl/mean"),
+    Table(IN5L, bound(imagenav_scenes, NAV5L_EVAL), NAV5L_EVAL, "methods/nomad/by_scene/indoor-4/collisions/mean"),
+    Table(IN5L, bound(imagenav_paired, NAV5L_EVAL, NAV5L_EVAL, NAV_TABLE_PAIRS), NAV5L_EVAL,
           "methods/vint/by_route/open-0-0/collisions/0"),
     Table(IN2, bound(imagenav_overall, NAV2_STABLE), NAV2_STABLE, "methods/full/overall/collisions/ci/1"),
     Table(IN18, bound(imagenav_overall, NAV18_EVAL), NAV18_EVAL, "methods/nomad/overall/path_length_successful/std"),
@@ -2787,7 +3041,7 @@ def test_the_shipped_table_reproduces_the_probe_rows_of_its_checkpoint() -> None
     """The v5 probe ran its chosen checkpoint's nomad and full rows on the suite (from its run folder) before it
     was shipped; the table, re-run with it as builtin:imagenav, holds the same episodes, value for value."""
     r = load_results()
-    now = r[NAV_NOW]
+    now = r[NAV5L_EVAL]
     for probe_name, method in ((NAV_V5_NOMAD, "nomad"), (NAV_V5_FULL, "full")):
         probe = r[probe_name]
         assert probe["checkpoint_sha256"]["diffusion"] == now["checkpoint_sha256"]["diffusion"]

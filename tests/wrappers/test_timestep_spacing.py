@@ -133,3 +133,20 @@ def test_bad_timestep_spacing_is_a_one_line_error():
         FPGConfig(timestep_spacing="uniform")
     with pytest.raises(ValueError, match="timestep_spacing must be one of"):
         make_scheduler(NOMAD, "ddim", "uniform")
+
+
+def test_the_docs_figures_of_nomads_schedule():
+    """docs/sampler.md and docs/policies_imagenav.md quote NoMaD's schedule at the timesteps leading spacing skips."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    abar = make_scheduler(NOMAD, "ddpm").alphas_cumprod.double()
+    sampler_md = (root / "docs" / "sampler.md").read_text()
+    assert f"from timestep 6 (`abar` {abar[6]:.2f}), not the noisiest level 9 (`abar` {abar[9]:.5f})" in sampler_md
+    assert f"`sqrt({abar[6]:.2f}) = {abar[6].sqrt():.2f}` of the clean chunk" in sampler_md
+    assert f"`sqrt(abar_6)` = {abar[6].sqrt():.2f} of the clean chunk" in (root / "docs" / "policies_imagenav.md"
+                                                                           ).read_text()
+    abar100 = make_scheduler({**NOMAD, "num_train_timesteps": 100}, "ddpm").alphas_cumprod.double()
+    assert f"starts at timestep 90, where `sqrt(abar)` is {abar100[90].sqrt():.2f}" in sampler_md.replace("\n", " ")
+    for spacing, visited in VISITED.items():
+        assert f"| `\"{spacing}\"`" in sampler_md and ", ".join(map(str, visited)) in sampler_md

@@ -194,8 +194,11 @@ class ClearanceStudySettings:
             sampler_overrides={"guidance_step": "stable", "guidance_substep": self.guidance_substep})
 
 
-def _check_spacing(spacing: str) -> None:
-    from fpg_gym.policies.adapter import TIMESTEP_SPACINGS
+#: ``fpg_gym.policies.adapter.TIMESTEP_SPACINGS``, here without importing torch (the CLI builds these settings for
+#: its help; tested equal)
+TIMESTEP_SPACINGS = ("leading", "trailing", "linspace")
 
+
+def _check_spacing(spacing: str) -> None:
     if spacing not in TIMESTEP_SPACINGS:
         raise ValueError(f"timestep_spacing must be one of {TIMESTEP_SPACINGS}, got {spacing!r}")

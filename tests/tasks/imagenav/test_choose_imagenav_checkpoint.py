@@ -118,7 +118,7 @@ def test_a_candidate_is_a_checkpoint_with_its_sampler(tmp_path, load_tool):
     record = json.loads(out.read_text())
     assert record["chosen_sampler"] == {"scheduler": "ddim", "num_inference_steps": 4, "timestep_spacing": "trailing"}
     # an eval that recorded no spacing ran diffusers' default
-    assert record["rows"][0]["sampler"] == {"scheduler": "ddim", "num_inference_steps": 4, "timestep_spacing": "leading"}
+    assert record["rows"][0]["sampler"] == {**record["chosen_sampler"], "timestep_spacing": "leading"}
     assert tool.incumbent_row(out, "nomad")["eval_json"] == "trailing.json"
 
 

@@ -232,6 +232,9 @@ def test_cli_eval_timestep_spacing(checkpoints, tmp_path):
     from fpg_gym.tasks.imagenav.settings import TIMESTEP_SPACING, ClearanceStudySettings, UncertaintySettings
 
     assert TIMESTEP_SPACING == "trailing"
+    from fpg_gym.tasks.imagenav import settings as imagenav_settings
+
+    assert imagenav_settings.TIMESTEP_SPACINGS == TIMESTEP_SPACINGS  # the light copy the settings validate with
     assert build_parser().parse_args(["eval", "imagenav"]).timestep_spacing == TIMESTEP_SPACING
     assert UncertaintySettings().timestep_spacing == ClearanceStudySettings().timestep_spacing == TIMESTEP_SPACING
     assert ClearanceStudySettings().eval_settings(("tg",), 0.1).timestep_spacing == TIMESTEP_SPACING
