@@ -85,11 +85,14 @@ class VisitedDDIMScheduler(DDIMScheduler):
     ``"leading"`` spacing both give the same samples (tested).
     """
 
+    def set_timesteps(self, num_inference_steps: int, device: str | torch.device = None) -> None:
+        super().set_timesteps(num_inference_steps, device)
+        visited = [int(t) for t in self.timesteps]
+        self._landing = dict(zip(visited, [*visited[1:], -1], strict=True))  # timestep -> where its step ends
+
     def previous_timestep(self, timestep: int | torch.Tensor) -> int:
         """The timestep the step from ``timestep`` lands on (-1: the clean sample)."""
-        visited = [int(t) for t in self.timesteps]
-        index = visited.index(int(timestep))
-        return visited[index + 1] if index + 1 < len(visited) else -1
+        return self._landing[int(timestep)]
 
     def step(self, model_output: torch.Tensor, timestep: int | torch.Tensor, sample: torch.Tensor,
              eta: float = 0.0, use_clipped_model_output: bool = False, generator=None,

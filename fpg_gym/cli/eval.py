@@ -140,7 +140,7 @@ def _eval_pusht(args: argparse.Namespace) -> int:
 
 
 def _add_imagenav(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    from fpg_gym.tasks.imagenav.settings import IMAGENAV_METHODS, ImageNavEvalSettings
+    from fpg_gym.tasks.imagenav.settings import IMAGENAV_METHODS, TIMESTEP_SPACINGS, ImageNavEvalSettings
 
     d = ImageNavEvalSettings()
     evi = ev_sub.add_parser("imagenav", help="ImageNav: the visual-navigation table and ablation on the route suite")
@@ -164,7 +164,7 @@ def _add_imagenav(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentParser
     evi.add_argument("--num-candidates", type=positive_int, default=d.num_candidates)
     evi.add_argument("--steps", type=positive_int, default=d.num_inference_steps, help="reverse diffusion steps")
     evi.add_argument("--scheduler", default=d.scheduler, choices=["ddim", "ddpm"])
-    evi.add_argument("--timestep-spacing", default=d.timestep_spacing, choices=["leading", "trailing", "linspace"],
+    evi.add_argument("--timestep-spacing", default=d.timestep_spacing, choices=TIMESTEP_SPACINGS,
                      help="where the reverse steps sit among the training timesteps: trailing (the protocol's, "
                           "DDIM-4 of 10 visits 9, 7, 4, 1), leading (diffusers' default, the tables before the "
                           "spacing probe: 6, 4, 2, 0) or linspace; see docs/sampler.md")
@@ -253,7 +253,7 @@ def _eval_imagenav(args: argparse.Namespace) -> int:
 
 
 def _add_imagenav_uncertainty(ev_sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    from fpg_gym.tasks.imagenav.settings import PERTURBATIONS, UncertaintySettings
+    from fpg_gym.tasks.imagenav.settings import PERTURBATIONS, TIMESTEP_SPACINGS, UncertaintySettings
 
     d = UncertaintySettings()
     evu = ev_sub.add_parser("imagenav-uncertainty",
@@ -267,7 +267,7 @@ def _add_imagenav_uncertainty(ev_sub: argparse._SubParsersAction) -> argparse.Ar
     evu.add_argument("--max-steps", type=positive_int, default=d.max_steps)
     evu.add_argument("--num-candidates", type=positive_int, default=d.num_candidates)
     evu.add_argument("--steps", type=positive_int, default=d.num_inference_steps)
-    evu.add_argument("--timestep-spacing", default=d.timestep_spacing, choices=["leading", "trailing", "linspace"],
+    evu.add_argument("--timestep-spacing", default=d.timestep_spacing, choices=TIMESTEP_SPACINGS,
                      help="where the reverse steps sit among the training timesteps (as eval imagenav's)")
     evu.add_argument("--seed", type=non_negative_int, default=d.seed)
     evu.set_defaults(func=_eval_imagenav_uncertainty)

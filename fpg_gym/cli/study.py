@@ -16,7 +16,7 @@ __all__ = ["add_parser"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from fpg_gym.tasks.imagenav.settings import CLEARANCE_METHODS, ClearanceStudySettings
+    from fpg_gym.tasks.imagenav.settings import CLEARANCE_METHODS, TIMESTEP_SPACINGS, ClearanceStudySettings
     from fpg_gym.tasks.maze2d.settings import GUIDED_METHODS, VALIDATION_SEED_END, GuidanceStudySettings
     from fpg_gym.tasks.pusht.settings import (
         KEEP_OUT_METHODS,
@@ -92,7 +92,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      help="worker processes (default: one per env, at most the cores)")
     nav.add_argument("--max-episode-steps", type=positive_int, default=None,
                      help=f"episode time limit (default {c.max_episode_steps}, the table's)")
-    nav.add_argument("--timestep-spacing", default=None, choices=["leading", "trailing", "linspace"],
+    nav.add_argument("--timestep-spacing", default=None, choices=TIMESTEP_SPACINGS,
                      help=f"where the reverse steps sit among the training timesteps (default {c.timestep_spacing}, "
                           "the table's; leading: the studies run before the spacing probe)")
     g.set_defaults(func=_study_guidance)
