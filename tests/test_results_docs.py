@@ -301,6 +301,8 @@ NAV_ABL_NOW = "imagenav_ablation.json"  # the ablation rows, the same episodes a
 UNC_NOW = "imagenav_uncertainty.json"  # the TFDS study
 NAV_SPACING_CHOICE = "imagenav_sampler_choice_v5.json"  # leading vs trailing on the validation routes
 NAV_DIAG_SPACING = "imagenav_diagnosis_v5_spacing.json"  # offline errors of the three samplers
+#: v5's checkpoints along its 12,000-step schedule, offline on held-out and training frames (the v6 probe's reason)
+NAV_DIAG_V5_STEPS = {step: f"imagenav_diagnosis_v5_step{step:06d}.json" for step in (6000, 9000, 12000)}
 NAVLAT_NOW = "bench_latency_imagenav.json"
 NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
 NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
@@ -1892,6 +1894,20 @@ def test_the_spacing_probe_reproduces_the_v5_diagnosis() -> None:
     assert set(now) - set(before) == {"diffusion DDIM-4 trailing"}
 
 
+def test_the_schedule_probe_measured_v5s_own_checkpoints_on_the_spacing_probes_frames() -> None:
+    """The v6 probe's offline table: v5's checkpoints along one run (the shipped one last), with the held-out frames
+    of the spacing probe (its step-12,000 held-out block again, to the last digit) plus the training frames."""
+    r = load_results()
+    runs = {r[name]["checkpoint"].rsplit("/", 1)[0] for name in NAV_DIAG_V5_STEPS.values()}
+    assert len(runs) == 1
+    shipped = r[NAV_DIAG_V5_STEPS[12000]]
+    assert shipped["checkpoint_sha256"] == r[NAV_DIAG_SPACING]["checkpoint_sha256"]
+    assert shipped["offline"]["held_out"] == r[NAV_DIAG_SPACING]["offline"]["held_out"]
+    for step, name in NAV_DIAG_V5_STEPS.items():
+        assert r[name]["checkpoint"].endswith(f"step_{step:06d}")
+        assert set(r[name]["offline"]) == {"held_out", "training"}
+
+
 def test_the_spacing_choice_compared_one_checkpoint_on_the_same_episodes() -> None:
     choice = load_results()[NAV_SPACING_CHOICE]
     (leading, trailing) = choice["rows"]
@@ -2397,6 +2413,27 @@ def imagenav_spacing_offline(r: Results) -> list[Block]:
     return [lines]
 
 
+def imagenav_schedule_offline(r: Results) -> list[Block]:
+    """docs/policies_imagenav.md, the v6 probe: v5's checkpoints along its schedule, trailing DDIM-4, on held-out and
+    training frames."""
+    steps = sorted(NAV_DIAG_V5_STEPS)
+    offline = {step: r[NAV_DIAG_V5_STEPS[step]]["offline"] for step in steps}
+    lines = ["| trailing DDIM-4, metres | " + " | ".join(f"step {step:,}" for step in steps) + " |",
+             "|---" * (1 + len(steps)) + "|"]
+    for part, frames in (("held_out", "held-out frames"), ("training", "training frames")):
+        for key, label in (("ade", "waypoint error of a sample (mean over the 8 waypoints)"),
+                           ("exec_err", "executed-waypoint error of a sample"),
+                           ("mean_exec_err", "executed-waypoint error of the mean of the 8 samples")):
+            cells = " | ".join(f"{offline[step][part]['diffusion DDIM-4 trailing'][key]['mean']:.3f}" for step in steps)
+            lines.append(f"| {frames}: {label} | {cells} |")
+        regression = offline[steps[-1]][part]["regression"]
+        assert all(offline[step][part]["regression"] == regression for step in steps)
+        lines.append(f"| {frames}: ViNT-style regression (shipped, v3), waypoint error / executed-waypoint error "
+                     f"| {regression['ade']['mean']:.3f} / {regression['exec_err']['mean']:.3f} |"
+                     + " |" * (len(steps) - 1))
+    return [lines]
+
+
 def imagenav_spacing_paired(r: Results) -> list[Block]:
     """docs/imagenav_results.md: each diffusion row with trailing spacing against the same row with leading spacing,
     paired over the suite's episodes (the same seeds)."""
@@ -2801,6 +2838,8 @@ TABLES: list[Table] = [
     Table(IN_NOW, bound(imagenav_latency, NAVLAT_NOW), NAVLAT_NOW, "rows/3/denoise_ms"),
     Table(PI, imagenav_spacing_choice, NAV_SPACING_CHOICE, "rows/1/collisions"),
     Table(IN_NOW, imagenav_spacing_paired, NAV_NOW, "methods/full/by_route/open-0-0/collisions/0"),
+    *(Table(PI, imagenav_schedule_offline, name, "offline/training/diffusion DDIM-4 trailing/ade/mean")
+      for name in NAV_DIAG_V5_STEPS.values()),
     Table(PI, imagenav_spacing_offline, NAV_DIAG_SPACING, "offline/held_out/diffusion DDIM-4 trailing/exec_err/mean"),
     Table(IN_NOW, bound(imagenav_uncertainty, UNC_NOW), UNC_NOW, "auroc/noise"),
     Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
