@@ -211,7 +211,8 @@ def test_the_checkpoint_chosen_on_validation_maps_is_the_one_shipped():
 
 
 #: the latest checkpoint choice on validation routes (tools/choose_imagenav_checkpoint.py) -> the builtin it chose for
-CHOICES = {"imagenav_checkpoint_choice_v5.json": "imagenav", "imagenav_vint_choice_v3.json": "imagenav_vint"}
+CHOICES = {"imagenav_checkpoint_choice_v5.json": "imagenav", "imagenav_checkpoint_choice_v6.json": "imagenav",
+           "imagenav_vint_choice_v3.json": "imagenav_vint"}  # v6's probe kept the incumbent, v5
 #: ... and the earlier ones, whose choice a later choice replaced
 RETIRED_CHOICES = {"imagenav_checkpoint_choice.json": "imagenav", "imagenav_checkpoint_choice_v3.json": "imagenav",
                    "imagenav_checkpoint_choice_v4.json": "imagenav"}

@@ -303,6 +303,11 @@ NAV_SPACING_CHOICE = "imagenav_sampler_choice_v5.json"  # leading vs trailing on
 NAV_DIAG_SPACING = "imagenav_diagnosis_v5_spacing.json"  # offline errors of the three samplers
 #: v5's checkpoints along its 12,000-step schedule, offline on held-out and training frames (the v6 probe's reason)
 NAV_DIAG_V5_STEPS = {step: f"imagenav_diagnosis_v5_step{step:06d}.json" for step in (6000, 9000, 12000)}
+#: ... and the v6 run's (v5's run resumed on a 24,000-step schedule), then its choice on the validation routes
+NAV_DIAG_V6_STEPS = {step: f"imagenav_diagnosis_v6_step{step:06d}.json" for step in (18000, 24000)}
+NAV_CHOICE_V6 = "imagenav_checkpoint_choice_v6.json"
+NAV_V6_TRAIN = "imagenav_v6_probe_training.json"  # the resumed run's summary and loss curve
+_V6_OFF = "offline/{}/diffusion DDIM-4 trailing/{}/mean"
 NAVLAT_NOW = "bench_latency_imagenav.json"
 NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
 NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
@@ -393,8 +398,6 @@ def _capped(row: dict) -> tuple[int, int, int, int]:
 def _fn(models: dict, *keys: str, only: Sequence[str] = FN_MODELS) -> list[Any]:
     """One value per model of fisher_normal.json (``keys`` into each model's entry)."""
     return [functools.reduce(lambda doc, k: doc[k], keys, models[m]) for m in only]
-
-
 
 
 def _imagenav_protocol_numbers(page: str, table: str) -> list[Num]:
@@ -1847,6 +1850,29 @@ NUMBERS.extend(NAV_NOW_NUMBERS)
 _SPACING_HELD = "offline/held_out/diffusion DDIM-4"
 NUMBERS.extend([
     Num(PI, "37", NAV_DIAG_SPACING, "elapsed_s", f0, "the same 512 held-out frames as the diagnosis above ({} s)"),
+    # the v6 probe (v5's run resumed on a 24,000-step schedule)
+    Num(PI, "2,731", NAV_V6_TRAIN, "nomad/resumed_elapsed_s", fx(",.0f"), "The resumed 12,000 steps took {} s on 2"),
+    Num(PI, "0.278", NAV_V6_TRAIN, "nomad/step_time_s", f3, "2 cores ({} s per step over the whole run)"),
+    Num(PI, "0.0503", NAV_V6_TRAIN, "nomad/final_loss", fx(".4f"), "The final\nloss is {} (action 0.0122)"),
+    Num(PI, "0.0122", NAV_V6_TRAIN, "nomad/final_action_loss", fx(".4f"), "loss is 0.0503 (action {}), against"),
+    Num(PI, "0.0639", NAV_V5_TRAIN, "nomad/final_loss", fx(".4f"), "against {} (action 0.0159) at the end"),
+    Num(PI, "0.0159", NAV_V5_TRAIN, "nomad/final_action_loss", fx(".4f"), "0.0639 (action {}) at the end"),
+    Num(PI, "0.047", NAV_DIAG_V5_STEPS[12000], _V6_OFF.format("held_out", "exec_err"), f3, "error goes from {} to 0.044"),
+    Num(PI, "0.044", NAV_DIAG_V6_STEPS[24000], _V6_OFF.format("held_out", "exec_err"), f3, "goes from 0.047 to {} m"),
+    Num(PI, "0.040", NAV_DIAG_V6_STEPS[24000], _V6_OFF.format("held_out", "mean_exec_err"), f3,
+        "the mean of the 8 samples ({} m) is now"),
+    Num(PI, "0.042", NAV_DIAG_V6_STEPS[24000], "offline/held_out/regression/exec_err/mean", f3,
+        "baseline's prediction ({} m). The training-frame"),
+    Num(PI, "0.063", NAV_DIAG_V6_STEPS[24000], _V6_OFF.format("training", "ade"), f3, "held-out one ({} against 0.074"),
+    Num(PI, "0.074", NAV_DIAG_V6_STEPS[24000], _V6_OFF.format("held_out", "ade"), f3, "(0.063 against {} m per sample"),
+    Num(PI, "0.077", NAV_DIAG_V5_STEPS[12000], _V6_OFF.format("training", "ade"), f3, "step 12,000 had {} against\n0.080"),
+    Num(PI, "0.080", NAV_DIAG_V5_STEPS[12000], _V6_OFF.format("held_out", "ade"), f3, "had 0.077 against\n{} m): the"),
+    Num(PI, "0.27", NAV_CHOICE_V6, "rows/1/collisions", f2, "collides less ({} against 0.46 per episode"),
+    Num(PI, "0.46", NAV_CHOICE_V6, "rows/0/collisions", f2, "(0.27 against {} per episode"),
+    Num(PI, "0.271", NAV_CHOICE_V6, "rows/1/collision_episodes", f3, "and {} of the episodes touch"),
+    Num(PI, "0.354", NAV_CHOICE_V6, "rows/0/collision_episodes", f3, "a wall against {}), but"),
+    Num(PI, "0.604", NAV_CHOICE_V6, "rows/1/success_rate", f3, "succeed more often ({} against 0.646"),
+    Num(PI, "0.646", NAV_CHOICE_V6, "rows/0/success_rate", f3, "(0.604 against {}, two episodes of 48)"),
     Num(PI, "512", NAV_DIAG_SPACING, "offline/held_out/frames", d, "Offline, on the same {} held-out frames"),
     Num(PI, "0.047", NAV_DIAG_SPACING, _SPACING_HELD + " trailing/exec_err/mean", f3, "DDPM-10 sample ({} m executed"),
     Num(PI, "0.060", NAV_DIAG_SPACING, _SPACING_HELD + "/exec_err/mean", f3, "against {} m with leading spacing"),
@@ -1906,6 +1932,22 @@ def test_the_schedule_probe_measured_v5s_own_checkpoints_on_the_spacing_probes_f
     for step, name in NAV_DIAG_V5_STEPS.items():
         assert r[name]["checkpoint"].endswith(f"step_{step:06d}")
         assert set(r[name]["offline"]) == {"held_out", "training"}
+
+
+def test_the_v6_probe_evaluated_the_resumed_run_it_trained() -> None:
+    """v6 is v5's run resumed: its record starts from the shipped v5 weights; the offline columns and the choice's
+    candidate are that run's checkpoints, by sha256; the choice compared it with v5's trailing row."""
+    r = load_results()
+    record, choice = r[NAV_V6_TRAIN]["nomad"], r[NAV_CHOICE_V6]
+    assert record["resumed_from"]["checkpoint_sha256"] == r[NAV_DIAG_SPACING]["checkpoint_sha256"]["diffusion"]
+    assert record["steps"] == 24000 and record["resumed_from"]["step"] == r[NAV_V5_TRAIN]["nomad"]["steps"]
+    for step, name in NAV_DIAG_V6_STEPS.items():
+        assert r[name]["checkpoint_sha256"]["diffusion"] == record["checkpoint_sha256"][f"step_{step:06d}"]
+    (incumbent, candidate) = choice["rows"]
+    assert candidate["candidate_sha256"] == record["checkpoint_sha256"]["step_024000"]
+    assert incumbent == {**r[NAV_SPACING_CHOICE]["rows"][1], "from_choice_json": NAV_SPACING_CHOICE}
+    assert incumbent["sampler"] == candidate["sampler"] and incumbent["seeds"] == candidate["seeds"]
+    assert choice["chosen_sha256"] == incumbent["candidate_sha256"]
 
 
 def test_the_spacing_choice_compared_one_checkpoint_on_the_same_episodes() -> None:
@@ -2205,8 +2247,6 @@ def sb3_agents(r: Results, name: str = SB3) -> list[Block]:
     return [lines]
 
 
-
-
 def pusht(r: Results, name: str = PUSHT) -> list[Block]:
     t = r[name]
     lines = ["| method | mean score [95% CI] | success rate [95% CI] | n | mean steps | wall time |", "|---" * 6 + "|"]
@@ -2219,7 +2259,6 @@ def pusht(r: Results, name: str = PUSHT) -> list[Block]:
     for m, diff in t["paired_difference_vs_none"].items():
         paired.append(f"| `{m}` − `none` | {sign(diff['mean'])} [{sign(diff['ci'][0])}, {sign(diff['ci'][1])}] |")
     return [lines, paired]
-
 
 
 def pusht_condition_choice(r: Results) -> list[Block]:
@@ -2268,9 +2307,6 @@ def imagenav_scenes(r: Results, name: str = NAV) -> list[Block]:
     return [lines]
 
 
-
-
-
 def imagenav_checkpoint_choice(r: Results) -> list[Block]:
     """docs/policies_imagenav.md: the NoMaD-style run's checkpoints on the validation routes."""
     t = r[NAV_CHOICE]
@@ -2283,9 +2319,6 @@ def imagenav_checkpoint_choice(r: Results) -> list[Block]:
                      f"| {row['collisions']:.2f} {_ci(row['collisions_ci'], '.2f')} | {row['episodes']} "
                      f"| `{row['candidate_sha256'][:12]}` | {chosen} |")
     return [lines]
-
-
-
 
 
 def imagenav_choice_v3(r: Results, name: str) -> list[Block]:
@@ -2414,23 +2447,38 @@ def imagenav_spacing_offline(r: Results) -> list[Block]:
 
 
 def imagenav_schedule_offline(r: Results) -> list[Block]:
-    """docs/policies_imagenav.md, the v6 probe: v5's checkpoints along its schedule, trailing DDIM-4, on held-out and
-    training frames."""
-    steps = sorted(NAV_DIAG_V5_STEPS)
-    offline = {step: r[NAV_DIAG_V5_STEPS[step]]["offline"] for step in steps}
-    lines = ["| trailing DDIM-4, metres | " + " | ".join(f"step {step:,}" for step in steps) + " |",
-             "|---" * (1 + len(steps)) + "|"]
+    """docs/policies_imagenav.md, the v6 probe: the checkpoints along v5's schedule and v6's, trailing DDIM-4, on
+    held-out and training frames."""
+    columns = [(f"v5, step {step:,}", r[name]["offline"]) for step, name in NAV_DIAG_V5_STEPS.items()]
+    columns += [(f"v6, step {step:,}", r[name]["offline"]) for step, name in NAV_DIAG_V6_STEPS.items()]
+    lines = ["| trailing DDIM-4, metres | " + " | ".join(label for label, _ in columns) + " |",
+             "|---" * (1 + len(columns)) + "|"]
     for part, frames in (("held_out", "held-out frames"), ("training", "training frames")):
         for key, label in (("ade", "waypoint error of a sample (mean over the 8 waypoints)"),
                            ("exec_err", "executed-waypoint error of a sample"),
                            ("mean_exec_err", "executed-waypoint error of the mean of the 8 samples")):
-            cells = " | ".join(f"{offline[step][part]['diffusion DDIM-4 trailing'][key]['mean']:.3f}" for step in steps)
+            cells = " | ".join(f"{offline[part]['diffusion DDIM-4 trailing'][key]['mean']:.3f}" for _, offline in columns)
             lines.append(f"| {frames}: {label} | {cells} |")
-        regression = offline[steps[-1]][part]["regression"]
-        assert all(offline[step][part]["regression"] == regression for step in steps)
+        regression = columns[0][1][part]["regression"]
+        assert all(offline[part]["regression"] == regression for _, offline in columns)
         lines.append(f"| {frames}: ViNT-style regression (shipped, v3), waypoint error / executed-waypoint error "
                      f"| {regression['ade']['mean']:.3f} / {regression['exec_err']['mean']:.3f} |"
-                     + " |" * (len(steps) - 1))
+                     + " |" * (len(columns) - 1))
+    return [lines]
+
+
+def imagenav_choice_v6(r: Results) -> list[Block]:
+    """docs/policies_imagenav.md, the v6 probe: the shipped checkpoint (the incumbent, its row from the spacing
+    choice) against the v6 run's candidate, on the validation routes."""
+    t = r[NAV_CHOICE_V6]
+    lines = ["| checkpoint | schedule (steps) | training step | success rate [95% CI] | collisions / episode [95% CI] "
+             "| episodes with a collision | episodes ended at the collision cap (their share of the collisions) "
+             "| episodes | sha256 | chosen |", "|---" * 10 + "|"]
+    for row, schedule in zip(t["rows"], ("12,000", "24,000 (resumed at 12,000)"), strict=True):
+        path = Path(row["candidate"])
+        chosen = "yes" if row["candidate_sha256"] == t["chosen_sha256"] else "no"
+        lines.append(f"| `{path.parent.parent.name}/{path.name}` | {schedule} | {row['train_step']:,} "
+                     f"| {_choice_cells(row, chosen, _collision_cells(row))} |")
     return [lines]
 
 
@@ -2481,9 +2529,6 @@ def imagenav_paired(r: Results, table: str, ablation: str, pairs: Sequence[tuple
             cells.append(f"{sign(sum(diff) / len(diff))} [{sign(lo)}, {sign(hi)}]")
         lines.append(f"| `{first}` − `{second}` | " + " | ".join(cells) + " |")
     return [lines]
-
-
-
 
 
 def imagenav_uncertainty(r: Results, name: str = UNC) -> list[Block]:
@@ -2564,7 +2609,6 @@ def pointmaze(r: Results, name: str = PM) -> list[Block]:
             lines.append(f"| {every} | {name} | {count(s)}/{s['n']} = {s['mean']:.2f} {_ci(s['ci'], '.2f')} "
                          f"| {length['mean']:.1f} | {walls} | {row['wall_s']:.0f} s |")
     return [lines]
-
 
 
 def latency(r: Results) -> list[Block]:
@@ -2653,7 +2697,6 @@ def maze2d_guidance_residuals(r: Results, name: str = RESID_NOW) -> list[Block]:
         "(`best`) | "
         f"{rate(pr['blending cluster'])} / {rate(pr['blending best'])} |",
     ]]
-
 
 
 def guidance_study(r: Results, name: str = STUDY) -> list[Block]:
@@ -2773,8 +2816,6 @@ def fisher_latency(r: Results) -> list[Block]:
     return [lines]
 
 
-
-
 def keep_out_study(r: Results, name: str = PTKO_VAL) -> list[Block]:
     """docs/guidance_study_pusht.md: one line per (method, gamma) of a keep-out study."""
     lines = ["| method | gamma (px) | score [95% CI] | steps inside the disc [95% CI] | episodes entering it [95% CI] "
@@ -2785,8 +2826,6 @@ def keep_out_study(r: Results, name: str = PTKO_VAL) -> list[Block]:
         lines.append(f"| `{row['method']}` | {row['gamma']:g} | " + " | ".join(cells)
                      + f" | {row['success_rate']:.2f} |")
     return [lines]
-
-
 
 
 def clearance_study(r: Results, name: str = NAV2_CS_VAL) -> list[Block]:
@@ -2803,14 +2842,6 @@ def clearance_study(r: Results, name: str = NAV2_CS_VAL) -> list[Block]:
 
 
 # the pages of the previous NoMaD-style checkpoint (v2, step 18,000)
-
-
-
-
-
-
-
-
 
 
 def bound(render: Callable[..., list[Block]], *args: Any) -> Callable[[Results], list[Block]]:
@@ -2839,7 +2870,8 @@ TABLES: list[Table] = [
     Table(PI, imagenav_spacing_choice, NAV_SPACING_CHOICE, "rows/1/collisions"),
     Table(IN_NOW, imagenav_spacing_paired, NAV_NOW, "methods/full/by_route/open-0-0/collisions/0"),
     *(Table(PI, imagenav_schedule_offline, name, "offline/training/diffusion DDIM-4 trailing/ade/mean")
-      for name in NAV_DIAG_V5_STEPS.values()),
+      for name in (*NAV_DIAG_V5_STEPS.values(), *NAV_DIAG_V6_STEPS.values())),
+    Table(PI, imagenav_choice_v6, NAV_CHOICE_V6, "rows/1/collisions"),
     Table(PI, imagenav_spacing_offline, NAV_DIAG_SPACING, "offline/held_out/diffusion DDIM-4 trailing/exec_err/mean"),
     Table(IN_NOW, bound(imagenav_uncertainty, UNC_NOW), UNC_NOW, "auroc/noise"),
     Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
