@@ -1857,7 +1857,8 @@ NUMBERS.extend([
     Num(PI, "0.0122", NAV_V6_TRAIN, "nomad/final_action_loss", fx(".4f"), "loss is 0.0503 (action {}), against"),
     Num(PI, "0.0639", NAV_V5_TRAIN, "nomad/final_loss", fx(".4f"), "against {} (action 0.0159) at the end"),
     Num(PI, "0.0159", NAV_V5_TRAIN, "nomad/final_action_loss", fx(".4f"), "0.0639 (action {}) at the end"),
-    Num(PI, "0.047", NAV_DIAG_V5_STEPS[12000], _V6_OFF.format("held_out", "exec_err"), f3, "error goes from {} to 0.044"),
+    Num(PI, "0.047", NAV_DIAG_V5_STEPS[12000], _V6_OFF.format("held_out", "exec_err"), f3,
+        "error goes from {} to 0.044"),
     Num(PI, "0.044", NAV_DIAG_V6_STEPS[24000], _V6_OFF.format("held_out", "exec_err"), f3, "goes from 0.047 to {} m"),
     Num(PI, "0.040", NAV_DIAG_V6_STEPS[24000], _V6_OFF.format("held_out", "mean_exec_err"), f3,
         "the mean of the 8 samples ({} m) is now"),
@@ -1865,7 +1866,8 @@ NUMBERS.extend([
         "baseline's prediction ({} m). The training-frame"),
     Num(PI, "0.063", NAV_DIAG_V6_STEPS[24000], _V6_OFF.format("training", "ade"), f3, "held-out one ({} against 0.074"),
     Num(PI, "0.074", NAV_DIAG_V6_STEPS[24000], _V6_OFF.format("held_out", "ade"), f3, "(0.063 against {} m per sample"),
-    Num(PI, "0.077", NAV_DIAG_V5_STEPS[12000], _V6_OFF.format("training", "ade"), f3, "step 12,000 had {} against\n0.080"),
+    Num(PI, "0.077", NAV_DIAG_V5_STEPS[12000], _V6_OFF.format("training", "ade"), f3,
+        "step 12,000 had {} against\n0.080"),
     Num(PI, "0.080", NAV_DIAG_V5_STEPS[12000], _V6_OFF.format("held_out", "ade"), f3, "had 0.077 against\n{} m): the"),
     Num(PI, "0.27", NAV_CHOICE_V6, "rows/1/collisions", f2, "collides less ({} against 0.46 per episode"),
     Num(PI, "0.46", NAV_CHOICE_V6, "rows/0/collisions", f2, "(0.27 against {} per episode"),
@@ -2457,7 +2459,8 @@ def imagenav_schedule_offline(r: Results) -> list[Block]:
         for key, label in (("ade", "waypoint error of a sample (mean over the 8 waypoints)"),
                            ("exec_err", "executed-waypoint error of a sample"),
                            ("mean_exec_err", "executed-waypoint error of the mean of the 8 samples")):
-            cells = " | ".join(f"{offline[part]['diffusion DDIM-4 trailing'][key]['mean']:.3f}" for _, offline in columns)
+            cells = " | ".join(f"{offline[part]['diffusion DDIM-4 trailing'][key]['mean']:.3f}"
+                               for _, offline in columns)
             lines.append(f"| {frames}: {label} | {cells} |")
         regression = columns[0][1][part]["regression"]
         assert all(offline[part]["regression"] == regression for _, offline in columns)
