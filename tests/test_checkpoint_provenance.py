@@ -92,6 +92,27 @@ def _probe_sha256() -> frozenset[str]:
                      for row in json.loads(path.read_text()).get("rows", []) if "candidate_sha256" in row)
 
 
+def _probe_runs() -> frozenset[str]:
+    """The run-folder names (``nomad_v6`` of ``nomad_v6/checkpoints/step_024000``) of every candidate a committed
+    checkpoint choice evaluated.
+
+    A schedule probe measures a run's other kept checkpoints offline (``imagenav_diagnosis_v5_step006000.json``):
+    they were never candidates, so no choice records their sha256, but they come from a run whose candidate a
+    choice did evaluate, and their JSON records their own sha256 (64 hex digits, checked below).
+    """
+    return frozenset(Path(row["candidate"]).parent.parent.name for path in RESULTS.glob("*_choice*.json")
+                     for row in json.loads(path.read_text()).get("rows", [])
+                     if "candidate_sha256" in row and Path(row["candidate"]).parent.name == "checkpoints")
+
+
+def _kept_checkpoint_of_a_probe_run(source: str, recorded: str) -> bool:
+    """Whether ``source`` is a ``<run>/checkpoints/step_NNNNNN`` folder of a run in :func:`_probe_runs`, recorded
+    by a well-formed sha256."""
+    folder = Path(source)
+    return (folder.parent.name == "checkpoints" and re.fullmatch(r"step_\d{6}", folder.name) is not None
+            and folder.parent.parent.name in _probe_runs() and re.fullmatch(r"[0-9a-f]{64}", recorded) is not None)
+
+
 def key_of(node: dict, source: str) -> str:
     """The key under which ``node`` names ``source`` (``checkpoint``, ``regression_checkpoint`` or ``policy``)."""
     return next(key for key in KEYS if node.get(key) == source)
@@ -156,9 +177,10 @@ def test_results_record_the_shipped_checkpoint_sha256(path):
             continue  # history that also used another checkpoint retired since, documented in its own folder
         if shipped is not None:
             assert recorded == shipped, f"{path.name}: {source} is not the checkpoint shipped now: re-run its command"
-        else:  # a run folder: byte-identical to a shipped one, or a probe's candidate that a choice evaluated
+        else:  # a run folder: byte-identical to a shipped one, a probe's candidate that a choice evaluated, or
+            # another kept checkpoint of that candidate's run (a schedule probe's offline rows)
             shipped_now = {_shipped_sha256(f"builtin:{p.name}") for p in (ROOT / "policies" / "builtin").iterdir()}
-            assert recorded in shipped_now | _probe_sha256(), \
+            assert recorded in shipped_now | _probe_sha256() or _kept_checkpoint_of_a_probe_run(source, recorded), \
                 f"{path.name}: {source!r}'s sha256 matches no shipped checkpoint and no candidate of a choice JSON"
 
 
@@ -232,3 +254,11 @@ def test_an_earlier_choice_chose_a_checkpoint_the_history_documents(name):
     source = f"builtin:{RETIRED_CHOICES[name]}"
     assert choice["chosen_sha256"] != _shipped_sha256(source), (name, "the shipped one: list it in CHOICES")
     assert choice["chosen_sha256"] in _retired_sha256(source), (name, choice["chosen"])
+
+
+def test_only_kept_checkpoints_of_an_evaluated_probe_run_pass_without_a_choice():
+    sha = "0" * 64
+    assert _kept_checkpoint_of_a_probe_run("/work/runs18/nomad_v6/checkpoints/step_018000", sha)
+    assert not _kept_checkpoint_of_a_probe_run("/work/runs18/nomad_v99/checkpoints/step_018000", sha)  # no choice
+    assert not _kept_checkpoint_of_a_probe_run("/work/runs18/nomad_v6/step_018000", sha)  # not a kept checkpoint
+    assert not _kept_checkpoint_of_a_probe_run("/work/runs18/nomad_v6/checkpoints/step_018000", "abc")  # no sha256
