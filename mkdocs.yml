@@ -105,6 +105,8 @@ nav:
           - "Model card, ImageNav NoMaD-style v1": results/history/imagenav-v1/MODEL_CARD_imagenav.md
           - "Model card, ImageNav ViNT-style v1": results/history/imagenav-v1/MODEL_CARD_imagenav_vint.md
           - "ImageNav results, v5 with leading DDIM spacing": history/imagenav_v5_leading.md
+          - "ImageNav clearance study, v5 with leading DDIM spacing": history/guidance_study_imagenav_v5_leading.md
+          - "Retired setting, ImageNav v5 leading DDIM spacing": results/history/imagenav-v5-leading/RETIRED_SETTING.md
           - "ImageNav results, NoMaD-style v2 (step 24,000)": history/imagenav_v2.md
           - "ImageNav clearance study, v2 (step 24,000)": history/guidance_study_imagenav_v2.md
           - "Model card, ImageNav NoMaD-style v2 (step 24,000)": results/history/imagenav-v2/MODEL_CARD_imagenav.md
