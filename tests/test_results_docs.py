@@ -431,6 +431,17 @@ def _clearance_test_numbers(page: str, study: str) -> list[Num]:
     ]
 
 
+def _clearance_paired(page: str, study: str, table: str,
+                      entries: Sequence[tuple[str, int, str, str | None, str]]) -> list[Num]:
+    """Paired differences a clearance study page writes of its test rows: ``(text, row, key, other, context)``
+    is row ``row`` of ``study`` minus the ``other`` row of the ImageNav table ``table`` (the same episodes), or
+    minus the study's row 0 (``tg``) when ``other`` is None."""
+    return [Num(page, text, study, f"rows/{i}/by_route/open-0-0/{key}/0", _paired_text, context,
+                derive=lambda _, rows, ms, i=i, key=key, other=other: _paired(rows[i], ms[other], key) if other
+                else _paired(rows[i], rows[0], key), more=(f"{study}:rows", f"{table}:methods"))
+            for text, i, key, other, context in entries]
+
+
 def _imagenav_render_numbers(page: str) -> list[Num]:
     """The rendering speed an ImageNav results page quotes (``bench env --env imagenav``)."""
     return [
@@ -1707,28 +1718,24 @@ NAV5L_NUMBERS: list[Num] = [
     Num(GSN, "0.16", NAVCS_TEST, _KO(1, "collisions"), f2, "and {}\n  (`fpg-ops+tg`) per episode"),
     Num(GSN, "0.91", NAV_NOW, _nav("nomad", "collisions"), f2, "per episode against {} unguided, paired"),
     Num(GSN, "0.40", NAV_NOW, _nav("nomad+fpg", "collisions"), f2, "(`nomad+fpg`, {}):\n  paired"),
-    *[Num(GSN, text, NAVCS_TEST, f"rows/{i}/by_route/open-0-0/{key}/0", _paired_text, context,
-          derive=lambda _, rows, ms, i=i, key=key, other=other: _paired(rows[i], ms[other], key) if other
-          else _paired(rows[1], rows[0], key), more=(f"{NAVCS_TEST}:rows", f"{NAV_NOW}:methods"))
-      for text, i, key, other, context in [
-          ("−0.77 [−1.29, −0.25]", 0, "collisions", "nomad", "unguided, paired {} and"),
-          ("−0.75 [−1.25, −0.26]", 1, "collisions", "nomad", "and {}.\n  It also beats"),
-          ("−0.26 [−0.46, −0.07]", 0, "collisions", "nomad+fpg", "0.40):\n  paired {}"),
-          ("−0.25 [−0.45, −0.04]", 1, "collisions", "nomad+fpg", "−0.07] and {}.\n* **It does not"),
-          ("+0.07 [−0.06, +0.20]", 0, "success", "nomad", "unguided, paired\n  {} and"),
-          ("+0.00 [−0.11, +0.11]", 1, "success", "nomad", "and {}. The paths"),
-          ("−0.07 [−0.20, +0.06]", 1, "success", None, "step length is {}\n  success"),
-          ("+0.02 [−0.09, +0.12]", 1, "collisions", None, "success and {} collisions per episode. Both")]],
+    *_clearance_paired(GSN, NAVCS_TEST, NAV_NOW, [
+        ("−0.77 [−1.29, −0.25]", 0, "collisions", "nomad", "unguided, paired {} and"),
+        ("−0.75 [−1.25, −0.26]", 1, "collisions", "nomad", "and {}.\n  It also beats"),
+        ("−0.26 [−0.46, −0.07]", 0, "collisions", "nomad+fpg", "0.40):\n  paired {}"),
+        ("−0.25 [−0.45, −0.04]", 1, "collisions", "nomad+fpg", "−0.07] and {}.\n* **It does not"),
+        ("+0.07 [−0.06, +0.20]", 0, "success", "nomad", "unguided, paired\n  {} and"),
+        ("+0.00 [−0.11, +0.11]", 1, "success", "nomad", "and {}. The paths"),
+        ("−0.07 [−0.20, +0.06]", 1, "success", None, "step length is {}\n  success"),
+        ("+0.02 [−0.09, +0.12]", 1, "collisions", None, "success and {} collisions per episode. Both")]),
     Num(GSN, "0.684", NAVCS_TEST, _KO(0, "success"), f3, "measurably**: {} and 0.614"),
     Num(GSN, "0.614", NAVCS_TEST, _KO(1, "success"), f3, "0.684 and {} against 0.614"),
     Num(GSN, "0.614", NAV_NOW, _nav("nomad", "success"), f3, "and 0.614 against {} unguided, paired"),
     Num(GSN, "16.8", NAVCS_TEST, _KO(0, "path_length"), f1, "The paths are longer ({} and 16.7 m"),
     Num(GSN, "16.7", NAVCS_TEST, _KO(1, "path_length"), f1, "(16.8 and {} m against 13.7 m"),
     Num(GSN, "13.7", NAV_NOW, _nav("nomad", "path_length"), f1, "m against {} m\n  unguided)"),
-    *[Num(GSN, text, NAVCS5L_TEST, f"rows/1/by_route/open-0-0/{key}/0", _paired_text, context,
-          derive=lambda _, rows, key=key: _paired(rows[1], rows[0], key), more=(f"{NAVCS5L_TEST}:rows",))
-      for text, key, context in [("−0.07 [−0.17, +0.03]", "success", "the two rows gave {} and"),
-                                 ("+0.11 [−0.07, +0.28]", "collisions", "−0.17, +0.03] and {}\n  ([history]")]],
+    *_clearance_paired(GSN, NAVCS5L_TEST, NAV5L_EVAL, [
+        ("−0.07 [−0.17, +0.03]", 1, "success", None, "the two rows gave {} and"),
+        ("+0.11 [−0.07, +0.28]", 1, "collisions", None, "−0.17, +0.03] and {}\n  ([history]")]),
     Num(GSN, "0.25", NAV2_CS_TEST, _KO(1, "collisions"), f2, "the same success and {} against 0.19\n  collisions"),
     Num(GSN, "0.19", NAV2_CS_TEST, _KO(0, "collisions"), f2, "0.25 against {}\n  collisions ([history]"),
     # ---- docs/imagenav_results.md: the full row with the stable step at the clearance study's gamma
@@ -1779,16 +1786,13 @@ NAV5L_NUMBERS: list[Num] = [
     Num(GSN5L, "0.18", NAVCS5L_TEST, _KO(0, "collisions"), f2, "test routes**: {} (`tg`) and 0.28"),
     Num(GSN5L, "0.28", NAVCS5L_TEST, _KO(1, "collisions"), f2, "and {}\n  (`fpg-ops+tg`) per episode"),
     Num(GSN5L, "1.47", NAV5L_EVAL, _nav("nomad", "collisions"), f2, "per episode against {} unguided, paired"),
-    *[Num(GSN5L, text, NAVCS5L_TEST, f"rows/{i}/by_route/open-0-0/{key}/0", _paired_text, context,
-          derive=lambda _, rows, ms, i=i, key=key, other=other: _paired(rows[i], ms[other], key) if other
-          else _paired(rows[1], rows[0], key), more=(f"{NAVCS5L_TEST}:rows", f"{NAV5L_EVAL}:methods"))
-      for text, i, key, other, context in [
-          ("−1.30 [−2.07, −0.53]", 0, "collisions", "nomad", "unguided, paired {} and"),
-          ("−1.19 [−1.93, −0.45]", 1, "collisions", "nomad", "and {}.\n  With the table's"),
-          ("+0.04 [−0.10, +0.17]", 0, "success", "nomad", "unguided, paired\n  {} and"),
-          ("−0.04 [−0.17, +0.10]", 1, "success", "nomad", "and {}. The paths"),
-          ("−0.07 [−0.17, +0.03]", 1, "success", None, "step length is {}\n  success"),
-          ("+0.11 [−0.07, +0.28]", 1, "collisions", None, "success and {} collisions per episode")]],
+    *_clearance_paired(GSN5L, NAVCS5L_TEST, NAV5L_EVAL, [
+        ("−1.30 [−2.07, −0.53]", 0, "collisions", "nomad", "unguided, paired {} and"),
+        ("−1.19 [−1.93, −0.45]", 1, "collisions", "nomad", "and {}.\n  With the table's"),
+        ("+0.04 [−0.10, +0.17]", 0, "success", "nomad", "unguided, paired\n  {} and"),
+        ("−0.04 [−0.17, +0.10]", 1, "success", "nomad", "and {}. The paths"),
+        ("−0.07 [−0.17, +0.03]", 1, "success", None, "step length is {}\n  success"),
+        ("+0.11 [−0.07, +0.28]", 1, "collisions", None, "success and {} collisions per episode")]),
     Num(GSN5L, "0.75", NAV5L_EVAL, _nav("nomad+fpg", "collisions"), f2, "`nomad+fpg` had {}."),
     Num(GSN5L, "0.596", NAVCS5L_TEST, _KO(0, "success"), f3, "measurably**: {} and 0.526"),
     Num(GSN5L, "0.526", NAVCS5L_TEST, _KO(1, "success"), f3, "0.596 and {} against 0.561"),
