@@ -312,6 +312,9 @@ NAVLAT_NOW = "bench_latency_imagenav.json"
 NAVCS_VAL = "imagenav_clearance_study_validation.json"  # the clearance sweep (validation routes)
 NAVCS_TEST = "imagenav_clearance_study_test.json"  # its chosen gamma on the route suite
 NAV_STABLE = "imagenav_eval_stable.json"  # the table's full row with the stable step at the study's gamma
+#: the table's five rows at the command's default 10 repeats, in two runs on the same 190 episodes
+NAV10_U, NAV10_G = "imagenav_eval_10repeats_unguided.json", "imagenav_eval_10repeats_guided.json"
+NAV10_ORDER = ("expert", "vint", "nomad", "nomad+fpg", "full")
 NAVCS5L_VAL, NAVCS5L_TEST = NAV5L + NAVCS_VAL, NAV5L + NAVCS_TEST  # the same study with leading spacing (history)
 GSN5L = "docs/history/guidance_study_imagenav_v5_leading.md"
 IN_NOW = "docs/imagenav_results.md"
@@ -524,6 +527,16 @@ NUMBERS: list[Num] = [
     _nav_pair(README, "−1.09 [−1.78, −0.39]", "full", "nomad", "collisions", "[+0.00, +0.28] and {}: a better"),
     _nav_pair(README, "+0.12 [−0.01, +0.26]", "vint", "nomad", "success", "NoMaD-style policy by {} success",
               table=NAV_NOW),
+    Num(README, "190", NAV10_U, "methods/nomad/overall/n", d, "default 10 repeats ({} episodes per row)"),
+    Num(README, "10", NAV10_G, "repeats", d, "At the command's default {} repeats"),
+    _nav_pair(README, "+0.07 [+0.01, +0.14]", "nomad+fpg", "nomad", "success", "exclude zero: {} success",
+              table=NAV10_G, second_table=NAV10_U),
+    _nav_pair(README, "−0.38 [−0.63, −0.13]", "nomad+fpg", "nomad", "collisions", "success and {} collisions per",
+              table=NAV10_G, second_table=NAV10_U),
+    Num(README, "56.3%", NAV10_U, _nav("nomad", "success"), pct(1), "({} / 0.86 unguided)"),
+    Num(README, "0.86", NAV10_U, _nav("nomad", "collisions"), f2, "(56.3% / {} unguided)"),
+    _nav_pair(README, "+0.07 [+0.01, +0.13]", "vint", "nomad", "success", "unguided policy by {} success.",
+              table=NAV10_U),
     Num(README, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "chosen on validation routes ({} m), collisions"),
     Num(README, "0.14", NAVCS_TEST, _KO(0, "collisions"), f2, "collisions fall to {}\n  (TSDF-style"),
     Num(README, "0.16", NAVCS_TEST, _KO(1, "collisions"), f2, "guidance) and {} (FPG-OPS-projected)"),
@@ -1758,6 +1771,54 @@ NAV5L_NUMBERS: list[Num] = [
           more=(f"{NAV_STABLE}:methods", f"{NAVCS_TEST}:rows"))
       for text, key, context in [("−0.04 [−0.16, +0.09]", "success", "at random): success {}, collisions"),
                                  ("+0.12 [+0.01, +0.24]", "collisions", "collisions {}. With the stable")]],
+    # ---- docs/imagenav_results.md: the table at 10 repeats
+    Num(IN_NOW, "10", NAV10_U, "repeats", d, "eval imagenav --repeats {} --methods vint nomad"),
+    Num(IN_NOW, "10", NAV10_G, "repeats", d, "eval imagenav --repeats {} --methods expert nomad+fpg full"),
+    Num(IN_NOW, "190", NAV10_U, "methods/nomad/overall/n", d, "## The table at 10 repeats ({} episodes per row)"),
+    Num(IN_NOW, "190", NAV10_G, "methods/full/overall/n", d, "guided rows) on the same {} episodes"),
+    *[Num(IN_NOW, text, name, "methods", f0, context,
+          derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60)
+      for text, name, context in [("15", NAV10_U, "machine ({} and 34 minutes"),
+                                  ("34", NAV10_G, "(15 and {} minutes")]],
+    Num(IN_NOW, "90", NAV10_U, "methods/nomad/by_group/open/n", d, "By route group (open: {} episodes; indoor: 100)"),
+    Num(IN_NOW, "100", NAV10_U, "methods/nomad/by_group/indoor/n", d, "(open: 90 episodes; indoor: {})"),
+    Num(IN_NOW, "190", NAV10_U, "methods/vint/overall/n", d, "Paired over the same {} episodes"),
+    *[_nav_pair(IN_NOW, text, first, second, key, context, table=first_table, second_table=second_table)
+      for text, first, second, key, context, first_table, second_table in [
+          ("+0.07 [+0.01, +0.13]", "vint", "nomad", "success", "NoMaD-style policy by {} success", NAV10_U, NAV10_U),
+          ("−0.49 [−0.75, −0.24]", "vint", "nomad", "collisions", "success and {} collisions per\n  episode",
+           NAV10_U, NAV10_U),
+          ("+0.07 [+0.01, +0.14]", "nomad+fpg", "nomad", "success", "`nomad` is +0.07\n  [+0.01, +0.14] success",
+           NAV10_G, NAV10_U),
+          ("−0.38 [−0.63, −0.13]", "nomad+fpg", "nomad", "collisions", "success and {} collisions per episode. This",
+           NAV10_G, NAV10_U),
+          ("−0.01 [−0.08, +0.07]", "full", "nomad+fpg", "success", "(`full` − `nomad+fpg`: {} and",
+           NAV10_G, NAV10_G),
+          ("−0.06 [−0.27, +0.15]", "full", "nomad+fpg", "collisions", "+0.07] and\n  {}), and", NAV10_G, NAV10_G),
+          ("+0.00 [−0.07, +0.07]", "vint", "full", "success", "ViNT-style baseline** ({}\n  and", NAV10_U, NAV10_G),
+          ("−0.05 [−0.20, +0.11]", "vint", "full", "collisions", "+0.07]\n  and {}).", NAV10_U, NAV10_G)]],
+    _nav_pair(IN_NOW, "+0.07 [+0.01, +0.13]", "vint", "nomad", "success",
+              "#the-table-at-10-repeats-190-episodes-per-row), by {}).", table=NAV10_U),
+    Num(IN_NOW, "56.3%", NAV10_U, _nav("nomad", "success"), pct(1), "the policy reaches {} success"),
+    Num(IN_NOW, "[49.2%, 63.2%]", NAV10_U, "methods/nomad/overall/success/ci",
+        lambda ci: f"[{ci[0]:.1%}, {ci[1]:.1%}]", "56.3% success {} (>= 50%"),
+    Num(IN_NOW, "0.86", NAV10_U, _nav("nomad", "collisions"), f2, "with\n  {} collisions per episode (<= 1)"),
+    _nav_pair(IN_NOW, "+0.12 [−0.01, +0.26]", "vint", "nomad", "success", "success: {} there", table=NAV_NOW),
+    _nav_pair(IN_NOW, "+0.07 [+0.01, +0.13]", "vint", "nomad", "success", "there,\n  {} here)", table=NAV10_U),
+    Num(IN_NOW, "0.11", NAV10_U, "methods", f2, "have moved by up to {} (`vint`",
+        derive=lambda ms, ms2, ms3: max(abs(row["overall"]["success"]["mean"] - ms3[m]["overall"]["success"]["mean"])
+                                        for m, row in {**ms, **ms2}.items()),
+        more=(f"{NAV10_G}:methods", f"{NAV_NOW}:methods")),
+    Num(IN_NOW, "0.737", NAV_NOW, _nav("vint", "success"), f3, "(`vint`: {} at 3 repeats"),
+    Num(IN_NOW, "0.632", NAV10_U, _nav("vint", "success"), f3, "at 3 repeats, {}\n  here)"),
+    *[Num(IN_NOW, text, table, f"methods/{m}/by_route/open-0-0/success/0", d, context,
+          derive=lambda _, ms, ms3, m=m: sum(a != b for route, row in ms3[m]["by_route"].items()
+                                             for a, b in zip(ms[m]["by_route"][route]["success"][:len(row["success"])],
+                                                            row["success"], strict=True)),
+          more=(f"{table}:methods", f"{NAV_NOW}:methods"))
+      for text, table, m, context in [("5", NAV10_U, "nomad", "in success on {} of 57\n  `nomad` episodes"),
+                                      ("6", NAV10_U, "vint", "episodes and {} of 57 `vint` episodes"),
+                                      ("0", NAV10_G, "expert", "(the expert: {}).")]],
     # ---- docs/history/guidance_study_imagenav_v5_leading.md (v5, leading DDIM spacing): the validation sweep
     Num(GSN5L, "16", NAVCS5L_VAL, "routes", d, "(16\nroutes, one episode each", derive=len),
     Num(GSN5L, "23", NAVCS5L_VAL, "seconds", f0, "one episode each; {} minutes on 2 cores", derive=lambda s: s / 60),
@@ -1812,8 +1873,6 @@ NAV_NOW_NUMBERS: list[Num] = [
     Num(IN_NOW, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "trained on the same {} collection"),
     Num(IN_NOW, "35", NAV_NOW, "methods", f0, "({} minutes for the five)",
         derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
-    Num(IN_NOW, "35", NAV_NOW, "methods", f0, "the five table rows took {} minutes",
-        derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
     Num(IN_NOW, "61.4%", NAV_NOW, _nav("nomad", "success"), pct(1), "Unguided, v5 reaches {} success"),
     Num(IN_NOW, "[48.4%, 72.9%]", NAV_NOW, "methods/nomad/overall/success/ci",
         lambda ci: f"[{ci[0]:.1%}, {ci[1]:.1%}]", "61.4% success {} with"),
@@ -1821,7 +1880,7 @@ NAV_NOW_NUMBERS: list[Num] = [
     Num(IN_NOW, "[0.36, 1.46]", NAV_NOW, "methods/nomad/overall/collisions/ci", lambda ci: _ci(ci, ".2f"),
         "collisions per episode {}. Success"),
     Num(IN_NOW, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), "the ViNT-style baseline ({}): not met"),
-    _nav_pair(IN_NOW, "+0.12 [−0.01, +0.26]", "vint", "nomad", "success", "the baseline is ahead by\n  {}.",
+    _nav_pair(IN_NOW, "+0.12 [−0.01, +0.26]", "vint", "nomad", "success", "the baseline is ahead by\n  {} (at 10",
               table=NAV_NOW),
     Num(IN_NOW, "21", NAV_NOW, "methods/nomad", d, "concentrated: {} of the 57", derive=lambda m: _capped(m)[0]),
     Num(IN_NOW, "57", NAV_NOW, "methods/nomad/overall/n", d, "21 of the {} episodes"),
@@ -1869,7 +1928,7 @@ NAV_NOW_NUMBERS: list[Num] = [
     # ---- the ablation
     Num(IN_NOW, "27", NAV_ABL_NOW, "methods", f0, "57 episodes per row ({} minutes for the three)",
         derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
-    Num(IN_NOW, "27", NAV_ABL_NOW, "methods", f0, "the ablation\n  {})",
+    Num(IN_NOW, "27", NAV_ABL_NOW, "methods", f0, "(the ablation\n  took {} minutes at 3 repeats)",
         derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
     _nav_pair(IN_NOW, "−0.07 [−0.18, +0.04]", "nomad+blend", "nomad+randblend", "success",
               "`nomad+randblend`\n  is {} success", table=NAV_ABL_NOW),
@@ -2379,6 +2438,21 @@ def imagenav_overall(r: Results, name: str = NAV) -> list[Block]:
                      f"| {o['spl']['mean']:.3f} {_ci(o['spl']['ci'], '.3f')} "
                      f"| {pl['mean']:.2f} ± {pl['std']:.2f} (n={pl['n']}) | {row['wall_time_s']:.0f} |")
     return [lines]
+
+
+def _joined_rows(r: Results, names: Sequence[str], order: Sequence[str]) -> Results:
+    """The rows of several ``eval imagenav`` JSONs run on the same episodes, as one table's, in ``order``."""
+    assert len({json.dumps(r[name]["seeds"]) for name in names}) == 1, "the runs must share their episodes"
+    rows = {m: row for name in names for m, row in r[name]["methods"].items()}
+    return {"joined": {"methods": {m: rows[m] for m in order}}}
+
+
+def imagenav_overall_joined(r: Results, names: Sequence[str], order: Sequence[str]) -> list[Block]:
+    return imagenav_overall(_joined_rows(r, names, order), "joined")
+
+
+def imagenav_groups_joined(r: Results, names: Sequence[str], order: Sequence[str]) -> list[Block]:
+    return imagenav_groups(_joined_rows(r, names, order), "joined")
 
 
 def imagenav_groups(r: Results, name: str = NAV) -> list[Block]:
@@ -2966,6 +3040,12 @@ TABLES: list[Table] = [
     Table(IN5L, bound(imagenav_uncertainty, NAV5L_UNC), NAV5L_UNC, "auroc/noise"),
     Table(IN_NOW, bound(imagenav_latency, NAVLAT_NOW), NAVLAT_NOW, "rows/3/denoise_ms"),
     Table(IN_NOW, bound(imagenav_overall, NAV_STABLE), NAV_STABLE, "methods/full/overall/collisions/ci/1"),
+    Table(IN_NOW, bound(imagenav_overall_joined, (NAV10_U, NAV10_G), NAV10_ORDER), NAV10_G,
+          "methods/full/overall/spl/ci/0"),
+    Table(IN_NOW, bound(imagenav_groups_joined, (NAV10_U, NAV10_G), NAV10_ORDER), NAV10_U,
+          "methods/vint/by_group/indoor/spl/mean"),
+    Table(IN_NOW, bound(imagenav_paired, NAV10_U, NAV10_G, NAV_TABLE_PAIRS), NAV10_U,
+          "methods/nomad/by_route/indoor-4-1/collisions/3"),
     Table(PI, imagenav_spacing_choice, NAV_SPACING_CHOICE, "rows/1/collisions"),
     Table(IN_NOW, imagenav_spacing_paired, NAV_NOW, "methods/full/by_route/open-0-0/collisions/0"),
     *(Table(PI, imagenav_schedule_offline, name, "offline/training/diffusion DDIM-4 trailing/ade/mean")
