@@ -81,6 +81,7 @@ HISTORY = RESULTS / "history"
 
 
 @functools.cache
+@functools.cache
 def _probe_sha256() -> frozenset[str]:
     """The sha256 of every candidate a committed checkpoint choice evaluated (``*_choice*.json`` rows).
 
@@ -92,6 +93,7 @@ def _probe_sha256() -> frozenset[str]:
                      for row in json.loads(path.read_text()).get("rows", []) if "candidate_sha256" in row)
 
 
+@functools.cache
 def _probe_runs() -> frozenset[str]:
     """The run-folder names (``nomad_v6`` of ``nomad_v6/checkpoints/step_024000``) of every candidate a committed
     checkpoint choice evaluated.

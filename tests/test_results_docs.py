@@ -345,6 +345,11 @@ f0, f1, f2, f3 = fx(".0f"), fx(".1f"), fx(".2f"), fx(".3f")
 d = fx("d")
 
 
+def _rows_minutes(rows: dict) -> float:
+    """The summed wall time of an ``eval imagenav`` JSON's rows (``methods``), in minutes."""
+    return sum(row["wall_time_s"] for row in rows.values()) / 60
+
+
 def _nav(m: str, key: str) -> str:
     return f"methods/{m}/overall/{key}/mean"
 
@@ -1611,7 +1616,7 @@ NAV5L_NUMBERS: list[Num] = [
     *_imagenav_protocol_numbers(IN5L, NAV5L_EVAL),
     Num(IN5L, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "trained on the same {} collection"),
     Num(IN5L, "28", NAV5L_EVAL, "methods", f0, "({} minutes for the five)",
-        derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
+        derive=_rows_minutes),
     Num(IN5L, "56.1%", NAV5L_EVAL, _nav("nomad", "success"), pct(1), "Unguided, v5 reaches {}"),
     Num(IN5L, "[43.3%, 68.2%]", NAV5L_EVAL, "methods/nomad/overall/success/ci",
         lambda ci: f"[{100 * ci[0]:.1f}%, {100 * ci[1]:.1f}%]", "success {} with 1.47"),
@@ -1777,7 +1782,7 @@ NAV5L_NUMBERS: list[Num] = [
     Num(IN_NOW, "190", NAV10_U, "methods/nomad/overall/n", d, "## The table at 10 repeats ({} episodes per row)"),
     Num(IN_NOW, "190", NAV10_G, "methods/full/overall/n", d, "guided rows) on the same {} episodes"),
     *[Num(IN_NOW, text, name, "methods", f0, context,
-          derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60)
+          derive=_rows_minutes)
       for text, name, context in [("15", NAV10_U, "machine ({} and 34 minutes"),
                                   ("34", NAV10_G, "(15 and {} minutes")]],
     Num(IN_NOW, "90", NAV10_U, "methods/nomad/by_group/open/n", d, "By route group (open: {} episodes; indoor: 100)"),
@@ -1872,7 +1877,7 @@ NAV_NOW_NUMBERS: list[Num] = [
     *_imagenav_protocol_numbers(IN_NOW, NAV_NOW),
     Num(IN_NOW, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "trained on the same {} collection"),
     Num(IN_NOW, "35", NAV_NOW, "methods", f0, "({} minutes for the five)",
-        derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
+        derive=_rows_minutes),
     Num(IN_NOW, "61.4%", NAV_NOW, _nav("nomad", "success"), pct(1), "Unguided, v5 reaches {} success"),
     Num(IN_NOW, "[48.4%, 72.9%]", NAV_NOW, "methods/nomad/overall/success/ci",
         lambda ci: f"[{ci[0]:.1%}, {ci[1]:.1%}]", "61.4% success {} with"),
@@ -1927,9 +1932,9 @@ NAV_NOW_NUMBERS: list[Num] = [
               "collides less with trailing spacing ({})", table=NAV_ABL_NOW, second_table=NAV5L_ABL),
     # ---- the ablation
     Num(IN_NOW, "27", NAV_ABL_NOW, "methods", f0, "57 episodes per row ({} minutes for the three)",
-        derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
+        derive=_rows_minutes),
     Num(IN_NOW, "27", NAV_ABL_NOW, "methods", f0, "(the ablation\n  took {} minutes at 3 repeats)",
-        derive=lambda ms: sum(m["wall_time_s"] for m in ms.values()) / 60),
+        derive=_rows_minutes),
     _nav_pair(IN_NOW, "−0.07 [−0.18, +0.04]", "nomad+blend", "nomad+randblend", "success",
               "`nomad+randblend`\n  is {} success", table=NAV_ABL_NOW),
     _nav_pair(IN_NOW, "+0.18 [−0.15, +0.50]", "nomad+blend", "nomad+randblend", "collisions",
