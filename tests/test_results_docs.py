@@ -315,6 +315,18 @@ NAV_STABLE = "imagenav_eval_stable.json"  # the table's full row with the stable
 #: the table's five rows at the command's default 10 repeats, in two runs on the same 190 episodes
 NAV10_U, NAV10_G = "imagenav_eval_10repeats_unguided.json", "imagenav_eval_10repeats_guided.json"
 NAV10_ORDER = ("expert", "vint", "nomad", "nomad+fpg", "full")
+NAV_CONTACTS = {"vint": "imagenav_contacts_vint.json", "nomad": "imagenav_contacts_nomad.json"}
+
+
+def _nav10_episodes(rows: dict, method: str) -> list[tuple[bool, float, float]]:
+    """(success, contact events, path length) of every episode of a 10-repeat row."""
+    return [(bool(s), c, p) for v in rows[method]["by_route"].values()
+            for s, c, p in zip(v["success"], v["collisions"], v["path_length"], strict=True)]
+
+
+def _after_contact(episodes: list[dict]) -> list[dict]:
+    """The replayed episodes of a contact trace that touched a wall."""
+    return [e for e in episodes if e["first_contact_step"] is not None]
 NAVCS5L_VAL, NAVCS5L_TEST = NAV5L + NAVCS_VAL, NAV5L + NAVCS_TEST  # the same study with leading spacing (history)
 GSN5L = "docs/history/guidance_study_imagenav_v5_leading.md"
 IN_NOW = "docs/imagenav_results.md"
@@ -383,11 +395,23 @@ NAV_TABLE_PAIRS = (("nomad+fpg", "nomad"), ("full", "nomad"), ("full", "nomad+fp
 
 
 def _nav_pair(page: str, text: str, first: str, second: str, key: str, context: str, table: str = NAV5L_EVAL,
-              second_table: str | None = None, mean_only: bool = False) -> Num:
+              second_table: str | None = None, mean_only: bool = False, by_route: bool = False,
+              episode: str = "open-0-0/0") -> Num:
     """A paired difference the page writes, ``first - second`` over the same episodes (``_paired_text``, or the
-    mean alone); the second row comes from ``second_table`` when given (another run of the same episodes)."""
+    mean alone); the second row comes from ``second_table`` when given (another run of the same episodes).
+    ``by_route``: the route-clustered interval alone, ``[lo, hi]``; ``episode`` (``ROUTE/J``), the first row's
+    episode whose value the perturbation test changes (a flip of one success moves a route-clustered interval by
+    about 0.005, so which one shows at two decimals depends on the episode)."""
     other = second_table or table
     fmt = (lambda v: minus("+.2f")(v[0])) if mean_only else _paired_text
+    if by_route:
+        from fpg_gym.evaluation.paired import paired_difference
+
+        sign = minus("+.2f")
+        return Num(page, text, table, f"methods/{first}/by_route/{episode.split('/')[0]}/{key}/{episode.split('/')[1]}",
+                   lambda ci: f"[{sign(ci[0])}, {sign(ci[1])}]", context,
+                   derive=lambda _, ms, ms2: paired_difference(ms[first]["by_route"], ms2[second]["by_route"], key).ci,
+                   more=(f"{table}:methods", f"{other}:methods"))
     # (success per episode is a bool: the first input is one episode's, so the perturbation test flips it)
     return Num(page, text, table, f"methods/{first}/by_route/open-0-0/{key}/0", fmt, context,
                derive=lambda _, ms, ms2: _paired(ms[first], ms2[second], key),
@@ -534,14 +558,20 @@ NUMBERS: list[Num] = [
               table=NAV_NOW),
     Num(README, "190", NAV10_U, "methods/nomad/overall/n", d, "default 10 repeats ({} episodes per row)"),
     Num(README, "10", NAV10_G, "repeats", d, "At the command's default {} repeats"),
-    _nav_pair(README, "+0.07 [+0.01, +0.14]", "nomad+fpg", "nomad", "success", "exclude zero: {} success",
+    _nav_pair(README, "+0.07 [+0.01, +0.14]", "nomad+fpg", "nomad", "success", "these routes: {} success",
               table=NAV10_G, second_table=NAV10_U),
     _nav_pair(README, "−0.38 [−0.63, −0.13]", "nomad+fpg", "nomad", "collisions", "success and {} collisions per",
               table=NAV10_G, second_table=NAV10_U),
-    Num(README, "56.3%", NAV10_U, _nav("nomad", "success"), pct(1), "({} / 0.86 unguided)"),
-    Num(README, "0.86", NAV10_U, _nav("nomad", "collisions"), f2, "(56.3% / {} unguided)"),
-    _nav_pair(README, "+0.07 [+0.01, +0.13]", "vint", "nomad", "success", "unguided policy by {} success.",
+    Num(README, "56.3%", NAV10_U, _nav("nomad", "success"), pct(1), "({} / 0.86\n  unguided)"),
+    Num(README, "0.86", NAV10_U, _nav("nomad", "collisions"), f2, "(56.3% / {}\n  unguided)"),
+    _nav_pair(README, "[−0.01, +0.15]", "nomad+fpg", "nomad", "success", "intervals reach zero ({} and",
+              table=NAV10_G, second_table=NAV10_U, by_route=True, episode="open-2-1/0"),
+    _nav_pair(README, "[−0.79, +0.03]", "nomad+fpg", "nomad", "collisions", "+0.15] and {}; `fpg-gym",
+              table=NAV10_G, second_table=NAV10_U, by_route=True),
+    _nav_pair(README, "+0.07 [+0.01, +0.13]", "vint", "nomad", "success", "unguided policy by {} success (per",
               table=NAV10_U),
+    _nav_pair(README, "[−0.07, +0.20]", "vint", "nomad", "success", "(per route\n  {}).", table=NAV10_U,
+              by_route=True, episode="open-2-1/0"),
     Num(README, "0.3", NAVCS_TEST, "settings/gammas/0", fx("g"), "chosen on validation routes ({} m), collisions"),
     Num(README, "0.14", NAVCS_TEST, _KO(0, "collisions"), f2, "collisions fall to {}\n  (TSDF-style"),
     Num(README, "0.16", NAVCS_TEST, _KO(1, "collisions"), f2, "guidance) and {} (FPG-OPS-projected)"),
@@ -1788,26 +1818,51 @@ NAV5L_NUMBERS: list[Num] = [
     Num(IN_NOW, "90", NAV10_U, "methods/nomad/by_group/open/n", d, "By route group (open: {} episodes; indoor: 100)"),
     Num(IN_NOW, "100", NAV10_U, "methods/nomad/by_group/indoor/n", d, "(open: 90 episodes; indoor: {})"),
     Num(IN_NOW, "190", NAV10_U, "methods/vint/overall/n", d, "Paired over the same {} episodes"),
-    *[_nav_pair(IN_NOW, text, first, second, key, context, table=first_table, second_table=second_table)
-      for text, first, second, key, context, first_table, second_table in [
-          ("+0.07 [+0.01, +0.13]", "vint", "nomad", "success", "NoMaD-style policy by {} success", NAV10_U, NAV10_U),
-          ("−0.49 [−0.75, −0.24]", "vint", "nomad", "collisions", "success and {} collisions per\n  episode",
-           NAV10_U, NAV10_U),
-          ("+0.07 [+0.01, +0.14]", "nomad+fpg", "nomad", "success", "`nomad` is +0.07\n  [+0.01, +0.14] success",
-           NAV10_G, NAV10_U),
-          ("−0.38 [−0.63, −0.13]", "nomad+fpg", "nomad", "collisions", "success and {} collisions per episode. This",
-           NAV10_G, NAV10_U),
+    Num(IN_NOW, "190", NAV10_U, "methods/vint/overall/n", d, "over the {} per-episode\ndifferences"),
+    Num(IN_NOW, "19", NAV10_U, "routes", d, "and over the {} per-route mean differences", derive=len),
+    Num(IN_NOW, "190", NAV10_U, "methods/nomad/overall/n", d, "treats the {} episodes as independent draws"),
+    Num(IN_NOW, "10", NAV10_U, "repeats", d, "but\n  the {} repeats of a route share"),
+    Num(IN_NOW, "19", NAV10_U, "routes", d, "\"on these {} routes, over the", derive=len),
+    Num(IN_NOW, "10", NAV10_U, "repeats", d, "reaches the goal in all {} repeats of a route"),
+    *[Num(IN_NOW, text, NAV10_U, "methods/vint/by_route/open-0-0/success/0", d, context,
+          derive=lambda _, ms, count=derive: count(ms["vint"]["by_route"]), more=(f"{NAV10_U}:methods",))
+      for text, context, derive in [
+          ("12", "or in none\n  ({} of the 19 routes)", lambda br: sum(all(v["success"]) for v in br.values())),
+          # every route all-or-none: the count of such routes is the page's "19"
+          ("19", "(12 of the {} routes)", lambda br: sum(sum(v["success"]) in (0, len(v["success"]))
+                                                          for v in br.values()))]],
+    Num(IN_NOW, "19", NAV10_U, "routes", d, "the 190 episodes are {}.", derive=len),
+    Num(IN_NOW, "190", NAV10_U, "methods/vint/overall/n", d, "so for it the {} episodes are 19"),
+    *[_nav_pair(IN_NOW, text, first, second, key, context, table=first_table, second_table=second_table,
+                by_route=by_route, episode="open-2-1/0" if by_route and key == "success" else "open-0-0/0")
+      for text, first, second, key, context, first_table, second_table, by_route in [
+          ("+0.07 [+0.01, +0.13]", "vint", "nomad", "success", "NoMaD-style\n  policy by {} success", NAV10_U,
+           NAV10_U, False),
+          ("[−0.07, +0.20]", "vint", "nomad", "success", "per route the interval is {}: the target", NAV10_U,
+           NAV10_U, True),
+          ("[−0.90, −0.09]", "vint", "nomad", "collisions", "(per route {}).", NAV10_U, NAV10_U, True),
+          ("+0.07 [+0.01, +0.14]", "nomad+fpg", "nomad", "success", "`nomad` is {} success\n  and", NAV10_G,
+           NAV10_U, False),
+          ("−0.38 [−0.63, −0.13]", "nomad+fpg", "nomad", "collisions", "success\n  and {} collisions per episode;",
+           NAV10_G, NAV10_U, False),
+          ("[−0.01, +0.15]", "nomad+fpg", "nomad", "success", "both intervals reach zero ({} and", NAV10_G,
+           NAV10_U, True),
+          ("[−0.79, +0.03]", "nomad+fpg", "nomad", "collisions", "+0.15] and\n  {}). This", NAV10_G, NAV10_U, True),
           ("−0.01 [−0.08, +0.07]", "full", "nomad+fpg", "success", "(`full` − `nomad+fpg`: {} and",
-           NAV10_G, NAV10_G),
-          ("−0.06 [−0.27, +0.15]", "full", "nomad+fpg", "collisions", "+0.07] and\n  {}), and", NAV10_G, NAV10_G),
-          ("+0.00 [−0.07, +0.07]", "vint", "full", "success", "ViNT-style baseline** ({}\n  and", NAV10_U, NAV10_G),
-          ("−0.05 [−0.20, +0.11]", "vint", "full", "collisions", "+0.07]\n  and {}).", NAV10_U, NAV10_G)]],
+           NAV10_G, NAV10_G, False),
+          ("−0.06 [−0.27, +0.15]", "full", "nomad+fpg", "collisions", "+0.07] and\n  {}), and", NAV10_G, NAV10_G,
+           False),
+          ("+0.00 [−0.07, +0.07]", "vint", "full", "success", "ViNT-style baseline** ({}\n  and", NAV10_U, NAV10_G,
+           False),
+          ("−0.05 [−0.20, +0.11]", "vint", "full", "collisions", "+0.07]\n  and {}).", NAV10_U, NAV10_G, False)]],
+    _nav_pair(IN_NOW, "−0.49", "vint", "nomad", "collisions", "The baseline's lower\n  collisions ({}) hold",
+              table=NAV10_U, mean_only=True),
     _nav_pair(IN_NOW, "+0.07 [+0.01, +0.13]", "vint", "nomad", "success",
               "#the-table-at-10-repeats-190-episodes-per-row), by {}).", table=NAV10_U),
-    Num(IN_NOW, "56.3%", NAV10_U, _nav("nomad", "success"), pct(1), "the policy reaches {} success"),
+    Num(IN_NOW, "56.3%", NAV10_U, _nav("nomad", "success"), pct(1), "the policy reaches {}\n  success"),
     Num(IN_NOW, "[49.2%, 63.2%]", NAV10_U, "methods/nomad/overall/success/ci",
-        lambda ci: f"[{ci[0]:.1%}, {ci[1]:.1%}]", "56.3% success {} (>= 50%"),
-    Num(IN_NOW, "0.86", NAV10_U, _nav("nomad", "collisions"), f2, "with\n  {} collisions per episode (<= 1)"),
+        lambda ci: f"[{ci[0]:.1%}, {ci[1]:.1%}]", "56.3%\n  success {} (>= 50%"),
+    Num(IN_NOW, "0.86", NAV10_U, _nav("nomad", "collisions"), f2, "with {} collisions per episode (<= 1)"),
     _nav_pair(IN_NOW, "+0.12 [−0.01, +0.26]", "vint", "nomad", "success", "success: {} there", table=NAV_NOW),
     _nav_pair(IN_NOW, "+0.07 [+0.01, +0.13]", "vint", "nomad", "success", "there,\n  {} here)", table=NAV10_U),
     Num(IN_NOW, "0.11", NAV10_U, "methods", f2, "have moved by up to {} (`vint`",
@@ -1824,6 +1879,41 @@ NAV5L_NUMBERS: list[Num] = [
       for text, table, m, context in [("5", NAV10_U, "nomad", "in success on {} of 57\n  `nomad` episodes"),
                                       ("6", NAV10_U, "vint", "episodes and {} of 57 `vint` episodes"),
                                       ("0", NAV10_G, "expert", "(the expert: {}).")]],
+    # ---- the 10-repeat failures: counted from the table, replayed by tools/trace_imagenav_contacts.py
+    # (the first input is an episode whose change the count must show: the perturbation test changes it)
+    *[Num(IN_NOW, text, NAV10_U, f"methods/{m}/by_route/{episode}", fmt, context,
+          derive=lambda _, ms, m=m, count=count: count(_nav10_episodes(ms, m)), more=(f"{NAV10_U}:methods",))
+      for text, m, episode, fmt, context, count in [
+          ("70", "vint", "open-0-0/success/0", d, "ViNT-style baseline's {} failed episodes",
+           lambda eps: sum(not s for s, _, _ in eps)),
+          ("70", "vint", "open-1-0/collisions/0", d, "every one of the ViNT-style baseline's {} failed",
+           lambda eps: sum(not s and c == 1 for s, c, _ in eps)),  # "(exactly one contact event each)"
+          ("74", "nomad", "open-0-0/success/0", d, "each), and {} of the unguided",
+           lambda eps: sum(not s and c > 0 for s, c, _ in eps)),
+          ("83", "nomad", "open-0-0/success/0", d, "NoMaD-style policy's {} (the other",
+           lambda eps: sum(not s for s, _, _ in eps)),
+          ("9", "nomad", "open-0-2/collisions/0", d, "(the other {} run out of time",
+           lambda eps: sum(not s and c == 0 for s, c, _ in eps)),
+          ("25.7–35.8", "nomad", "open-0-2/path_length/0", span(".1f", "–"), "collision-free paths of {} m)",
+           lambda eps: [p for s, c, p in eps if not s and c == 0]),
+          ("106", "nomad", "open-0-1/collisions/0", d, "m); {} of its 107 successes",
+           lambda eps: sum(s and c == 0 for s, c, _ in eps)),
+          ("107", "nomad", "open-0-0/success/0", d, "of its {} successes touch no wall",
+           lambda eps: sum(s for s, _, _ in eps)),
+          ("2–10", "nomad", "indoor-0-0/collisions/0", span(".0f", "–"), "which then\ncount {} contacts",
+           lambda eps: [c for s, c, _ in eps if not s and c > 1])]],
+    Num(IN_NOW, "7", NAV_CONTACTS["vint"], "episodes/0/success", d, "ViNT-style baseline's {} replayed failures",
+        derive=lambda _, eps: sum(not e["success"] for e in eps), more=(f"{NAV_CONTACTS['vint']}:episodes",)),
+    Num(IN_NOW, "8", NAV_CONTACTS["nomad"], "episodes/1/collisions", d, "in the {}\nreplayed NoMaD-style failures",
+        derive=lambda _, eps: sum(e["collisions"] > 0 for e in eps), more=(f"{NAV_CONTACTS['nomad']}:episodes",)),
+    Num(IN_NOW, "89%", NAV_CONTACTS["nomad"], "episodes/4/blocked_steps_after_first_contact", pct(0),
+        "at least {} of the remaining steps are blocked", derive=lambda _, eps: min(
+            e["blocked_steps_after_first_contact"] / e["steps_after_first_contact"] for e in _after_contact(eps)),
+        more=(f"{NAV_CONTACTS['nomad']}:episodes",)),
+    Num(IN_NOW, "0.61", NAV_CONTACTS["nomad"], "episodes/7/moved_after_first_contact_m", f2,
+        "the robot moves\nat most {} m",
+        derive=lambda _, eps: max(e["moved_after_first_contact_m"] for e in _after_contact(eps)),
+        more=(f"{NAV_CONTACTS['nomad']}:episodes",)),
     # ---- docs/history/guidance_study_imagenav_v5_leading.md (v5, leading DDIM spacing): the validation sweep
     Num(GSN5L, "16", NAVCS5L_VAL, "routes", d, "(16\nroutes, one episode each", derive=len),
     Num(GSN5L, "23", NAVCS5L_VAL, "seconds", f0, "one episode each; {} minutes on 2 cores", derive=lambda s: s / 60),
@@ -2686,22 +2776,35 @@ def _nav_episodes(row: dict, key: str) -> list[float]:
     return [float(v) for route in sorted(row["by_route"]) for v in row["by_route"][route][key]]
 
 
-def imagenav_paired(r: Results, table: str, ablation: str, pairs: Sequence[tuple[str, str]]) -> list[Block]:
+def imagenav_paired(r: Results, table: str, ablation: str, pairs: Sequence[tuple[str, str]],
+                    by_route: bool = False) -> list[Block]:
     """Paired differences over the episodes an ImageNav table's rows and its ablation's rows share (same seeds);
-    ``ablation`` may be the table itself."""
+    ``ablation`` may be the table itself. ``by_route``: the table with both intervals, per episode and per
+    route (the route as the cluster, :func:`fpg_gym.evaluation.paired.paired_difference`)."""
     from fpg_gym.core.stats import t_interval
+    from fpg_gym.evaluation.paired import paired_difference
 
     rows = {**r[table]["methods"], **r[ablation]["methods"]}
     assert r[table]["seeds"] == r[ablation]["seeds"]
     sign = minus("+.2f")
-    lines = ["| rows | success difference [95% CI] | collisions / episode difference [95% CI] |", "|---" * 3 + "|"]
+    if by_route:
+        lines = ["| rows | success difference | 95% CI, per episode | 95% CI, per route | collisions / episode "
+                 "difference | 95% CI, per episode | 95% CI, per route |", "|---" * 7 + "|"]
+    else:
+        lines = ["| rows | success difference [95% CI] | collisions / episode difference [95% CI] |",
+                 "|---" * 3 + "|"]
     for first, second in pairs:
         cells = []
         for key in ("success", "collisions"):
             diff = [a - b for a, b in zip(_nav_episodes(rows[first], key), _nav_episodes(rows[second], key),
                                           strict=True)]
             lo, hi = t_interval(diff)
-            cells.append(f"{sign(sum(diff) / len(diff))} [{sign(lo)}, {sign(hi)}]")
+            mean = sign(sum(diff) / len(diff))
+            if by_route:
+                rlo, rhi = paired_difference(rows[first]["by_route"], rows[second]["by_route"], key).ci
+                cells += [mean, f"[{sign(lo)}, {sign(hi)}]", f"[{sign(rlo)}, {sign(rhi)}]"]
+            else:
+                cells.append(f"{mean} [{sign(lo)}, {sign(hi)}]")
         lines.append(f"| `{first}` − `{second}` | " + " | ".join(cells) + " |")
     return [lines]
 
@@ -3049,7 +3152,7 @@ TABLES: list[Table] = [
           "methods/full/overall/spl/ci/0"),
     Table(IN_NOW, bound(imagenav_groups_joined, (NAV10_U, NAV10_G), NAV10_ORDER), NAV10_U,
           "methods/vint/by_group/indoor/spl/mean"),
-    Table(IN_NOW, bound(imagenav_paired, NAV10_U, NAV10_G, NAV_TABLE_PAIRS), NAV10_U,
+    Table(IN_NOW, bound(imagenav_paired, NAV10_U, NAV10_G, NAV_TABLE_PAIRS, True), NAV10_U,
           "methods/nomad/by_route/indoor-4-1/collisions/3"),
     Table(PI, imagenav_spacing_choice, NAV_SPACING_CHOICE, "rows/1/collisions"),
     Table(IN_NOW, imagenav_spacing_paired, NAV_NOW, "methods/full/by_route/open-0-0/collisions/0"),
@@ -3271,6 +3374,28 @@ def test_each_number_catches_a_changed_value(num: Num) -> None:
     else:
         _perturb_all(results[json_name], path)
     assert num.problems(results), f"changing {json_name}:{path} went unnoticed by {num.page}'s {num.written!r}"
+
+
+def test_imagenav_contact_replays_are_the_tables_failures() -> None:
+    """The contact traces replay failed episodes of the 10-repeat table with its checkpoints (each replay equal to
+    the table's episode); the ViNT-style baseline's are blocked on every step after the first contact and do not
+    move, as the page says."""
+    r = load_results()
+    table = r[NAV10_U]
+    for method, name in NAV_CONTACTS.items():
+        trace = r[name]
+        assert trace["checkpoint_sha256"] == table["checkpoint_sha256"] and trace["method"] == method
+        assert trace["table"] == f"docs/results/{NAV10_U}"
+        for e in trace["episodes"]:
+            assert e["replays_the_table_episode"], (method, e["route"])
+            row = table["methods"][method]["by_route"][e["route"]]
+            assert not row["success"][e["repeat"]] and e["collisions"] == row["collisions"][e["repeat"]]
+    for e in r[NAV_CONTACTS["vint"]]["episodes"]:
+        assert e["blocked_steps_after_first_contact"] == e["steps_after_first_contact"] > 0
+        assert e["moved_after_first_contact_m"] == 0.0 and e["turned_after_first_contact_rad"] == 0.0
+    # the 7 are every route the baseline fails (the first repeat of each)
+    failed = {route for route, v in table["methods"]["vint"]["by_route"].items() if not any(v["success"])}
+    assert {e["route"] for e in r[NAV_CONTACTS["vint"]]["episodes"]} == failed
 
 
 def test_imagenav_table_rows_kept_from_the_previous_run_are_that_runs() -> None:

@@ -14,8 +14,12 @@ the agent sees during a window of steps (:class:`PerturbedObservations`):
 
 The score of a decision is ``log`` of the mean TFDS over the K candidates. AUROC (scikit-learn) separates the
 decisions inside perturbation windows (positives) from all decisions of the nominal episodes (negatives), per
-perturbation and pooled. Localisation uses the env's oracle subgoal, so a wrong goal image is the agent's input
-only, not the localiser's.
+perturbation and pooled. Its 95 % interval (``auroc_ci``, :func:`route_bootstrap_auroc`) is a percentile
+bootstrap over routes: the decisions of one route's episodes share its images and are far from independent, so
+the routes, not the decisions, are resampled (with replacement, ``AUROC_BOOTSTRAP`` times, a fixed seed), each
+drawn route bringing its nominal decisions and its perturbed ones. The JSON keeps every episode's per-decision
+scores and perturbation flags, so the AUROCs and their intervals can be recomputed from it. Localisation uses the
+env's oracle subgoal, so a wrong goal image is the agent's input only, not the localiser's.
 """
 
 from __future__ import annotations
@@ -37,7 +41,10 @@ __all__ = [
     "EpisodeTrace",
     "PerturbedObservations",
     "UncertaintySettings",
+    "AUROC_BOOTSTRAP",
+    "mann_whitney_auroc",
     "plot_uncertainty",
+    "route_bootstrap_auroc",
     "run_uncertainty_study",
     "figure_for_settings",
     "trace_episode",
@@ -46,6 +53,8 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
+#: bootstrap resamples of the routes behind the uncertainty study's AUROC intervals
+AUROC_BOOTSTRAP = 2000
 
 
 class PerturbedObservations(gym.ObservationWrapper):
@@ -126,6 +135,7 @@ class EpisodeTrace:
     success: bool
     collisions: int
     path_length: float = float("nan")  # the env's info["path_length"] at the end (metres)
+    blocked: np.ndarray | None = None  # (T,) bool, the env's info["collided"]: the step was stopped at an obstacle
 
 
 def _to_world(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -169,6 +179,7 @@ def trace_episode(agent: Any, route: str, perturbation: str = "none", window: tu
             agent.seed_episode(0, seed if agent_seed is None else agent_seed)
         source = _decision_source(agent)
         poses, perturbed, log_tfds, candidates, executed = [info["pose"].copy()], [], [], [], []
+        blocked: list[bool] = []
         terminated = truncated = False
         first = True
         while not (terminated or truncated):
@@ -186,9 +197,10 @@ def trace_episode(agent: Any, route: str, perturbation: str = "none", window: tu
                 log_tfds.append(float("nan"))
             obs, _, terminated, truncated, info = env.step(np.asarray(action).reshape(-1))
             poses.append(np.asarray(info["pose"]).copy())
+            blocked.append(bool(info["collided"]))
         return EpisodeTrace(route, perturbation, np.asarray(poses), np.asarray(perturbed), np.asarray(log_tfds),
                             candidates, executed, bool(info["is_success"]), int(info["collisions"]),
-                            float(info["path_length"]))
+                            float(info["path_length"]), np.asarray(blocked, dtype=bool))
     finally:
         env.close()
 
@@ -235,12 +247,22 @@ def run_uncertainty_study(settings: UncertaintySettings, policy: Any = None, pro
         pooled.append(positives)
         auroc[kind] = _auroc(roc_auc_score, positives, negatives)
     auroc["pooled"] = _auroc(roc_auc_score, np.concatenate(pooled), negatives) if pooled else None
+    by_route_negatives = {r: np.concatenate([t.log_tfds for t in traces if t.route == r and t.perturbation == "none"])
+                          for r in routes}
+    auroc_ci: dict[str, list[float] | None] = {}
+    for kind in (*settings.perturbations, "pooled"):
+        kinds = settings.perturbations if kind == "pooled" else (kind,)
+        by_route_positives = {r: np.concatenate([t.log_tfds[t.perturbed] for t in traces
+                                                 if t.route == r and t.perturbation in kinds]) for r in routes}
+        auroc_ci[kind] = route_bootstrap_auroc(by_route_positives, by_route_negatives, seed=settings.seed)
     from fpg_gym.policies import checkpoint_sha256
 
     summary = {
         "settings": {**settings.__dict__, "routes": routes,
                      "checkpoint_sha256": checkpoint_sha256(settings.checkpoint)},
         "auroc": auroc,
+        "auroc_ci": auroc_ci,
+        "auroc_ci_method": f"percentile bootstrap over routes, {AUROC_BOOTSTRAP} resamples",
         "n_nominal_decisions": int(negatives.size),
         "n_perturbed_decisions": {k: int(sum(t.perturbed.sum() for t in traces if t.perturbation == k))
                                   for k in settings.perturbations},
@@ -248,9 +270,52 @@ def run_uncertainty_study(settings: UncertaintySettings, policy: Any = None, pro
             [t.log_tfds[t.perturbed] if kind != "none" else t.log_tfds for t in traces if t.perturbation == kind])))
             for kind in ("none", *settings.perturbations)},
         "episodes": [{"route": t.route, "perturbation": t.perturbation, "success": t.success,
-                      "collisions": t.collisions, "steps": int(t.perturbed.size)} for t in traces],
+                      "collisions": t.collisions, "steps": int(t.perturbed.size),
+                      "log_tfds": [float(v) for v in t.log_tfds], "perturbed": [bool(v) for v in t.perturbed]}
+                     for t in traces],
     }
     return summary, traces
+
+
+def mann_whitney_auroc(positives: np.ndarray, negatives: np.ndarray) -> float:
+    """AUROC of scores ``positives`` (label 1) against ``negatives`` (label 0), ties counted half: the
+    Mann-Whitney U statistic over ``n_pos * n_neg``, equal to scikit-learn's ``roc_auc_score``."""
+    from scipy.stats import rankdata
+
+    ranks = rankdata(np.concatenate([positives, negatives]))
+    n_pos, n_neg = positives.size, negatives.size
+    return float((ranks[:n_pos].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def route_bootstrap_auroc(positives: Mapping[str, np.ndarray], negatives: Mapping[str, np.ndarray],
+                          resamples: int = AUROC_BOOTSTRAP, seed: int = 0,
+                          confidence: float = 0.95) -> list[float] | None:
+    """Percentile bootstrap interval of the AUROC, resampling routes.
+
+    ``positives`` / ``negatives``: per route, the scores of its perturbed and its nominal decisions (the same
+    routes in both). Each resample draws as many routes as there are, with replacement, and pools the drawn
+    routes' positives and negatives; a resample without a positive or a negative is drawn again. None with fewer
+    than two routes, or without any positive or negative at all.
+    """
+    if set(positives) != set(negatives):
+        raise ValueError("positives and negatives must hold the same routes")
+    if resamples < 1 or not 0.0 < confidence < 1.0:
+        raise ValueError(f"expected resamples >= 1 and confidence in (0, 1), got {resamples}, {confidence}")
+    routes = sorted(positives)
+    pos = [np.asarray(positives[r], dtype=np.float64) for r in routes]
+    neg = [np.asarray(negatives[r], dtype=np.float64) for r in routes]
+    if len(routes) < 2 or not any(p.size for p in pos) or not any(n.size for n in neg):
+        return None
+    rng = np.random.default_rng(seed)
+    values = []
+    while len(values) < resamples:
+        drawn = rng.integers(0, len(routes), size=len(routes))
+        p, n = np.concatenate([pos[i] for i in drawn]), np.concatenate([neg[i] for i in drawn])
+        if p.size and n.size:
+            values.append(mann_whitney_auroc(p, n))
+    tail = 100 * (1 - confidence) / 2
+    lo, hi = np.percentile(values, [tail, 100 - tail])
+    return [float(lo), float(hi)]
 
 
 def _auroc(score_fn, positives: np.ndarray, negatives: np.ndarray) -> float | None:
