@@ -169,6 +169,19 @@ def test_uncertainty_study_and_figures(checkpoints, tmp_path):
 
     assert summary["settings"]["checkpoint_sha256"] == checkpoint_sha256(checkpoints[0])
     assert len(traces) == 8 and all(t.log_tfds.size == 6 and np.isfinite(t.log_tfds).all() for t in traces)
+    # the JSON keeps what the AUROCs are computed from: recomputing them from its episodes gives the same
+    from sklearn.metrics import roc_auc_score
+
+    eps = summary["episodes"]
+    negatives = np.concatenate([e["log_tfds"] for e in eps if e["perturbation"] == "none"])
+    for kind in ("noise", "occlusion", "wrong_goal"):
+        positives = np.concatenate([np.asarray(e["log_tfds"])[e["perturbed"]] for e in eps
+                                    if e["perturbation"] == kind])
+        labels = np.r_[np.ones(positives.size), np.zeros(negatives.size)]
+        assert summary["auroc"][kind] == pytest.approx(roc_auc_score(labels, np.r_[positives, negatives]))
+    ci = summary["auroc_ci"]
+    assert set(ci) == set(summary["auroc"]) and all(0.0 <= lo <= hi <= 1.0 for lo, hi in ci.values())
+    assert summary["auroc_ci_method"].startswith("percentile bootstrap over routes")
     assert traces[0].candidates[0].shape == (2, 8, 2)
     assert plot_uncertainty(traces, tmp_path / "u.png").is_file()
     assert trajectory_figure({"a": traces[0], "b": traces[1]}, tmp_path / "t.png").is_file()
@@ -397,3 +410,35 @@ def test_cli_eval_resumes_an_interrupted_table(checkpoints, tmp_path, monkeypatc
         row, ref = dict(table["methods"][method]), dict(reference["methods"][method])
         row.pop("wall_time_s"), ref.pop("wall_time_s")
         assert row == ref, method
+
+
+def test_mann_whitney_auroc_equals_scikit_learn_with_ties():
+    from sklearn.metrics import roc_auc_score
+
+    from fpg_gym.tasks.imagenav.study import mann_whitney_auroc
+
+    rng = np.random.default_rng(3)
+    pos, neg = rng.integers(0, 5, 40).astype(float), rng.integers(0, 6, 70).astype(float)  # many ties
+    labels = np.r_[np.ones(40), np.zeros(70)]
+    assert mann_whitney_auroc(pos, neg) == pytest.approx(roc_auc_score(labels, np.r_[pos, neg]))
+
+
+def test_route_bootstrap_auroc_resamples_routes():
+    from fpg_gym.tasks.imagenav.study import route_bootstrap_auroc
+
+    rng = np.random.default_rng(0)
+    # a clear signal: every route's perturbed scores sit above its nominal ones -> the interval is near 1
+    pos = {f"r{i}": rng.normal(3.0, 1.0, 20) for i in range(6)}
+    neg = {f"r{i}": rng.normal(0.0, 1.0, 100) for i in range(6)}
+    lo, hi = route_bootstrap_auroc(pos, neg, resamples=300)
+    assert 0.9 < lo <= hi <= 1.0
+    assert route_bootstrap_auroc(pos, neg, resamples=300) == [lo, hi]  # a fixed seed
+    # one route carries the whole signal: the pooled AUROC is about 0.58, and since a resample leaves that route
+    # out a third of the time, the interval reaches down to chance (pooled decisions would give about +-0.03)
+    pos = {f"r{i}": rng.normal(5.0 if i == 0 else 0.0, 1.0, 20) for i in range(6)}
+    neg = {f"r{i}": rng.normal(0.0, 1.0, 100) for i in range(6)}
+    lo, hi = route_bootstrap_auroc(pos, neg, resamples=500)
+    assert lo < 0.53 and hi > 0.65
+    assert route_bootstrap_auroc({"r0": pos["r0"]}, {"r0": neg["r0"]}) is None  # one route: no interval
+    with pytest.raises(ValueError, match="same routes"):
+        route_bootstrap_auroc(pos, {"r0": neg["r0"]})
