@@ -316,6 +316,12 @@ NAV_STABLE = "imagenav_eval_stable.json"  # the table's full row with the stable
 NAV10_U, NAV10_G = "imagenav_eval_10repeats_unguided.json", "imagenav_eval_10repeats_guided.json"
 NAV10_ORDER = ("expert", "vint", "nomad", "nomad+fpg", "full")
 NAV_CONTACTS = {"vint": "imagenav_contacts_vint.json", "nomad": "imagenav_contacts_nomad.json"}
+NAV10_ABL = "imagenav_ablation_10repeats.json"  # the ablation rows on the 10-repeat table's episodes
+NAV10_ABL_PAIRS = (("nomad+blend", "nomad"), ("nomad+randblend", "nomad"), ("nomad+blend", "nomad+randblend"),
+                   ("full", "nomad+fpg+randblend"), ("nomad+fpg+randblend", "nomad+fpg"))
+#: which 10-repeat JSON holds each row
+NAV10_ROW = {"nomad": NAV10_U, "vint": NAV10_U, "expert": NAV10_G, "nomad+fpg": NAV10_G, "full": NAV10_G,
+             "nomad+blend": NAV10_ABL, "nomad+randblend": NAV10_ABL, "nomad+fpg+randblend": NAV10_ABL}
 
 
 def _nav10_episodes(rows: dict, method: str) -> list[tuple[bool, float, float]]:
@@ -396,24 +402,29 @@ NAV_TABLE_PAIRS = (("nomad+fpg", "nomad"), ("full", "nomad"), ("full", "nomad+fp
 
 def _nav_pair(page: str, text: str, first: str, second: str, key: str, context: str, table: str = NAV5L_EVAL,
               second_table: str | None = None, mean_only: bool = False, by_route: bool = False,
-              episode: str = "open-0-0/0") -> Num:
+              episode: str = "open-0-0/0", ci_only: bool = False) -> Num:
     """A paired difference the page writes, ``first - second`` over the same episodes (``_paired_text``, or the
     mean alone); the second row comes from ``second_table`` when given (another run of the same episodes).
-    ``by_route``: the route-clustered interval alone, ``[lo, hi]``; ``episode`` (``ROUTE/J``), the first row's
+    ``by_route``: the route-clustered interval alone, ``[lo, hi]`` (``ci_only``: the per-episode one);
+    ``episode`` (``ROUTE/J``), the first row's
     episode whose value the perturbation test changes (a flip of one success moves a route-clustered interval by
     about 0.005, so which one shows at two decimals depends on the episode)."""
     other = second_table or table
     fmt = (lambda v: minus("+.2f")(v[0])) if mean_only else _paired_text
+    if ci_only:  # the per-episode interval alone, ``[lo, hi]``
+        fmt = lambda v: f"[{minus('+.2f')(v[1])}, {minus('+.2f')(v[2])}]"  # noqa: E731
     if by_route:
         from fpg_gym.evaluation.paired import paired_difference
 
         sign = minus("+.2f")
-        return Num(page, text, table, f"methods/{first}/by_route/{episode.split('/')[0]}/{key}/{episode.split('/')[1]}",
+        route, repeat = episode.split("/")
+        return Num(page, text, table, f"methods/{first}/by_route/{route}/{key}/{repeat}",
                    lambda ci: f"[{sign(ci[0])}, {sign(ci[1])}]", context,
                    derive=lambda _, ms, ms2: paired_difference(ms[first]["by_route"], ms2[second]["by_route"], key).ci,
                    more=(f"{table}:methods", f"{other}:methods"))
     # (success per episode is a bool: the first input is one episode's, so the perturbation test flips it)
-    return Num(page, text, table, f"methods/{first}/by_route/open-0-0/{key}/0", fmt, context,
+    route, repeat = episode.split("/")
+    return Num(page, text, table, f"methods/{first}/by_route/{route}/{key}/{repeat}", fmt, context,
                derive=lambda _, ms, ms2: _paired(ms[first], ms2[second], key),
                more=(f"{table}:methods", f"{other}:methods"))
 
@@ -582,7 +593,7 @@ NUMBERS: list[Num] = [
     Num(README, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "trained on the same {} episodes"),
     Num(README, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), "reaches {} / 0.26: ahead of"),
     Num(README, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "reaches 73.7% / {}: ahead of"),
-    Num(README, "0.499", UNC_NOW, "auroc/pooled", f3, "no usable signal (pooled AUROC {})"),
+    Num(README, "0.499", UNC_NOW, "auroc/pooled", f3, "no usable signal (pooled\n  AUROC {})"),
     Num(README, "108", NAVLAT_NOW, "rows", f0, "The full method takes {} ms per decision",
         derive=lambda rows: lat(rows, "full", 4)),
     Num(IN18, "16.0", NAV18_ABL, "methods/nomad+fpg+randblend/overall/path_length_successful/mean", f1,
@@ -2023,7 +2034,7 @@ NAV_NOW_NUMBERS: list[Num] = [
     # ---- the ablation
     Num(IN_NOW, "27", NAV_ABL_NOW, "methods", f0, "57 episodes per row ({} minutes for the three)",
         derive=_rows_minutes),
-    Num(IN_NOW, "27", NAV_ABL_NOW, "methods", f0, "(the ablation\n  took {} minutes at 3 repeats)",
+    Num(IN_NOW, "27", NAV_ABL_NOW, "methods", f0, "the ablation took {} minutes at 3 repeats",
         derive=_rows_minutes),
     _nav_pair(IN_NOW, "−0.07 [−0.18, +0.04]", "nomad+blend", "nomad+randblend", "success",
               "`nomad+randblend`\n  is {} success", table=NAV_ABL_NOW),
@@ -2051,6 +2062,55 @@ NAV_NOW_NUMBERS: list[Num] = [
               "success, {} collisions)", table=NAV_ABL_NOW, second_table=NAV_NOW),
     Num(IN_NOW, "844", NAV_ABL_NOW, "methods/nomad+blend/wall_time_s", f0, "`nomad+blend` took {} s against"),
     Num(IN_NOW, "426", NAV_ABL_NOW, "methods/nomad+randblend/wall_time_s", f0, "against {} s for `nomad+randblend`"),
+    # ---- the ablation at 10 repeats
+    Num(IN_NOW, "10", NAV10_ABL, "repeats", d, "eval imagenav --repeats {} --methods nomad+blend"),
+    Num(IN_NOW, "190", NAV10_ABL, "methods/nomad+blend/overall/n", d, "## The ablation at 10 repeats ({} episodes"),
+    Num(IN_NOW, "10", NAV10_ABL, "repeats", d, "rows at the command's default {} repeats, on the 190"),
+    Num(IN_NOW, "190", NAV10_ABL, "methods/nomad+randblend/overall/n", d, "repeats, on the {} episodes of the"),
+    Num(IN_NOW, "66", NAV10_ABL, "methods", f0, "run once ({} minutes on 2\ncores", derive=_rows_minutes),
+    Num(IN_NOW, "66", NAV10_ABL, "methods", f0, "27 minutes at 3 repeats and {} at 10.", derive=_rows_minutes),
+    Num(IN_NOW, "90", NAV10_ABL, "methods/nomad+blend/by_group/open/n", d,
+        "By route group (open: {} episodes; indoor: 100):\n\n| row | SR open | coll. open | SPL open | SR indoor | "
+        "coll. indoor | SPL indoor |\n|---|---|---|---|---|---|---|\n| nomad+blend"),
+    Num(IN_NOW, "190", NAV10_ABL, "methods/nomad+fpg+randblend/overall/n", d,
+        "Paired over the same {} episodes with the 10-repeat table's rows"),
+    *[_nav_pair(IN_NOW, text, first, second, key, context, table=NAV10_ROW[first], second_table=NAV10_ROW[second],
+                mean_only=kind == "mean", ci_only=kind == "episode", by_route=kind == "route",
+                episode=flip)
+      for text, first, second, key, kind, context, flip in [
+          ("−0.43", "nomad+blend", "nomad", "collisions", "mean", "blending gives {} collisions per episode",
+           "open-0-0/0"),
+          ("[−0.70, −0.16]", "nomad+blend", "nomad", "collisions", "episode", "(per episode {}, per route",
+           "open-0-0/0"),
+          ("[−0.84, −0.03]", "nomad+blend", "nomad", "collisions", "route", "per route\n  {}) and random",
+           "open-0-0/0"),
+          ("−0.34", "nomad+randblend", "nomad", "collisions", "mean", "random-weight blending {} ([", "open-0-0/0"),
+          ("[−0.60, −0.09]", "nomad+randblend", "nomad", "collisions", "episode", "blending −0.34 ({}, per route",
+           "open-0-0/0"),
+          ("[−0.71, +0.02]", "nomad+randblend", "nomad", "collisions", "route", "−0.09], per route {}); with",
+           "open-0-0/0"),
+          ("−0.18", "nomad+fpg+randblend", "nomad+fpg", "collisions", "mean", "lowers them further ({},",
+           "open-0-0/0"),
+          ("[−0.35, −0.02]", "nomad+fpg+randblend", "nomad+fpg", "collisions", "episode", "further (−0.18, {}, per",
+           "open-0-0/0"),
+          ("[−0.31, −0.06]", "nomad+fpg+randblend", "nomad+fpg", "collisions", "route", "per route {}). Success does",
+           "open-0-0/0"),
+          ("+0.06", "nomad+blend", "nomad+randblend", "success", "mean", "`nomad+randblend` is {} success (",
+           "open-0-1/0"),
+          ("[−0.00, +0.12]", "nomad+blend", "nomad+randblend", "success", "episode", "+0.06 success ({}, per route",
+           "open-0-2/0"),
+          ("[−0.01, +0.12]", "nomad+blend", "nomad+randblend", "success", "route", "+0.12], per route {}) and",
+           "open-2-1/0"),
+          ("−0.09", "nomad+blend", "nomad+randblend", "collisions", "mean", "and {} collisions\n  ([", "open-0-0/0"),
+          ("[−0.25, +0.07]", "nomad+blend", "nomad+randblend", "collisions", "episode", "collisions\n  ({}); with",
+           "open-0-0/0"),
+          ("−0.02", "full", "nomad+fpg+randblend", "success", "mean", "`nomad+fpg+randblend`: {} success,",
+           "open-0-1/0"),
+          ("+0.12", "full", "nomad+fpg+randblend", "collisions", "mean", "success,\n  {} collisions [", "open-0-0/0"),
+          ("[−0.05, +0.29]", "full", "nomad+fpg+randblend", "collisions", "episode", "+0.12 collisions {}).",
+           "open-0-0/0")]],
+    Num(IN_NOW, "1864", NAV10_ABL, "methods/nomad+blend/wall_time_s", f0, "cost time: {} s for `nomad+blend`"),
+    Num(IN_NOW, "1095", NAV10_ABL, "methods/nomad+randblend/wall_time_s", f0, "against {} s for `nomad+randblend` (an"),
     # ---- the TFDS uncertainty study
     Num(IN_NOW, "105", UNC_NOW, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
     Num(IN_NOW, "589", UNC_NOW, "n_nominal_decisions", d, "windows\nfrom the {} decisions"),
@@ -2776,16 +2836,18 @@ def _nav_episodes(row: dict, key: str) -> list[float]:
     return [float(v) for route in sorted(row["by_route"]) for v in row["by_route"][route][key]]
 
 
-def imagenav_paired(r: Results, table: str, ablation: str, pairs: Sequence[tuple[str, str]],
+def imagenav_paired(r: Results, table: str | tuple[str, ...], ablation: str, pairs: Sequence[tuple[str, str]],
                     by_route: bool = False) -> list[Block]:
     """Paired differences over the episodes an ImageNav table's rows and its ablation's rows share (same seeds);
-    ``ablation`` may be the table itself. ``by_route``: the table with both intervals, per episode and per
-    route (the route as the cluster, :func:`fpg_gym.evaluation.paired.paired_difference`)."""
+    ``ablation`` may be the table itself, ``table`` several runs of the same episodes. ``by_route``: the table
+    with both intervals, per episode and per route (the route as the cluster,
+    :func:`fpg_gym.evaluation.paired.paired_difference`)."""
     from fpg_gym.core.stats import t_interval
     from fpg_gym.evaluation.paired import paired_difference
 
-    rows = {**r[table]["methods"], **r[ablation]["methods"]}
-    assert r[table]["seeds"] == r[ablation]["seeds"]
+    names = (table,) if isinstance(table, str) else table
+    rows = {k: v for name in (*names, ablation) for k, v in r[name]["methods"].items()}
+    assert all(r[name]["seeds"] == r[ablation]["seeds"] for name in names)
     sign = minus("+.2f")
     if by_route:
         lines = ["| rows | success difference | 95% CI, per episode | 95% CI, per route | collisions / episode "
@@ -2810,12 +2872,18 @@ def imagenav_paired(r: Results, table: str, ablation: str, pairs: Sequence[tuple
 
 
 def imagenav_uncertainty(r: Results, name: str = UNC) -> list[Block]:
+    """The TFDS study's table; with the route-bootstrap interval where the JSON has one (``auroc_ci``)."""
     t = r[name]
-    lines = ["| perturbation | mean log TFDS in the window | AUROC |", "|---|---|---|",
+    ci = t.get("auroc_ci")
+
+    def auroc(p: str) -> str:
+        return f"{t['auroc'][p]:.3f}" + (f" [{ci[p][0]:.2f}, {ci[p][1]:.2f}]" if ci else "")
+
+    lines = ["| perturbation | mean log TFDS in the window | AUROC" + (" [95% CI] |" if ci else " |"), "|---|---|---|",
              f"| none (all nominal decisions) | {t['mean_log_tfds']['none']:.2f} | – |"]
     for p in t["settings"]["perturbations"]:
-        lines.append(f"| {p} | {t['mean_log_tfds'][p]:.2f} | {t['auroc'][p]:.3f} |")
-    lines.append(f"| pooled | | {t['auroc']['pooled']:.3f} |")
+        lines.append(f"| {p} | {t['mean_log_tfds'][p]:.2f} | {auroc(p)} |")
+    lines.append(f"| pooled | | {auroc('pooled')} |")
     return [lines]
 
 
@@ -3154,6 +3222,10 @@ TABLES: list[Table] = [
           "methods/vint/by_group/indoor/spl/mean"),
     Table(IN_NOW, bound(imagenav_paired, NAV10_U, NAV10_G, NAV_TABLE_PAIRS, True), NAV10_U,
           "methods/nomad/by_route/indoor-4-1/collisions/3"),
+    Table(IN_NOW, bound(imagenav_overall, NAV10_ABL), NAV10_ABL, "methods/nomad+randblend/overall/collisions/ci/1"),
+    Table(IN_NOW, bound(imagenav_groups, NAV10_ABL), NAV10_ABL, "methods/nomad+blend/by_group/indoor/spl/mean"),
+    Table(IN_NOW, bound(imagenav_paired, (NAV10_U, NAV10_G), NAV10_ABL, NAV10_ABL_PAIRS, True), NAV10_ABL,
+          "methods/nomad+blend/by_route/indoor-4-1/collisions/3"),
     Table(PI, imagenav_spacing_choice, NAV_SPACING_CHOICE, "rows/1/collisions"),
     Table(IN_NOW, imagenav_spacing_paired, NAV_NOW, "methods/full/by_route/open-0-0/collisions/0"),
     *(Table(PI, imagenav_schedule_offline, name, "offline/training/diffusion DDIM-4 trailing/ade/mean")
