@@ -317,6 +317,7 @@ NAV10_U, NAV10_G = "imagenav_eval_10repeats_unguided.json", "imagenav_eval_10rep
 NAV10_ORDER = ("expert", "vint", "nomad", "nomad+fpg", "full")
 NAV_CONTACTS = {"vint": "imagenav_contacts_vint.json", "nomad": "imagenav_contacts_nomad.json"}
 NAV10_ABL = "imagenav_ablation_10repeats.json"  # the ablation rows on the 10-repeat table's episodes
+NAV_LOC = {"learned": "imagenav_localisation_learned_v5.json", "oracle": "imagenav_localisation_oracle_v5.json"}
 NAV10_ABL_PAIRS = (("nomad+blend", "nomad"), ("nomad+randblend", "nomad"), ("nomad+blend", "nomad+randblend"),
                    ("full", "nomad+fpg+randblend"), ("nomad+fpg+randblend", "nomad+fpg"))
 #: which 10-repeat JSON holds each row
@@ -1890,6 +1891,26 @@ NAV5L_NUMBERS: list[Num] = [
       for text, table, m, context in [("5", NAV10_U, "nomad", "in success on {} of 57\n  `nomad` episodes"),
                                       ("6", NAV10_U, "vint", "episodes and {} of 57 `vint` episodes"),
                                       ("0", NAV10_G, "expert", "(the expert: {}).")]],
+    # ---- docs/policies_imagenav.md: the localisation probe with the protocol's sampler
+    Num(PI, "16", NAV_LOC["oracle"], "routes", d, "on the {} validation routes, 3\nrepeats", derive=len),
+    Num(PI, "3", NAV_LOC["learned"], "repeats", d, "16 validation routes, {}\nrepeats"),
+    Num(PI, "48", NAV_LOC["learned"], "methods/nomad/overall/n", d, "Paired over the same {} episodes"),
+    *[_nav_pair(PI, text, m, m, key, context, table=NAV_LOC["oracle"], second_table=NAV_LOC["learned"],
+                mean_only=kind == "mean", ci_only=kind == "episode", by_route=kind == "route", episode=flip)
+      for text, m, key, kind, context, flip in [
+          ("+0.00", "nomad", "success", "mean", "with learned localisation ({}, per route", "val-0/0"),
+          ("[−0.15, +0.15]", "nomad", "success", "route", "(+0.00, per route {}); its", "val-0/0"),
+          ("−0.12", "vint", "success", "mean", "does worse with the oracle ({}, per episode", "val-0/0"),
+          ("[−0.22, −0.03]", "vint", "success", "episode", "per episode\n  {}, per route", "val-0/0"),
+          ("[−0.31, +0.06]", "vint", "success", "route", "per route {}): the learned", "val-0/0")]],
+    Num(PI, "0.38", NAV_LOC["oracle"], "methods/nomad/by_route/val-0/collisions/0", f2,
+        "its collisions fall by {} per episode",
+        derive=lambda _, ms, ms2: -_paired(ms["nomad"], ms2["nomad"], "collisions")[0],
+        more=(f"{NAV_LOC['oracle']}:methods", f"{NAV_LOC['learned']}:methods")),
+    Num(PI, "0.750", VINT_CHOICE_V3, "rows/2/success_rate", f3, "ViNT-style {} / 0.25, NoMaD-style"),
+    Num(PI, "0.25", VINT_CHOICE_V3, "rows/2/collisions", f2, "ViNT-style 0.750 / {}, NoMaD-style"),
+    Num(PI, "0.646", NAV_SPACING_CHOICE, "rows/1/success_rate", f3, "NoMaD-style {} / 0.46 on these"),
+    Num(PI, "0.46", NAV_SPACING_CHOICE, "rows/1/collisions", f2, "NoMaD-style 0.646 / {} on these"),
     # ---- the 10-repeat failures: counted from the table, replayed by tools/trace_imagenav_contacts.py
     # (the first input is an episode whose change the count must show: the perturbation test changes it)
     *[Num(IN_NOW, text, NAV10_U, f"methods/{m}/by_route/{episode}", fmt, context,
@@ -2871,6 +2892,32 @@ def imagenav_paired(r: Results, table: str | tuple[str, ...], ablation: str, pai
     return [lines]
 
 
+def imagenav_localisation(r: Results) -> list[Block]:
+    """The localisation probe on the validation routes: each row with learned and with oracle localisation, and
+    oracle - learned paired by episode (per-episode and per-route intervals)."""
+    from fpg_gym.evaluation.paired import paired_difference
+
+    sign = minus("+.2f")
+    rows = ["| row | localisation | success rate [95% CI] | collisions / episode [95% CI] | episodes |",
+            "|---" * 5 + "|"]
+    paired = ["| row | oracle − learned, success | 95% CI, per episode | 95% CI, per route | collisions / episode "
+              "| 95% CI, per episode | 95% CI, per route |", "|---" * 7 + "|"]
+    for method in ("vint", "nomad"):
+        for where, name in NAV_LOC.items():
+            o = r[name]["methods"][method]["overall"]
+            sr, coll = o["success"], o["collisions"]
+            rows.append(f"| {method} | {where} | {sr['mean']:.3f} [{sr['ci'][0]:.3f}, {sr['ci'][1]:.3f}] | "
+                        f"{coll['mean']:.2f} [{coll['ci'][0]:.2f}, {coll['ci'][1]:.2f}] | {o['n']} |")
+        cells = []
+        for key in ("success", "collisions"):
+            ep, rt = (paired_difference(r[NAV_LOC["oracle"]]["methods"][method]["by_route"],
+                                        r[NAV_LOC["learned"]]["methods"][method]["by_route"], key, by=by)
+                      for by in ("episode", "route"))
+            cells += [sign(ep.mean), f"[{sign(ep.ci[0])}, {sign(ep.ci[1])}]", f"[{sign(rt.ci[0])}, {sign(rt.ci[1])}]"]
+        paired.append(f"| {method} | " + " | ".join(cells) + " |")
+    return [rows, paired]
+
+
 def imagenav_uncertainty(r: Results, name: str = UNC) -> list[Block]:
     """The TFDS study's table; with the route-bootstrap interval where the JSON has one (``auroc_ci``)."""
     t = r[name]
@@ -3226,6 +3273,8 @@ TABLES: list[Table] = [
     Table(IN_NOW, bound(imagenav_groups, NAV10_ABL), NAV10_ABL, "methods/nomad+blend/by_group/indoor/spl/mean"),
     Table(IN_NOW, bound(imagenav_paired, (NAV10_U, NAV10_G), NAV10_ABL, NAV10_ABL_PAIRS, True), NAV10_ABL,
           "methods/nomad+blend/by_route/indoor-4-1/collisions/3"),
+    Table(PI, imagenav_localisation, NAV_LOC["oracle"], "methods/nomad/overall/collisions/mean"),
+    Table(PI, imagenav_localisation, NAV_LOC["learned"], "methods/vint/by_route/val-3/success/1"),
     Table(PI, imagenav_spacing_choice, NAV_SPACING_CHOICE, "rows/1/collisions"),
     Table(IN_NOW, imagenav_spacing_paired, NAV_NOW, "methods/full/by_route/open-0-0/collisions/0"),
     *(Table(PI, imagenav_schedule_offline, name, "offline/training/diffusion DDIM-4 trailing/ade/mean")
@@ -3468,6 +3517,20 @@ def test_imagenav_contact_replays_are_the_tables_failures() -> None:
     # the 7 are every route the baseline fails (the first repeat of each)
     failed = {route for route, v in table["methods"]["vint"]["by_route"].items() if not any(v["success"])}
     assert {e["route"] for e in r[NAV_CONTACTS["vint"]]["episodes"]} == failed
+
+
+def test_imagenav_localisation_probe_pairs_the_shipped_checkpoints_with_the_earlier_rows() -> None:
+    """The probe's two runs used the same checkpoints, episodes and sampler, differing only in localisation; the
+    earlier-machine rows the page quotes are of the same checkpoints."""
+    r = load_results()
+    oracle, learned = r[NAV_LOC["oracle"]], r[NAV_LOC["learned"]]
+    changed = {k for k in oracle["settings"] if oracle["settings"][k] != learned["settings"].get(k)}
+    assert changed == {"localization"} and oracle["settings"]["localization"] == "oracle"
+    assert oracle["seeds"] == learned["seeds"] and oracle["route_suite"] == learned["route_suite"] == "validation"
+    assert r[VINT_CHOICE_V3]["rows"][2]["candidate_sha256"] == learned["checkpoint_sha256"]["regression"]
+    spacing = r[NAV_SPACING_CHOICE]["rows"][1]
+    assert spacing["candidate_sha256"] == learned["checkpoint_sha256"]["diffusion"]
+    assert spacing["sampler"]["timestep_spacing"] == learned["settings"]["timestep_spacing"] == "trailing"
 
 
 def test_imagenav_table_rows_kept_from_the_previous_run_are_that_runs() -> None:
