@@ -36,7 +36,7 @@ import numpy as np
 
 from fpg_gym.core.stats import t_interval
 
-__all__ = ["PAIRED_BY", "PairedDifference", "paired_difference", "row_by_route"]
+__all__ = ["PAIRED_BY", "PairedDifference", "first_repeats", "paired_difference", "row_by_route"]
 
 #: the two intervals :func:`paired_difference` computes
 PAIRED_BY = ("episode", "route")
@@ -117,6 +117,21 @@ def paired_difference(first: ByRoute, second: ByRoute, metric: str, *,
     lo, hi = t_interval(units)
     return PairedDifference(metric=metric, by=by, mean=float(diffs.mean()), ci=(lo, hi), units=len(units),
                             episodes=int(diffs.size), routes=len(routes))
+
+
+def first_repeats(by_route: ByRoute, repeats: int) -> dict[str, dict[str, list[Any]]]:
+    """The first ``repeats`` episodes of every route of a row: episode ``j`` of a route has the same reset seed
+    in every run with the same ``seed_start``, so the first 3 repeats of a 10-repeat run pair with a 3-repeat
+    run. A route with fewer episodes is a ``ValueError``."""
+    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
+        raise ValueError(f"repeats must be an integer >= 1, got {repeats!r}")
+    out = {}
+    for route, metrics in by_route.items():
+        short = {m: len(v) for m, v in metrics.items() if len(v) < repeats}
+        if short:
+            raise ValueError(f"route {route!r} holds fewer than {repeats} episodes ({short})")
+        out[route] = {m: list(v)[:repeats] for m, v in metrics.items()}
+    return out
 
 
 def row_by_route(table: Mapping[str, Any], method: str) -> ByRoute:

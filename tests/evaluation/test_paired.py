@@ -136,3 +136,29 @@ def test_compare_command_refuses_different_episodes_and_bad_specs(tmp_path, caps
     assert stop.value.code == 2 and "expected PATH.json:ROW" in capsys.readouterr().err
     with pytest.raises(ValueError, match="at least one metric"):
         compare_rows((str(a), "nomad"), (str(a), "nomad"), [])
+
+
+def test_first_repeats_pairs_a_longer_run_with_a_shorter_one(tmp_path, capsys):
+    from fpg_gym.evaluation.paired import first_repeats
+
+    first, second = _rows(repeats=4)
+    three = first_repeats(second, 3)
+    assert all(v["collisions"] == second[r]["collisions"][:3] for r, v in three.items())
+    with pytest.raises(ValueError, match="fewer than 5 episodes"):
+        first_repeats(second, 5)
+    with pytest.raises(ValueError, match="integer >= 1"):
+        first_repeats(second, 0)
+    long, short = tmp_path / "long.json", tmp_path / "short.json"
+    long.write_text(json.dumps(_eval_table({"nomad": first}, seeds=(0, 5003))))
+    short.write_text(json.dumps(_eval_table({"nomad": three}, seeds=(0, 5002))))
+    assert main(["compare", f"{long}:nomad", f"{short}:nomad"]) == 2  # different seed ranges
+    assert "ran different episodes" in capsys.readouterr().err
+    assert main(["compare", f"{long}:nomad", f"{short}:nomad", "--first-repeats", "3", "--metrics", "collisions",
+                 "--json", str(tmp_path / "c.json")]) == 0
+    saved = json.loads((tmp_path / "c.json").read_text())
+    expected = paired_difference(first_repeats(first, 3), three, "collisions", by="route")
+    assert saved["first_repeats"] == 3 and saved["episodes"] == 18
+    assert saved["metrics"]["collisions"]["route"]["ci"] == pytest.approx(list(expected.ci))
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps(_eval_table({"nomad": three}, seeds=(7, 5009))))
+    assert main(["compare", f"{long}:nomad", f"{other}:nomad", "--first-repeats", "3"]) == 2  # another seed start
