@@ -9,6 +9,9 @@ after a few expert steps), through :class:`~fpg_gym.wrappers.FPGPolicyWrapper` e
 * ``fpg-ops-no-tfds``: the same guidance and projection, first candidate executed, no TFDS (the projection's own
   cost, without the uncertainty signal);
 * ``full``: FPG-OPS + TFDS blending with K = 4 (the paper's K), the configuration of the 100 ms goal;
+* ``fpg-exact`` (only when asked for, ``rows=``): the same guidance projected against the exact Fisher normal
+  (sampler ``fpg``, every one of the chunk's 16 output directions by batched VJPs, K = 8, TFDS blending): the
+  ``nomad+fpg-exact`` evaluation row's sampler, seconds per decision on a CPU;
 
 each at 10 and 4 reverse steps (DDIM). Reported per row: ``encode_ms`` (observation and goal encoders plus the
 transformer, measured on its own), ``denoise_ms`` (the reverse chain with guidance and TFDS), ``total_ms`` (one
@@ -28,7 +31,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-__all__ = ["ROWS", "bench_imagenav_latency", "summarize_imagenav_latency"]
+__all__ = ["DEFAULT_ROWS", "ROWS", "bench_imagenav_latency", "summarize_imagenav_latency"]
 
 #: row -> (sampler method, blending, K, TFDS)
 ROWS: dict[str, tuple[str, str, int, bool]] = {
@@ -37,7 +40,10 @@ ROWS: dict[str, tuple[str, str, int, bool]] = {
     "fpg-ops": ("fpg-ops", "weighted", 8, True),
     "fpg-ops-no-tfds": ("fpg-ops", "first", 8, False),
     "full": ("fpg-ops", "weighted", 4, True),
+    "fpg-exact": ("fpg", "weighted", 8, True),  # the exact Fisher normal (16 VJPs per chunk): only when asked for
 }
+#: the rows run by default (the published table)
+DEFAULT_ROWS = ("nomad", "vjp-fisher", "fpg-ops", "fpg-ops-no-tfds", "full")
 
 
 def _observation(route: str | None, warm_steps: int) -> tuple[dict[str, np.ndarray], Any]:
@@ -58,8 +64,11 @@ def _observation(route: str | None, warm_steps: int) -> tuple[dict[str, np.ndarr
 
 
 def bench_imagenav_latency(policy: str | Any = "builtin:imagenav", repeats: int = 20, step_counts=(10, 4),
-                           route: str | None = None, progress: bool = True) -> dict[str, Any]:
-    """Run the benchmark; returns ``{"device", "torch_threads", "repeats", "rows": [...], "targets": {...}}``."""
+                           route: str | None = None, progress: bool = True,
+                           rows: tuple[str, ...] = DEFAULT_ROWS) -> dict[str, Any]:
+    """Run the benchmark; returns ``{"device", "torch_threads", "repeats", "rows": [...], "targets": {...}}``.
+
+    ``rows``: which of :data:`ROWS` to time (``nomad``, the reference of every ratio, always among them)."""
     from fpg_gym.policies import load_policy
     from fpg_gym.tasks.imagenav.policy import imagenav_sampler_config
     from fpg_gym.tasks.imagenav.protocol import ImageNavEvalSettings, _guidance
@@ -67,6 +76,10 @@ def bench_imagenav_latency(policy: str | Any = "builtin:imagenav", repeats: int 
 
     if repeats < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
+    unknown = [r for r in rows if r not in ROWS]
+    if unknown or not rows:
+        raise ValueError(f"rows must be some of {', '.join(ROWS)}, got {list(rows)}")
+    rows = ("nomad", *[r for r in dict.fromkeys(rows) if r != "nomad"])
     adapter = load_policy(policy) if isinstance(policy, str) else policy
     if not hasattr(adapter, "predict_distance") or not hasattr(adapter, "scheduler_config"):
         raise ValueError(f"bench latency --policy needs an ImageNav diffusion policy, got {type(adapter).__name__}")
@@ -75,7 +88,8 @@ def bench_imagenav_latency(policy: str | Any = "builtin:imagenav", repeats: int 
     history = {k: torch.as_tensor(obs[k])[None, None] for k in adapter.obs_keys}
     agents: dict[tuple[str, int], FPGPolicyWrapper] = {}
     for steps in step_counts:
-        for name, (method, blending, k, tfds) in ROWS.items():
+        for name in rows:
+            method, blending, k, tfds = ROWS[name]
             cfg = imagenav_sampler_config(adapter, method=method, blending=blending, num_candidates=k,
                                           num_inference_steps=steps, scheduler="ddim", seed=0)
             cfg = replace(cfg, tail_steps=steps if tfds else 0)
@@ -98,30 +112,34 @@ def bench_imagenav_latency(policy: str | Any = "builtin:imagenav", repeats: int 
             encode_ms.append(encode)
         bar.update(1)
     bar.close()
-    rows = []
+    table = []
     for (name, steps), values in timings.items():
         method, blending, k, tfds = ROWS[name]
-        rows.append({"row": name, "method": method, "blending": blending, "candidates": k, "steps": steps,
+        table.append({"row": name, "method": method, "blending": blending, "candidates": k, "steps": steps,
                      "tfds": tfds,
                      "denoise_ms": round(statistics.median(v["denoise_ms"] for v in values), 2),
                      "total_ms": round(statistics.median(v["total_ms"] for v in values), 2)})
     enc = round(statistics.median(encode_ms), 2)
-    by = {(r["row"], r["steps"]): r for r in rows}
+    by = {(r["row"], r["steps"]): r for r in table}
     targets: dict[str, Any] = {"encode_ms": enc}
-    if 10 in step_counts and 4 in step_counts:
+    if 10 in step_counts and 4 in step_counts and "fpg-ops" in rows:
         targets["fpg-ops@4 faster than nomad@10"] = by[("fpg-ops", 4)]["total_ms"] < by[("nomad", 10)]["total_ms"]
     for steps in step_counts:
         for row in ("fpg-ops", "fpg-ops-no-tfds"):
-            ratio = by[(row, steps)]["total_ms"] / by[("nomad", steps)]["total_ms"]
-            targets[f"{row} / nomad at {steps} steps (<= 1.3)"] = round(ratio, 3)
-    if 4 in step_counts:
+            if row in rows:
+                ratio = by[(row, steps)]["total_ms"] / by[("nomad", steps)]["total_ms"]
+                targets[f"{row} / nomad at {steps} steps (<= 1.3)"] = round(ratio, 3)
+        if "fpg-exact" in rows:
+            ratio = by[("fpg-exact", steps)]["total_ms"] / by[("nomad", steps)]["total_ms"]
+            targets[f"fpg-exact / nomad at {steps} steps (<= 2)"] = round(ratio, 3)
+    if 4 in step_counts and "full" in rows:
         targets["full (K=4, 4 steps) total ms (< 100)"] = by[("full", 4)]["total_ms"]
     from fpg_gym.policies.loading import checkpoint_sha256
 
     return {"benchmark": "imagenav_latency", "policy": policy if isinstance(policy, str) else type(policy).__name__,
             "policy_sha256": checkpoint_sha256(policy) if isinstance(policy, str) else None,
             "device": f"cpu ({platform.processor() or platform.machine()})", "torch_threads": torch.get_num_threads(),
-            "torch": torch.__version__, "repeats": repeats, "encode_ms": enc, "rows": rows, "targets": targets}
+            "torch": torch.__version__, "repeats": repeats, "encode_ms": enc, "rows": table, "targets": targets}
 
 
 def summarize_imagenav_latency(result: dict[str, Any]) -> str:

@@ -34,6 +34,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     bench.add_argument("--max-episode-steps", type=positive_int, default=64, help="episode cap (bench eval)")
     bench.add_argument("--policy", default=None,
                        help="latency of a navigation checkpoint (e.g. builtin:imagenav) instead of stand-in models")
+    bench.add_argument("--rows", nargs="+", default=None, metavar="ROW",
+                       help="bench latency --policy: the rows to time (default: the published five; fpg-exact, the "
+                            "exact Fisher normal, only when named; nomad is always timed)")
     bench.add_argument("--reference-python", action="append", default=None, metavar="PYTHON",
                        help="bench loaders: an interpreter with a source library (LeRobot, Diffusion Policy) "
                             "that times the library's side; repeatable (default: this interpreter)")
@@ -51,10 +54,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.what == "latency" and args.policy is not None:
-        from fpg_gym.bench.latency_imagenav import bench_imagenav_latency
+        from fpg_gym.bench.latency_imagenav import DEFAULT_ROWS, bench_imagenav_latency
 
         result = bench_imagenav_latency(args.policy, repeats=args.repeats, step_counts=(4,) if args.quick else (10, 4),
-                                        progress=not args.no_progress)
+                                        progress=not args.no_progress, rows=tuple(args.rows or DEFAULT_ROWS))
     elif args.what == "latency":
         from fpg_gym.bench.latency import bench_latency
 

@@ -203,7 +203,14 @@ def test_cli_eval_and_latency(checkpoints, tmp_path, capsys):
     result = json.loads(lat.read_text())
     assert {r["row"] for r in result["rows"]} == {"nomad", "vjp-fisher", "fpg-ops", "fpg-ops-no-tfds", "full"}
     assert all(r["steps"] == 4 and r["total_ms"] >= r["denoise_ms"] > 0 for r in result["rows"])
+    assert main(["bench", "latency", "--policy", checkpoints[0], "--quick", "--repeats", "1", "--no-progress",
+                 "--rows", "fpg-exact", "--json", str(lat)]) == 0
+    result = json.loads(lat.read_text())
+    assert [(r["row"], r["method"]) for r in result["rows"]] == [("nomad", "none"), ("fpg-exact", "fpg")]
+    assert set(result["targets"]) == {"encode_ms", "fpg-exact / nomad at 4 steps (<= 2)"}
     capsys.readouterr()
+    assert main(["bench", "latency", "--policy", checkpoints[0], "--quick", "--rows", "fpg-typo"]) == 2
+    assert "rows must be some of nomad, vjp-fisher" in capsys.readouterr().err
     assert main(["eval", "imagenav", "--routes", "nowhere-1"]) == 2
     assert "unknown routes" in capsys.readouterr().err
     assert main(["eval", "imagenav", "--guidance-substep", "0.05"]) == 2
