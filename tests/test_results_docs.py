@@ -299,6 +299,8 @@ IN5L = "docs/history/imagenav_v5_leading.md"
 NAV_NOW = "imagenav_eval.json"  # the ImageNav table
 NAV_ABL_NOW = "imagenav_ablation.json"  # the ablation rows, the same episodes as the table's
 UNC_NOW = "imagenav_uncertainty.json"  # the TFDS study
+UNC_PREV = "imagenav_uncertainty_previous_run.json"  # its previous run (same settings, an earlier machine)
+NAVLAT_EXACT = "bench_latency_imagenav_exact.json"  # the exact-normal row beside three of the table's
 NAV_SPACING_CHOICE = "imagenav_sampler_choice_v5.json"  # leading vs trailing on the validation routes
 NAV_DIAG_SPACING = "imagenav_diagnosis_v5_spacing.json"  # offline errors of the three samplers
 #: v5's checkpoints along its 12,000-step schedule, offline on held-out and training frames (the v6 probe's reason)
@@ -594,7 +596,9 @@ NUMBERS: list[Num] = [
     Num(README, "2,400", NAV_V3_TRAIN, "data/episodes", fx(","), "trained on the same {} episodes"),
     Num(README, "73.7%", NAV_NOW, _nav("vint", "success"), pct(1), "reaches {} / 0.26: ahead of"),
     Num(README, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "reaches 73.7% / {}: ahead of"),
-    Num(README, "0.499", UNC_NOW, "auroc/pooled", f3, "no usable signal (pooled\n  AUROC {})"),
+    Num(README, "0.502", UNC_NOW, "auroc/pooled", f3, "no usable signal (pooled\n  AUROC {} ["),
+    Num(README, "[0.40, 0.63]", UNC_NOW, "auroc_ci/pooled", lambda ci: f"[{ci[0]:.2f}, {ci[1]:.2f}]",
+        "AUROC 0.502 {})."),
     Num(README, "108", NAVLAT_NOW, "rows", f0, "The full method takes {} ms per decision",
         derive=lambda rows: lat(rows, "full", 4)),
     Num(IN18, "16.0", NAV18_ABL, "methods/nomad+fpg+randblend/overall/path_length_successful/mean", f1,
@@ -2135,19 +2139,50 @@ NAV_NOW_NUMBERS: list[Num] = [
     # ---- the TFDS uncertainty study
     Num(IN_NOW, "105", UNC_NOW, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
     Num(IN_NOW, "589", UNC_NOW, "n_nominal_decisions", d, "windows\nfrom the {} decisions"),
-    Num(IN_NOW, "0.554", UNC_NOW, "auroc/occlusion", f3, "under occlusion (AUROC {})"),
-    Num(IN_NOW, "0.468", UNC_NOW, "auroc/noise", f3, "camera noise\n({})"),
-    Num(IN_NOW, "0.474", UNC_NOW, "auroc/wrong_goal", f3, "wrong goal image ({}) from"),
-    Num(IN_NOW, "0.499", UNC_NOW, "auroc/pooled", f3, "pooled, {}. With leading"),
+    *[Num(IN_NOW, text, UNC_NOW, f"auroc/{kind}", f3, context) for text, kind, context in [
+        ("0.564", "occlusion", "under occlusion (AUROC {} ["), ("0.453", "noise", "camera noise\n({} ["),
+        ("0.488", "wrong_goal", "wrong goal image ({} ["), ("0.502", "pooled", "pooled, {}\n[")]],
+    *[Num(IN_NOW, text, UNC_NOW, f"auroc_ci/{kind}", lambda ci: f"[{ci[0]:.2f}, {ci[1]:.2f}]", context)
+      for text, kind, context in [
+          ("[0.43, 0.71]", "occlusion", "(AUROC 0.564 {})"), ("[0.35, 0.59]", "noise", "(0.453 {})"),
+          ("[0.34, 0.66]", "wrong_goal", "(0.488 {})"), ("[0.40, 0.63]", "pooled", "0.502\n{}. Every")]],
+    Num(IN_NOW, "0.5", UNC_NOW, "auroc_ci", fx(".1f"), "Every interval includes chance ({})",
+        derive=lambda ci: 0.5 if all(lo <= 0.5 <= hi for lo, hi in ci.values()) else -1.0),
+    Num(IN_NOW, "5", UNC_NOW, "settings/routes", d, "a percentile bootstrap over the {}\nroutes", derive=len),
+    Num(IN_NOW, "2,000", UNC_NOW, "auroc_ci_method", str, "(2,000 resamples; a route's",
+        derive=lambda m: "2,000" if m == "percentile bootstrap over routes, 2000 resamples" else m),
+    *[Num(IN_NOW, text, UNC_PREV, f"auroc/{kind}", f3, context) for text, kind, context in [
+        ("0.468", "noise", "earlier machine, gave {}, 0.554"), ("0.554", "occlusion", "gave 0.468, {} and 0.474"),
+        ("0.474", "wrong_goal", "0.554 and {}, pooled"), ("0.499", "pooled", "0.474, pooled {} (the runs")]],
     Num(IN_NOW, "0.499", NAV5L_UNC, "auroc/noise", f3, "study gave {}, 0.567 and 0.529"),
     Num(IN_NOW, "0.567", NAV5L_UNC, "auroc/occlusion", f3, "gave 0.499, {} and 0.529"),
-    Num(IN_NOW, "0.529", NAV5L_UNC, "auroc/wrong_goal", f3, "0.567 and {} ([history]"),
-    Num(IN_NOW, "0.543", NAV2_UNC, "auroc/noise", f3, "24,000 {}, 0.619 and 0.466"),
-    Num(IN_NOW, "0.619", NAV2_UNC, "auroc/occlusion", f3, "0.543, {} and 0.466, v1"),
-    Num(IN_NOW, "0.466", NAV2_UNC, "auroc/wrong_goal", f3, "0.619 and {}, v1"),
+    Num(IN_NOW, "0.529", NAV5L_UNC, "auroc/wrong_goal", f3, "0.567 and {}\n([history]"),
+    Num(IN_NOW, "0.543", NAV2_UNC, "auroc/noise", f3, "24,000 {}, 0.619 and\n0.466"),
+    Num(IN_NOW, "0.619", NAV2_UNC, "auroc/occlusion", f3, "0.543, {} and\n0.466, v1"),
+    Num(IN_NOW, "0.466", NAV2_UNC, "auroc/wrong_goal", f3, "0.619 and\n{}, v1"),
     Num(IN_NOW, "0.430", UNC, "auroc/noise", f3, "v1 {}, 0.503 and 0.471"),
     Num(IN_NOW, "0.503", UNC, "auroc/occlusion", f3, "0.430, {} and 0.471."),
     Num(IN_NOW, "0.471", UNC, "auroc/wrong_goal", f3, "0.503 and {}. On 5"),
+    # ---- latency of the exact Fisher normal
+    Num(IN_NOW, "5", NAVLAT_EXACT, "repeats", d, "and FPG-OPS, {} interleaved\nrounds"),
+    Num(IN_NOW, "2", NAVLAT_EXACT, "torch_threads", d, "otherwise idle machine ({} torch threads)"),
+    *[Num(IN_NOW, text, NAVLAT_EXACT, "rows", f1, context, derive=lambda rows, row=row, steps=steps: lat(
+        rows, row, steps) / lat(rows, "nomad", steps))
+      for text, row, steps, context in [
+          ("19.4", "fpg-exact", 10, "exact normal costs {}x the unguided"),
+          ("16.5", "fpg-exact", 4, "and {}x at 4 steps"),
+          ("7.5", "vjp-fisher", 10, "VJP-Fisher {}x and 6.4x"), ("6.4", "vjp-fisher", 4, "VJP-Fisher 7.5x and {}x,"),
+          ("2.4", "fpg-ops", 10, "FPG-OPS {}x and 2.2x"), ("2.2", "fpg-ops", 4, "FPG-OPS 2.4x and {}x, in")]],
+    Num(IN_NOW, "622", NAVLAT_EXACT, "rows", f0, "At {} ms per decision and 175",
+        derive=lambda rows: lat(rows, "fpg-exact", 4)),
+    Num(IN_NOW, "175", NAV10_G, "methods/nomad+fpg/overall/n", f0, "decision and {}\ndecisions per episode",
+        derive=lambda n, ms: ms["nomad+fpg"]["env_steps"] / n, more=(f"{NAV10_G}:methods",)),
+    Num(IN_NOW, "57", NAV_NOW, "methods/nomad+fpg/overall/n", d, "the {} episodes of a 3-repeat row hold"),
+    Num(IN_NOW, "1.7", NAVLAT_EXACT, "rows", f1, "row hold {}\nhours of decisions",
+        derive=lambda rows, g, n: lat(rows, "fpg-exact", 4) / 1000 * g["nomad+fpg"]["env_steps"]
+        / g["nomad+fpg"]["overall"]["n"] * n["nomad+fpg"]["overall"]["n"] / 3600,
+        more=(f"{NAV10_G}:methods", f"{NAV_NOW}:methods")),
+    Num(IN_NOW, "4", NAV_NOW, "settings/num_candidates", d, "the evaluation row samples K = {})"),
     # ---- latency
     Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
     Num(IN_NOW, "4.8", NAVLAT_NOW, "encode_ms", f1, "Encoding\ntakes {} ms;"),
@@ -3262,6 +3297,7 @@ TABLES: list[Table] = [
     Table(GSN5L, bound(clearance_study, NAVCS5L_VAL), NAVCS5L_VAL, "rows/5/collisions"),
     Table(IN5L, bound(imagenav_uncertainty, NAV5L_UNC), NAV5L_UNC, "auroc/noise"),
     Table(IN_NOW, bound(imagenav_latency, NAVLAT_NOW), NAVLAT_NOW, "rows/3/denoise_ms"),
+    Table(IN_NOW, bound(imagenav_latency, NAVLAT_EXACT), NAVLAT_EXACT, "rows/3/total_ms"),
     Table(IN_NOW, bound(imagenav_overall, NAV_STABLE), NAV_STABLE, "methods/full/overall/collisions/ci/1"),
     Table(IN_NOW, bound(imagenav_overall_joined, (NAV10_U, NAV10_G), NAV10_ORDER), NAV10_G,
           "methods/full/overall/spl/ci/0"),
