@@ -2183,6 +2183,8 @@ NAV_NOW_NUMBERS: list[Num] = [
         / g["nomad+fpg"]["overall"]["n"] * n["nomad+fpg"]["overall"]["n"] / 3600,
         more=(f"{NAV10_G}:methods", f"{NAV_NOW}:methods")),
     Num(IN_NOW, "4", NAV_NOW, "settings/num_candidates", d, "the evaluation row samples K = {})"),
+    Num(IN_NOW, "16.5", NAVLAT_EXACT, "rows", f1, "row was not run: {}x the unguided decision",
+        derive=lambda rows: lat(rows, "fpg-exact", 4) / lat(rows, "nomad", 4)),
     # ---- latency
     Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
     Num(IN_NOW, "4.8", NAVLAT_NOW, "encode_ms", f1, "Encoding\ntakes {} ms;"),
