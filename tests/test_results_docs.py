@@ -432,6 +432,14 @@ def _nav_pair(page: str, text: str, first: str, second: str, key: str, context: 
                more=(f"{table}:methods", f"{other}:methods"))
 
 
+def _nav10_pair(text: str, first: str, second: str, key: str, kind: str, context: str,
+                episode: str = "open-0-0/0") -> Num:
+    """A paired difference of two 10-repeat rows on docs/imagenav_results.md (each row from its own JSON):
+    ``kind`` is ``"mean"``, ``"episode"`` (the per-episode interval) or ``"route"`` (the per-route one)."""
+    return _nav_pair(IN_NOW, text, first, second, key, context, table=NAV10_ROW[first], second_table=NAV10_ROW[second],
+                     mean_only=kind == "mean", ci_only=kind == "episode", by_route=kind == "route", episode=episode)
+
+
 def _capped(row: dict) -> tuple[int, int, int, int]:
     """(episodes with a collision, episodes at the collision cap, their collisions, all collisions) of a row."""
     import inspect
@@ -2099,41 +2107,30 @@ NAV_NOW_NUMBERS: list[Num] = [
         "coll. indoor | SPL indoor |\n|---|---|---|---|---|---|---|\n| nomad+blend"),
     Num(IN_NOW, "190", NAV10_ABL, "methods/nomad+fpg+randblend/overall/n", d,
         "Paired over the same {} episodes with the 10-repeat table's rows"),
-    *[_nav_pair(IN_NOW, text, first, second, key, context, table=NAV10_ROW[first], second_table=NAV10_ROW[second],
-                mean_only=kind == "mean", ci_only=kind == "episode", by_route=kind == "route",
-                episode=flip)
-      for text, first, second, key, kind, context, flip in [
-          ("−0.43", "nomad+blend", "nomad", "collisions", "mean", "blending gives {} collisions per episode",
-           "open-0-0/0"),
-          ("[−0.70, −0.16]", "nomad+blend", "nomad", "collisions", "episode", "(per episode {}, per route",
-           "open-0-0/0"),
-          ("[−0.84, −0.03]", "nomad+blend", "nomad", "collisions", "route", "per route\n  {}) and random",
-           "open-0-0/0"),
-          ("−0.34", "nomad+randblend", "nomad", "collisions", "mean", "random-weight blending {} ([", "open-0-0/0"),
-          ("[−0.60, −0.09]", "nomad+randblend", "nomad", "collisions", "episode", "blending −0.34 ({}, per route",
-           "open-0-0/0"),
-          ("[−0.71, +0.02]", "nomad+randblend", "nomad", "collisions", "route", "−0.09], per route {}); with",
-           "open-0-0/0"),
-          ("−0.18", "nomad+fpg+randblend", "nomad+fpg", "collisions", "mean", "lowers them further ({},",
-           "open-0-0/0"),
-          ("[−0.35, −0.02]", "nomad+fpg+randblend", "nomad+fpg", "collisions", "episode", "further (−0.18, {}, per",
-           "open-0-0/0"),
-          ("[−0.31, −0.06]", "nomad+fpg+randblend", "nomad+fpg", "collisions", "route", "per route {}). Success does",
-           "open-0-0/0"),
-          ("+0.06", "nomad+blend", "nomad+randblend", "success", "mean", "`nomad+randblend` is {} success (",
-           "open-0-1/0"),
-          ("[−0.00, +0.12]", "nomad+blend", "nomad+randblend", "success", "episode", "+0.06 success ({}, per route",
-           "open-0-2/0"),
-          ("[−0.01, +0.12]", "nomad+blend", "nomad+randblend", "success", "route", "+0.12], per route {}) and",
-           "open-2-1/0"),
-          ("−0.09", "nomad+blend", "nomad+randblend", "collisions", "mean", "and {} collisions\n  ([", "open-0-0/0"),
-          ("[−0.25, +0.07]", "nomad+blend", "nomad+randblend", "collisions", "episode", "collisions\n  ({}); with",
-           "open-0-0/0"),
-          ("−0.02", "full", "nomad+fpg+randblend", "success", "mean", "`nomad+fpg+randblend`: {} success,",
-           "open-0-1/0"),
-          ("+0.12", "full", "nomad+fpg+randblend", "collisions", "mean", "success,\n  {} collisions [", "open-0-0/0"),
-          ("[−0.05, +0.29]", "full", "nomad+fpg+randblend", "collisions", "episode", "+0.12 collisions {}).",
-           "open-0-0/0")]],
+    _nav10_pair("−0.43", "nomad+blend", "nomad", "collisions", "mean", "blending gives {} collisions per episode"),
+    _nav10_pair("[−0.70, −0.16]", "nomad+blend", "nomad", "collisions", "episode", "(per episode {}, per route"),
+    _nav10_pair("[−0.84, −0.03]", "nomad+blend", "nomad", "collisions", "route", "per route\n  {}) and random"),
+    _nav10_pair("−0.34", "nomad+randblend", "nomad", "collisions", "mean", "random-weight blending {} (["),
+    _nav10_pair("[−0.60, −0.09]", "nomad+randblend", "nomad", "collisions", "episode", "blending −0.34 ({}, per route"),
+    _nav10_pair("[−0.71, +0.02]", "nomad+randblend", "nomad", "collisions", "route", "−0.09], per route {}); with"),
+    _nav10_pair("−0.18", "nomad+fpg+randblend", "nomad+fpg", "collisions", "mean", "lowers them further ({},"),
+    _nav10_pair("[−0.35, −0.02]", "nomad+fpg+randblend", "nomad+fpg", "collisions", "episode",
+                "further (−0.18, {}, per"),
+    _nav10_pair("[−0.31, −0.06]", "nomad+fpg+randblend", "nomad+fpg", "collisions", "route",
+                "per route {}). Success does"),
+    _nav10_pair("+0.06", "nomad+blend", "nomad+randblend", "success", "mean",
+                "`nomad+randblend` is {} success (", episode="open-0-1/0"),
+    _nav10_pair("[−0.00, +0.12]", "nomad+blend", "nomad+randblend", "success", "episode",
+                "+0.06 success ({}, per route", episode="open-0-2/0"),
+    _nav10_pair("[−0.01, +0.12]", "nomad+blend", "nomad+randblend", "success", "route",
+                "+0.12], per route {}) and", episode="open-2-1/0"),
+    _nav10_pair("−0.09", "nomad+blend", "nomad+randblend", "collisions", "mean", "and {} collisions\n  (["),
+    _nav10_pair("[−0.25, +0.07]", "nomad+blend", "nomad+randblend", "collisions", "episode",
+                "collisions\n  ({}); with"),
+    _nav10_pair("−0.02", "full", "nomad+fpg+randblend", "success", "mean",
+                "`nomad+fpg+randblend`: {} success,", episode="open-0-1/0"),
+    _nav10_pair("+0.12", "full", "nomad+fpg+randblend", "collisions", "mean", "success,\n  {} collisions ["),
+    _nav10_pair("[−0.05, +0.29]", "full", "nomad+fpg+randblend", "collisions", "episode", "+0.12 collisions {})."),
     Num(IN_NOW, "1864", NAV10_ABL, "methods/nomad+blend/wall_time_s", f0, "cost time: {} s for `nomad+blend`"),
     Num(IN_NOW, "1095", NAV10_ABL, "methods/nomad+randblend/wall_time_s", f0, "against {} s for `nomad+randblend` (an"),
     # ---- the TFDS uncertainty study
