@@ -319,12 +319,14 @@ NAV10_U, NAV10_G = "imagenav_eval_10repeats_unguided.json", "imagenav_eval_10rep
 NAV10_ORDER = ("expert", "vint", "nomad", "nomad+fpg", "full")
 NAV_CONTACTS = {"vint": "imagenav_contacts_vint.json", "nomad": "imagenav_contacts_nomad.json"}
 NAV10_ABL = "imagenav_ablation_10repeats.json"  # the ablation rows on the 10-repeat table's episodes
+NAV10_TG = "imagenav_eval_10repeats_tg.json"  # the guidance without projection, the same episodes
 NAV_LOC = {"learned": "imagenav_localisation_learned_v5.json", "oracle": "imagenav_localisation_oracle_v5.json"}
 NAV10_ABL_PAIRS = (("nomad+blend", "nomad"), ("nomad+randblend", "nomad"), ("nomad+blend", "nomad+randblend"),
                    ("full", "nomad+fpg+randblend"), ("nomad+fpg+randblend", "nomad+fpg"))
 #: which 10-repeat JSON holds each row
 NAV10_ROW = {"nomad": NAV10_U, "vint": NAV10_U, "expert": NAV10_G, "nomad+fpg": NAV10_G, "full": NAV10_G,
-             "nomad+blend": NAV10_ABL, "nomad+randblend": NAV10_ABL, "nomad+fpg+randblend": NAV10_ABL}
+             "nomad+blend": NAV10_ABL, "nomad+randblend": NAV10_ABL, "nomad+fpg+randblend": NAV10_ABL,
+             "nomad+tg": NAV10_TG}
 
 
 def _nav10_episodes(rows: dict, method: str) -> list[tuple[bool, float, float]]:
@@ -584,6 +586,8 @@ NUMBERS: list[Num] = [
               table=NAV10_G, second_table=NAV10_U),
     _nav_pair(README, "−0.38 [−0.63, −0.13]", "nomad+fpg", "nomad", "collisions", "success and {} collisions per",
               table=NAV10_G, second_table=NAV10_U),
+    _nav_pair(README, "+0.01 [−0.25, +0.26]", "nomad+fpg", "nomad+tg", "collisions", "(FPG-OPS − TG: {})",
+              table=NAV10_G, second_table=NAV10_TG),
     Num(README, "56.3%", NAV10_U, _nav("nomad", "success"), pct(1), "({} / 0.86\n  unguided)"),
     Num(README, "0.86", NAV10_U, _nav("nomad", "collisions"), f2, "(56.3% / {}\n  unguided)"),
     _nav_pair(README, "[−0.01, +0.15]", "nomad+fpg", "nomad", "success", "intervals reach zero ({} and",
@@ -1923,6 +1927,29 @@ NAV5L_NUMBERS: list[Num] = [
     Num(PI, "0.25", VINT_CHOICE_V3, "rows/2/collisions", f2, "ViNT-style 0.750 / {}, NoMaD-style"),
     Num(PI, "0.646", NAV_SPACING_CHOICE, "rows/1/success_rate", f3, "NoMaD-style {} / 0.46 on these"),
     Num(PI, "0.46", NAV_SPACING_CHOICE, "rows/1/collisions", f2, "NoMaD-style 0.646 / {} on these"),
+    # ---- the 10-repeat nomad+tg row: what the projection adds
+    Num(IN_NOW, "0.5", NAV10_TG, "settings/gamma", fx("g"), "paper-literal step (γ = {}) and no projection"),
+    Num(IN_NOW, "190", NAV10_TG, "methods/nomad+tg/overall/n", d, "projection, on the same\n{} episodes"),
+    Num(IN_NOW, "19", NAV10_TG, "methods", f0, "run once ({} minutes):", derive=_rows_minutes),
+    _nav10_pair("+0.01", "nomad+fpg", "nomad+tg", "collisions", "mean", "is {} collisions per episode ("),
+    _nav10_pair("[−0.25, +0.26]", "nomad+fpg", "nomad+tg", "collisions", "episode", "per episode ({}); both"),
+    Num(IN_NOW, "0.39", NAV10_TG, "methods/nomad+tg/by_route/open-0-0/collisions/0", f2,
+        "both rows remove about {} of", derive=lambda _, t, u, g: -_paired(t["nomad+tg"], u["nomad"], "collisions")[0],
+        more=(f"{NAV10_TG}:methods", f"{NAV10_U}:methods", f"{NAV10_G}:methods")),
+    Num(IN_NOW, "0.86", NAV10_U, _nav("nomad", "collisions"), f2, "the unguided row's {}."),
+    _nav10_pair("+0.06", "nomad+fpg", "nomad+tg", "success", "mean", "shorter.** Success {} ([",
+                episode="open-0-1/0"),
+    _nav10_pair("[−0.02, +0.13]", "nomad+fpg", "nomad+tg", "success", "episode", "Success +0.06 ({}, per route",
+                episode="open-2-1/0"),
+    _nav10_pair("[−0.01, +0.13]", "nomad+fpg", "nomad+tg", "success", "route", "+0.13], per route {}) and SPL",
+                episode="open-2-1/0"),
+    _nav10_pair("+0.07", "nomad+fpg", "nomad+tg", "spl", "mean", "and SPL {}\n  (per episode"),
+    _nav10_pair("[−0.00, +0.15]", "nomad+fpg", "nomad+tg", "spl", "episode", "(per episode {}, per route"),
+    _nav10_pair("[+0.00, +0.15]", "nomad+fpg", "nomad+tg", "spl", "route", "per route {}; `fpg-gym"),
+    Num(IN_NOW, "13.31", NAV10_TG, "methods/nomad+tg/overall/path_length_successful/mean", f2,
+        "detours more ({} m against 12.58 m"),
+    Num(IN_NOW, "12.58", NAV10_G, "methods/nomad+fpg/overall/path_length_successful/mean", f2,
+        "(13.31 m against {} m on successes)"),
     # ---- the 10-repeat failures: counted from the table, replayed by tools/trace_imagenav_contacts.py
     # (the first input is an episode whose change the count must show: the perturbation test changes it)
     *[Num(IN_NOW, text, NAV10_U, f"methods/{m}/by_route/{episode}", fmt, context,
@@ -3304,6 +3331,10 @@ TABLES: list[Table] = [
           "methods/vint/by_group/indoor/spl/mean"),
     Table(IN_NOW, bound(imagenav_paired, NAV10_U, NAV10_G, NAV_TABLE_PAIRS, True), NAV10_U,
           "methods/nomad/by_route/indoor-4-1/collisions/3"),
+    Table(IN_NOW, bound(imagenav_overall, NAV10_TG), NAV10_TG, "methods/nomad+tg/overall/spl/ci/1"),
+    Table(IN_NOW, bound(imagenav_paired, (NAV10_U, NAV10_G), NAV10_TG,
+                        (("nomad+fpg", "nomad+tg"), ("nomad+tg", "nomad")), True), NAV10_TG,
+          "methods/nomad+tg/by_route/indoor-4-1/collisions/3"),
     Table(IN_NOW, bound(imagenav_overall, NAV10_ABL), NAV10_ABL, "methods/nomad+randblend/overall/collisions/ci/1"),
     Table(IN_NOW, bound(imagenav_groups, NAV10_ABL), NAV10_ABL, "methods/nomad+blend/by_group/indoor/spl/mean"),
     Table(IN_NOW, bound(imagenav_paired, (NAV10_U, NAV10_G), NAV10_ABL, NAV10_ABL_PAIRS, True), NAV10_ABL,
