@@ -3563,6 +3563,33 @@ def test_each_number_catches_a_changed_value(num: Num) -> None:
     assert num.problems(results), f"changing {json_name}:{path} went unnoticed by {num.page}'s {num.written!r}"
 
 
+def test_imagenav_uncertainty_aurocs_recompute_from_the_saved_scores() -> None:
+    """The TFDS study's JSON keeps every decision's score: its AUROCs and their route-bootstrap intervals come
+    out of them again."""
+    import numpy as np
+
+    from fpg_gym.tasks.imagenav.study import AUROC_BOOTSTRAP, mann_whitney_auroc, route_bootstrap_auroc
+
+    t = load_results()[UNC_NOW]
+    eps = t["episodes"]
+    kinds = t["settings"]["perturbations"]
+    assert t["auroc_ci_method"] == f"percentile bootstrap over routes, {AUROC_BOOTSTRAP} resamples"
+
+    def scores(kind_set: Sequence[str], route: str | None = None, nominal: bool = False) -> np.ndarray:
+        picked = [np.asarray(e["log_tfds"]) if nominal else np.asarray(e["log_tfds"])[e["perturbed"]]
+                  for e in eps if e["perturbation"] in kind_set and route in (None, e["route"])]
+        return np.concatenate(picked)
+
+    routes = t["settings"]["routes"]
+    negatives = {r: scores(["none"], r, nominal=True) for r in routes}
+    for kind in (*kinds, "pooled"):
+        kind_set = kinds if kind == "pooled" else [kind]
+        point = mann_whitney_auroc(scores(kind_set), scores(["none"], nominal=True))
+        assert point == pytest.approx(t["auroc"][kind], abs=1e-12)
+        ci = route_bootstrap_auroc({r: scores(kind_set, r) for r in routes}, negatives, seed=t["settings"]["seed"])
+        assert ci == pytest.approx(t["auroc_ci"][kind], abs=1e-12)
+
+
 def test_imagenav_contact_replays_are_the_tables_failures() -> None:
     """The contact traces replay failed episodes of the 10-repeat table with its checkpoints (each replay equal to
     the table's episode); the ViNT-style baseline's are blocked on every step after the first contact and do not

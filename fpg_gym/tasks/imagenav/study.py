@@ -12,14 +12,15 @@ the agent sees during a window of steps (:class:`PerturbedObservations`):
 * ``"occlusion"``: a grey square covering ``occlusion_frac`` of the image, at a random place per step;
 * ``"wrong_goal"``: the subgoal image replaced by a node image of another route.
 
-The score of a decision is ``log`` of the mean TFDS over the K candidates. AUROC (scikit-learn) separates the
-decisions inside perturbation windows (positives) from all decisions of the nominal episodes (negatives), per
-perturbation and pooled. Its 95 % interval (``auroc_ci``, :func:`route_bootstrap_auroc`) is a percentile
-bootstrap over routes: the decisions of one route's episodes share its images and are far from independent, so
-the routes, not the decisions, are resampled (with replacement, ``AUROC_BOOTSTRAP`` times, a fixed seed), each
-drawn route bringing its nominal decisions and its perturbed ones. The JSON keeps every episode's per-decision
-scores and perturbation flags, so the AUROCs and their intervals can be recomputed from it. Localisation uses the
-env's oracle subgoal, so a wrong goal image is the agent's input only, not the localiser's.
+The score of a decision is ``log`` of the mean TFDS over the K candidates. AUROC (:func:`mann_whitney_auroc`, equal
+to scikit-learn's ``roc_auc_score``) separates the decisions inside perturbation windows (positives) from all
+decisions of the nominal episodes (negatives), per perturbation and pooled. Its 95 % interval (``auroc_ci``,
+:func:`route_bootstrap_auroc`) is a percentile bootstrap over routes: the decisions of one route's episodes share
+its images and are far from independent, so the routes, not the decisions, are resampled (with replacement,
+``AUROC_BOOTSTRAP`` times, a fixed seed), each drawn route bringing its nominal decisions and its perturbed ones.
+The JSON keeps every episode's per-decision scores and perturbation flags, so the AUROCs and their intervals can be
+recomputed from it. Localisation uses the env's oracle subgoal, so a wrong goal image is the agent's input only, not
+the localiser's.
 """
 
 from __future__ import annotations
@@ -218,8 +219,6 @@ def _study_agent(policy: Any, settings: UncertaintySettings):
 def run_uncertainty_study(settings: UncertaintySettings, policy: Any = None, progress: bool = True
                           ) -> tuple[dict[str, Any], list[EpisodeTrace]]:
     """Trace nominal and perturbed episodes; returns the JSON summary (AUROCs) and the traces."""
-    from sklearn.metrics import roc_auc_score
-
     from fpg_gym.policies import load_policy
     from fpg_gym.tasks.imagenav.protocol import route_topomaps
 
@@ -245,8 +244,8 @@ def run_uncertainty_study(settings: UncertaintySettings, policy: Any = None, pro
     for kind in settings.perturbations:
         positives = np.concatenate([t.log_tfds[t.perturbed] for t in traces if t.perturbation == kind])
         pooled.append(positives)
-        auroc[kind] = _auroc(roc_auc_score, positives, negatives)
-    auroc["pooled"] = _auroc(roc_auc_score, np.concatenate(pooled), negatives) if pooled else None
+        auroc[kind] = _auroc(positives, negatives)
+    auroc["pooled"] = _auroc(np.concatenate(pooled), negatives) if pooled else None
     by_route_negatives = {r: np.concatenate([t.log_tfds for t in traces if t.route == r and t.perturbation == "none"])
                           for r in routes}
     auroc_ci: dict[str, list[float] | None] = {}
@@ -318,11 +317,8 @@ def route_bootstrap_auroc(positives: Mapping[str, np.ndarray], negatives: Mappin
     return [float(lo), float(hi)]
 
 
-def _auroc(score_fn, positives: np.ndarray, negatives: np.ndarray) -> float | None:
-    if positives.size == 0 or negatives.size == 0:
-        return None
-    labels = np.concatenate([np.ones(positives.size), np.zeros(negatives.size)])
-    return float(score_fn(labels, np.concatenate([positives, negatives])))
+def _auroc(positives: np.ndarray, negatives: np.ndarray) -> float | None:
+    return None if positives.size == 0 or negatives.size == 0 else mann_whitney_auroc(positives, negatives)
 
 
 def plot_uncertainty(traces: Sequence[EpisodeTrace], path: str | Path, route: str | None = None) -> Path:
