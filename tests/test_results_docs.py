@@ -386,12 +386,12 @@ FN_HEAD = "| NoMaD-sized (random) | `builtin:pusht` | `builtin:maze2d` | `builti
 
 def _paired(first: dict, second: dict, key: str) -> tuple[float, float, float]:
     """Mean and 95% Student-t interval of the per-episode differences ``first - second`` of two ImageNav rows
-    (``eval imagenav`` rows run on the same episodes)."""
-    from fpg_gym.core.stats import t_interval
+    (``eval imagenav`` rows run on the same episodes; :func:`fpg_gym.evaluation.paired.paired_difference`,
+    which tests/evaluation/test_paired.py checks against a direct computation)."""
+    from fpg_gym.evaluation.paired import paired_difference
 
-    diff = [a - b for a, b in zip(_nav_episodes(first, key), _nav_episodes(second, key), strict=True)]
-    lo, hi = t_interval(diff)
-    return sum(diff) / len(diff), lo, hi
+    pd = paired_difference(first["by_route"], second["by_route"], key, by="episode")
+    return pd.mean, *pd.ci
 
 
 def _paired_text(v: tuple[float, float, float]) -> str:
@@ -2892,21 +2892,15 @@ def imagenav_choice_v6(r: Results) -> list[Block]:
 def imagenav_spacing_paired(r: Results) -> list[Block]:
     """docs/imagenav_results.md: each diffusion row with trailing spacing against the same row with leading spacing,
     paired over the suite's episodes (the same seeds)."""
-    from fpg_gym.core.stats import t_interval
-
     now = {**r[NAV_NOW]["methods"], **r[NAV_ABL_NOW]["methods"]}
     before = {**r[NAV5L_EVAL]["methods"], **r[NAV5L_ABL]["methods"]}
     assert r[NAV_NOW]["seeds"] == r[NAV5L_EVAL]["seeds"] == r[NAV_ABL_NOW]["seeds"] == r[NAV5L_ABL]["seeds"]
-    sign = minus("+.2f")
     lines = ["| row | leading: SR / collisions | trailing: SR / collisions | success difference [95% CI] "
              "| collisions / episode difference [95% CI] |", "|---" * 5 + "|"]
     for method in (m for m in now if m not in ("expert", "vint")):
         cells = []
         for key in ("success", "collisions"):
-            diff = [a - b for a, b in zip(_nav_episodes(now[method], key), _nav_episodes(before[method], key),
-                                          strict=True)]
-            lo, hi = t_interval(diff)
-            cells.append(f"{sign(sum(diff) / len(diff))} [{sign(lo)}, {sign(hi)}]")
+            cells.append(_paired_text(_paired(now[method], before[method], key)))
         old, new = before[method]["overall"], now[method]["overall"]
         lines.append(f"| {method} | {old['success']['mean']:.2f} / {old['collisions']['mean']:.2f} "
                      f"| {new['success']['mean']:.2f} / {new['collisions']['mean']:.2f} | " + " | ".join(cells) + " |")
@@ -2924,7 +2918,6 @@ def imagenav_paired(r: Results, table: str | tuple[str, ...], ablation: str, pai
     ``ablation`` may be the table itself, ``table`` several runs of the same episodes. ``by_route``: the table
     with both intervals, per episode and per route (the route as the cluster,
     :func:`fpg_gym.evaluation.paired.paired_difference`)."""
-    from fpg_gym.core.stats import t_interval
     from fpg_gym.evaluation.paired import paired_difference
 
     names = (table,) if isinstance(table, str) else table
@@ -2940,15 +2933,12 @@ def imagenav_paired(r: Results, table: str | tuple[str, ...], ablation: str, pai
     for first, second in pairs:
         cells = []
         for key in ("success", "collisions"):
-            diff = [a - b for a, b in zip(_nav_episodes(rows[first], key), _nav_episodes(rows[second], key),
-                                          strict=True)]
-            lo, hi = t_interval(diff)
-            mean = sign(sum(diff) / len(diff))
+            episode = _paired(rows[first], rows[second], key)
             if by_route:
                 rlo, rhi = paired_difference(rows[first]["by_route"], rows[second]["by_route"], key).ci
-                cells += [mean, f"[{sign(lo)}, {sign(hi)}]", f"[{sign(rlo)}, {sign(rhi)}]"]
+                cells += [sign(episode[0]), f"[{sign(episode[1])}, {sign(episode[2])}]", f"[{sign(rlo)}, {sign(rhi)}]"]
             else:
-                cells.append(f"{mean} [{sign(lo)}, {sign(hi)}]")
+                cells.append(_paired_text(episode))
         lines.append(f"| `{first}` − `{second}` | " + " | ".join(cells) + " |")
     return [lines]
 
