@@ -1,12 +1,12 @@
 """The ``fpg-gym`` command line: ``demo``, ``bench``, ``collect``, ``train``, ``eval``, ``study``, ``train-sb3``,
-``plot``, ``compare``.
+``plot``, ``compare``, ``join``.
 
 One module per command group (:mod:`~fpg_gym.cli.demo`, :mod:`~fpg_gym.cli.bench`,
 :mod:`~fpg_gym.cli.collect`, :mod:`~fpg_gym.cli.train`, :mod:`~fpg_gym.cli.eval`,
 :mod:`~fpg_gym.cli.study`, :mod:`~fpg_gym.cli.train_sb3`, :mod:`~fpg_gym.cli.plot`,
-:mod:`~fpg_gym.cli.compare`), each with ``add_parser(subparsers)``; the defaults come from the torch-free
-settings dataclasses, and every command imports what it needs when it runs, so ``fpg-gym --help`` loads
-neither torch nor a task's simulation.
+:mod:`~fpg_gym.cli.compare`, :mod:`~fpg_gym.cli.join`), each with ``add_parser(subparsers)``; the defaults
+come from the torch-free settings dataclasses, and every command imports what it needs when it runs, so
+``fpg-gym --help`` loads neither torch nor a task's simulation.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import argparse
 import logging
 import sys
 
-from fpg_gym.cli import bench, collect, compare, demo, plot, study, train, train_sb3
+from fpg_gym.cli import bench, collect, compare, demo, join, plot, study, train, train_sb3
 from fpg_gym.cli import eval as eval_cmd
 
 __all__ = ["build_parser", "main"]
@@ -33,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true")
     parser.add_argument("--debug", action="store_true", help="show the full traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
-    for group in (demo, bench, collect, train, eval_cmd, study, train_sb3, plot, compare):
+    for group in (demo, bench, collect, train, eval_cmd, study, train_sb3, plot, compare, join):
         group.add_parser(sub)
     return parser
 

@@ -56,6 +56,7 @@ __all__ = [
     "TopomapLibraryAgent",
     "format_imagenav_table",
     "imagenav_agent",
+    "join_imagenav_tables",
     "plot_imagenav_bars",
     "recorded_settings",
     "route_topomaps",
@@ -221,6 +222,91 @@ def _row(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
     return out
 
 
+#: the per-episode metrics a table keeps under each row's ``by_route``
+EPISODE_METRICS = ("success", "collisions", "spl", "path_length")
+
+
+def _method_row(by_route: Mapping[str, Sequence[EpisodeRecord]]) -> dict[str, Any]:
+    """A table row's aggregates (overall, per route group, per scene) and its per-episode values by route."""
+    from fpg_gym.tasks.imagenav.routes import get_route
+
+    records = [r for recs in by_route.values() for r in recs]
+    by_scene: dict[str, list[EpisodeRecord]] = {}
+    for route, recs in by_route.items():
+        by_scene.setdefault(get_route(route).scene_id, []).extend(recs)
+    return {
+        "overall": _row(records),
+        "by_group": {group: _row([r for route, recs in by_route.items() if route.startswith(group + "-")
+                                  for r in recs])
+                     for group in ("open", "indoor") if any(route.startswith(group + "-") for route in by_route)},
+        "by_scene": {scene: _row(recs) for scene, recs in sorted(by_scene.items())},
+        "by_route": {route: {"success": [bool(r.metrics["success"]) for r in recs],
+                             **{m: [r.metrics[m] for r in recs] for m in EPISODE_METRICS if m != "success"}}
+                     for route, recs in by_route.items()},
+    }
+
+
+def join_imagenav_tables(tables: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """One ``eval imagenav`` table from runs of the same rows and settings on consecutive repeats.
+
+    Run ``i + 1`` must start where run ``i`` ends (``--seed-start`` = the previous run's seed start plus its
+    repeats), so the joined table holds repeats ``0 .. sum(repeats) - 1`` of every route, the episodes a single
+    run with the first run's seed start and the total repeats runs (episode ``j`` of route ``r`` has seed
+    ``seed_start + 1000 r + j`` either way). The aggregates are recomputed from the per-episode values; the wall
+    times and env steps are summed; ``joined_from`` records each run's seed range. Anything else differing
+    (routes, rows, checkpoints, sampler settings) is a ``ValueError`` naming it.
+    """
+    tables = list(tables)
+    if len(tables) < 2:
+        raise ValueError(f"expected at least two tables to join, got {len(tables)}")
+    for i, table in enumerate(tables):
+        if not isinstance(table, Mapping) or not isinstance(table.get("methods"), Mapping) or "settings" not in table:
+            raise ValueError(f"table {i} is not an 'fpg-gym eval imagenav' table (no 'settings' / 'methods')")
+    first = tables[0]
+    ignore = {"seed_start", "repeats"}
+    for i, table in enumerate(tables[1:], start=1):
+        for key in ("env_id", "route_suite", "routes"):
+            if table.get(key) != first.get(key):
+                raise ValueError(f"table {i} differs from table 0 in {key}: {table.get(key)} vs {first.get(key)}")
+        if set(table["methods"]) != set(first["methods"]):
+            raise ValueError(f"table {i} holds rows {sorted(table['methods'])}, table 0 {sorted(first['methods'])}")
+        differ = sorted(k for k in set(table["settings"]) | set(first["settings"]) if k not in ignore
+                        and table["settings"].get(k) != first["settings"].get(k))
+        if differ:
+            raise ValueError(f"table {i} was run with other settings than table 0: {', '.join(differ)}")
+        previous = tables[i - 1]["settings"]
+        expected = previous["seed_start"] + previous["repeats"]
+        if table["settings"]["seed_start"] != expected:
+            raise ValueError(f"table {i} starts at seed_start {table['settings']['seed_start']}; joining needs the "
+                             f"repeats to follow on, seed_start {expected}")
+    repeats = sum(t["settings"]["repeats"] for t in tables)
+    if repeats > 1000:
+        raise ValueError(f"at most 1000 repeats per route fit the seed scheme, got {repeats}")
+    rows: dict[str, Any] = {}
+    for method in first["methods"]:
+        by_route: dict[str, list[EpisodeRecord]] = {}
+        for table in tables:
+            seed_start = table["settings"]["seed_start"]
+            for r, route in enumerate(table["routes"]):
+                values = table["methods"][method]["by_route"][route]
+                for j in range(len(values["success"])):
+                    metrics = {m: values[m][j] for m in EPISODE_METRICS}
+                    by_route.setdefault(route, []).append(
+                        EpisodeRecord(len(by_route.get(route, ())), seed_start + 1000 * r + j, float("nan"), 0,
+                                      False, False, metrics))
+        rows[method] = {**_method_row({route: by_route[route] for route in first["routes"]}),
+                        "wall_time_s": sum(t["methods"][method]["wall_time_s"] for t in tables),
+                        "env_steps": sum(t["methods"][method]["env_steps"] for t in tables)}
+    settings = {**first["settings"], "repeats": repeats}
+    seeds = [first["seeds"][0], first["settings"]["seed_start"] + 1000 * (len(first["routes"]) - 1) + repeats - 1]
+    return {
+        "env_id": first["env_id"], "route_suite": first["route_suite"], "routes": first["routes"], "repeats": repeats,
+        "checkpoint_sha256": first["checkpoint_sha256"], "seeds": seeds, "settings": settings, "methods": rows,
+        "joined_from": [{"seed_start": t["settings"]["seed_start"], "repeats": t["settings"]["repeats"],
+                         "seeds": t["seeds"]} for t in tables],
+    }
+
+
 def _load_policies(settings: ImageNavEvalSettings) -> dict[str, Any]:
     from fpg_gym.policies import load_policy
 
@@ -260,7 +346,7 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
     from fpg_gym.evaluation.runner import evaluate
     from fpg_gym.evaluation.workers import worker_pool
     from fpg_gym.tasks.imagenav.robot import Camera
-    from fpg_gym.tasks.imagenav.routes import get_route, list_routes
+    from fpg_gym.tasks.imagenav.routes import list_routes
 
     policies = dict(policies) if policies is not None else _load_policies(settings)
     routes = settings.route_ids()
@@ -270,7 +356,6 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
     options = RouteOptions(route_of_seed)
     topomaps = route_topomaps(routes) if settings.localization == "learned" else None
     env_kwargs = {"max_episode_steps": settings.max_episode_steps}
-    scene_of_route = {route: get_route(route).scene_id for route in routes}
     rows: dict[str, Any] = {}
     resumed = [method for method in settings.methods if journal is not None and method in journal]
     with worker_pool(settings.backend, settings.workers, settings.num_envs) as pool:
@@ -285,27 +370,11 @@ def run_imagenav_eval(settings: ImageNavEvalSettings, policies: Mapping[str, Any
             result = evaluate(agent, ENV_ID, seeds=seeds, num_envs=settings.num_envs, env_kwargs=row_kwargs,
                               reset_options=options, progress=progress, agent_name=method,
                               backend=settings.backend, pool=pool)
-            by_scene: dict[str, list[EpisodeRecord]] = {}
             by_route: dict[str, list[EpisodeRecord]] = {}
             for record in result.episodes:
-                route = route_of_seed[record.seed]
-                by_route.setdefault(route, []).append(record)
-                by_scene.setdefault(scene_of_route[route], []).append(record)
-            rows[method] = {
-                "overall": _row(result.episodes),
-                "by_group": {group: _row([r for r in result.episodes
-                                          if route_of_seed[r.seed].startswith(group + "-")])
-                             for group in ("open", "indoor")
-                             if any(route.startswith(group + "-") for route in routes)},
-                "by_scene": {scene: _row(recs) for scene, recs in sorted(by_scene.items())},
-                "by_route": {route: {"success": [bool(r.metrics["success"]) for r in recs],
-                                     "collisions": [r.metrics["collisions"] for r in recs],
-                                     "spl": [r.metrics["spl"] for r in recs],
-                                     "path_length": [r.metrics["path_length"] for r in recs]}
-                             for route, recs in by_route.items()},
-                "wall_time_s": time.perf_counter() - start,
-                "env_steps": result.env_steps,
-            }
+                by_route.setdefault(route_of_seed[record.seed], []).append(record)
+            rows[method] = {**_method_row(by_route), "wall_time_s": time.perf_counter() - start,
+                            "env_steps": result.env_steps}
             if journal is not None:
                 journal.add(method, rows[method])
             if video is not None:
