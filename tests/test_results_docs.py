@@ -24,6 +24,7 @@ import copy
 import functools
 import hashlib
 import json
+import statistics
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -300,6 +301,7 @@ NAV_NOW = "imagenav_eval.json"  # the ImageNav table
 NAV_ABL_NOW = "imagenav_ablation.json"  # the ablation rows, the same episodes as the table's
 UNC_NOW = "imagenav_uncertainty.json"  # the TFDS study
 UNC_PREV = "imagenav_uncertainty_previous_run.json"  # its previous run (same settings, an earlier machine)
+UNC_ALL = "imagenav_uncertainty_all_routes.json"  # the same settings on all 19 routes, with the candidate-spread score
 NAVLAT_EXACT = "bench_latency_imagenav_exact.json"  # the exact-normal row beside three of the table's
 NAV_SPACING_CHOICE = "imagenav_sampler_choice_v5.json"  # leading vs trailing on the validation routes
 NAV_DIAG_SPACING = "imagenav_diagnosis_v5_spacing.json"  # offline errors of the three samplers
@@ -320,6 +322,9 @@ NAV10_ORDER = ("expert", "vint", "nomad", "nomad+fpg", "full")
 NAV_CONTACTS = {"vint": "imagenav_contacts_vint.json", "nomad": "imagenav_contacts_nomad.json"}
 NAV10_ABL = "imagenav_ablation_10repeats.json"  # the ablation rows on the 10-repeat table's episodes
 NAV10_TG = "imagenav_eval_10repeats_tg.json"  # the guidance without projection, the same episodes
+NAV_EXACT = "imagenav_eval_fpg_exact.json"  # the exact-normal row at 3 repeats: the 10-repeat rows' first 3 episodes
+NAV_VCHECK = "imagenav_eval_vint_machine_check.json"  # vint re-run at 3 repeats beside it: the machine reproduces
+NAV_EXACT_PAIRS = (("nomad+fpg-exact", "nomad+fpg"), ("nomad+fpg-exact", "nomad+tg"), ("nomad+fpg-exact", "nomad"))
 NAV_LOC = {"learned": "imagenav_localisation_learned_v5.json", "oracle": "imagenav_localisation_oracle_v5.json"}
 NAV10_ABL_PAIRS = (("nomad+blend", "nomad"), ("nomad+randblend", "nomad"), ("nomad+blend", "nomad+randblend"),
                    ("full", "nomad+fpg+randblend"), ("nomad+fpg+randblend", "nomad+fpg"))
@@ -440,6 +445,51 @@ def _nav10_pair(text: str, first: str, second: str, key: str, kind: str, context
     ``kind`` is ``"mean"``, ``"episode"`` (the per-episode interval) or ``"route"`` (the per-route one)."""
     return _nav_pair(IN_NOW, text, first, second, key, context, table=NAV10_ROW[first], second_table=NAV10_ROW[second],
                      mean_only=kind == "mean", ci_only=kind == "episode", by_route=kind == "route", episode=episode)
+
+
+def _first3(rows: dict, method: str, key: str) -> float:
+    """The mean of ``key`` over the first 3 repeats of every route of a row (the exact-normal row's episodes)."""
+    from fpg_gym.evaluation.paired import first_repeats
+
+    by_route = first_repeats(rows[method]["by_route"], 3)
+    return statistics.fmean(float(v) for route in by_route.values() for v in route[key])
+
+
+def _exact_pair(text: str, second: str, key: str, kind: str, context: str, episode: str = "open-0-0/0",
+                page: str = IN_NOW) -> Num:
+    """``nomad+fpg-exact - second`` over its 57 episodes (the first 3 repeats of the 10-repeat row ``second``):
+    ``kind`` is ``"mean"``, ``"episode"`` or ``"route"`` (the interval alone, ``[lo, hi]``), or ``"both"``
+    (the mean and the per-episode interval)."""
+    from fpg_gym.evaluation.paired import first_repeats, paired_difference
+
+    sign = minus("+.2f")
+    route, repeat = episode.split("/")
+
+    def derive(_, exact: dict, other: dict) -> Any:
+        pd = paired_difference(exact["nomad+fpg-exact"]["by_route"], first_repeats(other[second]["by_route"], 3),
+                               key, by="route" if kind == "route" else "episode")
+        return pd.mean if kind == "mean" else (pd.mean, *pd.ci) if kind == "both" else pd.ci
+
+    fmt = sign if kind == "mean" else _paired_text if kind == "both" else (lambda ci: f"[{sign(ci[0])}, {sign(ci[1])}]")
+    return Num(page, text, NAV_EXACT, f"methods/nomad+fpg-exact/by_route/{route}/{key}/{repeat}", fmt, context,
+               derive=derive, more=(f"{NAV_EXACT}:methods", f"{NAV10_ROW[second]}:methods"))
+
+
+def _same_episodes(_, check: dict, table: dict) -> int:
+    """How many of the check run's vint episodes equal the 10-repeat row's first 3 repeats in success, collisions
+    and path length."""
+    from fpg_gym.evaluation.paired import first_repeats
+
+    first = first_repeats(table["vint"]["by_route"], 3)
+    return sum(all(check["vint"]["by_route"][r][k][j] == first[r][k][j] for k in ("success", "collisions",
+                                                                                    "path_length"))
+               for r in first for j in range(3))
+
+
+def _spearman(a: Sequence[float], b: Sequence[float]) -> float:
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(a, b).statistic)
 
 
 def _capped(row: dict) -> tuple[int, int, int, int]:
@@ -610,7 +660,20 @@ NUMBERS: list[Num] = [
     Num(README, "0.26", NAV_NOW, _nav("vint", "collisions"), f2, "reaches 73.7% / {}: ahead of"),
     Num(README, "0.502", UNC_NOW, "auroc/pooled", f3, "no usable signal (pooled\n  AUROC {} ["),
     Num(README, "[0.40, 0.63]", UNC_NOW, "auroc_ci/pooled", lambda ci: f"[{ci[0]:.2f}, {ci[1]:.2f}]",
-        "AUROC 0.502 {})."),
+        "AUROC 0.502 {});"),
+    Num(README, "0.600", UNC_ALL, "auroc/occlusion", f3, "detects occlusion weakly ({} ["),
+    Num(README, "[0.53, 0.67]", UNC_ALL, "auroc_ci/occlusion", lambda ci: f"[{ci[0]:.2f}, {ci[1]:.2f}]",
+        "weakly (0.600 {}), and"),
+    Num(README, "0.591", UNC_ALL, "baseline_scores/candidate_spread/auroc/occlusion", f3, "does as well ({})."),
+    Num(README, "19", UNC_ALL, "settings/routes", d, "on all {} routes it detects", derive=len),
+    Num(README, "16.5", NAVLAT_EXACT, "rows", f1, "({}x the unguided decision on this CPU, so 3",
+        derive=lambda rows: lat(rows, "fpg-exact", 4) / lat(rows, "nomad", 4)),
+    Num(README, "0.21", NAV_EXACT, "methods/nomad+fpg-exact/overall/collisions/mean", f2, "collides least: {} per"),
+    Num(README, "0.61", NAV10_G, "methods/nomad+fpg/by_route/indoor-0-0/collisions/0", f2, "against {} with FPG-OPS",
+        derive=lambda _, ms: _first3(ms, "nomad+fpg", "collisions"), more=(f"{NAV10_G}:methods",)),
+    Num(README, "57", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "on the same {} episodes"),
+    _exact_pair("−0.40 [−0.82, +0.01]", "nomad+fpg", "collisions", "both", "episodes, {}: the paper's",
+                page=README, episode="indoor-0-0/0"),
     Num(README, "108", NAVLAT_NOW, "rows", f0, "The full method takes {} ms per decision",
         derive=lambda rows: lat(rows, "full", 4)),
     Num(IN18, "16.0", NAV18_ABL, "methods/nomad+fpg+randblend/overall/path_length_successful/mean", f1,
@@ -2163,6 +2226,30 @@ NAV_NOW_NUMBERS: list[Num] = [
     # ---- the TFDS uncertainty study
     Num(IN_NOW, "105", UNC_NOW, "n_perturbed_decisions/noise", d, "separates the {} decisions inside"),
     Num(IN_NOW, "589", UNC_NOW, "n_nominal_decisions", d, "windows\nfrom the {} decisions"),
+    # ---- the study on all 19 routes, and the candidate-spread baseline
+    Num(IN_NOW, "19", UNC_ALL, "settings/routes", d, "The study on all {} routes, with", derive=len),
+    Num(IN_NOW, "76", UNC_ALL, "episodes", d, "of the suite ({} episodes),", derive=len),
+    Num(IN_NOW, "8", UNC_ALL, "settings/num_candidates", d, "a decision's K = {} candidates"),
+    *[Num(IN_NOW, text, UNC_ALL, f"{base}auroc/{kind}", f3, context) for text, base, kind, context in [
+        ("0.600", "", "occlusion", "detects occlusion, weakly**: AUROC {} ["),
+        ("0.443", "", "noise", "it falls ({} ["), ("0.553", "", "wrong_goal", "is not separated ({} ["),
+        ("0.532", "", "pooled", "pooled, {} [0.47"),
+        ("0.444", "baseline_scores/candidate_spread/", "noise", "perturbation by perturbation ({}, 0.591"),
+        ("0.591", "baseline_scores/candidate_spread/", "occlusion", "(0.444, {}, 0.546;"),
+        ("0.546", "baseline_scores/candidate_spread/", "wrong_goal", "0.591, {}; pooled"),
+        ("0.527", "baseline_scores/candidate_spread/", "pooled", "pooled\n  {}), because")]],
+    *[Num(IN_NOW, text, UNC_ALL, f"auroc_ci/{kind}", lambda ci: f"[{ci[0]:.2f}, {ci[1]:.2f}]", context)
+      for text, kind, context in [("[0.53, 0.67]", "occlusion", "AUROC 0.600 {}, the first"),
+                                  ("[0.38, 0.51]", "noise", "(0.443 {}: noisier"),
+                                  ("[0.46, 0.65]", "wrong_goal", "(0.553 {}); pooled"),
+                                  ("[0.47, 0.59]", "pooled", "pooled, 0.532 {}.")]],
+    Num(IN_NOW, "8,042", UNC_ALL, "episodes", fx(","), "over all {} decisions of the 76",
+        derive=lambda eps: sum(len(e["log_tfds"]) for e in eps)),
+    Num(IN_NOW, "76", UNC_ALL, "episodes", d, "decisions of the {} episodes", derive=len),
+    Num(IN_NOW, "0.88", UNC_ALL, "episodes/0/candidate_spread", f2, "episodes is\n  {}.",
+        derive=lambda _, eps: _spearman([v for e in eps for v in e["log_tfds"]],
+                                        [v for e in eps for v in e["candidate_spread"]]),
+        more=(f"{UNC_ALL}:episodes",)),
     *[Num(IN_NOW, text, UNC_NOW, f"auroc/{kind}", f3, context) for text, kind, context in [
         ("0.564", "occlusion", "under occlusion (AUROC {} ["), ("0.453", "noise", "camera noise\n({} ["),
         ("0.488", "wrong_goal", "wrong goal image ({} ["), ("0.502", "pooled", "pooled, {}\n[")]],
@@ -2188,7 +2275,7 @@ NAV_NOW_NUMBERS: list[Num] = [
     Num(IN_NOW, "0.503", UNC, "auroc/occlusion", f3, "0.430, {} and 0.471."),
     Num(IN_NOW, "0.471", UNC, "auroc/wrong_goal", f3, "0.503 and {}. On 5"),
     # ---- latency of the exact Fisher normal
-    Num(IN_NOW, "5", NAVLAT_EXACT, "repeats", d, "and FPG-OPS, {} interleaved\nrounds"),
+    Num(IN_NOW, "5", NAVLAT_EXACT, "repeats", d, "and FPG-OPS, {} interleaved rounds"),
     Num(IN_NOW, "2", NAVLAT_EXACT, "torch_threads", d, "otherwise idle machine ({} torch threads)"),
     *[Num(IN_NOW, text, NAVLAT_EXACT, "rows", f1, context, derive=lambda rows, row=row, steps=steps: lat(
         rows, row, steps) / lat(rows, "nomad", steps))
@@ -2197,18 +2284,45 @@ NAV_NOW_NUMBERS: list[Num] = [
           ("16.5", "fpg-exact", 4, "and {}x at 4 steps"),
           ("7.5", "vjp-fisher", 10, "VJP-Fisher {}x and 6.4x"), ("6.4", "vjp-fisher", 4, "VJP-Fisher 7.5x and {}x,"),
           ("2.4", "fpg-ops", 10, "FPG-OPS {}x and 2.2x"), ("2.2", "fpg-ops", 4, "FPG-OPS 2.4x and {}x, in")]],
-    Num(IN_NOW, "622", NAVLAT_EXACT, "rows", f0, "At {} ms per decision and 175",
-        derive=lambda rows: lat(rows, "fpg-exact", 4)),
-    Num(IN_NOW, "175", NAV10_G, "methods/nomad+fpg/overall/n", f0, "decision and {}\ndecisions per episode",
-        derive=lambda n, ms: ms["nomad+fpg"]["env_steps"] / n, more=(f"{NAV10_G}:methods",)),
-    Num(IN_NOW, "57", NAV_NOW, "methods/nomad+fpg/overall/n", d, "the {} episodes of a 3-repeat row hold"),
-    Num(IN_NOW, "1.7", NAVLAT_EXACT, "rows", f1, "row hold {}\nhours of decisions",
-        derive=lambda rows, g, n: lat(rows, "fpg-exact", 4) / 1000 * g["nomad+fpg"]["env_steps"]
-        / g["nomad+fpg"]["overall"]["n"] * n["nomad+fpg"]["overall"]["n"] / 3600,
-        more=(f"{NAV10_G}:methods", f"{NAV_NOW}:methods")),
-    Num(IN_NOW, "4", NAV_NOW, "settings/num_candidates", d, "the evaluation row samples K = {})"),
-    Num(IN_NOW, "16.5", NAVLAT_EXACT, "rows", f1, "row was not run: {}x the unguided decision",
+    Num(IN_NOW, "16.5", NAVLAT_EXACT, "rows", f1, "ran at 3 repeats only ({}x the unguided decision",
         derive=lambda rows: lat(rows, "fpg-exact", 4) / lat(rows, "nomad", 4)),
+    # ---- the exact-normal row on the suite (3 repeats) and the machine check beside it
+    Num(IN_NOW, "3", NAV_EXACT, "settings/repeats", d, "So the row ran at {} repeats"),
+    Num(IN_NOW, "48", NAV_EXACT, "methods", f0, "alone on the machine ({} minutes):", derive=_rows_minutes),
+    Num(IN_NOW, "57", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "Its {} episodes are the first 3"),
+    Num(IN_NOW, "3", NAV_VCHECK, "repeats", d, "re-run at {} repeats just"),
+    Num(IN_NOW, "57", NAV_VCHECK, "methods/vint/by_route/open-0-0/success/0", d, "row in all {} episodes' success",
+        derive=_same_episodes, more=(f"{NAV_VCHECK}:methods", f"{NAV10_U}:methods")),
+    Num(IN_NOW, "0.21", NAV_EXACT, "methods/nomad+fpg-exact/overall/collisions/mean", f2,
+        "on these episodes**: {} per episode"),
+    *[Num(IN_NOW, text, NAV10_ROW[row], f"methods/{row}/by_route/indoor-0-0/{key}/0", fmt, context,
+          derive=lambda _, ms, row=row, key=key: _first3(ms, row, key), more=(f"{NAV10_ROW[row]}:methods",))
+      for text, row, key, fmt, context in [
+          ("0.61", "nomad+fpg", "collisions", f2, "against {} with\n  FPG-OPS' proxy"),
+          ("0.54", "nomad+tg", "collisions", f2, "proxy and {} without projection"),
+          ("0.667", "nomad+fpg", "success", f3, "(0.684, {}, 0.649)"),
+          ("0.649", "nomad+tg", "success", f3, "(0.684, 0.667, {})")]],
+    Num(IN_NOW, "0.684", NAV_EXACT, "methods/nomad+fpg-exact/overall/success/mean", f3, "success ({}, 0.667"),
+    _exact_pair("−0.40", "nomad+fpg", "collisions", "mean", "FPG-OPS ({}) and over", episode="indoor-0-0/0"),
+    _exact_pair("−0.33", "nomad+tg", "collisions", "mean", "unprojected guidance ({}) has", episode="indoor-0-0/0"),
+    Num(IN_NOW, "0.178", FN, "models/imagenav/cosines/ops (fpg-ops)/median", f3, "(median |cosine| {}\n  against"),
+    Num(IN_NOW, "0.182", FN, "models/imagenav/cosines/random direction/median", f3, "against {}, [fisher_normal"),
+    _exact_pair("+0.12", "nomad", "success", "mean", "the exact-normal row is {} success"),
+    _exact_pair("[+0.01, +0.24]", "nomad", "success", "episode", "(per episode {}, per route"),
+    _exact_pair("[−0.05, +0.29]", "nomad", "success", "route", "per route\n  {}) and", episode="indoor-0-0/1"),
+    _exact_pair("−0.49", "nomad", "collisions", "mean", "and {} collisions ([", episode="indoor-0-0/0"),
+    _exact_pair("[−0.90, −0.08]", "nomad", "collisions", "episode", "collisions ({} /", episode="indoor-0-0/0"),
+    _exact_pair("[−1.10, +0.12]", "nomad", "collisions", "route", "/ {}).", episode="indoor-0-0/0"),
+    Num(IN_NOW, "16.5", NAVLAT_EXACT, "rows", f1, "**At {}x the unguided decision on this CPU**",
+        derive=lambda rows: lat(rows, "fpg-exact", 4) / lat(rows, "nomad", 4)),
+    Num(IN_NOW, "622", NAVLAT_EXACT, "rows", f0, "CPU** ({} ms at K = 8",
+        derive=lambda rows: lat(rows, "fpg-exact", 4)),
+    Num(IN_NOW, "48", NAV_EXACT, "methods", f0, "closed loop: {} minutes for 57", derive=_rows_minutes),
+    Num(IN_NOW, "57", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "minutes for {} episodes, where"),
+    Num(IN_NOW, "190", NAV10_U, "methods/nomad/overall/n", d, "unguided row's {} took 12"),
+    Num(IN_NOW, "12", NAV10_U, "methods/nomad/wall_time_s", f0, "190 took {}. Settling", derive=lambda s: s / 60),
+    Num(IN_NOW, "2.6", NAV_EXACT, "methods/nomad+fpg-exact/wall_time_s", f1, "(about {} hours at this row's rate)",
+        derive=lambda s, n: s / n * 190 / 3600, more=(f"{NAV_EXACT}:methods/nomad+fpg-exact/overall/n",)),
     # ---- latency
     Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
     Num(IN_NOW, "4.8", NAVLAT_NOW, "encode_ms", f1, "Encoding\ntakes {} ms;"),
@@ -2913,16 +3027,21 @@ def _nav_episodes(row: dict, key: str) -> list[float]:
 
 
 def imagenav_paired(r: Results, table: str | tuple[str, ...], ablation: str, pairs: Sequence[tuple[str, str]],
-                    by_route: bool = False) -> list[Block]:
+                    by_route: bool = False, first: int | None = None) -> list[Block]:
     """Paired differences over the episodes an ImageNav table's rows and its ablation's rows share (same seeds);
     ``ablation`` may be the table itself, ``table`` several runs of the same episodes. ``by_route``: the table
     with both intervals, per episode and per route (the route as the cluster,
-    :func:`fpg_gym.evaluation.paired.paired_difference`)."""
-    from fpg_gym.evaluation.paired import paired_difference
+    :func:`fpg_gym.evaluation.paired.paired_difference`). ``first``: only the first that many repeats of every
+    route, in every run (runs with the same seed start, as ``fpg-gym compare --first-repeats``)."""
+    from fpg_gym.evaluation.paired import first_repeats, paired_difference
 
     names = (table,) if isinstance(table, str) else table
     rows = {k: v for name in (*names, ablation) for k, v in r[name]["methods"].items()}
-    assert all(r[name]["seeds"] == r[ablation]["seeds"] for name in names)
+    if first is None:
+        assert all(r[name]["seeds"] == r[ablation]["seeds"] for name in names)
+    else:
+        assert all(r[name]["seeds"][0] == r[ablation]["seeds"][0] for name in names)
+        rows = {k: {**v, "by_route": first_repeats(v["by_route"], first)} for k, v in rows.items()}
     sign = minus("+.2f")
     if by_route:
         lines = ["| rows | success difference | 95% CI, per episode | 95% CI, per route | collisions / episode "
@@ -2940,6 +3059,23 @@ def imagenav_paired(r: Results, table: str | tuple[str, ...], ablation: str, pai
             else:
                 cells.append(_paired_text(episode))
         lines.append(f"| `{first}` − `{second}` | " + " | ".join(cells) + " |")
+    return [lines]
+
+
+def imagenav_first_repeats(r: Results, rows: Sequence[tuple[str, str]], repeats: int) -> list[Block]:
+    """Rows of several ImageNav runs (``(json, row)``, the same seed start) on the first ``repeats`` episodes of
+    every route: the episodes a shorter run shares with them."""
+    from fpg_gym.evaluation.paired import first_repeats
+
+    lines = ["| row | run | success rate | collisions / episode | SPL | episodes |", "|---" * 6 + "|"]
+    for name, method in rows:
+        by_route = first_repeats(r[name]["methods"][method]["by_route"], repeats)
+        mean = {k: statistics.fmean(float(v) for route in by_route.values() for v in route[k])
+                for k in ("success", "collisions", "spl")}
+        n = sum(len(route["success"]) for route in by_route.values())
+        run = f"{r[name]['repeats']} repeats" + (f", first {repeats}" if r[name]["repeats"] != repeats else "")
+        cells = f"{mean['success']:.3f} | {mean['collisions']:.2f} | {mean['spl']:.3f}"
+        lines.append(f"| {method} | {run} | {cells} | {n} |")
     return [lines]
 
 
@@ -2970,18 +3106,27 @@ def imagenav_localisation(r: Results) -> list[Block]:
 
 
 def imagenav_uncertainty(r: Results, name: str = UNC) -> list[Block]:
-    """The TFDS study's table; with the route-bootstrap interval where the JSON has one (``auroc_ci``)."""
+    """The TFDS study's table; with the route-bootstrap interval where the JSON has one (``auroc_ci``), and the
+    candidate-spread baseline's columns where it has them (``baseline_scores``)."""
     t = r[name]
     ci = t.get("auroc_ci")
+    spread = t.get("baseline_scores", {}).get("candidate_spread")
 
-    def auroc(p: str) -> str:
-        return f"{t['auroc'][p]:.3f}" + (f" [{ci[p][0]:.2f}, {ci[p][1]:.2f}]" if ci else "")
+    def auroc(p: str, scores: dict = t) -> str:
+        c = scores.get("auroc_ci")
+        return f"{scores['auroc'][p]:.3f}" + (f" [{c[p][0]:.2f}, {c[p][1]:.2f}]" if c else "")
 
-    lines = ["| perturbation | mean log TFDS in the window | AUROC" + (" [95% CI] |" if ci else " |"), "|---|---|---|",
-             f"| none (all nominal decisions) | {t['mean_log_tfds']['none']:.2f} | – |"]
-    for p in t["settings"]["perturbations"]:
-        lines.append(f"| {p} | {t['mean_log_tfds'][p]:.2f} | {auroc(p)} |")
-    lines.append(f"| pooled | | {auroc('pooled')} |")
+    head = "| perturbation | mean log TFDS in the window | AUROC" + (" [95% CI] |" if ci else " |")
+    if spread:
+        head += " mean candidate spread in the window (m) | AUROC of the spread [95% CI] |"
+    lines = [head, "|---" * (5 if spread else 3) + "|"]
+    rows = [("none (all nominal decisions)", "none"), *((p, p) for p in t["settings"]["perturbations"])]
+    for label, p in rows:
+        line = f"| {label} | {t['mean_log_tfds'][p]:.2f} | {'–' if p == 'none' else auroc(p)} |"
+        if spread:
+            line += f" {spread['mean'][p]:.3f} | {'–' if p == 'none' else auroc(p, spread)} |"
+        lines.append(line)
+    lines.append(f"| pooled | | {auroc('pooled')} |" + (f" | {auroc('pooled', spread)} |" if spread else ""))
     return [lines]
 
 
@@ -3325,6 +3470,12 @@ TABLES: list[Table] = [
     Table(IN_NOW, bound(imagenav_paired, (NAV10_U, NAV10_G), NAV10_TG,
                         (("nomad+fpg", "nomad+tg"), ("nomad+tg", "nomad")), True), NAV10_TG,
           "methods/nomad+tg/by_route/indoor-4-1/collisions/3"),
+    Table(IN_NOW, bound(imagenav_overall, NAV_EXACT), NAV_EXACT, "methods/nomad+fpg-exact/overall/spl/ci/1"),
+    Table(IN_NOW, bound(imagenav_first_repeats, ((NAV10_U, "nomad"), (NAV10_TG, "nomad+tg"), (NAV10_G, "nomad+fpg"),
+                                                 (NAV_EXACT, "nomad+fpg-exact")), 3), NAV_EXACT,
+          "methods/nomad+fpg-exact/by_route/open-0-0/collisions/0"),
+    Table(IN_NOW, bound(imagenav_paired, (NAV10_U, NAV10_G, NAV10_TG), NAV_EXACT, NAV_EXACT_PAIRS, True, 3), NAV_EXACT,
+          "methods/nomad+fpg-exact/by_route/indoor-4-1/collisions/2"),
     Table(IN_NOW, bound(imagenav_overall, NAV10_ABL), NAV10_ABL, "methods/nomad+randblend/overall/collisions/ci/1"),
     Table(IN_NOW, bound(imagenav_groups, NAV10_ABL), NAV10_ABL, "methods/nomad+blend/by_group/indoor/spl/mean"),
     Table(IN_NOW, bound(imagenav_paired, (NAV10_U, NAV10_G), NAV10_ABL, NAV10_ABL_PAIRS, True), NAV10_ABL,
@@ -3338,6 +3489,7 @@ TABLES: list[Table] = [
     Table(PI, imagenav_choice_v6, NAV_CHOICE_V6, "rows/1/collisions"),
     Table(PI, imagenav_spacing_offline, NAV_DIAG_SPACING, "offline/held_out/diffusion DDIM-4 trailing/exec_err/mean"),
     Table(IN_NOW, bound(imagenav_uncertainty, UNC_NOW), UNC_NOW, "auroc/noise"),
+    Table(IN_NOW, bound(imagenav_uncertainty, UNC_ALL), UNC_ALL, "baseline_scores/candidate_spread/auroc/occlusion"),
     Table(IN_NOW, bound(imagenav_overall, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+randblend/overall/spl/ci/0"),
     Table(IN_NOW, bound(imagenav_groups, NAV_ABL_NOW), NAV_ABL_NOW, "methods/nomad+blend/by_group/open/spl/mean"),
     Table(IN_NOW, bound(imagenav_paired, NAV_NOW, NAV_ABL_NOW, NAV18_ABL_PAIRS), NAV_ABL_NOW,
@@ -3553,20 +3705,23 @@ def test_each_number_catches_a_changed_value(num: Num) -> None:
     assert num.problems(results), f"changing {json_name}:{path} went unnoticed by {num.page}'s {num.written!r}"
 
 
-def test_imagenav_uncertainty_aurocs_recompute_from_the_saved_scores() -> None:
-    """The TFDS study's JSON keeps every decision's score: its AUROCs and their route-bootstrap intervals come
-    out of them again."""
+@pytest.mark.parametrize(("name", "score"), [(UNC_NOW, "log_tfds"), (UNC_ALL, "log_tfds"),
+                                           (UNC_ALL, "candidate_spread")])
+def test_imagenav_uncertainty_aurocs_recompute_from_the_saved_scores(name: str, score: str) -> None:
+    """The TFDS study's JSON keeps every decision's scores (TFDS, and the candidate spread where it has the
+    baseline): its AUROCs and their route-bootstrap intervals come out of them again."""
     import numpy as np
 
     from fpg_gym.tasks.imagenav.study import AUROC_BOOTSTRAP, mann_whitney_auroc, route_bootstrap_auroc
 
-    t = load_results()[UNC_NOW]
+    t = load_results()[name]
     eps = t["episodes"]
     kinds = t["settings"]["perturbations"]
     assert t["auroc_ci_method"] == f"percentile bootstrap over routes, {AUROC_BOOTSTRAP} resamples"
+    saved = t if score == "log_tfds" else t["baseline_scores"][score]
 
     def scores(kind_set: Sequence[str], route: str | None = None, nominal: bool = False) -> np.ndarray:
-        picked = [np.asarray(e["log_tfds"]) if nominal else np.asarray(e["log_tfds"])[e["perturbed"]]
+        picked = [np.asarray(e[score]) if nominal else np.asarray(e[score])[e["perturbed"]]
                   for e in eps if e["perturbation"] in kind_set and route in (None, e["route"])]
         return np.concatenate(picked)
 
@@ -3575,9 +3730,9 @@ def test_imagenav_uncertainty_aurocs_recompute_from_the_saved_scores() -> None:
     for kind in (*kinds, "pooled"):
         kind_set = kinds if kind == "pooled" else [kind]
         point = mann_whitney_auroc(scores(kind_set), scores(["none"], nominal=True))
-        assert point == pytest.approx(t["auroc"][kind], abs=1e-12)
+        assert point == pytest.approx(saved["auroc"][kind], abs=1e-12)
         ci = route_bootstrap_auroc({r: scores(kind_set, r) for r in routes}, negatives, seed=t["settings"]["seed"])
-        assert ci == pytest.approx(t["auroc_ci"][kind], abs=1e-12)
+        assert ci == pytest.approx(saved["auroc_ci"][kind], abs=1e-12)
 
 
 def test_imagenav_contact_replays_are_the_tables_failures() -> None:

@@ -18,9 +18,11 @@ decisions of the nominal episodes (negatives), per perturbation and pooled. Its 
 :func:`route_bootstrap_auroc`) is a percentile bootstrap over routes: the decisions of one route's episodes share
 its images and are far from independent, so the routes, not the decisions, are resampled (with replacement,
 ``AUROC_BOOTSTRAP`` times, a fixed seed), each drawn route bringing its nominal decisions and its perturbed ones.
-The JSON keeps every episode's per-decision scores and perturbation flags, so the AUROCs and their intervals can be
-recomputed from it. Localisation uses the env's oracle subgoal, so a wrong goal image is the agent's input only, not
-the localiser's.
+The same AUROCs are computed for a baseline score, the spread of the decision's candidates
+(:func:`candidate_spread`, ``baseline_scores`` in the JSON): what TFDS has to beat to be worth its cost as an
+alarm. The JSON keeps every episode's per-decision scores and perturbation flags, so the AUROCs and their intervals
+can be recomputed from it. Localisation uses the env's oracle subgoal, so a wrong goal image is the agent's input
+only, not the localiser's.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ __all__ = [
     "PerturbedObservations",
     "UncertaintySettings",
     "AUROC_BOOTSTRAP",
+    "candidate_spread",
+    "detection_auroc",
     "mann_whitney_auroc",
     "plot_uncertainty",
     "route_bootstrap_auroc",
@@ -137,6 +141,7 @@ class EpisodeTrace:
     collisions: int
     path_length: float = float("nan")  # the env's info["path_length"] at the end (metres)
     blocked: np.ndarray | None = None  # (T,) bool, the env's info["collided"]: the step was stopped at an obstacle
+    candidate_spread: np.ndarray | None = None  # (T,) metres, :func:`candidate_spread` of each decision's candidates
 
 
 def _to_world(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -180,6 +185,7 @@ def trace_episode(agent: Any, route: str, perturbation: str = "none", window: tu
             agent.seed_episode(0, seed if agent_seed is None else agent_seed)
         source = _decision_source(agent)
         poses, perturbed, log_tfds, candidates, executed = [info["pose"].copy()], [], [], [], []
+        spread: list[float] = []
         blocked: list[bool] = []
         terminated = truncated = False
         first = True
@@ -192,16 +198,18 @@ def trace_episode(agent: Any, route: str, perturbation: str = "none", window: tu
             if decisions:
                 decision = decisions[0]
                 log_tfds.append(float(np.log(np.mean(decision.tfds) + 1e-30)))
+                spread.append(candidate_spread(np.asarray(decision.candidates)))
                 candidates.append(np.stack([_to_world(c, pose) for c in decision.candidates]))
                 executed.append(_to_world(decision.chunk, pose))
             else:
                 log_tfds.append(float("nan"))
+                spread.append(float("nan"))
             obs, _, terminated, truncated, info = env.step(np.asarray(action).reshape(-1))
             poses.append(np.asarray(info["pose"]).copy())
             blocked.append(bool(info["collided"]))
         return EpisodeTrace(route, perturbation, np.asarray(poses), np.asarray(perturbed), np.asarray(log_tfds),
                             candidates, executed, bool(info["is_success"]), int(info["collisions"]),
-                            float(info["path_length"]), np.asarray(blocked, dtype=bool))
+                            float(info["path_length"]), np.asarray(blocked, dtype=bool), np.asarray(spread))
     finally:
         env.close()
 
@@ -238,22 +246,9 @@ def run_uncertainty_study(settings: UncertaintySettings, policy: Any = None, pro
                                         settings.max_steps, settings.seed, wrong_goal=wrong))
             bar.update(1)
     bar.close()
+    auroc, auroc_ci = detection_auroc(traces, "log_tfds", settings.perturbations, seed=settings.seed)
+    spread_auroc, spread_ci = detection_auroc(traces, "candidate_spread", settings.perturbations, seed=settings.seed)
     negatives = np.concatenate([t.log_tfds for t in traces if t.perturbation == "none"])
-    auroc: dict[str, float | None] = {}
-    pooled: list[np.ndarray] = []
-    for kind in settings.perturbations:
-        positives = np.concatenate([t.log_tfds[t.perturbed] for t in traces if t.perturbation == kind])
-        pooled.append(positives)
-        auroc[kind] = _auroc(positives, negatives)
-    auroc["pooled"] = _auroc(np.concatenate(pooled), negatives) if pooled else None
-    by_route_negatives = {r: np.concatenate([t.log_tfds for t in traces if t.route == r and t.perturbation == "none"])
-                          for r in routes}
-    auroc_ci: dict[str, list[float] | None] = {}
-    for kind in (*settings.perturbations, "pooled"):
-        kinds = settings.perturbations if kind == "pooled" else (kind,)
-        by_route_positives = {r: np.concatenate([t.log_tfds[t.perturbed] for t in traces
-                                                 if t.route == r and t.perturbation in kinds]) for r in routes}
-        auroc_ci[kind] = route_bootstrap_auroc(by_route_positives, by_route_negatives, seed=settings.seed)
     from fpg_gym.policies import checkpoint_sha256
 
     summary = {
@@ -262,18 +257,69 @@ def run_uncertainty_study(settings: UncertaintySettings, policy: Any = None, pro
         "auroc": auroc,
         "auroc_ci": auroc_ci,
         "auroc_ci_method": f"percentile bootstrap over routes, {AUROC_BOOTSTRAP} resamples",
+        "baseline_scores": {"candidate_spread": {"auroc": spread_auroc, "auroc_ci": spread_ci,
+                                                 "mean": _mean_by_kind(traces, "candidate_spread",
+                                                                       settings.perturbations)}},
         "n_nominal_decisions": int(negatives.size),
         "n_perturbed_decisions": {k: int(sum(t.perturbed.sum() for t in traces if t.perturbation == k))
                                   for k in settings.perturbations},
-        "mean_log_tfds": {kind: float(np.mean(np.concatenate(
-            [t.log_tfds[t.perturbed] if kind != "none" else t.log_tfds for t in traces if t.perturbation == kind])))
-            for kind in ("none", *settings.perturbations)},
+        "mean_log_tfds": _mean_by_kind(traces, "log_tfds", settings.perturbations),
         "episodes": [{"route": t.route, "perturbation": t.perturbation, "success": t.success,
                       "collisions": t.collisions, "steps": int(t.perturbed.size),
-                      "log_tfds": [float(v) for v in t.log_tfds], "perturbed": [bool(v) for v in t.perturbed]}
+                      "log_tfds": [float(v) for v in t.log_tfds],
+                      "candidate_spread": [float(v) for v in t.candidate_spread],
+                      "perturbed": [bool(v) for v in t.perturbed]}
                      for t in traces],
     }
     return summary, traces
+
+
+def candidate_spread(candidates: np.ndarray) -> float:
+    """The uncertainty score a user would try first: how far a decision's K candidate chunks ``(K, H, 2)`` lie
+    from their mean, ``mean_k mean_h |c_kh - mean_k c_kh|`` (metres for ImageNav's robot-frame waypoints)."""
+    candidates = np.asarray(candidates, dtype=np.float64)
+    if candidates.ndim != 3 or candidates.shape[0] < 1:
+        raise ValueError(f"expected candidates of shape (K, H, D) with K >= 1, got {candidates.shape}")
+    return float(np.linalg.norm(candidates - candidates.mean(axis=0), axis=-1).mean())
+
+
+def _scores(trace: EpisodeTrace, score: str) -> np.ndarray:
+    values = getattr(trace, score)
+    if values is None:
+        raise ValueError(f"trace of {trace.route}/{trace.perturbation} holds no {score!r} scores")
+    return np.asarray(values, dtype=np.float64)
+
+
+def _mean_by_kind(traces: Sequence[EpisodeTrace], score: str, perturbations: Sequence[str]) -> dict[str, float]:
+    """The mean score of all nominal decisions (``"none"``) and of each perturbation's decisions in its window."""
+    return {kind: float(np.mean(np.concatenate([_scores(t, score)[t.perturbed] if kind != "none" else _scores(t, score)
+                                                for t in traces if t.perturbation == kind])))
+            for kind in ("none", *perturbations)}
+
+
+def detection_auroc(traces: Sequence[EpisodeTrace], score: str, perturbations: Sequence[str], seed: int = 0
+                    ) -> tuple[dict[str, float | None], dict[str, list[float] | None]]:
+    """AUROC of a per-decision score (``"log_tfds"`` or ``"candidate_spread"``) separating the decisions inside
+    each perturbation's window (and all of them, ``"pooled"``) from every decision of the nominal episodes, with
+    the route-bootstrap interval of :func:`route_bootstrap_auroc`."""
+    routes = list(dict.fromkeys(t.route for t in traces))
+    nominal = [t for t in traces if t.perturbation == "none"]
+    if not nominal:
+        raise ValueError("the traces hold no nominal episode (perturbation 'none')")
+    negatives = np.concatenate([_scores(t, score) for t in nominal])
+    auroc: dict[str, float | None] = {}
+    auroc_ci: dict[str, list[float] | None] = {}
+    by_route_negatives = {r: np.concatenate([_scores(t, score) for t in nominal if t.route == r] or [np.empty(0)])
+                          for r in routes}
+    for kind in (*perturbations, "pooled"):
+        kinds = tuple(perturbations) if kind == "pooled" else (kind,)
+        inside = [(t.route, _scores(t, score)[t.perturbed]) for t in traces if t.perturbation in kinds]
+        positives = np.concatenate([v for _, v in inside] or [np.empty(0)])
+        auroc[kind] = None if kind == "pooled" and not perturbations else _auroc(positives, negatives)
+        by_route_positives = {r: np.concatenate([v for route, v in inside if route == r] or [np.empty(0)])
+                              for r in routes}
+        auroc_ci[kind] = route_bootstrap_auroc(by_route_positives, by_route_negatives, seed=seed)
+    return auroc, auroc_ci
 
 
 def mann_whitney_auroc(positives: np.ndarray, negatives: np.ndarray) -> float:

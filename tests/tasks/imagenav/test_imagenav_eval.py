@@ -183,6 +183,19 @@ def test_uncertainty_study_and_figures(checkpoints, tmp_path):
     assert set(ci) == set(summary["auroc"]) and all(0.0 <= lo <= hi <= 1.0 for lo, hi in ci.values())
     assert summary["auroc_ci_method"].startswith("percentile bootstrap over routes")
     assert traces[0].candidates[0].shape == (2, 8, 2)
+    # the baseline score: the spread of the decision's candidates, kept per decision and scored the same way
+    from fpg_gym.tasks.imagenav.study import candidate_spread
+
+    assert traces[0].candidate_spread[0] == pytest.approx(candidate_spread(traces[0].candidates[0]))  # frame-invariant
+    spread = summary["baseline_scores"]["candidate_spread"]
+    negatives = np.concatenate([e["candidate_spread"] for e in eps if e["perturbation"] == "none"])
+    assert (negatives > 0).all()
+    positives = np.concatenate([np.asarray(e["candidate_spread"])[e["perturbed"]] for e in eps
+                                if e["perturbation"] != "none"])
+    labels = np.r_[np.ones(positives.size), np.zeros(negatives.size)]
+    assert spread["auroc"]["pooled"] == pytest.approx(roc_auc_score(labels, np.r_[positives, negatives]))
+    assert set(spread["auroc_ci"]) == set(summary["auroc"]) and spread["mean"]["none"] == pytest.approx(
+        negatives.mean())
     assert plot_uncertainty(traces, tmp_path / "u.png").is_file()
     assert trajectory_figure({"a": traces[0], "b": traces[1]}, tmp_path / "t.png").is_file()
 
@@ -428,6 +441,17 @@ def test_mann_whitney_auroc_equals_scikit_learn_with_ties():
     pos, neg = rng.integers(0, 5, 40).astype(float), rng.integers(0, 6, 70).astype(float)  # many ties
     labels = np.r_[np.ones(40), np.zeros(70)]
     assert mann_whitney_auroc(pos, neg) == pytest.approx(roc_auc_score(labels, np.r_[pos, neg]))
+
+
+def test_candidate_spread_is_the_mean_distance_to_the_candidates_mean():
+    from fpg_gym.tasks.imagenav.study import candidate_spread
+
+    # two candidates 2 m apart along x, the same at both waypoints: each is 1 m from the mean
+    candidates = np.array([[[0.0, 0.0], [1.0, 1.0]], [[2.0, 0.0], [3.0, 1.0]]])
+    assert candidate_spread(candidates) == pytest.approx(1.0)
+    assert candidate_spread(candidates[:1]) == 0.0  # one candidate: no spread
+    with pytest.raises(ValueError, match=r"shape \(K, H, D\)"):
+        candidate_spread(np.zeros((4, 2)))
 
 
 def test_route_bootstrap_auroc_resamples_routes():
