@@ -322,7 +322,10 @@ NAV10_ORDER = ("expert", "vint", "nomad", "nomad+fpg", "full")
 NAV_CONTACTS = {"vint": "imagenav_contacts_vint.json", "nomad": "imagenav_contacts_nomad.json"}
 NAV10_ABL = "imagenav_ablation_10repeats.json"  # the ablation rows on the 10-repeat table's episodes
 NAV10_TG = "imagenav_eval_10repeats_tg.json"  # the guidance without projection, the same episodes
-NAV_EXACT = "imagenav_eval_fpg_exact.json"  # the exact-normal row at 3 repeats: the 10-repeat rows' first 3 episodes
+#: the exact-normal row, run in two pieces of 3 repeats and joined: the 10-repeat rows' first 6 episodes of each route
+NAV_EXACT_PIECES = ("imagenav_eval_fpg_exact.json", "imagenav_eval_fpg_exact_repeats_3_5.json")
+NAV_EXACT = "imagenav_eval_fpg_exact_6repeats.json"
+EXACT_REPEATS = 6
 NAV_VCHECK = "imagenav_eval_vint_machine_check.json"  # vint re-run at 3 repeats beside it: the machine reproduces
 NAV_EXACT_PAIRS = (("nomad+fpg-exact", "nomad+fpg"), ("nomad+fpg-exact", "nomad+tg"), ("nomad+fpg-exact", "nomad"))
 NAV_LOC = {"learned": "imagenav_localisation_learned_v5.json", "oracle": "imagenav_localisation_oracle_v5.json"}
@@ -447,11 +450,12 @@ def _nav10_pair(text: str, first: str, second: str, key: str, kind: str, context
                      mean_only=kind == "mean", ci_only=kind == "episode", by_route=kind == "route", episode=episode)
 
 
-def _first3(rows: dict, method: str, key: str) -> float:
-    """The mean of ``key`` over the first 3 repeats of every route of a row (the exact-normal row's episodes)."""
+def _first_n(rows: dict, method: str, key: str) -> float:
+    """The mean of ``key`` over the first ``EXACT_REPEATS`` repeats of every route of a row (the exact-normal
+    row's episodes)."""
     from fpg_gym.evaluation.paired import first_repeats
 
-    by_route = first_repeats(rows[method]["by_route"], 3)
+    by_route = first_repeats(rows[method]["by_route"], EXACT_REPEATS)
     return statistics.fmean(float(v) for route in by_route.values() for v in route[key])
 
 
@@ -466,13 +470,22 @@ def _exact_pair(text: str, second: str, key: str, kind: str, context: str, episo
     route, repeat = episode.split("/")
 
     def derive(_, exact: dict, other: dict) -> Any:
-        pd = paired_difference(exact["nomad+fpg-exact"]["by_route"], first_repeats(other[second]["by_route"], 3),
-                               key, by="route" if kind == "route" else "episode")
+        pd = paired_difference(exact["nomad+fpg-exact"]["by_route"],
+                               first_repeats(other[second]["by_route"], EXACT_REPEATS), key,
+                               by="route" if kind == "route" else "episode")
         return pd.mean if kind == "mean" else (pd.mean, *pd.ci) if kind == "both" else pd.ci
 
     fmt = sign if kind == "mean" else _paired_text if kind == "both" else (lambda ci: f"[{sign(ci[0])}, {sign(ci[1])}]")
     return Num(page, text, NAV_EXACT, f"methods/nomad+fpg-exact/by_route/{route}/{key}/{repeat}", fmt, context,
                derive=derive, more=(f"{NAV_EXACT}:methods", f"{NAV10_ROW[second]}:methods"))
+
+
+def paired_difference_first(exact: dict, other: dict, second: str, repeats: int) -> float:
+    """Mean collisions difference ``nomad+fpg-exact - second`` over the first ``repeats`` repeats (one piece)."""
+    from fpg_gym.evaluation.paired import first_repeats, paired_difference
+
+    return paired_difference(exact["nomad+fpg-exact"]["by_route"], first_repeats(other[second]["by_route"], repeats),
+                             "collisions", by="episode").mean
 
 
 def _same_episodes(_, check: dict, table: dict) -> int:
@@ -666,13 +679,14 @@ NUMBERS: list[Num] = [
         "weakly (0.600 {}), and"),
     Num(README, "0.591", UNC_ALL, "baseline_scores/candidate_spread/auroc/occlusion", f3, "does as well ({})."),
     Num(README, "19", UNC_ALL, "settings/routes", d, "on all {} routes it detects", derive=len),
-    Num(README, "16.5", NAVLAT_EXACT, "rows", f1, "({}x the unguided decision on this CPU, so 3",
+    Num(README, "16.5", NAVLAT_EXACT, "rows", f1, "({}x the unguided decision on this CPU, so 6",
         derive=lambda rows: lat(rows, "fpg-exact", 4) / lat(rows, "nomad", 4)),
-    Num(README, "0.21", NAV_EXACT, "methods/nomad+fpg-exact/overall/collisions/mean", f2, "collides least: {} per"),
-    Num(README, "0.61", NAV10_G, "methods/nomad+fpg/by_route/indoor-0-0/collisions/0", f2, "against {} with FPG-OPS",
-        derive=lambda _, ms: _first3(ms, "nomad+fpg", "collisions"), more=(f"{NAV10_G}:methods",)),
-    Num(README, "57", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "on the same {} episodes"),
-    _exact_pair("−0.40 [−0.82, +0.01]", "nomad+fpg", "collisions", "both", "episodes, {}: the paper's",
+    Num(README, "6", NAV_EXACT, "repeats", d, "CPU, so {} repeats only)"),
+    Num(README, "0.30", NAV_EXACT, "methods/nomad+fpg-exact/overall/collisions/mean", f2, "collides least: {} per"),
+    Num(README, "0.54", NAV10_G, "methods/nomad+fpg/by_route/indoor-0-0/collisions/0", f2, "against {} with FPG-OPS",
+        derive=lambda _, ms: _first_n(ms, "nomad+fpg", "collisions"), more=(f"{NAV10_G}:methods",)),
+    Num(README, "114", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "on the same {} episodes"),
+    _exact_pair("−0.24 [−0.51, +0.04]", "nomad+fpg", "collisions", "both", "episodes, {}: the paper's",
                 page=README, episode="indoor-0-0/0"),
     Num(README, "108", NAVLAT_NOW, "rows", f0, "The full method takes {} ms per decision",
         derive=lambda rows: lat(rows, "full", 4)),
@@ -2243,8 +2257,8 @@ NAV_NOW_NUMBERS: list[Num] = [
                                   ("[0.38, 0.51]", "noise", "(0.443 {}: noisier"),
                                   ("[0.46, 0.65]", "wrong_goal", "(0.553 {}); pooled"),
                                   ("[0.47, 0.59]", "pooled", "pooled, 0.532 {}.")]],
-    Num(IN_NOW, "8,042", UNC_ALL, "episodes", fx(","), "over all {} decisions of the 76",
-        derive=lambda eps: sum(len(e["log_tfds"]) for e in eps)),
+    Num(IN_NOW, "8,042", UNC_ALL, "episodes/0/steps", fx(","), "over all {} decisions of the 76",
+        derive=lambda _, eps: sum(e["steps"] for e in eps), more=(f"{UNC_ALL}:episodes",)),
     Num(IN_NOW, "76", UNC_ALL, "episodes", d, "decisions of the {} episodes", derive=len),
     Num(IN_NOW, "0.88", UNC_ALL, "episodes/0/candidate_spread", f2, "episodes is\n  {}.",
         derive=lambda _, eps: _spearman([v for e in eps for v in e["log_tfds"]],
@@ -2284,45 +2298,54 @@ NAV_NOW_NUMBERS: list[Num] = [
           ("16.5", "fpg-exact", 4, "and {}x at 4 steps"),
           ("7.5", "vjp-fisher", 10, "VJP-Fisher {}x and 6.4x"), ("6.4", "vjp-fisher", 4, "VJP-Fisher 7.5x and {}x,"),
           ("2.4", "fpg-ops", 10, "FPG-OPS {}x and 2.2x"), ("2.2", "fpg-ops", 4, "FPG-OPS 2.4x and {}x, in")]],
-    Num(IN_NOW, "16.5", NAVLAT_EXACT, "rows", f1, "ran at 3 repeats only ({}x the unguided decision",
+    Num(IN_NOW, "16.5", NAVLAT_EXACT, "rows", f1, "ran at 6 repeats only ({}x the unguided decision",
         derive=lambda rows: lat(rows, "fpg-exact", 4) / lat(rows, "nomad", 4)),
-    # ---- the exact-normal row on the suite (3 repeats) and the machine check beside it
-    Num(IN_NOW, "3", NAV_EXACT, "settings/repeats", d, "So the row ran at {} repeats"),
-    Num(IN_NOW, "48", NAV_EXACT, "methods", f0, "alone on the machine ({} minutes):", derive=_rows_minutes),
-    Num(IN_NOW, "57", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "Its {} episodes are the first 3"),
-    Num(IN_NOW, "3", NAV_VCHECK, "repeats", d, "re-run at {} repeats just"),
+    # ---- the exact-normal row on the suite (two pieces of 3 repeats, joined) and the machine check beside it
+    Num(IN_NOW, "3", NAV_EXACT_PIECES[0], "settings/repeats", d, "in two pieces of {} repeats"),
+    Num(IN_NOW, "3", NAV_EXACT_PIECES[1], "settings/seed_start", d, "(the second on `--seed-start {}`"),
+    Num(IN_NOW, "48", NAV_EXACT_PIECES[0], "methods", f0, "3–5 of every route; {} and 55 minutes",
+        derive=_rows_minutes),
+    Num(IN_NOW, "55", NAV_EXACT_PIECES[1], "methods", f0, "route; 48 and {} minutes, the second", derive=_rows_minutes),
+    Num(IN_NOW, "6", NAV_EXACT, "repeats", d, "joined\ninto one table of {} repeats"),
+    Num(IN_NOW, "114", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "Its {} episodes are the first 6"),
+    Num(IN_NOW, "3", NAV_VCHECK, "repeats", d, "re-run at {} repeats\njust"),
     Num(IN_NOW, "57", NAV_VCHECK, "methods/vint/by_route/open-0-0/success/0", d, "row in all {} episodes' success",
         derive=_same_episodes, more=(f"{NAV_VCHECK}:methods", f"{NAV10_U}:methods")),
-    Num(IN_NOW, "0.21", NAV_EXACT, "methods/nomad+fpg-exact/overall/collisions/mean", f2,
+    Num(IN_NOW, "0.30", NAV_EXACT, "methods/nomad+fpg-exact/overall/collisions/mean", f2,
         "on these episodes**: {} per episode"),
     *[Num(IN_NOW, text, NAV10_ROW[row], f"methods/{row}/by_route/indoor-0-0/{key}/0", fmt, context,
-          derive=lambda _, ms, row=row, key=key: _first3(ms, row, key), more=(f"{NAV10_ROW[row]}:methods",))
+          derive=lambda _, ms, row=row, key=key: _first_n(ms, row, key), more=(f"{NAV10_ROW[row]}:methods",))
       for text, row, key, fmt, context in [
-          ("0.61", "nomad+fpg", "collisions", f2, "against {} with\n  FPG-OPS' proxy"),
-          ("0.54", "nomad+tg", "collisions", f2, "proxy and {} without projection"),
-          ("0.667", "nomad+fpg", "success", f3, "(0.684, {}, 0.649)"),
-          ("0.649", "nomad+tg", "success", f3, "(0.684, 0.667, {})")]],
-    Num(IN_NOW, "0.684", NAV_EXACT, "methods/nomad+fpg-exact/overall/success/mean", f3, "success ({}, 0.667"),
-    _exact_pair("−0.40", "nomad+fpg", "collisions", "mean", "FPG-OPS ({}) and over", episode="indoor-0-0/0"),
-    _exact_pair("−0.33", "nomad+tg", "collisions", "mean", "unprojected guidance ({}) has", episode="indoor-0-0/0"),
-    Num(IN_NOW, "0.178", FN, "models/imagenav/cosines/ops (fpg-ops)/median", f3, "(median |cosine| {}\n  against"),
-    Num(IN_NOW, "0.182", FN, "models/imagenav/cosines/random direction/median", f3, "against {}, [fisher_normal"),
-    _exact_pair("+0.12", "nomad", "success", "mean", "the exact-normal row is {} success"),
-    _exact_pair("[+0.01, +0.24]", "nomad", "success", "episode", "(per episode {}, per route"),
-    _exact_pair("[−0.05, +0.29]", "nomad", "success", "route", "per route\n  {}) and", episode="indoor-0-0/1"),
-    _exact_pair("−0.49", "nomad", "collisions", "mean", "and {} collisions ([", episode="indoor-0-0/0"),
-    _exact_pair("[−0.90, −0.08]", "nomad", "collisions", "episode", "collisions ({} /", episode="indoor-0-0/0"),
-    _exact_pair("[−1.10, +0.12]", "nomad", "collisions", "route", "/ {}).", episode="indoor-0-0/0"),
+          ("0.54", "nomad+fpg", "collisions", f2, "against {} with\n  FPG-OPS' proxy"),
+          ("0.57", "nomad+tg", "collisions", f2, "proxy and {} without projection"),
+          ("0.667", "nomad+fpg", "success", f3, "(0.658, {}, 0.605)"),
+          ("0.605", "nomad+tg", "success", f3, "(0.658, 0.667, {})")]],
+    Num(IN_NOW, "0.658", NAV_EXACT, "methods/nomad+fpg-exact/overall/success/mean", f3, "success ({}, 0.667"),
+    _exact_pair("−0.24", "nomad+fpg", "collisions", "mean", "over FPG-OPS ({}) and over", episode="indoor-0-0/0"),
+    _exact_pair("−0.27", "nomad+tg", "collisions", "mean", "unprojected guidance ({}) has", episode="indoor-0-0/0"),
+    Num(IN_NOW, "−0.40", NAV_EXACT_PIECES[0], "methods/nomad+fpg-exact/by_route/indoor-0-0/collisions/0",
+        minus("+.2f"), "The first piece alone gave {} over FPG-OPS",
+        derive=lambda _, exact, other: paired_difference_first(exact, other, "nomad+fpg", 3),
+        more=(f"{NAV_EXACT_PIECES[0]}:methods", f"{NAV10_G}:methods")),
+    Num(IN_NOW, "0.178", FN, "models/imagenav/cosines/ops (fpg-ops)/median", f3, "(median |cosine| {} against"),
+    Num(IN_NOW, "0.182", FN, "models/imagenav/cosines/random direction/median", f3, "against {},\n  [fisher_normal"),
+    _exact_pair("+0.11", "nomad", "success", "mean", "the exact-normal row is {} success"),
+    _exact_pair("[+0.02, +0.20]", "nomad", "success", "episode", "(per episode {}, per route"),
+    _exact_pair("[−0.04, +0.25]", "nomad", "success", "route", "per route\n  {}) and", episode="indoor-0-0/1"),
+    _exact_pair("−0.57", "nomad", "collisions", "mean", "and {} collisions ([", episode="indoor-0-0/0"),
+    _exact_pair("[−0.94, −0.20]", "nomad", "collisions", "episode", "collisions ({} /", episode="indoor-0-0/0"),
+    _exact_pair("[−1.10, −0.04]", "nomad", "collisions", "route", "/ {}): the only", episode="indoor-0-0/0"),
+    Num(IN_NOW, "114", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "on these {} episodes."),
     Num(IN_NOW, "16.5", NAVLAT_EXACT, "rows", f1, "**At {}x the unguided decision on this CPU**",
         derive=lambda rows: lat(rows, "fpg-exact", 4) / lat(rows, "nomad", 4)),
     Num(IN_NOW, "622", NAVLAT_EXACT, "rows", f0, "CPU** ({} ms at K = 8",
         derive=lambda rows: lat(rows, "fpg-exact", 4)),
-    Num(IN_NOW, "48", NAV_EXACT, "methods", f0, "closed loop: {} minutes for 57", derive=_rows_minutes),
-    Num(IN_NOW, "57", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "minutes for {} episodes, where"),
+    Num(IN_NOW, "102", NAV_EXACT, "methods", f0, "closed loop: {} minutes for 114", derive=_rows_minutes),
+    Num(IN_NOW, "114", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "minutes for {} episodes, where"),
     Num(IN_NOW, "190", NAV10_U, "methods/nomad/overall/n", d, "unguided row's {} took 12"),
-    Num(IN_NOW, "12", NAV10_U, "methods/nomad/wall_time_s", f0, "190 took {}. Settling", derive=lambda s: s / 60),
-    Num(IN_NOW, "2.6", NAV_EXACT, "methods/nomad+fpg-exact/wall_time_s", f1, "(about {} hours at this row's rate)",
-        derive=lambda s, n: s / n * 190 / 3600, more=(f"{NAV_EXACT}:methods/nomad+fpg-exact/overall/n",)),
+    Num(IN_NOW, "12", NAV10_U, "methods/nomad/wall_time_s", f0, "190 took {}. The remaining", derive=lambda s: s / 60),
+    Num(IN_NOW, "1.1", NAV_EXACT, "methods/nomad+fpg-exact/wall_time_s", f1, "piece, about {} hours at this row's",
+        derive=lambda s, n: s / n * 4 * 19 / 3600, more=(f"{NAV_EXACT}:methods/nomad+fpg-exact/overall/n",)),
     # ---- latency
     Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
     Num(IN_NOW, "4.8", NAVLAT_NOW, "encode_ms", f1, "Encoding\ntakes {} ms;"),
@@ -3472,9 +3495,10 @@ TABLES: list[Table] = [
           "methods/nomad+tg/by_route/indoor-4-1/collisions/3"),
     Table(IN_NOW, bound(imagenav_overall, NAV_EXACT), NAV_EXACT, "methods/nomad+fpg-exact/overall/spl/ci/1"),
     Table(IN_NOW, bound(imagenav_first_repeats, ((NAV10_U, "nomad"), (NAV10_TG, "nomad+tg"), (NAV10_G, "nomad+fpg"),
-                                                 (NAV_EXACT, "nomad+fpg-exact")), 3), NAV_EXACT,
+                                                 (NAV_EXACT, "nomad+fpg-exact")), EXACT_REPEATS), NAV_EXACT,
           "methods/nomad+fpg-exact/by_route/open-0-0/collisions/0"),
-    Table(IN_NOW, bound(imagenav_paired, (NAV10_U, NAV10_G, NAV10_TG), NAV_EXACT, NAV_EXACT_PAIRS, True, 3), NAV_EXACT,
+    Table(IN_NOW, bound(imagenav_paired, (NAV10_U, NAV10_G, NAV10_TG), NAV_EXACT, NAV_EXACT_PAIRS, True, EXACT_REPEATS),
+          NAV_EXACT,
           "methods/nomad+fpg-exact/by_route/indoor-4-1/collisions/2"),
     Table(IN_NOW, bound(imagenav_overall, NAV10_ABL), NAV10_ABL, "methods/nomad+randblend/overall/collisions/ci/1"),
     Table(IN_NOW, bound(imagenav_groups, NAV10_ABL), NAV10_ABL, "methods/nomad+blend/by_group/indoor/spl/mean"),

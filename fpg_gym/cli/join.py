@@ -3,7 +3,8 @@
 A row too slow to run at once (the exact Fisher normal: 48 minutes per 3 repeats on a laptop CPU) runs in pieces,
 ``--repeats 3`` then ``--repeats 3 --seed-start 3``, ...; this joins the pieces into the table a single run with
 the first piece's seed start and the total repeats would have written (the same episodes, the aggregates
-recomputed from the per-episode values), so ``fpg-gym compare`` pairs it with longer runs. Nothing is rerun.
+recomputed from the per-episode values, and its bar chart ``<json stem>_bars.png`` beside it), so ``fpg-gym
+compare`` pairs it with longer runs. Nothing is rerun.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from fpg_gym.cli.args import existing_path, output_file
-from fpg_gym.cli.output import save_json
+from fpg_gym.cli.output import plot_path, save_json
 
 __all__ = ["add_parser", "run"]
 
@@ -36,7 +37,7 @@ def _load(path: str) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fpg_gym.tasks.imagenav.protocol import format_imagenav_table, join_imagenav_tables
+    from fpg_gym.tasks.imagenav.protocol import format_imagenav_table, join_imagenav_tables, plot_imagenav_bars
 
     out = Path(args.json).expanduser().resolve()
     if any(Path(t).expanduser().resolve() == out for t in args.tables):
@@ -44,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     table = join_imagenav_tables([_load(t) for t in args.tables])
     table["joined_from"] = [{**entry, "path": path} for entry, path in zip(table["joined_from"], args.tables,
                                                                             strict=True)]
+    table["bars"] = str(plot_imagenav_bars(table, plot_path(args.json, "bars")))
     save_json(table, args.json)
     print(format_imagenav_table(table))
     return 0

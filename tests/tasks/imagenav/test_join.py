@@ -75,6 +75,7 @@ def test_cli_join_writes_the_table_and_keeps_its_inputs(table, tmp_path, capsys)
     joined = json.loads(out.read_text())
     assert joined["methods"]["nomad+fpg"]["overall"] == table["methods"]["nomad+fpg"]["overall"]
     assert [p["path"] for p in joined["joined_from"]] == list(map(str, paths))
+    assert joined["bars"] == str(tmp_path / "joined_bars.png") and (tmp_path / "joined_bars.png").is_file()
     assert "nomad+fpg" in capsys.readouterr().out
     before = paths[0].read_text()
     assert main(["join", *map(str, paths), "--json", str(paths[0])]) == 2  # never over an input
