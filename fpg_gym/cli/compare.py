@@ -9,12 +9,11 @@ route as the cluster; see :mod:`fpg_gym.evaluation.paired`). Nothing is rerun.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
 from fpg_gym.cli.args import output_file, positive_int
-from fpg_gym.cli.output import save_json
+from fpg_gym.cli.output import read_json, save_json
 
 __all__ = ["DEFAULT_METRICS", "add_parser", "compare_rows", "format_comparison", "row_spec"]
 
@@ -47,13 +46,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _load(path: str) -> Any:
-    try:
-        return json.loads(Path(path).expanduser().read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{path} is not JSON: {err}") from err
-
-
 def _check_same_episodes(first: dict, second: dict, names: tuple[str, str], prefix: bool) -> None:
     """Refuse tables of different episodes; with ``prefix`` (``--first-repeats``) the seed ranges only need the
     same start (``seeds`` is ``[first, last]``)."""
@@ -74,7 +66,7 @@ def compare_rows(first: tuple[str, str], second: tuple[str, str],
 
     if not metrics:
         raise ValueError("expected at least one metric")
-    tables = _load(first[0]), _load(second[0])
+    tables = read_json(first[0]), read_json(second[0])
     if all(isinstance(t, dict) for t in tables):
         _check_same_episodes(*tables, names=(first[0], second[0]), prefix=repeats is not None)
     rows = row_by_route(tables[0], first[1]), row_by_route(tables[1], second[1])

@@ -10,12 +10,10 @@ compare`` pairs it with longer runs. Nothing is rerun.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
-from typing import Any
 
 from fpg_gym.cli.args import existing_path, output_file
-from fpg_gym.cli.output import plot_path, save_json
+from fpg_gym.cli.output import plot_path, read_json, save_json
 
 __all__ = ["add_parser", "run"]
 
@@ -29,20 +27,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _load(path: str) -> Any:
-    try:
-        return json.loads(Path(path).expanduser().read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{path} is not JSON: {err}") from err
-
-
 def run(args: argparse.Namespace) -> int:
     from fpg_gym.tasks.imagenav.protocol import format_imagenav_table, join_imagenav_tables, plot_imagenav_bars
 
     out = Path(args.json).expanduser().resolve()
     if any(Path(t).expanduser().resolve() == out for t in args.tables):
         raise ValueError(f"--json {args.json} is one of the tables to join; write the joined table elsewhere")
-    table = join_imagenav_tables([_load(t) for t in args.tables])
+    table = join_imagenav_tables([read_json(t) for t in args.tables])
     table["joined_from"] = [{**entry, "path": path} for entry, path in zip(table["joined_from"], args.tables,
                                                                             strict=True)]
     table["bars"] = str(plot_imagenav_bars(table, plot_path(args.json, "bars")))

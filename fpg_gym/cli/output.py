@@ -1,12 +1,23 @@
-"""What every ``fpg-gym`` command writes: one JSON writer and the plot file-name scheme."""
+"""What every ``fpg-gym`` command writes: one JSON writer and the plot file-name scheme (and the reader of the
+JSONs the commands that work on saved results load)."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import Any
 
 from fpg_gym.core.jsonio import dumps, to_strict_json, write_json_file
 
-__all__ = ["plot_path", "save_json", "to_strict_json", "write_json"]
+__all__ = ["plot_path", "read_json", "save_json", "to_strict_json", "write_json"]
+
+
+def read_json(path: str) -> Any:
+    """A saved result; a file that is not JSON is a ``ValueError`` naming it."""
+    try:
+        return json.loads(Path(path).expanduser().read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path} is not JSON: {err}") from err
 
 
 def _dumps(obj: object) -> str:

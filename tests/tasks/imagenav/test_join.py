@@ -81,3 +81,7 @@ def test_cli_join_writes_the_table_and_keeps_its_inputs(table, tmp_path, capsys)
     assert main(["join", *map(str, paths), "--json", str(paths[0])]) == 2  # never over an input
     assert paths[0].read_text() == before
     assert "is one of the tables to join" in capsys.readouterr().err
+    broken = tmp_path / "broken.json"
+    broken.write_text("{not json")
+    assert main(["join", str(paths[0]), str(broken), "--json", str(tmp_path / "x.json")]) == 2
+    assert "broken.json is not JSON" in capsys.readouterr().err and not (tmp_path / "x.json").exists()
