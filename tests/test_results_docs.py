@@ -450,20 +450,20 @@ def _nav10_pair(text: str, first: str, second: str, key: str, kind: str, context
                      mean_only=kind == "mean", ci_only=kind == "episode", by_route=kind == "route", episode=episode)
 
 
-def _first_n(rows: dict, method: str, key: str) -> float:
-    """The mean of ``key`` over the first ``EXACT_REPEATS`` repeats of every route of a row (the exact-normal
+def _first_n(rows: dict, method: str, key: str, repeats: int = EXACT_REPEATS) -> float:
+    """The mean of ``key`` over the first ``repeats`` repeats of every route of a row (by default the exact-normal
     row's episodes)."""
     from fpg_gym.evaluation.paired import first_repeats
 
-    by_route = first_repeats(rows[method]["by_route"], EXACT_REPEATS)
+    by_route = first_repeats(rows[method]["by_route"], repeats)
     return statistics.fmean(float(v) for route in by_route.values() for v in route[key])
 
 
 def _exact_pair(text: str, second: str, key: str, kind: str, context: str, episode: str = "open-0-0/0",
-                page: str = IN_NOW) -> Num:
-    """``nomad+fpg-exact - second`` over its 57 episodes (the first 3 repeats of the 10-repeat row ``second``):
-    ``kind`` is ``"mean"``, ``"episode"`` or ``"route"`` (the interval alone, ``[lo, hi]``), or ``"both"``
-    (the mean and the per-episode interval)."""
+                page: str = IN_NOW, table: str = NAV_EXACT, repeats: int = EXACT_REPEATS) -> Num:
+    """``nomad+fpg-exact - second`` over the exact-normal row's episodes (``table``, ``repeats`` per route: the
+    first that many repeats of the 10-repeat row ``second``): ``kind`` is ``"mean"``, ``"episode"`` or
+    ``"route"`` (the interval alone, ``[lo, hi]``), or ``"both"`` (the mean and the per-episode interval)."""
     from fpg_gym.evaluation.paired import first_repeats, paired_difference
 
     sign = minus("+.2f")
@@ -471,21 +471,13 @@ def _exact_pair(text: str, second: str, key: str, kind: str, context: str, episo
 
     def derive(_, exact: dict, other: dict) -> Any:
         pd = paired_difference(exact["nomad+fpg-exact"]["by_route"],
-                               first_repeats(other[second]["by_route"], EXACT_REPEATS), key,
+                               first_repeats(other[second]["by_route"], repeats), key,
                                by="route" if kind == "route" else "episode")
         return pd.mean if kind == "mean" else (pd.mean, *pd.ci) if kind == "both" else pd.ci
 
     fmt = sign if kind == "mean" else _paired_text if kind == "both" else (lambda ci: f"[{sign(ci[0])}, {sign(ci[1])}]")
-    return Num(page, text, NAV_EXACT, f"methods/nomad+fpg-exact/by_route/{route}/{key}/{repeat}", fmt, context,
-               derive=derive, more=(f"{NAV_EXACT}:methods", f"{NAV10_ROW[second]}:methods"))
-
-
-def paired_difference_first(exact: dict, other: dict, second: str, repeats: int) -> float:
-    """Mean collisions difference ``nomad+fpg-exact - second`` over the first ``repeats`` repeats (one piece)."""
-    from fpg_gym.evaluation.paired import first_repeats, paired_difference
-
-    return paired_difference(exact["nomad+fpg-exact"]["by_route"], first_repeats(other[second]["by_route"], repeats),
-                             "collisions", by="episode").mean
+    return Num(page, text, table, f"methods/nomad+fpg-exact/by_route/{route}/{key}/{repeat}", fmt, context,
+               derive=derive, more=(f"{table}:methods", f"{NAV10_ROW[second]}:methods"))
 
 
 def _same_episodes(_, check: dict, table: dict) -> int:
@@ -2323,10 +2315,8 @@ NAV_NOW_NUMBERS: list[Num] = [
     Num(IN_NOW, "0.658", NAV_EXACT, "methods/nomad+fpg-exact/overall/success/mean", f3, "success ({}, 0.667"),
     _exact_pair("−0.24", "nomad+fpg", "collisions", "mean", "over FPG-OPS ({}) and over", episode="indoor-0-0/0"),
     _exact_pair("−0.27", "nomad+tg", "collisions", "mean", "unprojected guidance ({}) has", episode="indoor-0-0/0"),
-    Num(IN_NOW, "−0.40", NAV_EXACT_PIECES[0], "methods/nomad+fpg-exact/by_route/indoor-0-0/collisions/0",
-        minus("+.2f"), "The first piece alone gave {} over FPG-OPS",
-        derive=lambda _, exact, other: paired_difference_first(exact, other, "nomad+fpg", 3),
-        more=(f"{NAV_EXACT_PIECES[0]}:methods", f"{NAV10_G}:methods")),
+    _exact_pair("−0.40", "nomad+fpg", "collisions", "mean", "The first piece alone gave {} over FPG-OPS",
+                episode="indoor-0-0/0", table=NAV_EXACT_PIECES[0], repeats=3),
     Num(IN_NOW, "0.178", FN, "models/imagenav/cosines/ops (fpg-ops)/median", f3, "(median |cosine| {} against"),
     Num(IN_NOW, "0.182", FN, "models/imagenav/cosines/random direction/median", f3, "against {},\n  [fisher_normal"),
     _exact_pair("+0.11", "nomad", "success", "mean", "the exact-normal row is {} success"),
@@ -3088,14 +3078,10 @@ def imagenav_paired(r: Results, table: str | tuple[str, ...], ablation: str, pai
 def imagenav_first_repeats(r: Results, rows: Sequence[tuple[str, str]], repeats: int) -> list[Block]:
     """Rows of several ImageNav runs (``(json, row)``, the same seed start) on the first ``repeats`` episodes of
     every route: the episodes a shorter run shares with them."""
-    from fpg_gym.evaluation.paired import first_repeats
-
     lines = ["| row | run | success rate | collisions / episode | SPL | episodes |", "|---" * 6 + "|"]
     for name, method in rows:
-        by_route = first_repeats(r[name]["methods"][method]["by_route"], repeats)
-        mean = {k: statistics.fmean(float(v) for route in by_route.values() for v in route[k])
-                for k in ("success", "collisions", "spl")}
-        n = sum(len(route["success"]) for route in by_route.values())
+        mean = {k: _first_n(r[name]["methods"], method, k, repeats) for k in ("success", "collisions", "spl")}
+        n = repeats * len(r[name]["methods"][method]["by_route"])  # _first_n refuses a route with fewer
         run = f"{r[name]['repeats']} repeats" + (f", first {repeats}" if r[name]["repeats"] != repeats else "")
         cells = f"{mean['success']:.3f} | {mean['collisions']:.2f} | {mean['spl']:.3f}"
         lines.append(f"| {method} | {run} | {cells} | {n} |")

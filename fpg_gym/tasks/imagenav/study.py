@@ -248,7 +248,6 @@ def run_uncertainty_study(settings: UncertaintySettings, policy: Any = None, pro
     bar.close()
     auroc, auroc_ci = detection_auroc(traces, "log_tfds", settings.perturbations, seed=settings.seed)
     spread_auroc, spread_ci = detection_auroc(traces, "candidate_spread", settings.perturbations, seed=settings.seed)
-    negatives = np.concatenate([t.log_tfds for t in traces if t.perturbation == "none"])
     from fpg_gym.policies import checkpoint_sha256
 
     summary = {
@@ -260,7 +259,7 @@ def run_uncertainty_study(settings: UncertaintySettings, policy: Any = None, pro
         "baseline_scores": {"candidate_spread": {"auroc": spread_auroc, "auroc_ci": spread_ci,
                                                  "mean": _mean_by_kind(traces, "candidate_spread",
                                                                        settings.perturbations)}},
-        "n_nominal_decisions": int(negatives.size),
+        "n_nominal_decisions": int(sum(t.log_tfds.size for t in traces if t.perturbation == "none")),
         "n_perturbed_decisions": {k: int(sum(t.perturbed.sum() for t in traces if t.perturbation == k))
                                   for k in settings.perturbations},
         "mean_log_tfds": _mean_by_kind(traces, "log_tfds", settings.perturbations),
