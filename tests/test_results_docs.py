@@ -26,7 +26,7 @@ import hashlib
 import json
 import statistics
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -322,10 +322,11 @@ NAV10_ORDER = ("expert", "vint", "nomad", "nomad+fpg", "full")
 NAV_CONTACTS = {"vint": "imagenav_contacts_vint.json", "nomad": "imagenav_contacts_nomad.json"}
 NAV10_ABL = "imagenav_ablation_10repeats.json"  # the ablation rows on the 10-repeat table's episodes
 NAV10_TG = "imagenav_eval_10repeats_tg.json"  # the guidance without projection, the same episodes
-#: the exact-normal row, run in two pieces of 3 repeats and joined: the 10-repeat rows' first 6 episodes of each route
-NAV_EXACT_PIECES = ("imagenav_eval_fpg_exact.json", "imagenav_eval_fpg_exact_repeats_3_5.json")
-NAV_EXACT = "imagenav_eval_fpg_exact_6repeats.json"
-EXACT_REPEATS = 6
+#: the exact-normal row, run in three pieces (3, 3 and 4 repeats) and joined: the 10-repeat rows' episodes
+NAV_EXACT_PIECES = ("imagenav_eval_fpg_exact.json", "imagenav_eval_fpg_exact_repeats_3_5.json",
+                    "imagenav_eval_fpg_exact_repeats_6_9.json")
+NAV_EXACT = "imagenav_eval_fpg_exact_10repeats.json"
+EXACT_REPEATS = 10
 NAV_VCHECK = "imagenav_eval_vint_machine_check.json"  # vint re-run at 3 repeats beside it: the machine reproduces
 NAV_EXACT_PAIRS = (("nomad+fpg-exact", "nomad+fpg"), ("nomad+fpg-exact", "nomad+tg"), ("nomad+fpg-exact", "nomad"))
 NAV_LOC = {"learned": "imagenav_localisation_learned_v5.json", "oracle": "imagenav_localisation_oracle_v5.json"}
@@ -461,8 +462,8 @@ def _first_n(rows: dict, method: str, key: str, repeats: int = EXACT_REPEATS) ->
 
 def _exact_pair(text: str, second: str, key: str, kind: str, context: str, episode: str = "open-0-0/0",
                 page: str = IN_NOW, table: str = NAV_EXACT, repeats: int = EXACT_REPEATS) -> Num:
-    """``nomad+fpg-exact - second`` over the exact-normal row's episodes (``table``, ``repeats`` per route: the
-    first that many repeats of the 10-repeat row ``second``): ``kind`` is ``"mean"``, ``"episode"`` or
+    """``nomad+fpg-exact - second`` over the first ``repeats`` repeats of every route of the exact-normal row
+    (``table``) and of the 10-repeat row ``second`` (the same episodes): ``kind`` is ``"mean"``, ``"episode"`` or
     ``"route"`` (the interval alone, ``[lo, hi]``), or ``"both"`` (the mean and the per-episode interval)."""
     from fpg_gym.evaluation.paired import first_repeats, paired_difference
 
@@ -470,7 +471,7 @@ def _exact_pair(text: str, second: str, key: str, kind: str, context: str, episo
     route, repeat = episode.split("/")
 
     def derive(_, exact: dict, other: dict) -> Any:
-        pd = paired_difference(exact["nomad+fpg-exact"]["by_route"],
+        pd = paired_difference(first_repeats(exact["nomad+fpg-exact"]["by_route"], repeats),
                                first_repeats(other[second]["by_route"], repeats), key,
                                by="route" if kind == "route" else "episode")
         return pd.mean if kind == "mean" else (pd.mean, *pd.ci) if kind == "both" else pd.ci
@@ -671,14 +672,14 @@ NUMBERS: list[Num] = [
         "weakly (0.600 {}), and"),
     Num(README, "0.591", UNC_ALL, "baseline_scores/candidate_spread/auroc/occlusion", f3, "does as well ({})."),
     Num(README, "19", UNC_ALL, "settings/routes", d, "on all {} routes it detects", derive=len),
-    Num(README, "16.5", NAVLAT_EXACT, "rows", f1, "({}x the unguided decision on this CPU, so 6",
+    Num(README, "16.5", NAVLAT_EXACT, "rows", f1, "({}x the unguided decision on this CPU; run in",
         derive=lambda rows: lat(rows, "fpg-exact", 4) / lat(rows, "nomad", 4)),
-    Num(README, "6", NAV_EXACT, "repeats", d, "CPU, so {} repeats only)"),
-    Num(README, "0.30", NAV_EXACT, "methods/nomad+fpg-exact/overall/collisions/mean", f2, "collides least: {} per"),
-    Num(README, "0.54", NAV10_G, "methods/nomad+fpg/by_route/indoor-0-0/collisions/0", f2, "against {} with FPG-OPS",
+    Num(README, "10", NAV_EXACT, "repeats", d, "to the same {} repeats)"),
+    Num(README, "0.30", NAV_EXACT, "methods/nomad+fpg-exact/overall/collisions/mean", f2, "collides least: {}\n  per"),
+    Num(README, "0.48", NAV10_G, "methods/nomad+fpg/by_route/indoor-0-0/collisions/0", f2, "against {} with FPG-OPS",
         derive=lambda _, ms: _first_n(ms, "nomad+fpg", "collisions"), more=(f"{NAV10_G}:methods",)),
-    Num(README, "114", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "on the same {} episodes"),
-    _exact_pair("−0.24 [−0.51, +0.04]", "nomad+fpg", "collisions", "both", "episodes, {}: the paper's",
+    Num(README, "190", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "on the same {} episodes"),
+    _exact_pair("−0.18 [−0.37, +0.02]", "nomad+fpg", "collisions", "both", "episodes, {}: the paper's",
                 page=README, episode="indoor-0-0/0"),
     Num(README, "108", NAVLAT_NOW, "rows", f0, "The full method takes {} ms per decision",
         derive=lambda rows: lat(rows, "full", 4)),
@@ -2290,52 +2291,56 @@ NAV_NOW_NUMBERS: list[Num] = [
           ("16.5", "fpg-exact", 4, "and {}x at 4 steps"),
           ("7.5", "vjp-fisher", 10, "VJP-Fisher {}x and 6.4x"), ("6.4", "vjp-fisher", 4, "VJP-Fisher 7.5x and {}x,"),
           ("2.4", "fpg-ops", 10, "FPG-OPS {}x and 2.2x"), ("2.2", "fpg-ops", 4, "FPG-OPS 2.4x and {}x, in")]],
-    Num(IN_NOW, "16.5", NAVLAT_EXACT, "rows", f1, "ran at 6 repeats only ({}x the unguided decision",
+    Num(IN_NOW, "16.5", NAVLAT_EXACT, "rows", f1, "row ({}x the unguided decision at 4 steps",
         derive=lambda rows: lat(rows, "fpg-exact", 4) / lat(rows, "nomad", 4)),
-    # ---- the exact-normal row on the suite (two pieces of 3 repeats, joined) and the machine check beside it
-    Num(IN_NOW, "3", NAV_EXACT_PIECES[0], "settings/repeats", d, "in two pieces of {} repeats"),
-    Num(IN_NOW, "3", NAV_EXACT_PIECES[1], "settings/seed_start", d, "(the second on `--seed-start {}`"),
-    Num(IN_NOW, "48", NAV_EXACT_PIECES[0], "methods", f0, "3–5 of every route; {} and 55 minutes",
-        derive=_rows_minutes),
-    Num(IN_NOW, "55", NAV_EXACT_PIECES[1], "methods", f0, "route; 48 and {} minutes, the second", derive=_rows_minutes),
-    Num(IN_NOW, "6", NAV_EXACT, "repeats", d, "joined\ninto one table of {} repeats"),
-    Num(IN_NOW, "114", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "Its {} episodes are the first 6"),
-    Num(IN_NOW, "3", NAV_VCHECK, "repeats", d, "re-run at {} repeats\njust"),
+    # ---- the exact-normal row on the suite (three pieces, joined) and the machine check beside it
+    *[Num(IN_NOW, text, NAV_EXACT_PIECES[i], f"settings/{key}", d, context) for text, i, key, context in [
+        ("3", 0, "repeats", "in three pieces ({}, 3 and 4 repeats"), ("3", 1, "repeats", "(3, {} and 4 repeats"),
+        ("4", 2, "repeats", "3 and {} repeats; the second"), ("3", 1, "seed_start", "the second on `--seed-start {}`"),
+        ("6", 2, "seed_start", "the third on `--seed-start {}`")]],
+    *[Num(IN_NOW, text, NAV_EXACT_PIECES[i], "methods", f0, context, derive=_rows_minutes) for text, i, context in [
+        ("48", 0, "6`; {}, 55 and 66 minutes"), ("55", 1, "; 48, {} and 66 minutes"),
+        ("66", 2, "48, 55 and {} minutes, the second")]],
+    Num(IN_NOW, "10", NAV_EXACT, "repeats", d, "joined into one table of {} repeats"),
+    Num(IN_NOW, "190", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "Its {} episodes are those of the 10-repeat"),
+    Num(IN_NOW, "3", NAV_VCHECK, "repeats", d, "re-run at {} repeats just after"),
     Num(IN_NOW, "57", NAV_VCHECK, "methods/vint/by_route/open-0-0/success/0", d, "row in all {} episodes' success",
         derive=_same_episodes, more=(f"{NAV_VCHECK}:methods", f"{NAV10_U}:methods")),
     Num(IN_NOW, "0.30", NAV_EXACT, "methods/nomad+fpg-exact/overall/collisions/mean", f2,
-        "on these episodes**: {} per episode"),
+        "guided rows**: {} per episode"),
     *[Num(IN_NOW, text, NAV10_ROW[row], f"methods/{row}/by_route/indoor-0-0/{key}/0", fmt, context,
           derive=lambda _, ms, row=row, key=key: _first_n(ms, row, key), more=(f"{NAV10_ROW[row]}:methods",))
       for text, row, key, fmt, context in [
-          ("0.54", "nomad+fpg", "collisions", f2, "against {} with\n  FPG-OPS' proxy"),
-          ("0.57", "nomad+tg", "collisions", f2, "proxy and {} without projection"),
-          ("0.667", "nomad+fpg", "success", f3, "(0.658, {}, 0.605)"),
-          ("0.605", "nomad+tg", "success", f3, "(0.658, 0.667, {})")]],
-    Num(IN_NOW, "0.658", NAV_EXACT, "methods/nomad+fpg-exact/overall/success/mean", f3, "success ({}, 0.667"),
-    _exact_pair("−0.24", "nomad+fpg", "collisions", "mean", "over FPG-OPS ({}) and over", episode="indoor-0-0/0"),
-    _exact_pair("−0.27", "nomad+tg", "collisions", "mean", "unprojected guidance ({}) has", episode="indoor-0-0/0"),
-    _exact_pair("−0.40", "nomad+fpg", "collisions", "mean", "The first piece alone gave {} over FPG-OPS",
-                episode="indoor-0-0/0", table=NAV_EXACT_PIECES[0], repeats=3),
+          ("0.48", "nomad+fpg", "collisions", f2, "against {} with FPG-OPS' proxy"),
+          ("0.47", "nomad+tg", "collisions", f2, "and {} without projection"),
+          ("0.637", "nomad+fpg", "success", f3, "(0.653, {}, 0.579)"),
+          ("0.579", "nomad+tg", "success", f3, "(0.653, 0.637, {})")]],
+    Num(IN_NOW, "0.653", NAV_EXACT, "methods/nomad+fpg-exact/overall/success/mean", f3, "same success ({}, 0.637"),
+    _exact_pair("−0.18", "nomad+fpg", "collisions", "mean", "over FPG-OPS\n  ({}) and over", episode="indoor-0-0/0"),
+    _exact_pair("−0.17", "nomad+tg", "collisions", "mean", "unprojected guidance ({}) has", episode="indoor-0-0/0"),
+    replace(_exact_pair("+0.0004", "nomad+fpg", "collisions", "route", "upper end over FPG-OPS is {})",
+                        episode="indoor-0-0/0"), fmt=lambda ci: f"{ci[1]:+.4f}"),
+    *[_exact_pair(text, "nomad+fpg", "collisions", "mean", context, episode="indoor-0-0/0", repeats=repeats)
+      for text, repeats, context in [("−0.40", 3, "grew: {} over FPG-OPS on the first 3"),
+                                     ("−0.24", 6, "repeats, {} on the first 6"), ("−0.18", 10, "6, {} on all 10")]],
     Num(IN_NOW, "0.178", FN, "models/imagenav/cosines/ops (fpg-ops)/median", f3, "(median |cosine| {} against"),
     Num(IN_NOW, "0.182", FN, "models/imagenav/cosines/random direction/median", f3, "against {},\n  [fisher_normal"),
-    _exact_pair("+0.11", "nomad", "success", "mean", "the exact-normal row is {} success"),
-    _exact_pair("[+0.02, +0.20]", "nomad", "success", "episode", "(per episode {}, per route"),
-    _exact_pair("[−0.04, +0.25]", "nomad", "success", "route", "per route\n  {}) and", episode="indoor-0-0/1"),
-    _exact_pair("−0.57", "nomad", "collisions", "mean", "and {} collisions ([", episode="indoor-0-0/0"),
-    _exact_pair("[−0.94, −0.20]", "nomad", "collisions", "episode", "collisions ({} /", episode="indoor-0-0/0"),
-    _exact_pair("[−1.10, −0.04]", "nomad", "collisions", "route", "/ {}): the only", episode="indoor-0-0/0"),
-    Num(IN_NOW, "114", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "on these {} episodes."),
+    _exact_pair("+0.09", "nomad", "success", "mean", "the exact-normal row is {} success"),
+    _exact_pair("[+0.02, +0.16]", "nomad", "success", "episode", "(per episode {}, per route"),
+    _exact_pair("[−0.03, +0.21]", "nomad", "success", "route", "per route\n  {}) and", episode="indoor-0-0/1"),
+    _exact_pair("−0.56", "nomad", "collisions", "mean", "and {} collisions ([", episode="indoor-0-0/0"),
+    _exact_pair("[−0.84, −0.28]", "nomad", "collisions", "episode", "collisions ({} /", episode="indoor-0-0/0"),
+    _exact_pair("[−1.05, −0.08]", "nomad", "collisions", "route", "/ {}): the only", episode="indoor-0-0/0"),
+    _nav_pair(IN_NOW, "[−0.79, +0.03]", "nomad+fpg", "nomad", "collisions", "per-route interval is {},",
+              NAV10_G, NAV10_U, by_route=True),
     Num(IN_NOW, "16.5", NAVLAT_EXACT, "rows", f1, "**At {}x the unguided decision on this CPU**",
         derive=lambda rows: lat(rows, "fpg-exact", 4) / lat(rows, "nomad", 4)),
     Num(IN_NOW, "622", NAVLAT_EXACT, "rows", f0, "CPU** ({} ms at K = 8",
         derive=lambda rows: lat(rows, "fpg-exact", 4)),
-    Num(IN_NOW, "102", NAV_EXACT, "methods", f0, "closed loop: {} minutes for 114", derive=_rows_minutes),
-    Num(IN_NOW, "114", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "minutes for {} episodes, where"),
+    Num(IN_NOW, "169", NAV_EXACT, "methods", f0, "closed loop: {} minutes for 190", derive=_rows_minutes),
+    Num(IN_NOW, "190", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "minutes for {} episodes, where"),
     Num(IN_NOW, "190", NAV10_U, "methods/nomad/overall/n", d, "unguided row's {} took 12"),
-    Num(IN_NOW, "12", NAV10_U, "methods/nomad/wall_time_s", f0, "190 took {}. The remaining", derive=lambda s: s / 60),
-    Num(IN_NOW, "1.1", NAV_EXACT, "methods/nomad+fpg-exact/wall_time_s", f1, "piece, about {} hours at this row's",
-        derive=lambda s, n: s / n * 4 * 19 / 3600, more=(f"{NAV_EXACT}:methods/nomad+fpg-exact/overall/n",)),
+    Num(IN_NOW, "12", NAV10_U, "methods/nomad/wall_time_s", f0, "190 took {}. On a GPU", derive=lambda s: s / 60),
     # ---- latency
     Num(IN_NOW, "15", NAVLAT_NOW, "repeats", d, "median of {} rounds, with the rows interleaved"),
     Num(IN_NOW, "4.8", NAVLAT_NOW, "encode_ms", f1, "Encoding\ntakes {} ms;"),
