@@ -676,8 +676,7 @@ NUMBERS: list[Num] = [
         derive=lambda rows: lat(rows, "fpg-exact", 4) / lat(rows, "nomad", 4)),
     Num(README, "10", NAV_EXACT, "repeats", d, "to the same {} repeats)"),
     Num(README, "0.30", NAV_EXACT, "methods/nomad+fpg-exact/overall/collisions/mean", f2, "collides least: {}\n  per"),
-    Num(README, "0.48", NAV10_G, "methods/nomad+fpg/by_route/indoor-0-0/collisions/0", f2, "against {} with FPG-OPS",
-        derive=lambda _, ms: _first_n(ms, "nomad+fpg", "collisions"), more=(f"{NAV10_G}:methods",)),
+    Num(README, "0.48", NAV10_G, _nav("nomad+fpg", "collisions"), f2, "against {} with FPG-OPS"),
     Num(README, "190", NAV_EXACT, "methods/nomad+fpg-exact/overall/n", d, "on the same {} episodes"),
     _exact_pair("−0.18 [−0.37, +0.02]", "nomad+fpg", "collisions", "both", "episodes, {}: the paper's",
                 page=README, episode="indoor-0-0/0"),
@@ -2308,9 +2307,7 @@ NAV_NOW_NUMBERS: list[Num] = [
         derive=_same_episodes, more=(f"{NAV_VCHECK}:methods", f"{NAV10_U}:methods")),
     Num(IN_NOW, "0.30", NAV_EXACT, "methods/nomad+fpg-exact/overall/collisions/mean", f2,
         "guided rows**: {} per episode"),
-    *[Num(IN_NOW, text, NAV10_ROW[row], f"methods/{row}/by_route/indoor-0-0/{key}/0", fmt, context,
-          derive=lambda _, ms, row=row, key=key: _first_n(ms, row, key), more=(f"{NAV10_ROW[row]}:methods",))
-      for text, row, key, fmt, context in [
+    *[Num(IN_NOW, text, NAV10_ROW[row], _nav(row, key), fmt, context) for text, row, key, fmt, context in [
           ("0.48", "nomad+fpg", "collisions", f2, "against {} with FPG-OPS' proxy"),
           ("0.47", "nomad+tg", "collisions", f2, "and {} without projection"),
           ("0.637", "nomad+fpg", "success", f3, "(0.653, {}, 0.579)"),
